@@ -1,0 +1,129 @@
+//! The calibration pipeline: check the inputs, form motions, check that they can determine X,
+//! solve, and measure the residuals.
+
+use crate::diagnostics::{check_observability, Observability, ObservabilityOptions};
+use crate::error::{Error, Location, Result};
+use crate::motion::{motions_from_pairs, motions_from_poses, poses_from_matrices, Motion, PairSelection, Setup};
+use crate::motion::DEFAULT_ROTATION_TOLERANCE;
+use crate::residuals::{motion_residuals, Residuals};
+use crate::solvers::{solve, Method, Solution, SolveOptions};
+use nalgebra::{Isometry3, Matrix4};
+
+/// Everything [`calibrate`] and [`solve_axxb`] can be told.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrateOptions {
+    /// The solver.
+    pub method: Method,
+    /// Which relative motions to form from absolute poses.
+    pub pairs: PairSelection,
+    /// Rotation blocks within this of orthonormal (`||R^T R - I||_F`) are projected onto SO(3).
+    pub rotation_tolerance: f64,
+    /// Degeneracy thresholds.
+    pub observability: ObservabilityOptions,
+    /// Solver options (warm start, iteration cap, tolerance).
+    pub solve: SolveOptions,
+}
+
+impl Default for CalibrateOptions {
+    fn default() -> Self {
+        Self {
+            method: Method::Daniilidis,
+            pairs: PairSelection::All,
+            rotation_tolerance: DEFAULT_ROTATION_TOLERANCE,
+            observability: ObservabilityOptions::default(),
+            solve: SolveOptions::default(),
+        }
+    }
+}
+
+/// A calibration result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// `flange_T_camera` (eye-in-hand), `base_T_camera` (eye-to-hand), or X of `A X = X B`.
+    pub x: Isometry3<f64>,
+    /// The setup, when calibrated from absolute poses.
+    pub setup: Option<Setup>,
+    /// The method used.
+    pub method: Method,
+    /// The solver's own output (iterations, trace, singular values).
+    pub solution: Solution,
+    /// `(from, to)` pose indices of each motion used.
+    pub motion_pairs: Vec<(usize, usize)>,
+    /// Per-motion residuals of `A X = X B`.
+    pub residuals: Residuals,
+    /// Rotation-axis coverage of the motions.
+    pub observability: Observability,
+}
+
+fn run(motions: &[Motion], setup: Option<Setup>, options: &CalibrateOptions) -> Result<Calibration> {
+    let observability = check_observability(motions, &options.observability)?;
+    let solution = solve(options.method, motions, &options.solve)?;
+    let x = solution.x;
+    if !x.to_homogeneous().iter().all(|v| v.is_finite()) {
+        return Err(Error::DegenerateMotion { reason: "the solver produced a non-finite X".into() });
+    }
+    Ok(Calibration {
+        x,
+        setup,
+        method: options.method,
+        residuals: motion_residuals(motions, &x),
+        motion_pairs: motions.iter().map(|m| (m.from, m.to)).collect(),
+        solution,
+        observability,
+    })
+}
+
+fn check_warm_start(options: &CalibrateOptions) -> Result<()> {
+    if let Some(q) = options.solve.initial_rotation {
+        if !q.coords.iter().all(|v| v.is_finite()) {
+            return Err(Error::invalid(Location::whole("x0"), "contains NaN or infinity", "pass a finite 4x4 rigid transform"));
+        }
+    }
+    Ok(())
+}
+
+/// Calibrates from absolute poses: `base_T_flange[i]` and `camera_T_target[i]`, 4x4 row-major
+/// homogeneous matrices in metres.
+pub fn calibrate(
+    base_t_flange: &[Matrix4<f64>],
+    camera_t_target: &[Matrix4<f64>],
+    setup: Setup,
+    options: &CalibrateOptions,
+) -> Result<Calibration> {
+    check_warm_start(options)?;
+    if base_t_flange.len() != camera_t_target.len() {
+        return Err(Error::ShapeMismatch {
+            location: Location::whole("camera_poses"),
+            expected: format!("as many poses as robot_poses ({})", base_t_flange.len()),
+            got: format!("{} poses", camera_t_target.len()),
+        });
+    }
+    let robot = poses_from_matrices(base_t_flange, "robot_poses", options.rotation_tolerance)?;
+    let camera = poses_from_matrices(camera_t_target, "camera_poses", options.rotation_tolerance)?;
+    if robot.len() < 3 {
+        return Err(Error::InsufficientData {
+            need: 3,
+            got: robot.len(),
+            what: "pose pairs".into(),
+            remedy: "record at least three robot/camera pose pairs (two relative motions)".into(),
+        });
+    }
+    let motions = motions_from_poses(&robot, &camera, setup, options.pairs)?;
+    run(&motions, Some(setup), options)
+}
+
+/// Solves `A X = X B` from relative motions given directly (4x4 row-major, metres).
+pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOptions) -> Result<Calibration> {
+    check_warm_start(options)?;
+    if a.len() != b.len() {
+        return Err(Error::ShapeMismatch {
+            location: Location::whole("B"),
+            expected: format!("as many motions as A ({})", a.len()),
+            got: format!("{} motions", b.len()),
+        });
+    }
+    let a = poses_from_matrices(a, "A", options.rotation_tolerance)?;
+    let b = poses_from_matrices(b, "B", options.rotation_tolerance)?;
+    let motions = motions_from_pairs(&a, &b)?;
+    run(&motions, None, options)
+}

@@ -1,0 +1,100 @@
+//! Checks that the motions can determine X at all (Chen 1991; seed 001 sec. 3.3: at least two
+//! motions with non-parallel rotation axes). Degenerate data gets an error that says which part
+//! of X is undetermined and what to record next, never a confident wrong matrix.
+
+use crate::error::{Error, Result};
+use crate::motion::Motion;
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+
+/// Thresholds for [`check_observability`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObservabilityOptions {
+    /// A motion counts as rotating when its camera rotation exceeds this angle (radians).
+    pub min_rotation: f64,
+    /// The rotation axes must spread by at least this angle (radians).
+    pub min_axis_spread: f64,
+}
+
+impl Default for ObservabilityOptions {
+    fn default() -> Self {
+        Self { min_rotation: 1f64.to_radians(), min_axis_spread: 1f64.to_radians() }
+    }
+}
+
+/// How well the rotation axes of the motions cover directions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observability {
+    /// Motions whose camera rotation exceeds the threshold.
+    pub rotating_motions: usize,
+    /// Spread of the rotation axes: `2 atan(sqrt(e2 / e1))` of the axis scatter matrix (radians);
+    /// for two equally weighted axes it is exactly the angle between them.
+    pub axis_spread: f64,
+    /// Unit direction of the dominant rotation axis, in the camera frame.
+    pub dominant_axis: Vector3<f64>,
+}
+
+/// Measures the rotation-axis coverage of the camera motions `B`.
+///
+/// Each rotating motion contributes `v v^T` with `v` the vector part of its quaternion
+/// (`sin(angle/2) axis`), so that small rotations, whose axes are poorly defined, weigh little.
+pub fn assess_observability(motions: &[Motion], options: &ObservabilityOptions) -> Observability {
+    let min_half_sin = (options.min_rotation * 0.5).sin();
+    let mut scatter = Matrix3::zeros();
+    let mut rotating = 0;
+    for m in motions {
+        let v = m.b.rotation.quaternion().imag();
+        if v.norm() > min_half_sin {
+            rotating += 1;
+            scatter += v * v.transpose();
+        }
+    }
+    let eig = SymmetricEigen::new(scatter);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
+    let e1 = eig.eigenvalues[order[0]].max(0.0);
+    let e2 = eig.eigenvalues[order[1]].max(0.0);
+    let axis_spread = if e1 > 0.0 { 2.0 * (e2 / e1).sqrt().atan() } else { 0.0 };
+    let dominant_axis = eig.eigenvectors.column(order[0]).into_owned();
+    Observability { rotating_motions: rotating, axis_spread, dominant_axis }
+}
+
+/// Fails with [`Error::InsufficientData`] or [`Error::DegenerateMotion`] when the motions cannot
+/// determine X; otherwise returns the measured [`Observability`].
+pub fn check_observability(motions: &[Motion], options: &ObservabilityOptions) -> Result<Observability> {
+    if motions.len() < 2 {
+        return Err(Error::InsufficientData {
+            need: 2,
+            got: motions.len(),
+            what: "relative motions".into(),
+            remedy: "record at least three poses (two motions)".into(),
+        });
+    }
+    let obs = assess_observability(motions, options);
+    let min_deg = options.min_rotation.to_degrees();
+    if obs.rotating_motions < 2 {
+        return Err(Error::InsufficientData {
+            need: 2,
+            got: obs.rotating_motions,
+            what: format!("motions that rotate the camera by more than {min_deg:.3} deg"),
+            remedy: "pure translations cannot determine the translation of X: record poses that also \
+                     differ in orientation, by 20 deg or more about at least two different axes"
+                .into(),
+        });
+    }
+    if obs.axis_spread < options.min_axis_spread {
+        let a = obs.dominant_axis;
+        return Err(Error::DegenerateMotion {
+            reason: format!(
+                "all rotation axes are parallel to ({:.3}, {:.3}, {:.3}) in the camera frame, within {:.3} deg \
+                 (need {:.3} deg): the translation of X along that axis is undetermined; record motions that \
+                 rotate about an axis perpendicular to it, by 20 deg or more",
+                a.x,
+                a.y,
+                a.z,
+                obs.axis_spread.to_degrees(),
+                options.min_axis_spread.to_degrees()
+            ),
+        });
+    }
+    Ok(obs)
+}

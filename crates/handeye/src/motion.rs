@@ -1,0 +1,214 @@
+//! From absolute pose pairs to relative motions `(A, B)` with `A X = X B`.
+//!
+//! Conventions (`docs/conventions.md`): `T_a_b` maps points from frame b to frame a.
+//! - Eye-in-hand, `X = flange_T_camera`: `A_ij = inv(base_T_flange[i]) base_T_flange[j]`,
+//!   `B_ij = camera_T_target[i] inv(camera_T_target[j])`.
+//! - Eye-to-hand, `X = base_T_camera`: the same with `base_T_flange` replaced by its inverse,
+//!   `A_ij = base_T_flange[i] inv(base_T_flange[j])`.
+
+use crate::error::{Error, Location, Result};
+use crate::geometry::rotation::{checked_rotation, RotationDefect};
+use crate::geometry::se3::isometry;
+use nalgebra::{Isometry3, Matrix3, Matrix4, Vector3};
+use std::fmt;
+use std::str::FromStr;
+
+/// Where the camera is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Setup {
+    /// Camera on the robot flange; `X = flange_T_camera`.
+    EyeInHand,
+    /// Camera fixed in the world, target on the flange; `X = base_T_camera`.
+    EyeToHand,
+}
+
+impl Setup {
+    /// The name used in files and the Python API.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Setup::EyeInHand => "eye_in_hand",
+            Setup::EyeToHand => "eye_to_hand",
+        }
+    }
+}
+
+impl fmt::Display for Setup {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for Setup {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "eye_in_hand" => Ok(Setup::EyeInHand),
+            "eye_to_hand" => Ok(Setup::EyeToHand),
+            _ => Err(Error::invalid(
+                Location::whole("setup"),
+                format!("unknown setup {s:?}"),
+                "use \"eye_in_hand\" (camera on the flange) or \"eye_to_hand\" (camera fixed, target on the flange)",
+            )),
+        }
+    }
+}
+
+/// Which relative motions to form from N absolute poses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PairSelection {
+    /// `(i, i+1)`: N-1 motions, in recording order.
+    Consecutive,
+    /// Every `(i, j)` with `i < j`: N(N-1)/2 motions (what OpenCV uses).
+    All,
+}
+
+impl PairSelection {
+    /// The name used in the Python API.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            PairSelection::Consecutive => "consecutive",
+            PairSelection::All => "all",
+        }
+    }
+}
+
+impl FromStr for PairSelection {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "all" => Ok(PairSelection::All),
+            "consecutive" => Ok(PairSelection::Consecutive),
+            _ => Err(Error::invalid(
+                Location::whole("pairs"),
+                format!("unknown pair selection {s:?}"),
+                "use \"all\" (every i < j) or \"consecutive\" (i, i+1)",
+            )),
+        }
+    }
+}
+
+/// One relative motion pair with `A X = X B`, and the absolute poses it came from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motion {
+    /// Robot-side motion `A`.
+    pub a: Isometry3<f64>,
+    /// Camera-side motion `B`.
+    pub b: Isometry3<f64>,
+    /// Index of the first absolute pose (or of the motion itself when given directly).
+    pub from: usize,
+    /// Index of the second absolute pose (equal to `from` when given directly).
+    pub to: usize,
+}
+
+/// Default tolerance on `||R^T R - I||_F` below which a rotation block is projected onto SO(3)
+/// rather than rejected. Seed 000's `I + [dv]x` perturbation with `|dv| < 0.035` gives at most
+/// `sqrt(2) |dv|^2 = 1.7e-3`.
+pub const DEFAULT_ROTATION_TOLERANCE: f64 = 1e-2;
+
+/// Tolerance on the last row of a homogeneous matrix.
+const BOTTOM_ROW_TOLERANCE: f64 = 1e-9;
+
+/// Checks one 4x4 homogeneous matrix and returns it as a rigid transform.
+pub fn pose_from_matrix(m: &Matrix4<f64>, location: Location, rotation_tolerance: f64) -> Result<Isometry3<f64>> {
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(location, "contains NaN or infinity", "remove or re-measure this pose"));
+    }
+    let bottom = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)] - 1.0];
+    if bottom.iter().any(|v| v.abs() > BOTTOM_ROW_TOLERANCE) {
+        return Err(Error::invalid(
+            location,
+            format!(
+                "last row is [{}, {}, {}, {}], not [0, 0, 0, 1]",
+                m[(3, 0)],
+                m[(3, 1)],
+                m[(3, 2)],
+                m[(3, 3)]
+            ),
+            "pass 4x4 homogeneous rigid transforms, row-major (translation in the last column); \
+             if your matrices are column-major, transpose them",
+        ));
+    }
+    let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
+    let t = Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]);
+    let rotation = checked_rotation(&r, rotation_tolerance).map_err(|d| rotation_error(location, d, rotation_tolerance))?;
+    Ok(isometry(rotation, t))
+}
+
+fn rotation_error(location: Location, defect: RotationDefect, tolerance: f64) -> Error {
+    match defect {
+        RotationDefect::NotFinite => Error::invalid(location, "rotation contains NaN or infinity", "re-measure this pose"),
+        RotationDefect::Reflection { det } => Error::invalid(
+            location,
+            format!("rotation block has determinant {det:.6} <= 0 (a reflection, not a rotation)"),
+            "check for a mirrored axis or a left-handed frame in the source of this pose",
+        ),
+        RotationDefect::NotOrthonormal { error, scale } => {
+            let hint = if (scale - 1.0).abs() > 1e-3 && error > 0.0 {
+                format!("it looks scaled by {scale:.6}; remove the scale (units belong in the translation only)")
+            } else {
+                "was it built from angles in degrees, or from a non-unit quaternion?".to_owned()
+            };
+            Error::invalid(
+                location,
+                format!("rotation block is not orthonormal (|R^T R - I| = {error:.3e} > tolerance {tolerance:.1e})"),
+                hint,
+            )
+        }
+    }
+}
+
+/// Checks every matrix of `poses`, naming `argument` and the index in any error.
+pub fn poses_from_matrices(poses: &[Matrix4<f64>], argument: &str, rotation_tolerance: f64) -> Result<Vec<Isometry3<f64>>> {
+    poses
+        .iter()
+        .enumerate()
+        .map(|(i, m)| pose_from_matrix(m, Location::at(argument, i), rotation_tolerance))
+        .collect()
+}
+
+/// Index pairs `(i, j)` of the motions to form from `n` poses.
+pub fn pair_indices(n: usize, pairs: PairSelection) -> Vec<(usize, usize)> {
+    match pairs {
+        PairSelection::Consecutive => (1..n).map(|j| (j - 1, j)).collect(),
+        PairSelection::All => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
+    }
+}
+
+/// Relative motions from absolute poses (`base_T_flange[i]`, `camera_T_target[i]`).
+pub fn motions_from_poses(
+    base_t_flange: &[Isometry3<f64>],
+    camera_t_target: &[Isometry3<f64>],
+    setup: Setup,
+    pairs: PairSelection,
+) -> Result<Vec<Motion>> {
+    if base_t_flange.len() != camera_t_target.len() {
+        return Err(Error::ShapeMismatch {
+            location: Location::whole("camera_poses"),
+            expected: format!("as many poses as robot_poses ({})", base_t_flange.len()),
+            got: format!("{}", camera_t_target.len()),
+        });
+    }
+    // Eye-to-hand is eye-in-hand with the robot poses inverted (ARCHITECTURE.md).
+    let robot: Vec<Isometry3<f64>> = match setup {
+        Setup::EyeInHand => base_t_flange.to_vec(),
+        Setup::EyeToHand => base_t_flange.iter().map(|t| t.inverse()).collect(),
+    };
+    let camera_inv: Vec<Isometry3<f64>> = camera_t_target.iter().map(|t| t.inverse()).collect();
+    let robot_inv: Vec<Isometry3<f64>> = robot.iter().map(|t| t.inverse()).collect();
+    Ok(pair_indices(robot.len(), pairs)
+        .into_iter()
+        .map(|(i, j)| Motion { a: robot_inv[i] * robot[j], b: camera_t_target[i] * camera_inv[j], from: i, to: j })
+        .collect())
+}
+
+/// Motions given directly as `A[k]`, `B[k]`.
+pub fn motions_from_pairs(a: &[Isometry3<f64>], b: &[Isometry3<f64>]) -> Result<Vec<Motion>> {
+    if a.len() != b.len() {
+        return Err(Error::ShapeMismatch {
+            location: Location::whole("B"),
+            expected: format!("as many motions as A ({})", a.len()),
+            got: format!("{}", b.len()),
+        });
+    }
+    Ok(a.iter().zip(b).enumerate().map(|(k, (a, b))| Motion { a: *a, b: *b, from: k, to: k }).collect())
+}

@@ -1,0 +1,206 @@
+//! The two-step iterative method of Zhang, Zhang and Yang, "A computationally efficient method
+//! for hand-eye calibration", IJCARS 12, 2017 (seed 000), eqs. (26)-(35), in Hamilton form.
+//!
+//! With Hamilton's product, `A X = X B` reads `a x = x b` for unit dual quaternions. The real
+//! part gives `(L(a_r) - R(b_r)) x_r = 0`; the dual part gives
+//! `(L(a_d) - R(b_d)) x_r = (R(b_r) - L(a_r)) x_d`. Stacking, `H_l x_r = H_r x_d` (eq. 31) with
+//! `H_l,i = [M_i; N_i]`, `H_r,i = [0; -M_i]`, `M_i = L(a_r) - R(b_r)`, `N_i = L(a_d) - R(b_d)`
+//! (seed 000 prints eqs. 27-28 for the reversed product, `x a = b x`).
+//!
+//! The iteration `x_d <- H_r^+ H_l x_r` (eq. 32), `x_r <- H_l^+ H_r x_d` (eq. 33) is a power
+//! iteration with `K = H_l^+ H_r H_r^+ H_l`. With `G_l = H_l^T H_l`, `G_r = H_r^T H_r`,
+//! `C = H_l^T H_r`, it is `K = G_l^-1 C G_r^+ C^T`, whose eigenvalues lie in `[0, 1]`; the true
+//! `x_r` has eigenvalue 1 on exact data. The closed-form limit is the dominant eigenvector.
+//!
+//! `H_r` is rank-deficient by construction: `M_i x_r = 0` for the true `x_r` in every block, so
+//! its rank is 3. With noise its fourth singular value is small but not zero, and a plain
+//! pseudo-inverse divides the noise by it, sending `x_d` far along `x_r`. The pseudo-inverse here
+//! is truncated to rank 3, which keeps `x_d` orthogonal to the null direction, as the unit
+//! constraint `x_r . x_d = 0` requires, and equals the plain one on exact data.
+
+use super::{realign_signs, signed_pairs, Solution, SolveOptions, Solver};
+use crate::error::{Error, Result};
+use crate::geometry::quat::{from_vec4_wxyz, left_matrix_wxyz, right_matrix_wxyz, vec4_wxyz};
+use crate::geometry::DualQuat;
+use crate::motion::Motion;
+use nalgebra::{Isometry3, Matrix4, SMatrix, SymmetricEigen, Vector4};
+
+/// The method: the faithful iteration, or its closed-form limit.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Zhang {
+    /// Use the dominant generalized eigenvector instead of iterating.
+    pub closed_form: bool,
+}
+
+/// `(H_l,i, H_r,i)` of one motion, 8x4 each (seed 000 eqs. 27-28 in Hamilton form, wxyz):
+/// `H_l,i x_r = H_r,i x_d` for the true X.
+pub fn h_blocks(a: &DualQuat, b: &DualQuat) -> (SMatrix<f64, 8, 4>, SMatrix<f64, 8, 4>) {
+    let m = left_matrix_wxyz(&a.real) - right_matrix_wxyz(&b.real);
+    let n = left_matrix_wxyz(&a.dual) - right_matrix_wxyz(&b.dual);
+    let mut h_l = SMatrix::<f64, 8, 4>::zeros();
+    let mut h_r = SMatrix::<f64, 8, 4>::zeros();
+    h_l.fixed_view_mut::<4, 4>(0, 0).copy_from(&m);
+    h_l.fixed_view_mut::<4, 4>(4, 0).copy_from(&n);
+    h_r.fixed_view_mut::<4, 4>(4, 0).copy_from(&(-m));
+    (h_l, h_r)
+}
+
+/// The 4x4 matrices the iteration needs, accumulated over motions without stacking `H_l, H_r`.
+#[derive(Debug, Clone)]
+pub struct Normal {
+    /// `(H_l^T H_l)^-1`.
+    pub g_l_inv: Matrix4<f64>,
+    /// `(H_r^T H_r)^+`, truncated to rank 3 (see the module docs).
+    pub g_r_pinv: Matrix4<f64>,
+    /// `H_l^T H_r`.
+    pub c: Matrix4<f64>,
+    /// `G_l = H_l^T H_l`.
+    pub g_l: Matrix4<f64>,
+}
+
+impl Normal {
+    /// Accumulates `G_l`, `G_r`, `C` over the sign-aligned pairs and inverts what is needed.
+    pub fn new(pairs: &[(DualQuat, DualQuat)]) -> Result<Self> {
+        let mut g_l = Matrix4::zeros();
+        let mut g_r = Matrix4::zeros();
+        let mut c = Matrix4::zeros();
+        for (a, b) in pairs {
+            let m = left_matrix_wxyz(&a.real) - right_matrix_wxyz(&b.real);
+            let n = left_matrix_wxyz(&a.dual) - right_matrix_wxyz(&b.dual);
+            let mtm = m.tr_mul(&m);
+            g_l += mtm + n.tr_mul(&n);
+            g_r += mtm;
+            c -= n.tr_mul(&m);
+        }
+        let degenerate = || Error::DegenerateMotion {
+            reason: "H_r has rank below 3 or H_l is singular: the rotation axes do not span two directions".into(),
+        };
+        let g_l_inv = g_l.cholesky().ok_or_else(degenerate)?.inverse();
+        let eig = SymmetricEigen::new(g_r);
+        let mut order = [0usize, 1, 2, 3];
+        order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
+        let largest = eig.eigenvalues[order[0]];
+        if !(eig.eigenvalues[order[2]] > largest * 1e-14) {
+            return Err(degenerate());
+        }
+        let mut g_r_pinv = Matrix4::zeros();
+        for &i in &order[..3] {
+            let v = eig.eigenvectors.column(i);
+            g_r_pinv += v * v.transpose() / eig.eigenvalues[i];
+        }
+        Ok(Self { g_l_inv, g_r_pinv, c, g_l })
+    }
+
+    /// Seed 000 eq. (32): `x_d = H_r^+ H_l x_r`.
+    pub fn dual_from_real(&self, q_r: &Vector4<f64>) -> Vector4<f64> {
+        self.g_r_pinv * (self.c.transpose() * q_r)
+    }
+
+    /// Seed 000 eq. (33): `x_r = H_l^+ H_r x_d`.
+    pub fn real_from_dual(&self, q_d: &Vector4<f64>) -> Vector4<f64> {
+        self.g_l_inv * (self.c * q_d)
+    }
+
+    /// The unit dual quaternion of X for a real part `q_r` (eq. 32, then the corrected eq. 34).
+    ///
+    /// The dual part is recomputed from `q_r` so that the pair is consistent; at a fixed point
+    /// this is the iteration's own `x_d` up to the eigenvalue (1 on exact data).
+    pub fn unit_estimate(&self, q_r: &Vector4<f64>) -> Option<DualQuat> {
+        DualQuat { real: from_vec4_wxyz(q_r), dual: from_vec4_wxyz(&self.dual_from_real(q_r)) }.normalized()
+    }
+
+    /// `K = H_l^+ H_r H_r^+ H_l`, the iteration matrix.
+    pub fn iteration_matrix(&self) -> Matrix4<f64> {
+        self.g_l_inv * self.c * self.g_r_pinv * self.c.transpose()
+    }
+
+    /// The closed-form limit: the eigenvector of the largest eigenvalue of
+    /// `C G_r^+ C^T v = lambda G_l v`, through the Cholesky factor `G_l = L L^T`.
+    pub fn dominant_real_part(&self) -> Option<Vector4<f64>> {
+        let chol = self.g_l.cholesky()?;
+        let l = chol.l();
+        let l_inv = l.try_inverse()?;
+        let s = l_inv * (self.c * self.g_r_pinv * self.c.transpose()) * l_inv.transpose();
+        let s = (s + s.transpose()) * 0.5;
+        let eig = SymmetricEigen::new(s);
+        let top = (0..4).max_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))?;
+        Some(l_inv.transpose() * eig.eigenvectors.column(top))
+    }
+}
+
+/// Distance between two unit dual quaternions up to their common sign.
+fn change(a: &DualQuat, b: &DualQuat) -> f64 {
+    let (va, vb) = (a.to_vec8_wxyz(), b.to_vec8_wxyz());
+    (va - vb).norm().min((va + vb).norm())
+}
+
+fn no_estimate() -> Error {
+    Error::DegenerateMotion { reason: "the iteration collapsed to zero: the motions do not determine X".into() }
+}
+
+/// The default start when no warm start is given: the basis quaternion whose image under K is
+/// largest (the identity unless another basis direction dominates), so that the start is never
+/// orthogonal to the dominant eigenvector by construction of the data.
+fn default_start(k: &Matrix4<f64>) -> Vector4<f64> {
+    let best = (0..4).max_by(|&i, &j| k.column(i).norm().total_cmp(&k.column(j).norm())).unwrap_or(0);
+    let mut q = Vector4::zeros();
+    q[best] = 1.0;
+    q
+}
+
+struct Estimate {
+    dq: DualQuat,
+    iterations: Option<usize>,
+    trace: Vec<Isometry3<f64>>,
+}
+
+fn iterate(normal: &Normal, options: &SolveOptions) -> Result<Estimate> {
+    let mut q_r = match options.initial_rotation {
+        Some(r) => vec4_wxyz(r.quaternion()),
+        None => default_start(&normal.iteration_matrix()),
+    };
+    let mut previous = normal.unit_estimate(&q_r).ok_or_else(no_estimate)?;
+    let mut trace = Vec::new();
+    let mut last_change = f64::INFINITY;
+    for n in 1..=options.max_iterations {
+        let q_d = normal.dual_from_real(&q_r); // eq. (32)
+        q_r = normal.real_from_dual(&q_d); // eq. (33)
+        let current = normal.unit_estimate(&q_r).ok_or_else(no_estimate)?;
+        if options.keep_trace {
+            trace.push(current.to_isometry().ok_or_else(no_estimate)?);
+        }
+        last_change = change(&current, &previous);
+        if last_change <= options.tolerance {
+            return Ok(Estimate { dq: current, iterations: Some(n), trace });
+        }
+        previous = current;
+    }
+    Err(Error::NotConverged { iterations: options.max_iterations, change: last_change })
+}
+
+fn closed_form(normal: &Normal) -> Result<Estimate> {
+    let q_r = normal.dominant_real_part().ok_or_else(no_estimate)?;
+    let dq = normal.unit_estimate(&q_r).ok_or_else(no_estimate)?;
+    Ok(Estimate { dq, iterations: None, trace: Vec::new() })
+}
+
+impl Solver for Zhang {
+    fn solve(&self, motions: &[Motion], options: &SolveOptions) -> Result<Solution> {
+        let run = |pairs: &[(DualQuat, DualQuat)]| -> Result<Estimate> {
+            let normal = Normal::new(pairs)?;
+            if self.closed_form {
+                closed_form(&normal)
+            } else {
+                iterate(&normal, options)
+            }
+        };
+        let mut pairs = signed_pairs(motions);
+        let mut estimate = run(&pairs)?;
+        let mut x = estimate.dq.to_isometry().ok_or_else(no_estimate)?;
+        if realign_signs(&mut pairs, &x) {
+            estimate = run(&pairs)?;
+            x = estimate.dq.to_isometry().ok_or_else(no_estimate)?;
+        }
+        Ok(Solution { x, iterations: estimate.iterations, trace: estimate.trace, singular_values: Vec::new() })
+    }
+}
