@@ -1,0 +1,64 @@
+//! numpy <-> nalgebra at the boundary, with shape checks that name the argument.
+
+use handeye::{Error, Location};
+use nalgebra::Matrix4;
+use numpy::ndarray::Array2;
+use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArrayDyn};
+use pyo3::prelude::*;
+
+fn shape_text(shape: &[usize]) -> String {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    format!("an array of shape ({})", dims.join(", "))
+}
+
+/// A batch `(N, 4, 4)` of row-major matrices.
+pub fn matrices(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<Vec<Matrix4<f64>>, Error> {
+    let view = array.as_array();
+    let shape = view.shape();
+    if shape.len() != 3 || shape[1] != 4 || shape[2] != 4 {
+        return Err(Error::ShapeMismatch {
+            location: Location::whole(argument),
+            expected: "an array of shape (N, 4, 4) of homogeneous transforms".into(),
+            got: shape_text(shape),
+        });
+    }
+    Ok((0..shape[0]).map(|k| Matrix4::from_fn(|r, c| view[[k, r, c]])).collect())
+}
+
+/// One row-major `(4, 4)` matrix.
+pub fn matrix(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<Matrix4<f64>, Error> {
+    let view = array.as_array();
+    let shape = view.shape();
+    if shape != [4, 4] {
+        return Err(Error::ShapeMismatch {
+            location: Location::whole(argument),
+            expected: "an array of shape (4, 4)".into(),
+            got: shape_text(shape),
+        });
+    }
+    Ok(Matrix4::from_fn(|r, c| view[[r, c]]))
+}
+
+/// A `(4, 4)` float64 array, row-major.
+pub fn matrix_to_py<'py>(py: Python<'py>, m: &Matrix4<f64>) -> Bound<'py, PyArray2<f64>> {
+    PyArray2::from_owned_array(py, Array2::from_shape_fn((4, 4), |(r, c)| m[(r, c)]))
+}
+
+/// A `(K, 4, 4)` float64 array.
+pub fn matrices_to_py<'py>(py: Python<'py>, ms: &[Matrix4<f64>]) -> Bound<'py, PyArray3<f64>> {
+    let arr = numpy::ndarray::Array3::from_shape_fn((ms.len(), 4, 4), |(k, r, c)| ms[k][(r, c)]);
+    PyArray3::from_owned_array(py, arr)
+}
+
+/// A 1-D float64 array.
+pub fn vector_to_py<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, v)
+}
+
+/// `(M, 2)` int64 index pairs.
+pub fn pairs_to_py<'py>(py: Python<'py>, pairs: &[(usize, usize)]) -> Bound<'py, PyArray2<i64>> {
+    PyArray2::from_owned_array(py, Array2::from_shape_fn((pairs.len(), 2), |(k, c)| {
+        let v = if c == 0 { pairs[k].0 } else { pairs[k].1 };
+        v as i64
+    }))
+}

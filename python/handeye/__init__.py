@@ -1,0 +1,42 @@
+"""handeye: robot hand-eye calibration (AX = XB) with dual quaternions and a Rust core.
+
+>>> import handeye
+>>> cal = handeye.calibrate(base_T_flange, camera_T_target, setup="eye_in_hand")  # doctest: +SKIP
+>>> cal.X            # flange_T_camera, 4x4, metres                                 # doctest: +SKIP
+
+See docs/conventions.md for frames, units and quaternion orders.
+"""
+
+from ._core import __version__
+from .api import (
+    METHODS,
+    PAIRS,
+    SETUPS,
+    Calibration,
+    Observability,
+    Residuals,
+    calibrate,
+    method_descriptions,
+    solve_axxb,
+    transform_difference,
+)
+from .errors import ConvergenceError, DegenerateMotionError, HandEyeError, InvalidInputError, PoseFileError
+
+__all__ = [
+    "__version__",
+    "METHODS",
+    "PAIRS",
+    "SETUPS",
+    "Calibration",
+    "Observability",
+    "Residuals",
+    "calibrate",
+    "solve_axxb",
+    "transform_difference",
+    "method_descriptions",
+    "HandEyeError",
+    "InvalidInputError",
+    "DegenerateMotionError",
+    "ConvergenceError",
+    "PoseFileError",
+]
