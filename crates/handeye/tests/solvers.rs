@@ -1,0 +1,186 @@
+//! Solvers through the public pipeline: exact recovery for every method, setup and pair
+//! selection; rotations near 180 deg; A/B swap; iteration versus closed form on noisy data.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use common::{camera_matrices, frobenius, robot_matrices, rotation_error_deg, translation_error_mm};
+use handeye::motion::motions_from_poses;
+use handeye::sim::{exact_rig, Rig};
+use handeye::{calibrate, solve_axxb, CalibrateOptions, Calibration, Method, PairSelection, Setup, SolveOptions};
+use proptest::prelude::*;
+use std::f64::consts::PI;
+use std::str::FromStr;
+
+const PAIRS: [PairSelection; 2] = [PairSelection::All, PairSelection::Consecutive];
+
+fn options(method: Method, pairs: PairSelection) -> CalibrateOptions {
+    CalibrateOptions { method, pairs, ..CalibrateOptions::default() }
+}
+
+fn run(rig: &Rig, options: &CalibrateOptions) -> Calibration {
+    calibrate(&robot_matrices(rig), &camera_matrices(rig), rig.setup, options)
+        .unwrap_or_else(|e| panic!("{} {:?} {:?}: {e}", rig.setup, options.method, options.pairs))
+}
+
+/// The camera-noise rig of the iteration tests: 12 poses, 0.002 rad / 0.002 m.
+fn noisy_rig(seed: u64, setup: Setup) -> Rig {
+    common::with_camera_noise(&exact_rig(seed, 12, setup), seed.wrapping_add(1000), 0.002, 0.002)
+}
+
+#[test]
+fn method_names_round_trip() {
+    // FromStr(as_str(m)) = m for every method; only Zhang iterates.
+    for m in Method::ALL {
+        assert_eq!(Method::from_str(m.as_str()).unwrap(), m);
+        assert_eq!(m.to_string(), m.as_str());
+        assert_eq!(m.is_iterative(), m == Method::Zhang);
+        assert!(!m.description().is_empty());
+    }
+}
+
+proptest! {
+    #![proptest_config(common::config(64))]
+
+    /// Exact data: |X_est - X|_F <= 1e-9 for every method, setup and pair selection, N in 3..=20.
+    #[test]
+    fn exact_recovery(seed in any::<u64>(), n in 3usize..=20) {
+        for setup in common::SETUPS {
+            let rig = exact_rig(seed, n, setup);
+            for pairs in PAIRS {
+                for method in Method::ALL {
+                    let cal = run(&rig, &options(method, pairs));
+                    let err = frobenius(&cal.x, &rig.x);
+                    prop_assert!(err <= 1e-9, "{setup} {pairs:?} {method}: |X_est - X| = {err:e}");
+                    prop_assert_eq!(cal.method, method);
+                    prop_assert_eq!(cal.setup, Some(setup));
+                    prop_assert_eq!(cal.motion_pairs.len(), handeye::motion::pair_indices(n, pairs).len());
+                    prop_assert!(cal.residuals.rotation.iter().chain(&cal.residuals.translation).all(|r| *r < 1e-9));
+                }
+            }
+        }
+    }
+
+    /// A X = X B implies B X^-1 = X^-1 A: solve_axxb(B, A) returns X^-1, solve_axxb(A, B) X.
+    #[test]
+    fn swapping_a_and_b_inverts_x(seed in any::<u64>(), n in 3usize..=10) {
+        let rig = exact_rig(seed, n, Setup::EyeInHand);
+        let motions = motions_from_poses(&rig.base_t_flange, &rig.camera_t_target, rig.setup, PairSelection::All).unwrap();
+        let a: Vec<_> = motions.iter().map(|m| m.a.to_homogeneous()).collect();
+        let b: Vec<_> = motions.iter().map(|m| m.b.to_homogeneous()).collect();
+        for method in Method::ALL {
+            let opts = options(method, PairSelection::All);
+            let forward = solve_axxb(&a, &b, &opts).unwrap();
+            prop_assert!(frobenius(&forward.x, &rig.x) <= 1e-9, "{method}");
+            prop_assert_eq!(forward.setup, None);
+            let swapped = solve_axxb(&b, &a, &opts).unwrap();
+            prop_assert!(frobenius(&swapped.x, &rig.x.inverse()) <= 1e-9, "{method}");
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(common::config(32))]
+
+    /// Motions rotating by 179.9 deg, 180 deg - 1e-9 and exactly 180 deg (scalar parts ~ 0, so
+    /// the scalar-sign rule is decided by rounding): every method still recovers X exactly.
+    #[test]
+    fn exact_recovery_near_half_turn(seed in any::<u64>(), n in 4usize..=12, which in 0usize..3) {
+        let angle = [179.9f64.to_radians(), PI - 1e-9, PI][which];
+        for setup in common::SETUPS {
+            let rig = common::half_turn_rig(seed, n, setup, angle);
+            // the construction really produces half turns
+            let a0 = rig.base_t_flange[0].inverse() * rig.base_t_flange[1];
+            prop_assert!((a0.rotation.angle() - angle).abs() < 1e-9);
+            for pairs in PAIRS {
+                for method in Method::ALL {
+                    let cal = run(&rig, &options(method, pairs));
+                    let err = frobenius(&cal.x, &rig.x);
+                    prop_assert!(err <= 1e-9, "{setup} {pairs:?} {method} angle {angle}: |X_est - X| = {err:e}");
+                }
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------- iteration vs closed form
+
+#[test]
+fn zhang_iteration_matches_closed_form_on_noisy_data() {
+    // The iteration's fixed point is the closed form's dominant eigenvector: equal X to 1e-8.
+    for seed in 0..20 {
+        for setup in common::SETUPS {
+            let rig = noisy_rig(seed, setup);
+            let iterative = run(&rig, &options(Method::Zhang, PairSelection::All));
+            let closed = run(&rig, &options(Method::ZhangClosedForm, PairSelection::All));
+            let diff = frobenius(&iterative.x, &closed.x);
+            assert!(diff <= 1e-8, "seed {seed} {setup}: |X_iter - X_closed| = {diff:e}");
+            assert_eq!(closed.solution.iterations, None);
+            // and the data really are noisy
+            assert!(frobenius(&closed.x, &rig.x) > 1e-5);
+        }
+    }
+}
+
+#[test]
+fn zhang_reports_iterations_and_trace() {
+    // iterations = Some(n), n <= 100, trace.len() = n, trace.last() = X.
+    for seed in 0..20 {
+        for setup in common::SETUPS {
+            let rig = noisy_rig(seed, setup);
+            let cal = run(&rig, &options(Method::Zhang, PairSelection::All));
+            let n = cal.solution.iterations.expect("Zhang iterates");
+            assert!((1..=100).contains(&n), "seed {seed}: {n} iterations");
+            assert_eq!(cal.solution.trace.len(), n);
+            assert_eq!(*cal.solution.trace.last().unwrap(), cal.x);
+            assert_eq!(cal.solution.x, cal.x);
+            // the trace approaches X: its first entry is farther from X than its last
+            assert!(frobenius(&cal.solution.trace[0], &cal.x) >= frobenius(&cal.solution.trace[n - 1], &cal.x));
+            // without keep_trace there is no trace, and the same answer
+            let mut quiet = options(Method::Zhang, PairSelection::All);
+            quiet.solve.keep_trace = false;
+            let q = run(&rig, &quiet);
+            assert!(q.solution.trace.is_empty());
+            assert_eq!(q.x, cal.x);
+        }
+    }
+}
+
+#[test]
+fn zhang_warm_start_needs_no_more_iterations() {
+    // Starting at the true rotation converges in no more iterations than the default start.
+    for seed in 0..20 {
+        for setup in common::SETUPS {
+            let rig = noisy_rig(seed, setup);
+            let cold = run(&rig, &options(Method::Zhang, PairSelection::All));
+            let warm_options = CalibrateOptions {
+                solve: SolveOptions { initial_rotation: Some(rig.x.rotation), ..SolveOptions::default() },
+                ..options(Method::Zhang, PairSelection::All)
+            };
+            let warm = run(&rig, &warm_options);
+            let (nc, nw) = (cold.solution.iterations.unwrap(), warm.solution.iterations.unwrap());
+            assert!(nw <= nc, "seed {seed} {setup}: warm {nw} > cold {nc}");
+            assert!(frobenius(&warm.x, &cold.x) <= 1e-8);
+        }
+    }
+}
+
+#[test]
+fn daniilidis_and_zhang_agree_on_noisy_data() {
+    // Different costs, same data: both within a few mm / 0.5 deg of the truth and of each other.
+    for seed in 0..20 {
+        for setup in common::SETUPS {
+            let rig = noisy_rig(seed, setup);
+            let d = run(&rig, &options(Method::Daniilidis, PairSelection::All));
+            let z = run(&rig, &options(Method::Zhang, PairSelection::All));
+            for (name, x) in [("daniilidis", &d.x), ("zhang", &z.x)] {
+                assert!(rotation_error_deg(x, &rig.x) < 0.5, "seed {seed} {setup} {name}");
+                assert!(translation_error_mm(x, &rig.x) < 5.0, "seed {seed} {setup} {name}: {} mm", translation_error_mm(x, &rig.x));
+            }
+            assert!(rotation_error_deg(&d.x, &z.x) < 0.5);
+            assert!(translation_error_mm(&d.x, &z.x) < 5.0);
+            assert_eq!(d.solution.singular_values.len(), 8);
+            assert!(d.solution.singular_values.windows(2).all(|w| w[0] >= w[1]));
+        }
+    }
+}

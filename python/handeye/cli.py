@@ -1,0 +1,136 @@
+"""The `handeye` command. It parses arguments, reads files, calls the API and prints; no maths here."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+
+from . import __version__
+from .api import METHODS, PAIRS, SETUPS, Calibration, calibrate, method_descriptions, transform_difference
+from .errors import HandEyeError
+from .io import load_poses, read_moveit_samples
+
+X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
+
+
+def example_dir() -> Path:
+    """Folder of the bundled MoveIt sample (installed with the package)."""
+    return Path(str(resources.files("handeye") / "data" / "moveit_calibration"))
+
+
+def _format_text(cal: Calibration, seconds: float, source: str) -> str:
+    r = cal.residuals
+    lines = [
+        f"handeye {__version__}: {cal.setup} calibration of {source}",
+        f"method {cal.method}, {cal.n_poses} pose pairs, {cal.n_motions} motions"
+        + (f", {cal.iterations} iterations" if cal.iterations is not None else "")
+        + f", solved in {seconds * 1e3:.3f} ms",
+        "",
+        f"X = {X_NAMES.get(cal.setup or '', 'X')} (4x4, translation in metres):",
+    ]
+    lines += ["  [" + "  ".join(f"{v:+.6f}" for v in row) + "]" for row in cal.X]
+    t = cal.translation_mm
+    w, x, y, z = cal.quaternion_wxyz
+    lines += [
+        f"translation (mm):            x {t[0]:+.3f}  y {t[1]:+.3f}  z {t[2]:+.3f}",
+        f"rotation quaternion (wxyz):  w {w:+.8f}  x {x:+.8f}  y {y:+.8f}  z {z:+.8f}",
+        "",
+        f"residuals of A X = X B over {cal.n_motions} motions:   rms       median    max",
+        f"  rotation (deg)                            {r.rotation_deg_rms:<9.4f} {r.rotation_deg_median:<9.4f} "
+        f"{r.rotation_deg_max:.4f}",
+        f"  translation (mm)                          {r.translation_mm_rms:<9.3f} {r.translation_mm_median:<9.3f} "
+        f"{r.translation_mm_max:.3f}",
+        f"rotation axes: {cal.observability.rotating_motions} rotating motions, spread "
+        f"{cal.observability.axis_spread_deg:.1f} deg",
+    ]
+    return "\n".join(lines)
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    reference = None
+    if args.example:
+        folder = example_dir()
+        data = read_moveit_samples(folder / "pose_samples.json")
+        setup = args.setup or "eye_to_hand"
+        source = "the bundled MoveIt sample (50 real eye-to-hand pose pairs)"
+        reference = json.loads((folder / "reference.json").read_text())
+    elif args.file:
+        data = load_poses(args.file, units=args.units)
+        setup = args.setup or data.setup
+        source = args.file
+        if setup is None:
+            print(f"handeye: error: {args.file} does not state the setup; pass --setup eye_in_hand or eye_to_hand",
+                  file=sys.stderr)
+            return 2
+        if args.setup and data.setup and args.setup != data.setup:
+            print(f"handeye: note: --setup {args.setup} overrides the file's {data.setup}", file=sys.stderr)
+    else:
+        print("handeye: error: give a pose FILE or --example", file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, method=args.method, pairs=args.pairs)
+    seconds = time.perf_counter() - start
+    if args.format == "json":
+        out = cal.to_dict()
+        out["source"] = str(source)
+        out["seconds"] = seconds
+        if reference is not None:
+            rot, trans = transform_difference(cal.X, np.array(reference["X"]))
+            out["reference"] = {"X": reference["X"], "rotation_deg": rot, "translation_mm": trans}
+        print(json.dumps(out, indent=None if args.compact else 2))
+        return 0
+    print(_format_text(cal, seconds, str(source)))
+    if reference is not None:
+        rot, trans = transform_difference(cal.X, np.array(reference["X"]))
+        tol = reference["tolerance"]
+        ok = rot <= tol["rotation_deg"] and trans <= tol["translation_mm"]
+        print(f"\nagainst MoveIt's published answer for this data: {rot:.3f} deg, {trans:.2f} mm "
+              f"({'within' if ok else 'OUTSIDE'} {tol['rotation_deg']} deg / {tol['translation_mm']} mm)")
+    return 0
+
+
+def _methods(_: argparse.Namespace) -> int:
+    for name, text in method_descriptions().items():
+        print(f"{name:<20} {text}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="handeye", description="Robot hand-eye calibration (AX = XB).")
+    parser.add_argument("--version", action="version", version=f"handeye {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    cal = sub.add_parser("calibrate", help="calibrate from a pose file (JSON or CSV) or the bundled example")
+    cal.add_argument("file", nargs="?", help="pose file: .json or .csv (docs/file_formats.md)")
+    cal.add_argument("--example", action="store_true", help="run on the bundled MoveIt sample (real data)")
+    cal.add_argument("--setup", choices=SETUPS, help="overrides the file's setup")
+    cal.add_argument("--method", choices=METHODS, default="daniilidis")
+    cal.add_argument("--pairs", choices=PAIRS, default="all", help="relative motions: every i<j, or i, i+1")
+    cal.add_argument("--units", choices=("m", "mm"), help="translation units when the file does not state them")
+    cal.add_argument("--format", choices=("text", "json"), default="text")
+    cal.add_argument("--compact", action="store_true", help="one-line JSON")
+    cal.set_defaults(run=_calibrate)
+
+    met = sub.add_parser("methods", help="list the calibration methods with their references")
+    met.set_defaults(run=_methods)
+    return parser
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except HandEyeError as exc:
+        print(f"handeye: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,5 @@
+"""Readers and writers of pose files. Units and quaternion orders are always explicit."""
+
+from .poses import PoseData, load_poses, read_csv_poses, read_json_poses, read_moveit_samples
+
+__all__ = ["PoseData", "load_poses", "read_json_poses", "read_csv_poses", "read_moveit_samples"]
