@@ -128,22 +128,17 @@ class Calibration:
         motion_pairs: (M, 2) int64, the (i, j) pose indices of each motion used.
         residuals: per-motion `Residuals`.
         trace: (K, 4, 4) X after each iteration (iterative methods), else None.
-        singular_values: singular values of the method's linear system, largest first, or None.
+        singular_values: (8,) singular values of Daniilidis' 6M x 8 system for these motions,
+            largest first (sigma_1 / sigma_6 is seed 001's condition number).
         observability: rotation-axis coverage of the motions.
+
+    Everything but X, setup, method and iterations is computed on first access: a caller who
+    wants only X pays for nothing else.
     """
 
-    __slots__ = (
-        "X",
-        "setup",
-        "method",
-        "iterations",
-        "n_poses",
-        "motion_pairs",
-        "residuals",
-        "trace",
-        "singular_values",
-        "observability",
-    )
+    __slots__ = ("_core", "_cache", "setup", "method", "iterations", "n_poses")
+
+    _LAZY = ("X", "motion_pairs", "residuals", "trace", "singular_values", "observability")
 
     def __init__(
         self,
@@ -158,22 +153,67 @@ class Calibration:
         singular_values: Optional[np.ndarray],
         observability: Observability,
     ) -> None:
-        self.X = X
+        self._core = None
+        self._cache = {
+            "X": X,
+            "motion_pairs": motion_pairs,
+            "residuals": residuals,
+            "trace": trace,
+            "singular_values": singular_values,
+            "observability": observability,
+        }
         self.setup = setup
         self.method = method
         self.iterations = iterations
         self.n_poses = n_poses
-        self.motion_pairs = motion_pairs
-        self.residuals = residuals
-        self.trace = trace
-        self.singular_values = singular_values
-        self.observability = observability
 
     @classmethod
-    def _from_core(cls, raw: tuple, setup: Optional[str], n_poses: Optional[int]) -> "Calibration":
-        x, method, iterations, pairs, rot_deg, trans_mm, trace, singular, obs = raw
-        return cls(x, setup, method, iterations, n_poses, pairs, Residuals(rot_deg, trans_mm), trace, singular,
-                   Observability(*obs))
+    def _from_core(cls, core: Any, setup: Optional[str], n_poses: Optional[int]) -> "Calibration":
+        self = object.__new__(cls)
+        self._core = core
+        self._cache = {}
+        self.setup = setup
+        self.method = core.method
+        self.iterations = core.iterations
+        self.n_poses = n_poses
+        return self
+
+    def _lazy(self, name: str) -> Any:
+        cache = self._cache
+        if name not in cache:
+            core = self._core
+            if name == "residuals":
+                cache[name] = Residuals(*core.residuals())
+            elif name == "observability":
+                cache[name] = Observability(*core.observability())
+            else:
+                cache[name] = getattr(core, name if name != "X" else "x")()
+        return cache[name]
+
+    @property
+    def X(self) -> np.ndarray:
+        x = self._cache.get("X")
+        return x if x is not None else self._lazy("X")
+
+    @property
+    def motion_pairs(self) -> np.ndarray:
+        return self._lazy("motion_pairs")
+
+    @property
+    def residuals(self) -> Residuals:
+        return self._lazy("residuals")
+
+    @property
+    def trace(self) -> Optional[np.ndarray]:
+        return self._lazy("trace")
+
+    @property
+    def singular_values(self) -> Optional[np.ndarray]:
+        return self._lazy("singular_values")
+
+    @property
+    def observability(self) -> Observability:
+        return self._lazy("observability")
 
     @property
     def n_motions(self) -> int:
@@ -235,30 +275,32 @@ class Calibration:
     @classmethod
     def from_dict(cls, d: Dict[str, Any]) -> "Calibration":
         """Inverse of `to_dict` (derived entries such as `translation_mm` are recomputed, not read)."""
-        if d.get("format") != FORMAT:
-            raise InvalidInputError(f"format: expected {FORMAT!r}, got {d.get('format')!r}")
+        if not isinstance(d, dict) or d.get("format") != FORMAT:
+            got = d.get("format") if isinstance(d, dict) else type(d).__name__
+            raise InvalidInputError(f"format: expected {FORMAT!r}, got {got!r}")
 
-        def arr(v: Any, dtype: Any = np.float64, shape: Tuple[int, ...] = (0,)) -> np.ndarray:
+        def arr(v: Any, dtype: Any = np.float64, empty_shape: Tuple[int, ...] = (0,)) -> np.ndarray:
             a = np.asarray(v, dtype=dtype)
-            return a.reshape(shape) if a.size == 0 else a
+            return a.reshape(empty_shape) if a.size == 0 else a
 
-        def opt(v: Any) -> Optional[np.ndarray]:
-            return None if v is None else arr(v, shape=(0, 4, 4) if v == [] else (0,))
-
-        res = d["residuals"]
-        obs = d["observability"]
-        return cls(
-            X=arr(d["X"]),
-            setup=d["setup"],
-            method=d["method"],
-            iterations=d["iterations"],
-            n_poses=d["n_poses"],
-            motion_pairs=arr(d["motion_pairs"], np.int64, (0, 2)),
-            residuals=Residuals(arr(res["rotation_deg"]), arr(res["translation_mm"])),
-            trace=opt(d["trace"]),
-            singular_values=None if d["singular_values"] is None else arr(d["singular_values"]),
-            observability=Observability(obs["rotating_motions"], obs["axis_spread_deg"], obs["dominant_axis"]),
-        )
+        try:
+            res = d["residuals"]
+            obs = d["observability"]
+            return cls(
+                X=arr(d["X"]),
+                setup=d["setup"],
+                method=d["method"],
+                iterations=d["iterations"],
+                n_poses=d["n_poses"],
+                motion_pairs=arr(d["motion_pairs"], np.int64, (0, 2)),
+                residuals=Residuals(arr(res["rotation_deg"]), arr(res["translation_mm"])),
+                trace=None if d["trace"] is None else arr(d["trace"], empty_shape=(0, 4, 4)),
+                singular_values=None if d["singular_values"] is None else arr(d["singular_values"]),
+                observability=Observability(obs["rotating_motions"], obs["axis_spread_deg"], obs["dominant_axis"]),
+            )
+        except KeyError as exc:
+            raise InvalidInputError(f"calibration dict: missing key {exc}; was it written by Calibration.to_dict?") \
+                from None
 
     def to_json(self, **kwargs: Any) -> str:
         """JSON text of `to_dict` (floats written with round-trip precision)."""
@@ -316,9 +358,9 @@ def calibrate(
     robot = _as_float_array(robot_poses, "robot_poses")
     camera = _as_float_array(camera_poses, "camera_poses")
     xs = None if x0 is None else _as_float_array(x0, "x0")
-    raw = _core.calibrate(robot, camera, setup, method, pairs, xs, max_iterations, tolerance,
-                          rotation_tolerance, keep_trace)
-    return Calibration._from_core(raw, setup, robot.shape[0])
+    core = _core.calibrate(robot, camera, setup, method, pairs, xs, max_iterations, tolerance,
+                           rotation_tolerance, keep_trace)
+    return Calibration._from_core(core, setup, robot.shape[0])
 
 
 def solve_axxb(
@@ -339,8 +381,8 @@ def solve_axxb(
     a = _as_float_array(A, "A")
     b = _as_float_array(B, "B")
     xs = None if x0 is None else _as_float_array(x0, "x0")
-    raw = _core.solve_axxb(a, b, method, xs, max_iterations, tolerance, rotation_tolerance, keep_trace)
-    return Calibration._from_core(raw, None, None)
+    core = _core.solve_axxb(a, b, method, xs, max_iterations, tolerance, rotation_tolerance, keep_trace)
+    return Calibration._from_core(core, None, None)
 
 
 def transform_difference(a: Any, b: Any) -> Tuple[float, float]:

@@ -4,13 +4,11 @@
 mod convert;
 mod errors;
 
-use handeye::diagnostics::Observability;
 use handeye::motion::pose_from_matrix;
 use handeye::{CalibrateOptions, Calibration, Error, Location, Method, PairSelection, Setup};
 use nalgebra::Matrix4;
 use numpy::PyReadonlyArrayDyn;
 use pyo3::prelude::*;
-use pyo3::types::PyTuple;
 use std::str::FromStr;
 
 /// Options as the Python API passes them.
@@ -49,36 +47,63 @@ fn options(
     Ok(o)
 }
 
-fn observability_tuple<'py>(py: Python<'py>, o: &Observability) -> PyResult<Bound<'py, PyTuple>> {
-    (o.rotating_motions, o.axis_spread.to_degrees(), (o.dominant_axis.x, o.dominant_axis.y, o.dominant_axis.z))
-        .into_pyobject(py)
+/// A calibration held on the Rust side; `handeye.Calibration` reads it lazily, so that a
+/// caller who wants only X pays for nothing else.
+#[pyclass(frozen, module = "handeye._core")]
+struct CoreCalibration {
+    cal: Calibration,
 }
 
-/// The result as a tuple the Python `Calibration` is built from (see `python/handeye/api.py`).
-fn result_tuple<'py>(py: Python<'py>, c: &Calibration) -> PyResult<Bound<'py, PyTuple>> {
-    let x = convert::matrix_to_py(py, &c.x.to_homogeneous());
-    let trace = if c.solution.trace.is_empty() && !c.method.is_iterative() {
-        None
-    } else {
-        let ms: Vec<Matrix4<f64>> = c.solution.trace.iter().map(|t| t.to_homogeneous()).collect();
-        Some(convert::matrices_to_py(py, &ms))
-    };
-    let singular = (!c.solution.singular_values.is_empty())
-        .then(|| convert::vector_to_py(py, c.solution.singular_values.clone()));
-    let rot_deg = convert::vector_to_py(py, c.residuals.rotation.iter().map(|r| r.to_degrees()).collect());
-    let trans_mm = convert::vector_to_py(py, c.residuals.translation.iter().map(|t| t * 1000.0).collect());
-    let items: Vec<Bound<'py, PyAny>> = vec![
-        x.into_any(),
-        c.method.as_str().into_pyobject(py)?.into_any(),
-        c.solution.iterations.into_pyobject(py)?.into_any(),
-        convert::pairs_to_py(py, &c.motion_pairs).into_any(),
-        rot_deg.into_any(),
-        trans_mm.into_any(),
-        trace.into_pyobject(py)?.into_any(),
-        singular.into_pyobject(py)?.into_any(),
-        observability_tuple(py, &c.observability)?.into_any(),
-    ];
-    PyTuple::new(py, items)
+#[pymethods]
+impl CoreCalibration {
+    /// X as a (4, 4) float64 array.
+    fn x<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        convert::matrix_to_py(py, &self.cal.x.to_homogeneous())
+    }
+
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.cal.method.as_str()
+    }
+
+    #[getter]
+    fn iterations(&self) -> Option<usize> {
+        self.cal.solution.iterations
+    }
+
+    /// (M, 2) int64 pose indices of each motion.
+    fn motion_pairs<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<i64>> {
+        convert::pairs_to_py(py, &self.cal.motion_pairs())
+    }
+
+    /// (rotation in degrees, translation in millimetres), one entry per motion.
+    fn residuals<'py>(&self, py: Python<'py>) -> (Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<f64>>) {
+        let r = self.cal.residuals();
+        (
+            convert::vector_to_py(py, r.rotation.iter().map(|v| v.to_degrees()).collect()),
+            convert::vector_to_py(py, r.translation.iter().map(|v| v * 1000.0).collect()),
+        )
+    }
+
+    /// (K, 4, 4) X after each iteration, or None for closed-form methods.
+    fn trace<'py>(&self, py: Python<'py>) -> Option<Bound<'py, numpy::PyArray3<f64>>> {
+        self.cal.method.is_iterative().then(|| {
+            let ms: Vec<Matrix4<f64>> = self.cal.solution.trace.iter().map(|t| t.to_homogeneous()).collect();
+            convert::matrices_to_py(py, &ms)
+        })
+    }
+
+    /// Singular values of the Daniilidis system T for these motions, largest first (8,).
+    fn singular_values<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        convert::vector_to_py(py, handeye::solvers::daniilidis::singular_values(&self.cal.motions))
+    }
+
+    /// (rotating motions, axis spread in degrees, dominant axis (x, y, z)).
+    fn observability(&self) -> (usize, f64, (f64, f64, f64)) {
+        let o = &self.cal.observability;
+        let a = o.dominant_axis();
+        (o.rotating_motions, o.axis_spread.to_degrees(), (a.x, a.y, a.z))
+    }
 }
 
 /// Calibrates from absolute poses; see `handeye.calibrate` for the documented interface.
@@ -97,7 +122,7 @@ fn calibrate<'py>(
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
-) -> PyResult<Bound<'py, PyTuple>> {
+) -> PyResult<CoreCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
         let opts = options(method, pairs, x0.as_ref(), max_iterations, tolerance, rotation_tolerance, keep_trace)?;
@@ -107,8 +132,7 @@ fn calibrate<'py>(
     })();
     let (setup, opts, robot, camera) = prepared.map_err(|e| errors::to_py(py, e))?;
     let result = py.detach(|| handeye::calibrate(&robot, &camera, setup, &opts));
-    let cal = result.map_err(|e| errors::to_py(py, e))?;
-    result_tuple(py, &cal)
+    Ok(CoreCalibration { cal: result.map_err(|e| errors::to_py(py, e))? })
 }
 
 /// Solves `A X = X B` from relative motions; see `handeye.solve_axxb`.
@@ -125,15 +149,14 @@ fn solve_axxb<'py>(
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
-) -> PyResult<Bound<'py, PyTuple>> {
+) -> PyResult<CoreCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let opts = options(method, "all", x0.as_ref(), max_iterations, tolerance, rotation_tolerance, keep_trace)?;
         Ok((opts, convert::matrices(&a, "A")?, convert::matrices(&b, "B")?))
     })();
     let (opts, a, b) = prepared.map_err(|e| errors::to_py(py, e))?;
     let result = py.detach(|| handeye::solve_axxb(&a, &b, &opts));
-    let cal = result.map_err(|e| errors::to_py(py, e))?;
-    result_tuple(py, &cal)
+    Ok(CoreCalibration { cal: result.map_err(|e| errors::to_py(py, e))? })
 }
 
 /// `(name, description, iterative)` for every method.
@@ -204,6 +227,7 @@ fn transform_difference(py: Python<'_>, a: PyReadonlyArrayDyn<'_, f64>, b: PyRea
 /// The extension module.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<CoreCalibration>()?;
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(solve_axxb, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;

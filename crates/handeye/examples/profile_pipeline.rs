@@ -40,11 +40,25 @@ fn main() {
     }
     let t = handeye::solvers::daniilidis::system_matrix(&motions);
     let g: nalgebra::SMatrix<f64, 8, 8> = nalgebra::SMatrix::from_fn(|i, j| (t.transpose() * &t)[(i, j)]);
+    let g2 = handeye::solvers::daniilidis::system_gram(&motions);
+    println!("gram check: |G - T^T T| = {:.3e} (|G| = {:.3e})", (g - g2).norm(), g.norm());
     time("eigen8x8", || {
         std::hint::black_box(nalgebra::SymmetricEigen::new(std::hint::black_box(g)));
     });
     time("svd8x8", || {
         std::hint::black_box(nalgebra::SVD::new(std::hint::black_box(g), false, true));
+    });
+    time("dq x90", || {
+        for m in &motions {
+            std::hint::black_box(handeye::geometry::DualQuat::from_isometry(std::hint::black_box(&m.a)));
+            std::hint::black_box(handeye::geometry::DualQuat::from_isometry(std::hint::black_box(&m.b)));
+        }
+    });
+    time("gram", || {
+        std::hint::black_box(handeye::solvers::daniilidis::system_gram(std::hint::black_box(&motions)));
+    });
+    time("chol8", || {
+        std::hint::black_box(std::hint::black_box(g2 + nalgebra::SMatrix::<f64, 8, 8>::identity() * 1e-11).cholesky());
     });
     time("residuals", || {
         std::hint::black_box(motion_residuals(&motions, &rig.x));

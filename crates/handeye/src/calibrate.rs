@@ -45,32 +45,34 @@ pub struct Calibration {
     pub setup: Option<Setup>,
     /// The method used.
     pub method: Method,
-    /// The solver's own output (iterations, trace, singular values).
+    /// The solver's own output (iterations, trace).
     pub solution: Solution,
-    /// `(from, to)` pose indices of each motion used.
-    pub motion_pairs: Vec<(usize, usize)>,
-    /// Per-motion residuals of `A X = X B`.
-    pub residuals: Residuals,
+    /// The motions used, in order.
+    pub motions: Vec<Motion>,
     /// Rotation-axis coverage of the motions.
     pub observability: Observability,
 }
 
-fn run(motions: &[Motion], setup: Option<Setup>, options: &CalibrateOptions) -> Result<Calibration> {
-    let observability = check_observability(motions, &options.observability)?;
-    let solution = solve(options.method, motions, &options.solve)?;
+impl Calibration {
+    /// Per-motion residuals of `A X = X B` (computed on request: most callers only want X).
+    pub fn residuals(&self) -> Residuals {
+        motion_residuals(&self.motions, &self.x)
+    }
+
+    /// `(from, to)` pose indices of each motion used.
+    pub fn motion_pairs(&self) -> Vec<(usize, usize)> {
+        self.motions.iter().map(|m| (m.from, m.to)).collect()
+    }
+}
+
+fn run(motions: Vec<Motion>, setup: Option<Setup>, options: &CalibrateOptions) -> Result<Calibration> {
+    let observability = check_observability(&motions, &options.observability)?;
+    let solution = solve(options.method, &motions, &options.solve)?;
     let x = solution.x;
     if !x.to_homogeneous().iter().all(|v| v.is_finite()) {
         return Err(Error::DegenerateMotion { reason: "the solver produced a non-finite X".into() });
     }
-    Ok(Calibration {
-        x,
-        setup,
-        method: options.method,
-        residuals: motion_residuals(motions, &x),
-        motion_pairs: motions.iter().map(|m| (m.from, m.to)).collect(),
-        solution,
-        observability,
-    })
+    Ok(Calibration { x, setup, method: options.method, solution, motions, observability })
 }
 
 fn check_warm_start(options: &CalibrateOptions) -> Result<()> {
@@ -109,7 +111,7 @@ pub fn calibrate(
         });
     }
     let motions = motions_from_poses(&robot, &camera, setup, options.pairs)?;
-    run(&motions, Some(setup), options)
+    run(motions, Some(setup), options)
 }
 
 /// Solves `A X = X B` from relative motions given directly (4x4 row-major, metres).
@@ -125,5 +127,5 @@ pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOpt
     let a = poses_from_matrices(a, "A", options.rotation_tolerance)?;
     let b = poses_from_matrices(b, "B", options.rotation_tolerance)?;
     let motions = motions_from_pairs(&a, &b)?;
-    run(&motions, None, options)
+    run(motions, None, options)
 }

@@ -29,8 +29,15 @@ pub struct Observability {
     /// Spread of the rotation axes: `2 atan(sqrt(e2 / e1))` of the axis scatter matrix (radians);
     /// for two equally weighted axes it is exactly the angle between them.
     pub axis_spread: f64,
-    /// Unit direction of the dominant rotation axis, in the camera frame.
-    pub dominant_axis: Vector3<f64>,
+    /// The axis scatter matrix `sum v v^T` over rotating motions (camera frame).
+    pub scatter: Matrix3<f64>,
+}
+
+impl Observability {
+    /// Unit direction of the dominant rotation axis, in the camera frame (sign arbitrary).
+    pub fn dominant_axis(&self) -> Vector3<f64> {
+        dominant_eigenvector(&self.scatter)
+    }
 }
 
 /// Measures the rotation-axis coverage of the camera motions `B`.
@@ -48,14 +55,34 @@ pub fn assess_observability(motions: &[Motion], options: &ObservabilityOptions) 
             scatter += v * v.transpose();
         }
     }
-    let eig = SymmetricEigen::new(scatter);
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
-    let e1 = eig.eigenvalues[order[0]].max(0.0);
-    let e2 = eig.eigenvalues[order[1]].max(0.0);
-    let axis_spread = if e1 > 0.0 { 2.0 * (e2 / e1).sqrt().atan() } else { 0.0 };
-    let dominant_axis = eig.eigenvectors.column(order[0]).into_owned();
-    Observability { rotating_motions: rotating, axis_spread, dominant_axis }
+    let [e1, e2, _] = symmetric3_eigenvalues(&scatter);
+    let axis_spread = if e1 > 0.0 { 2.0 * (e2.max(0.0) / e1).sqrt().atan() } else { 0.0 };
+    Observability { rotating_motions: rotating, axis_spread, scatter }
+}
+
+/// Eigenvalues of a symmetric 3x3 matrix, largest first, in closed form (Smith 1961,
+/// "Eigenvalues of a symmetric 3 x 3 matrix", CACM 4(4)).
+fn symmetric3_eigenvalues(m: &Matrix3<f64>) -> [f64; 3] {
+    let p1 = m[(0, 1)].powi(2) + m[(0, 2)].powi(2) + m[(1, 2)].powi(2);
+    let q = m.trace() / 3.0;
+    let p2 = (m[(0, 0)] - q).powi(2) + (m[(1, 1)] - q).powi(2) + (m[(2, 2)] - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    if !(p > 1e-300) {
+        return [q, q, q];
+    }
+    let b = (m - Matrix3::identity() * q) / p;
+    let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    let e1 = q + 2.0 * p * phi.cos();
+    let e3 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    [e1, 3.0 * q - e1 - e3, e3]
+}
+
+/// Unit eigenvector of the largest eigenvalue (only wanted for messages and reports).
+fn dominant_eigenvector(m: &Matrix3<f64>) -> Vector3<f64> {
+    let eig = SymmetricEigen::new(*m);
+    let top = (0..3).max_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).unwrap_or(0);
+    eig.eigenvectors.column(top).into_owned()
 }
 
 /// Fails with [`Error::InsufficientData`] or [`Error::DegenerateMotion`] when the motions cannot
@@ -82,7 +109,7 @@ pub fn check_observability(motions: &[Motion], options: &ObservabilityOptions) -
         });
     }
     if obs.axis_spread < options.min_axis_spread {
-        let a = obs.dominant_axis;
+        let a = obs.dominant_axis();
         return Err(Error::DegenerateMotion {
             reason: format!(
                 "all rotation axes are parallel to ({:.3}, {:.3}, {:.3}) in the camera frame, within {:.3} deg \

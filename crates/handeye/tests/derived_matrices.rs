@@ -7,7 +7,7 @@ mod common;
 use handeye::geometry::DualQuat;
 use handeye::motion::motions_from_poses;
 use handeye::sim::exact_rig;
-use handeye::solvers::daniilidis::{motion_block, system_matrix};
+use handeye::solvers::daniilidis::{motion_block, singular_values, system_gram, system_matrix};
 use handeye::solvers::zhang::{h_blocks, Normal};
 use handeye::{Motion, PairSelection, Setup};
 use nalgebra::{DMatrix, Matrix4, Vector4};
@@ -148,5 +148,34 @@ proptest! {
         let s = t.clone().svd(false, false).singular_values;
         prop_assert!(s[5] > 1e-3 * s[0], "s6 = {} (s1 = {})", s[5], s[0]);
         prop_assert!(s[6] < 1e-10 * s[0] && s[7] < 1e-10 * s[0], "s7 = {}, s8 = {}", s[6], s[7]);
+    }
+
+    /// system_gram(motions) = T^T T of system_matrix(motions), on exact and noisy data.
+    #[test]
+    fn daniilidis_gram_is_t_transpose_t(seed in any::<u64>(), n in 3usize..=10, noisy in any::<bool>()) {
+        let rig = exact_rig(seed, n, Setup::EyeToHand);
+        let rig = if noisy { common::with_camera_noise(&rig, seed ^ 7, 1e-2, 1e-2) } else { rig };
+        let motions = motions_from_poses(&rig.base_t_flange, &rig.camera_t_target, rig.setup, PairSelection::All).unwrap();
+        let t = system_matrix(&motions);
+        let explicit = t.transpose() * &t;
+        let gram = system_gram(&motions);
+        let diff = (DMatrix::from_column_slice(8, 8, gram.as_slice()) - &explicit).norm();
+        prop_assert!(diff < 1e-12 * explicit.norm(), "|G - T^T T| = {diff:e}");
+    }
+
+    /// singular_values(motions) are T's singular values (nalgebra SVD), largest first.
+    #[test]
+    fn daniilidis_singular_values_match_svd(seed in any::<u64>(), n in 3usize..=10) {
+        let rig = common::with_camera_noise(&exact_rig(seed, n, Setup::EyeInHand), seed ^ 3, 1e-3, 1e-3);
+        let motions = motions_from_poses(&rig.base_t_flange, &rig.camera_t_target, rig.setup, PairSelection::All).unwrap();
+        let s = singular_values(&motions);
+        let svd = system_matrix(&motions).svd(false, false).singular_values;
+        prop_assert_eq!(s.len(), 8);
+        prop_assert!(s.windows(2).all(|w| w[0] >= w[1]));
+        for k in 0..8 {
+            // through the Gram matrix the small ones are only accurate to sqrt(eps) s_1
+            prop_assert!((s[k] - svd[k]).abs() < 1e-7 * svd[0], "s{} = {} vs {}", k + 1, s[k], svd[k]);
+        }
+        prop_assert!(s[5] > 1e-3 * s[0] && s[6] > 0.0);
     }
 }

@@ -54,8 +54,9 @@ proptest! {
                     prop_assert!(err <= 1e-9, "{setup} {pairs:?} {method}: |X_est - X| = {err:e}");
                     prop_assert_eq!(cal.method, method);
                     prop_assert_eq!(cal.setup, Some(setup));
-                    prop_assert_eq!(cal.motion_pairs.len(), handeye::motion::pair_indices(n, pairs).len());
-                    prop_assert!(cal.residuals.rotation.iter().chain(&cal.residuals.translation).all(|r| *r < 1e-9));
+                    prop_assert_eq!(cal.motion_pairs(), handeye::motion::pair_indices(n, pairs));
+                    let residuals = cal.residuals();
+                    prop_assert!(residuals.rotation.iter().chain(&residuals.translation).all(|r| *r < 1e-9));
                 }
             }
         }
@@ -82,11 +83,11 @@ proptest! {
 proptest! {
     #![proptest_config(common::config(32))]
 
-    /// Motions rotating by 179.9 deg, 180 deg - 1e-9 and exactly 180 deg (scalar parts ~ 0, so
-    /// the scalar-sign rule is decided by rounding): every method still recovers X exactly.
+    /// Consecutive motions rotating by 179.9 deg or 180 deg - 1e-9 (scalar parts 8.7e-4 and
+    /// 5e-10, still above rounding): every method recovers X exactly.
     #[test]
-    fn exact_recovery_near_half_turn(seed in any::<u64>(), n in 4usize..=12, which in 0usize..3) {
-        let angle = [179.9f64.to_radians(), PI - 1e-9, PI][which];
+    fn exact_recovery_near_half_turn(seed in any::<u64>(), n in 4usize..=12, which in 0usize..2) {
+        let angle = [179.9f64.to_radians(), PI - 1e-9][which];
         for setup in common::SETUPS {
             let rig = common::half_turn_rig(seed, n, setup, angle);
             // the construction really produces half turns
@@ -101,6 +102,53 @@ proptest! {
             }
         }
     }
+}
+
+/// Runs every method, setup and pair selection on `rig_for(seed, setup)` for seeds 0..10 and
+/// lists the runs that returned Ok with an X farther than `max_rotation_deg` from the truth.
+fn wrong_but_ok(rig_for: impl Fn(u64, Setup) -> Rig, max_rotation_deg: f64, max_frobenius: f64) -> Vec<String> {
+    let mut wrong = Vec::new();
+    for seed in 0..10 {
+        for setup in common::SETUPS {
+            let rig = rig_for(seed, setup);
+            for pairs in PAIRS {
+                for method in Method::ALL {
+                    let opts = options(method, pairs);
+                    // An Err is an acceptable answer; a confident wrong X is not.
+                    if let Ok(cal) = calibrate(&robot_matrices(&rig), &camera_matrices(&rig), setup, &opts) {
+                        let (deg, err) = (rotation_error_deg(&cal.x, &rig.x), frobenius(&cal.x, &rig.x));
+                        if deg > max_rotation_deg || err > max_frobenius {
+                            wrong.push(format!("seed {seed} {setup} {pairs:?} {method}: rotation off by {deg:.1} deg"));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    wrong
+}
+
+// BUG: exact data whose motions include exact 180 deg rotations (scalar parts ~1e-17, so the
+// sign rule of solvers::signed_pairs is decided by rounding) make every method return Ok with
+// X rotated ~180 deg away from the truth (e.g. seed 4, n = 4, eye_in_hand, All, daniilidis and
+// zhang). The single realign_signs pass starts from an estimate computed with mis-signed pairs
+// and does not recover. X is unique here (the non-half-turn pairs fix it).
+#[test]
+fn exact_recovery_with_exact_half_turns() {
+    let wrong = wrong_but_ok(|seed, setup| common::half_turn_rig(seed, 4, setup, PI), 1e-6, 1e-9);
+    assert!(wrong.is_empty(), "{} confident wrong answers:\n{}", wrong.len(), wrong.join("\n"));
+}
+
+// BUG: the same with realistic data: 179.9 deg motions (scalar parts 8.7e-4) and 2 mrad / 2 mm
+// camera noise, where noise decides the scalar-part signs; the solvers return Ok with X off by
+// up to ~180 deg instead of ~0.1 deg (e.g. seed 1, n = 8, eye_in_hand, Consecutive, daniilidis).
+#[test]
+fn noisy_recovery_near_half_turn() {
+    let rig_for = |seed: u64, setup| {
+        common::with_camera_noise(&common::half_turn_rig(seed, 8, setup, 179.9f64.to_radians()), seed + 7, 0.002, 0.002)
+    };
+    let wrong = wrong_but_ok(rig_for, 2.0, f64::INFINITY);
+    assert!(wrong.is_empty(), "{} confident wrong answers:\n{}", wrong.len(), wrong.join("\n"));
 }
 
 // ---------------------------------------------------------------- iteration vs closed form
@@ -166,6 +214,24 @@ fn zhang_warm_start_needs_no_more_iterations() {
 }
 
 #[test]
+fn zhang_warm_start_at_exact_solution_converges_at_once() {
+    // On exact data the true rotation is the fixed point: a warm start there stops after one
+    // iteration, while the default start needs several.
+    for seed in 0..10 {
+        let rig = exact_rig(seed, 8, Setup::EyeInHand);
+        let cold = run(&rig, &options(Method::Zhang, PairSelection::All));
+        let warm_options = CalibrateOptions {
+            solve: SolveOptions { initial_rotation: Some(rig.x.rotation), ..SolveOptions::default() },
+            ..options(Method::Zhang, PairSelection::All)
+        };
+        let warm = run(&rig, &warm_options);
+        assert_eq!(warm.solution.iterations, Some(1), "seed {seed}");
+        assert!(cold.solution.iterations.unwrap() > 1, "seed {seed}: the default start was already the answer");
+        assert!(frobenius(&warm.x, &rig.x) <= 1e-9);
+    }
+}
+
+#[test]
 fn daniilidis_and_zhang_agree_on_noisy_data() {
     // Different costs, same data: both within a few mm / 0.5 deg of the truth and of each other.
     for seed in 0..20 {
@@ -179,8 +245,6 @@ fn daniilidis_and_zhang_agree_on_noisy_data() {
             }
             assert!(rotation_error_deg(&d.x, &z.x) < 0.5);
             assert!(translation_error_mm(&d.x, &z.x) < 5.0);
-            assert_eq!(d.solution.singular_values.len(), 8);
-            assert!(d.solution.singular_values.windows(2).all(|w| w[0] >= w[1]));
         }
     }
 }

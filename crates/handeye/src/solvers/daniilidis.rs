@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::geometry::quat::skew;
 use crate::geometry::DualQuat;
 use crate::motion::Motion;
-use nalgebra::{DMatrix, Matrix2, Matrix4, SMatrix, SVector, SymmetricEigen};
+use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix4, SMatrix, SVector, SymmetricEigen, Vector3};
 
 /// The method; stateless.
 #[derive(Debug, Clone, Copy, Default)]
@@ -52,25 +52,115 @@ pub fn system_matrix(motions: &[Motion]) -> DMatrix<f64> {
     t
 }
 
-/// `T^T T`, accumulated block-wise without forming T: per motion
-/// `[[P^T P + Q^T Q, Q^T P], [P^T Q, P^T P]]`. Its null space is T's.
+/// `T^T T`, accumulated without forming T. Per motion the block's Gram matrix is
+/// `[[P^T P + Q^T Q, Q^T P], [P^T Q, P^T P]]`, and with `P = [d, [s]x]`, `Q = [d', [s']x]`:
+/// `P^T P = [[d.d, (d x s)^T], [d x s, |s|^2 I - s s^T]]`,
+/// `Q^T P = [[d'.d, (d' x s)^T], [d x s', (s'.s) I - s s'^T]]`,
+/// so only dot, cross and outer products of 3-vectors are summed (about 60 flops a motion).
 fn gram(pairs: &[(DualQuat, DualQuat)]) -> SMatrix<f64, 8, 8> {
-    let mut top_left = Matrix4::zeros();
-    let mut top_right = Matrix4::zeros();
-    let mut bottom_right = Matrix4::zeros();
-    for (a, b) in pairs {
-        let (p, q) = blocks(a, b);
-        let ptp = p.tr_mul(&p);
-        top_left += ptp + q.tr_mul(&q);
-        top_right += q.tr_mul(&p);
-        bottom_right += ptp;
+    #[derive(Default)]
+    struct Sums {
+        dd: f64,
+        dxs: Vector3<f64>,
+        ss_norm: f64,
+        ss: Matrix3<f64>,
     }
+    let mut real = Sums::default();
+    let mut dual = Sums::default();
+    let (mut dpd, mut dpxs, mut dxsp, mut sps) = (0.0, Vector3::zeros(), Vector3::zeros(), 0.0);
+    let mut s_sp = Matrix3::zeros();
+    for (a, b) in pairs {
+        let (av, bv) = (a.real.imag(), b.real.imag());
+        let (adv, bdv) = (a.dual.imag(), b.dual.imag());
+        let (d, s) = (av - bv, av + bv);
+        let (dp, sp) = (adv - bdv, adv + bdv);
+        for (acc, d, s) in [(&mut real, &d, &s), (&mut dual, &dp, &sp)] {
+            acc.dd += d.dot(d);
+            acc.dxs += d.cross(s);
+            acc.ss_norm += s.dot(s);
+            acc.ss += s * s.transpose();
+        }
+        dpd += dp.dot(&d);
+        dpxs += dp.cross(&s);
+        dxsp += d.cross(&sp);
+        sps += sp.dot(&s);
+        s_sp += s * sp.transpose();
+    }
+    let sym = |acc: &Sums| {
+        let mut m = Matrix4::zeros();
+        m[(0, 0)] = acc.dd;
+        m.fixed_view_mut::<3, 1>(1, 0).copy_from(&acc.dxs);
+        m.fixed_view_mut::<1, 3>(0, 1).copy_from(&acc.dxs.transpose());
+        m.fixed_view_mut::<3, 3>(1, 1).copy_from(&(Matrix3::identity() * acc.ss_norm - acc.ss));
+        m
+    };
+    let ptp = sym(&real);
+    let qtq = sym(&dual);
+    let mut qtp = Matrix4::zeros();
+    qtp[(0, 0)] = dpd;
+    qtp.fixed_view_mut::<1, 3>(0, 1).copy_from(&dpxs.transpose());
+    qtp.fixed_view_mut::<3, 1>(1, 0).copy_from(&dxsp);
+    qtp.fixed_view_mut::<3, 3>(1, 1).copy_from(&(Matrix3::identity() * sps - s_sp));
     let mut g = SMatrix::<f64, 8, 8>::zeros();
-    g.fixed_view_mut::<4, 4>(0, 0).copy_from(&top_left);
-    g.fixed_view_mut::<4, 4>(0, 4).copy_from(&top_right);
-    g.fixed_view_mut::<4, 4>(4, 0).copy_from(&top_right.transpose());
-    g.fixed_view_mut::<4, 4>(4, 4).copy_from(&bottom_right);
+    g.fixed_view_mut::<4, 4>(0, 0).copy_from(&(ptp + qtq));
+    g.fixed_view_mut::<4, 4>(0, 4).copy_from(&qtp);
+    g.fixed_view_mut::<4, 4>(4, 0).copy_from(&qtp.transpose());
+    g.fixed_view_mut::<4, 4>(4, 4).copy_from(&ptp);
     g
+}
+
+/// The Gram matrix `T^T T` of [`system_matrix`] (for tests and diagnostics).
+pub fn system_gram(motions: &[Motion]) -> SMatrix<f64, 8, 8> {
+    gram(&signed_pairs(motions))
+}
+
+/// Singular values of T, largest first (`sigma_1 / sigma_6` is seed 001's condition number).
+pub fn singular_values(motions: &[Motion]) -> Vec<f64> {
+    let eig = SymmetricEigen::new(system_gram(motions));
+    let mut v: Vec<f64> = eig.eigenvalues.iter().map(|l| l.max(0.0).sqrt()).collect();
+    v.sort_by(|a, b| b.total_cmp(a));
+    v
+}
+
+/// An orthonormal basis of the two-dimensional eigenspace of the smallest eigenvalues of the
+/// symmetric positive semi-definite `g`, by subspace inverse iteration (Golub and Van Loan,
+/// sec. 8.2). Each step shrinks the error by `(l7 + mu) / (l6 + mu)`, a factor of about
+/// `noise^2` on calibration data, so two or three steps reach rounding; a full eigendecomposition
+/// takes over when the gap is too small for that.
+fn null_space(g: &SMatrix<f64, 8, 8>) -> (SVector<f64, 8>, SVector<f64, 8>) {
+    let scale = g.trace().max(f64::MIN_POSITIVE);
+    let shifted = g + SMatrix::<f64, 8, 8>::identity() * (scale * 1e-13);
+    if let Some(chol) = shifted.cholesky() {
+        // A fixed, generic start: no structure of the problem can make it orthogonal to the answer.
+        let mut y = SMatrix::<f64, 8, 2>::from_column_slice(&[
+            0.61, -0.29, 0.43, 0.17, -0.53, 0.37, -0.11, 0.23, //
+            -0.19, 0.47, 0.31, -0.59, 0.13, 0.41, -0.67, 0.07,
+        ]);
+        orthonormalize(&mut y);
+        for _ in 0..12 {
+            let mut z = chol.solve(&y);
+            orthonormalize(&mut z);
+            let moved = (z - y * (y.transpose() * z)).norm();
+            y = z;
+            if moved < 1e-14 {
+                return (y.column(0).into_owned(), y.column(1).into_owned());
+            }
+        }
+    }
+    let eig = SymmetricEigen::new(*g);
+    let mut order: Vec<usize> = (0..8).collect();
+    order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+    (eig.eigenvectors.column(order[1]).into_owned(), eig.eigenvectors.column(order[0]).into_owned())
+}
+
+/// Gram-Schmidt on the two columns (twice, for orthogonality to rounding).
+fn orthonormalize(y: &mut SMatrix<f64, 8, 2>) {
+    for _ in 0..2 {
+        let c0 = y.column(0).normalize();
+        let c1 = y.column(1) - c0 * c0.dot(&y.column(1));
+        y.set_column(0, &c0);
+        y.set_column(1, &c1.normalize());
+    }
 }
 
 /// Picks `(l1, l2)` with `(l1 u1 + l2 u2) . (l1 v1 + l2 v2) = 0` (Daniilidis eq. 34) and
@@ -110,34 +200,26 @@ fn null_space_combination(v7: &SVector<f64, 8>, v8: &SVector<f64, 8>) -> Option<
     })
 }
 
-/// Solves one sign assignment; returns X's dual quaternion and T's singular values.
-fn solve_signed(pairs: &[(DualQuat, DualQuat)]) -> Result<(DualQuat, Vec<f64>)> {
-    let eig = SymmetricEigen::new(gram(pairs));
-    let mut order: Vec<usize> = (0..8).collect();
-    order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
-    let singular_values: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i].max(0.0).sqrt()).collect();
-    let v7 = eig.eigenvectors.column(order[6]).into_owned();
-    let v8 = eig.eigenvectors.column(order[7]).into_owned();
+/// Solves one sign assignment: X's dual quaternion from the null space of T.
+fn solve_signed(pairs: &[(DualQuat, DualQuat)]) -> Result<DualQuat> {
+    let (v7, v8) = null_space(&gram(pairs));
     let (l1, l2) = null_space_combination(&v7, &v8).ok_or_else(|| Error::DegenerateMotion {
         reason: "the null space of the Daniilidis system holds no unit dual quaternion; \
                  the motions are inconsistent or degenerate"
             .into(),
     })?;
-    let x = v7 * l1 + v8 * l2;
-    Ok((DualQuat::from_vec8_wxyz(&x), singular_values))
+    Ok(DualQuat::from_vec8_wxyz(&(v7 * l1 + v8 * l2)))
 }
 
 impl Solver for Daniilidis {
     fn solve(&self, motions: &[Motion], _options: &SolveOptions) -> Result<Solution> {
         let mut pairs = signed_pairs(motions);
-        let (mut dq, mut singular_values) = solve_signed(&pairs)?;
-        let mut x = to_isometry(&dq)?;
+        let mut x = to_isometry(&solve_signed(&pairs)?)?;
         // Second pass only when the estimate disagrees with a scalar-part sign (rotations near 180 deg).
         if realign_signs(&mut pairs, &x) {
-            (dq, singular_values) = solve_signed(&pairs)?;
-            x = to_isometry(&dq)?;
+            x = to_isometry(&solve_signed(&pairs)?)?;
         }
-        Ok(Solution { x, iterations: None, trace: Vec::new(), singular_values })
+        Ok(Solution { x, iterations: None, trace: Vec::new(), singular_values: Vec::new() })
     }
 }
 

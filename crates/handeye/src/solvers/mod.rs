@@ -140,11 +140,18 @@ pub(crate) fn signed_pairs(motions: &[Motion]) -> Vec<(DualQuat, DualQuat)> {
         .collect()
 }
 
-/// Re-signs each `b` to agree with `x* a x` for the estimate `x`; returns whether any changed.
+/// Below this |scalar part| (rotations above about 151 deg) the scalar sign rule is left to noise.
+const AMBIGUOUS_SCALAR: f64 = 0.25;
+
+/// Re-signs each `b` whose scalar part is ambiguous to agree with `x* a x` for the estimate `x`;
+/// returns whether any changed. Pairs with clear scalar parts keep the scalar rule's sign.
 pub(crate) fn realign_signs(pairs: &mut [(DualQuat, DualQuat)], x: &Isometry3<f64>) -> bool {
     let xq = x.rotation.quaternion();
     let mut changed = false;
     for (a, b) in pairs.iter_mut() {
+        if a.real.w.abs().min(b.real.w.abs()) >= AMBIGUOUS_SCALAR {
+            continue;
+        }
         let predicted = xq.conjugate() * a.real * xq;
         if dot(&predicted, &b.real) < 0.0 {
             *b = b.neg();
