@@ -3,17 +3,13 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import handeye
 import handeye.io
-from rigs import SETUPS, Rig, make_rig
-
-ROOT = Path(__file__).resolve().parent.parent
-MOVEIT_DIR = ROOT / "python" / "handeye" / "data" / "moveit_calibration"
+from rigs import MOVEIT_DIR, SETUPS, Rig, make_rig
 
 
 @pytest.fixture(params=SETUPS)

@@ -13,12 +13,16 @@ Camera poses are computed exactly from that closure; the noisy variant perturbs 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Optional
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 SETUPS = ("eye_in_hand", "eye_to_hand")
+
+#: The bundled MoveIt calibration sample and its reference answer.
+MOVEIT_DIR = Path(__file__).resolve().parent.parent / "python" / "handeye" / "data" / "moveit_calibration"
 
 #: Noise of the noisy variant: rotation (rad) and translation (m) magnitudes per camera pose.
 ROT_NOISE = 0.002
@@ -83,6 +87,12 @@ class Rig:
         return max(
             rotation_angle_deg(self.robot_motion(i, j)[:3, :3]) for i in range(self.n) for j in range(i + 1, self.n)
         )
+
+
+def residual_rms_deg(rig: "Rig", X: np.ndarray, pairs) -> float:
+    """RMS over motions (i, j) of the angle between A_ij X and X B_ij, degrees."""
+    angles = [rotation_error_deg(rig.robot_motion(i, j) @ X, X @ rig.camera_motion(i, j)) for i, j in pairs]
+    return float(np.sqrt(np.mean(np.square(angles))))
 
 
 def cameras_from_closure(setup: str, X: np.ndarray, W: np.ndarray, robot_poses: np.ndarray) -> np.ndarray:

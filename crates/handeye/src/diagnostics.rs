@@ -67,7 +67,7 @@ fn symmetric3_eigenvalues(m: &Matrix3<f64>) -> [f64; 3] {
     let q = m.trace() / 3.0;
     let p2 = (m[(0, 0)] - q).powi(2) + (m[(1, 1)] - q).powi(2) + (m[(2, 2)] - q).powi(2) + 2.0 * p1;
     let p = (p2 / 6.0).sqrt();
-    if !(p > 1e-300) {
+    if p.is_nan() || p <= 1e-300 {
         return [q, q, q];
     }
     let b = (m - Matrix3::identity() * q) / p;

@@ -62,7 +62,11 @@ fn scaled_rotation_is_reported_as_scaled() {
     let mut robot = robot_matrices(&rig);
     let r = robot[2].fixed_view::<3, 3>(0, 0) * 1.1;
     robot[2] = with_rotation(&robot[2], &r);
-    assert_invalid(calibrate_default(&robot, &camera_matrices(&rig)), "robot_poses[2]", &["not orthonormal", "scaled", "1.1"]);
+    assert_invalid(
+        calibrate_default(&robot, &camera_matrices(&rig)),
+        "robot_poses[2]",
+        &["not orthonormal", "scaled", "1.1"],
+    );
 }
 
 #[test]
@@ -84,7 +88,11 @@ fn reflection_is_reported_with_determinant() {
     let mut camera = camera_matrices(&rig);
     let mirrored = camera[4].fixed_view::<3, 3>(0, 0) * Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
     camera[4] = with_rotation(&camera[4], &mirrored);
-    assert_invalid(calibrate_default(&robot_matrices(&rig), &camera), "camera_poses[4]", &["determinant", "reflection"]);
+    assert_invalid(
+        calibrate_default(&robot_matrices(&rig), &camera),
+        "camera_poses[4]",
+        &["determinant", "reflection"],
+    );
 }
 
 #[test]

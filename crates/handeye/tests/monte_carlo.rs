@@ -40,7 +40,9 @@ fn daniilidis_monte_carlo_accuracy() {
         let (rotation, translation) = errors(Method::Daniilidis, setup);
         let (r50, r95) = (quantile(&rotation, 0.5), quantile(&rotation, 0.95));
         let (t50, t95) = (quantile(&translation, 0.5), quantile(&translation, 0.95));
-        println!("{setup}: rotation median {r50:.4} deg p95 {r95:.4} deg; translation median {t50:.3} mm p95 {t95:.3} mm");
+        println!(
+            "{setup}: rotation median {r50:.4} deg p95 {r95:.4} deg; translation median {t50:.3} mm p95 {t95:.3} mm"
+        );
         assert!(r50 < MEDIAN_ROTATION_DEG, "{setup}: median rotation error {r50} deg");
         assert!(r95 < P95_ROTATION_DEG, "{setup}: p95 rotation error {r95} deg");
         assert!(t50 < MEDIAN_TRANSLATION_MM, "{setup}: median translation error {t50} mm");

@@ -104,8 +104,26 @@ proptest! {
     }
 }
 
+#[test]
+fn noisy_half_turns_among_general_motions() {
+    // 179.9 deg consecutive motions with 2 mrad noise (scalar-part signs decided by noise) among
+    // the general motions of PairSelection::All: the re-signing pass of Daniilidis fixes them.
+    for seed in 0..20 {
+        let rig = common::half_turn_rig(seed, 8, Setup::EyeInHand, 179.9f64.to_radians());
+        let rig = common::with_camera_noise(&rig, seed + 7, 0.002, 0.002);
+        let cal = run(&rig, &options(Method::Daniilidis, PairSelection::All));
+        assert!(rotation_error_deg(&cal.x, &rig.x) < 0.5, "seed {seed}: {} deg", rotation_error_deg(&cal.x, &rig.x));
+        assert!(
+            translation_error_mm(&cal.x, &rig.x) < 10.0,
+            "seed {seed}: {} mm",
+            translation_error_mm(&cal.x, &rig.x)
+        );
+    }
+}
+
 /// Runs every method, setup and pair selection on `rig_for(seed, setup)` for seeds 0..10 and
-/// lists the runs that returned Ok with an X farther than `max_rotation_deg` from the truth.
+/// lists the runs that returned Ok with an X more than `max_rotation_deg` (rotation) or
+/// `max_frobenius` (|X_est - X|_F) from the truth.
 fn wrong_but_ok(rig_for: impl Fn(u64, Setup) -> Rig, max_rotation_deg: f64, max_frobenius: f64) -> Vec<String> {
     let mut wrong = Vec::new();
     for seed in 0..10 {
@@ -128,20 +146,17 @@ fn wrong_but_ok(rig_for: impl Fn(u64, Setup) -> Rig, max_rotation_deg: f64, max_
     wrong
 }
 
-// BUG: exact data whose motions include exact 180 deg rotations (scalar parts ~1e-17, so the
-// sign rule of solvers::signed_pairs is decided by rounding) make every method return Ok with
-// X rotated ~180 deg away from the truth (e.g. seed 4, n = 4, eye_in_hand, All, daniilidis and
-// zhang). The single realign_signs pass starts from an estimate computed with mis-signed pairs
-// and does not recover. X is unique here (the non-half-turn pairs fix it).
+// Regression: exact 180 deg motions leave the real scalar parts at ~1e-17, so the real-part sign
+// rule alone is decided by rounding; every method once returned Ok with X 100-180 deg off (e.g.
+// seed 4, n = 4, eye_in_hand, All). The dual scalar parts (translation along the axis) decide.
 #[test]
 fn exact_recovery_with_exact_half_turns() {
     let wrong = wrong_but_ok(|seed, setup| common::half_turn_rig(seed, 4, setup, PI), 1e-6, 1e-9);
     assert!(wrong.is_empty(), "{} confident wrong answers:\n{}", wrong.len(), wrong.join("\n"));
 }
 
-// BUG: the same with realistic data: 179.9 deg motions (scalar parts 8.7e-4) and 2 mrad / 2 mm
-// camera noise, where noise decides the scalar-part signs; the solvers return Ok with X off by
-// up to ~180 deg instead of ~0.1 deg (e.g. seed 1, n = 8, eye_in_hand, Consecutive, daniilidis).
+// Regression: the same with 179.9 deg motions and 2 mrad / 2 mm camera noise, where noise decides
+// the real scalar signs (once off by up to 180 deg, e.g. seed 1, n = 8, eye_in_hand, Consecutive).
 #[test]
 fn noisy_recovery_near_half_turn() {
     let rig_for = |seed: u64, setup| {
@@ -149,6 +164,42 @@ fn noisy_recovery_near_half_turn() {
     };
     let wrong = wrong_but_ok(rig_for, 2.0, f64::INFINITY);
     assert!(wrong.is_empty(), "{} confident wrong answers:\n{}", wrong.len(), wrong.join("\n"));
+}
+
+/// Pure half turns about axes through the flange origin: both scalar parts of every motion vanish
+/// (no rotation angle and no translation along the axis to compare), the fully ambiguous case;
+/// the signs must come from an estimate of X. X = flange_T_camera is still unique.
+#[test]
+fn exact_recovery_with_pure_half_turns() {
+    use handeye::geometry::se3::isometry;
+    use nalgebra::{UnitQuaternion, Vector3};
+    for seed in 0..10u64 {
+        let mut rng = handeye::sim::Rng::new(seed);
+        let x = rng.isometry(0.2);
+        let base_t_target = rng.isometry(0.5);
+        let mut flange = rng.isometry(0.5);
+        let mut robot = vec![flange];
+        for _ in 0..5 {
+            let axis = nalgebra::Unit::new_normalize(rng.normal_vector(1.0));
+            flange *= isometry(UnitQuaternion::from_axis_angle(&axis, PI), Vector3::zeros());
+            robot.push(flange);
+        }
+        let camera: Vec<_> = robot.iter().map(|b| x.inverse() * b.inverse() * base_t_target).collect();
+        let rm: Vec<_> = robot.iter().map(|t| t.to_homogeneous()).collect();
+        let cm: Vec<_> = camera.iter().map(|t| t.to_homogeneous()).collect();
+        for pairs in [PairSelection::Consecutive, PairSelection::All] {
+            for method in Method::ALL {
+                let cal = calibrate(&rm, &cm, Setup::EyeInHand, &options(method, pairs));
+                match cal {
+                    Ok(c) => {
+                        let diff = frobenius(&c.x, &x);
+                        assert!(diff <= 1e-8, "seed {seed} {pairs:?} {method}: |X_est - X| = {diff:e}");
+                    }
+                    Err(e) => panic!("seed {seed} {pairs:?} {method}: unexpected error {e}"),
+                }
+            }
+        }
+    }
 }
 
 // ---------------------------------------------------------------- iteration vs closed form
@@ -241,7 +292,11 @@ fn daniilidis_and_zhang_agree_on_noisy_data() {
             let z = run(&rig, &options(Method::Zhang, PairSelection::All));
             for (name, x) in [("daniilidis", &d.x), ("zhang", &z.x)] {
                 assert!(rotation_error_deg(x, &rig.x) < 0.5, "seed {seed} {setup} {name}");
-                assert!(translation_error_mm(x, &rig.x) < 5.0, "seed {seed} {setup} {name}: {} mm", translation_error_mm(x, &rig.x));
+                assert!(
+                    translation_error_mm(x, &rig.x) < 5.0,
+                    "seed {seed} {setup} {name}: {} mm",
+                    translation_error_mm(x, &rig.x)
+                );
             }
             assert!(rotation_error_deg(&d.x, &z.x) < 0.5);
             assert!(translation_error_mm(&d.x, &z.x) < 5.0);

@@ -39,7 +39,7 @@ impl DualQuat {
     /// `q_r . q_d = 0`. (The printed eq. (34) scales `q_d` by `1/|q_d|` times itself, a typo.)
     pub fn normalized(&self) -> Option<Self> {
         let n = self.real.norm();
-        if !(n > 1e-300) || !n.is_finite() {
+        if !n.is_finite() || n <= 1e-300 {
             return None;
         }
         let real = self.real / n;

@@ -6,7 +6,7 @@
 //! rotation axes differ, so its null space is two-dimensional, spanned by `v7, v8`; the unit
 //! dual-quaternion constraints `|q_r| = 1`, `q_r . q_d = 0` fix `x = l1 v7 + l2 v8` (eqs. 34-35).
 
-use super::{realign_signs, signed_pairs, Solution, SolveOptions, Solver};
+use super::{signed_pairs, solve_with_signs, Solution, SolveOptions, Solver};
 use crate::error::{Error, Result};
 use crate::geometry::quat::skew;
 use crate::geometry::DualQuat;
@@ -213,13 +213,8 @@ fn solve_signed(pairs: &[(DualQuat, DualQuat)]) -> Result<DualQuat> {
 
 impl Solver for Daniilidis {
     fn solve(&self, motions: &[Motion], _options: &SolveOptions) -> Result<Solution> {
-        let mut pairs = signed_pairs(motions);
-        let mut x = to_isometry(&solve_signed(&pairs)?)?;
-        // Second pass only when the estimate disagrees with a scalar-part sign (rotations near 180 deg).
-        if realign_signs(&mut pairs, &x) {
-            x = to_isometry(&solve_signed(&pairs)?)?;
-        }
-        Ok(Solution { x, iterations: None, trace: Vec::new(), singular_values: Vec::new() })
+        let dq = solve_with_signs(motions, solve_signed, |dq: &DualQuat| to_isometry(dq))?;
+        Ok(Solution { x: to_isometry(&dq)?, iterations: None, trace: Vec::new() })
     }
 }
 

@@ -18,7 +18,7 @@
 //! is truncated to rank 3, which keeps `x_d` orthogonal to the null direction, as the unit
 //! constraint `x_r . x_d = 0` requires, and equals the plain one on exact data.
 
-use super::{realign_signs, signed_pairs, Solution, SolveOptions, Solver};
+use super::{solve_with_signs, Solution, SolveOptions, Solver};
 use crate::error::{Error, Result};
 use crate::geometry::quat::{from_vec4_wxyz, left_matrix_wxyz, right_matrix_wxyz, vec4_wxyz};
 use crate::geometry::DualQuat;
@@ -80,7 +80,8 @@ impl Normal {
         let mut order = [0usize, 1, 2, 3];
         order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
         let largest = eig.eigenvalues[order[0]];
-        if !(eig.eigenvalues[order[2]] > largest * 1e-14) {
+        let third = eig.eigenvalues[order[2]];
+        if third.is_nan() || third <= largest * 1e-14 {
             return Err(degenerate());
         }
         let mut g_r_pinv = Matrix4::zeros();
@@ -194,13 +195,8 @@ impl Solver for Zhang {
                 iterate(&normal, options)
             }
         };
-        let mut pairs = signed_pairs(motions);
-        let mut estimate = run(&pairs)?;
-        let mut x = estimate.dq.to_isometry().ok_or_else(no_estimate)?;
-        if realign_signs(&mut pairs, &x) {
-            estimate = run(&pairs)?;
-            x = estimate.dq.to_isometry().ok_or_else(no_estimate)?;
-        }
-        Ok(Solution { x, iterations: estimate.iterations, trace: estimate.trace, singular_values: Vec::new() })
+        let estimate = solve_with_signs(motions, run, |e: &Estimate| e.dq.to_isometry().ok_or_else(no_estimate))?;
+        let x = estimate.dq.to_isometry().ok_or_else(no_estimate)?;
+        Ok(Solution { x, iterations: estimate.iterations, trace: estimate.trace })
     }
 }

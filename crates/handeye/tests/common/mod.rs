@@ -6,7 +6,7 @@ use handeye::geometry::quat::angle_between;
 use handeye::geometry::se3::isometry;
 use handeye::sim::{perturb, Rig, Rng};
 use handeye::Setup;
-use nalgebra::{Isometry3, Matrix4, UnitQuaternion, Unit, Vector3};
+use nalgebra::{Isometry3, Matrix4, Unit, UnitQuaternion, Vector3};
 use proptest::test_runner::{Config, RngSeed};
 
 /// A deterministic proptest configuration: fixed seed, no failure files.
@@ -110,7 +110,8 @@ pub fn pure_translation_rig(seed: u64, n: usize, setup: Setup) -> Rig {
 /// `rig` with every camera pose perturbed by `handeye::sim::perturb`.
 pub fn with_camera_noise(rig: &Rig, seed: u64, rotation_sigma: f64, translation_sigma: f64) -> Rig {
     let mut rng = Rng::new(seed);
-    let camera_t_target = rig.camera_t_target.iter().map(|t| perturb(t, &mut rng, rotation_sigma, translation_sigma)).collect();
+    let camera_t_target =
+        rig.camera_t_target.iter().map(|t| perturb(t, &mut rng, rotation_sigma, translation_sigma)).collect();
     Rig { camera_t_target, ..rig.clone() }
 }
 

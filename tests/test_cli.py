@@ -1,0 +1,215 @@
+"""The `handeye` command, end to end: the installed console script and `python -m handeye`."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import handeye
+from rigs import frobenius, make_rig
+from posefiles import shuffled_columns, write_csv, write_json
+
+
+def console_script() -> str:
+    found = shutil.which("handeye")
+    if found is None:
+        candidate = Path(sys.executable).parent / "handeye"
+        assert candidate.exists(), "the handeye console script is not installed next to the interpreter"
+        found = str(candidate)
+    return found
+
+
+ENTRY_POINTS = {
+    "module": lambda: [sys.executable, "-m", "handeye"],
+    "script": lambda: [console_script()],
+}
+
+
+def run(args, entry="module", cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(ENTRY_POINTS[entry]() + [str(a) for a in args], capture_output=True, text=True,
+                          timeout=120, cwd=cwd)
+
+
+@pytest.fixture(params=sorted(ENTRY_POINTS))
+def entry(request):
+    return request.param
+
+
+def assert_clean_failure(proc, code=1):
+    assert proc.returncode == code, (proc.returncode, proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    assert "Traceback" not in proc.stdout
+
+
+def test_console_script_is_the_installed_command():
+    path = Path(console_script())
+    assert path.exists()
+    assert path.parent == Path(sys.executable).parent or shutil.which("handeye") == str(path)
+
+
+def test_example(entry, tmp_path):
+    proc = run(["calibrate", "--example"], entry, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "within" in proc.stdout
+    assert "OUTSIDE" not in proc.stdout
+    assert "base_T_camera" in proc.stdout
+    assert "Traceback" not in proc.stderr
+
+
+def test_example_json(entry, moveit_reference, tmp_path):
+    proc = run(["calibrate", "--example", "--format", "json"], entry, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)  # exactly one JSON document on stdout
+    assert isinstance(out, dict)
+    X = np.array(out["X"], dtype=float)
+    assert X.shape == (4, 4)
+    assert len(out["X"]) == 4 and all(len(row) == 4 for row in out["X"])
+    rot, trans = handeye.transform_difference(X, moveit_reference["X"])
+    assert rot < 0.5 and trans < 2.0
+    assert out["setup"] == "eye_to_hand"
+    assert out["method"] == "daniilidis"
+    assert out["n_poses"] == 50 and out["n_motions"] == 1225
+    assert out["reference"]["rotation_deg"] == pytest.approx(rot, abs=1e-9)
+    assert out["reference"]["translation_mm"] == pytest.approx(trans, abs=1e-9)
+    # The output is a Calibration document.
+    cal = handeye.Calibration.from_dict(out)
+    assert np.array_equal(cal.X, X)
+
+
+def test_example_json_compact(tmp_path):
+    proc = run(["calibrate", "--example", "--format", "json", "--compact"], cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert len(proc.stdout.strip().splitlines()) == 1
+    assert np.array(json.loads(proc.stdout)["X"]).shape == (4, 4)
+
+
+@pytest.mark.parametrize("kind", ["json", "csv"])
+@pytest.mark.parametrize("setup", ["eye_in_hand", "eye_to_hand"])
+def test_calibrate_file_zhang_consecutive(tmp_path, entry, kind, setup):
+    rig = make_rig(31, 7, setup)
+    path = tmp_path / f"poses.{kind}"
+    if kind == "json":
+        write_json(path, rig, "mm")
+    else:
+        write_csv(path, rig, columns=shuffled_columns())
+    proc = run(["calibrate", path, "--method", "zhang", "--pairs", "consecutive", "--format", "json"], entry,
+               cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["method"] == "zhang"
+    assert out["setup"] == setup
+    assert out["n_poses"] == 7
+    assert out["n_motions"] == 6
+    assert out["motion_pairs"] == [[i, i + 1] for i in range(6)]
+    assert isinstance(out["iterations"], int)
+    assert out["source"] == str(path)
+    assert frobenius(np.array(out["X"]), rig.X) < 1e-9
+
+
+@pytest.mark.parametrize("kind", ["json", "csv"])
+def test_calibrate_file_text_output(tmp_path, kind):
+    rig = make_rig(32, 6, "eye_in_hand")
+    path = tmp_path / f"poses.{kind}"
+    (write_json if kind == "json" else write_csv)(path, rig)
+    proc = run(["calibrate", path, "--method", "zhang", "--pairs", "consecutive"], cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "flange_T_camera" in proc.stdout
+    assert "zhang" in proc.stdout
+    assert "5 motions" in proc.stdout
+    t = rig.X[:3, 3] * 1000
+    assert f"x {t[0]:+.3f}" in proc.stdout
+
+
+def test_setup_option_overrides_the_file(tmp_path):
+    rig = make_rig(33, 6, "eye_to_hand")
+    path = write_json(tmp_path / "p.json", rig, setup=False)
+    proc = run(["calibrate", path, "--setup", "eye_to_hand", "--format", "json"], cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert frobenius(np.array(json.loads(proc.stdout)["X"]), rig.X) < 1e-9
+
+
+def test_file_without_setup_needs_the_option(tmp_path, entry):
+    rig = make_rig(34, 6, "eye_in_hand")
+    path = write_json(tmp_path / "nosetup.json", rig, setup=False)
+    proc = run(["calibrate", path], entry, cwd=tmp_path)
+    assert proc.returncode != 0
+    assert "--setup" in proc.stderr
+    assert "nosetup.json" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_csv_without_units_needs_the_option(tmp_path):
+    rig = make_rig(35, 6, "eye_in_hand")
+    path = write_csv(tmp_path / "nounits.csv", rig)
+    path.write_text("\n".join(ln for ln in path.read_text().splitlines() if not ln.startswith("# units")) + "\n")
+    proc = run(["calibrate", path], cwd=tmp_path)
+    assert_clean_failure(proc)
+    assert "units" in proc.stderr
+    ok = run(["calibrate", path, "--units", "m", "--format", "json"], cwd=tmp_path)
+    assert ok.returncode == 0, ok.stderr
+    assert frobenius(np.array(json.loads(ok.stdout)["X"]), rig.X) < 1e-9
+
+
+@pytest.mark.parametrize("content, name", [
+    ('{"units": "m", "robot_poses": [', "broken.json"),
+    ('{"units": "m", "robot_poses": [[[1, 0, 0, 0]]], "camera_poses": []}', "shape.json"),
+    ("# units: m\nrobot_x,robot_y\n1,2\n", "columns.csv"),
+])
+def test_malformed_file(tmp_path, entry, content, name):
+    path = tmp_path / name
+    path.write_text(content)
+    proc = run(["calibrate", path, "--setup", "eye_in_hand"], entry, cwd=tmp_path)
+    assert_clean_failure(proc, 1)
+    assert proc.stderr.startswith("handeye: error:")
+    assert str(path) in proc.stderr
+    assert proc.stdout == ""
+
+
+def test_degenerate_data_is_a_clean_error(tmp_path):
+    rig = make_rig(36, 2, "eye_in_hand")
+    path = write_json(tmp_path / "two.json", rig)
+    proc = run(["calibrate", path], cwd=tmp_path)
+    assert_clean_failure(proc, 1)
+    assert proc.stderr.startswith("handeye: error:")
+    assert "3" in proc.stderr
+
+
+def test_missing_file_is_a_clean_error(tmp_path):
+    proc = run(["calibrate", tmp_path / "absent.json", "--setup", "eye_in_hand"], cwd=tmp_path)
+    assert_clean_failure(proc, 1)
+    assert "absent.json" in proc.stderr
+
+
+def test_no_file_and_no_example(tmp_path):
+    proc = run(["calibrate"], cwd=tmp_path)
+    assert proc.returncode != 0
+    assert "Traceback" not in proc.stderr
+    assert "--example" in proc.stderr
+
+
+def test_methods(entry, tmp_path):
+    proc = run(["methods"], entry, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    for name in handeye.METHODS:
+        assert name in proc.stdout
+    names = [line.split()[0] for line in proc.stdout.splitlines() if line.strip()]
+    assert names == list(handeye.METHODS)
+
+
+def test_unknown_method_is_refused_by_the_parser(tmp_path):
+    proc = run(["calibrate", "--example", "--method", "tsai"], cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert "daniilidis" in proc.stderr
+
+
+def test_version(tmp_path):
+    proc = run(["--version"], cwd=tmp_path)
+    assert proc.returncode == 0
+    assert handeye.__version__ in proc.stdout
