@@ -57,8 +57,11 @@ pub fn vector_to_py<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f6
 
 /// `(M, 2)` int64 index pairs.
 pub fn pairs_to_py<'py>(py: Python<'py>, pairs: &[(usize, usize)]) -> Bound<'py, PyArray2<i64>> {
-    PyArray2::from_owned_array(py, Array2::from_shape_fn((pairs.len(), 2), |(k, c)| {
-        let v = if c == 0 { pairs[k].0 } else { pairs[k].1 };
-        v as i64
-    }))
+    PyArray2::from_owned_array(
+        py,
+        Array2::from_shape_fn((pairs.len(), 2), |(k, c)| {
+            let v = if c == 0 { pairs[k].0 } else { pairs[k].1 };
+            v as i64
+        }),
+    )
 }

@@ -28,7 +28,11 @@ fn options(
         ..CalibrateOptions::default()
     };
     if !(rotation_tolerance.is_finite() && rotation_tolerance > 0.0) {
-        return Err(Error::invalid(Location::whole("rotation_tolerance"), "must be a positive number", "use e.g. 1e-2"));
+        return Err(Error::invalid(
+            Location::whole("rotation_tolerance"),
+            "must be a positive number",
+            "use e.g. 1e-2",
+        ));
     }
     if !(tolerance.is_finite() && tolerance >= 0.0) {
         return Err(Error::invalid(Location::whole("tolerance"), "must be a non-negative number", "use e.g. 1e-10"));
@@ -168,14 +172,21 @@ fn methods() -> Vec<(&'static str, &'static str, bool)> {
 /// Rotation matrix (3, 3) -> unit quaternion `[w, x, y, z]` (Hamilton), with `w >= 0`.
 #[pyfunction]
 #[pyo3(signature = (rotation, tolerance=1e-2))]
-fn rotation_to_quaternion_wxyz(py: Python<'_>, rotation: PyReadonlyArrayDyn<'_, f64>, tolerance: f64) -> PyResult<[f64; 4]> {
+fn rotation_to_quaternion_wxyz(
+    py: Python<'_>,
+    rotation: PyReadonlyArrayDyn<'_, f64>,
+    tolerance: f64,
+) -> PyResult<[f64; 4]> {
     let view = rotation.as_array();
     if view.shape() != [3, 3] {
-        return Err(errors::to_py(py, Error::ShapeMismatch {
-            location: Location::whole("rotation"),
-            expected: "an array of shape (3, 3)".into(),
-            got: format!("shape {:?}", view.shape()),
-        }));
+        return Err(errors::to_py(
+            py,
+            Error::ShapeMismatch {
+                location: Location::whole("rotation"),
+                expected: "an array of shape (3, 3)".into(),
+                got: format!("shape {:?}", view.shape()),
+            },
+        ));
     }
     let mut m = Matrix4::identity();
     for r in 0..3 {
@@ -202,11 +213,14 @@ fn quaternion_wxyz_to_rotation<'py>(
     let q = nalgebra::Quaternion::new(quaternion[0], quaternion[1], quaternion[2], quaternion[3]);
     let n = q.norm();
     if !n.is_finite() || (n - 1.0).abs() > tolerance {
-        return Err(errors::to_py(py, Error::invalid(
-            Location::whole(argument),
-            format!("quaternion norm is {n:.6}, not 1"),
-            "check the component order (wxyz vs xyzw) and that all four components are given",
-        )));
+        return Err(errors::to_py(
+            py,
+            Error::invalid(
+                Location::whole(argument),
+                format!("quaternion norm is {n:.6}, not 1"),
+                "check the component order (wxyz vs xyzw) and that all four components are given",
+            ),
+        ));
     }
     let r = nalgebra::UnitQuaternion::from_quaternion(q).to_rotation_matrix().into_inner();
     Ok(numpy::PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_fn((3, 3), |(i, j)| r[(i, j)])))
@@ -214,7 +228,11 @@ fn quaternion_wxyz_to_rotation<'py>(
 
 /// Rotation (deg) and translation (mm) difference between two 4x4 rigid transforms.
 #[pyfunction]
-fn transform_difference(py: Python<'_>, a: PyReadonlyArrayDyn<'_, f64>, b: PyReadonlyArrayDyn<'_, f64>) -> PyResult<(f64, f64)> {
+fn transform_difference(
+    py: Python<'_>,
+    a: PyReadonlyArrayDyn<'_, f64>,
+    b: PyReadonlyArrayDyn<'_, f64>,
+) -> PyResult<(f64, f64)> {
     let parse = |arr: &PyReadonlyArrayDyn<'_, f64>, name: &str| -> Result<nalgebra::Isometry3<f64>, Error> {
         pose_from_matrix(&convert::matrix(arr, name)?, Location::whole(name), 1e-2)
     };

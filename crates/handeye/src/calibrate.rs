@@ -3,8 +3,8 @@
 
 use crate::diagnostics::{check_observability, Observability, ObservabilityOptions};
 use crate::error::{Error, Location, Result};
-use crate::motion::{motions_from_pairs, motions_from_poses, poses_from_matrices, Motion, PairSelection, Setup};
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;
+use crate::motion::{motions_from_pairs, motions_from_poses, poses_from_matrices, Motion, PairSelection, Setup};
 use crate::residuals::{motion_residuals, Residuals};
 use crate::solvers::{solve, Method, Solution, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
@@ -78,7 +78,11 @@ fn run(motions: Vec<Motion>, setup: Option<Setup>, options: &CalibrateOptions) -
 fn check_warm_start(options: &CalibrateOptions) -> Result<()> {
     if let Some(q) = options.solve.initial_rotation {
         if !q.coords.iter().all(|v| v.is_finite()) {
-            return Err(Error::invalid(Location::whole("x0"), "contains NaN or infinity", "pass a finite 4x4 rigid transform"));
+            return Err(Error::invalid(
+                Location::whole("x0"),
+                "contains NaN or infinity",
+                "pass a finite 4x4 rigid transform",
+            ));
         }
     }
     Ok(())

@@ -117,26 +117,23 @@ pub fn pose_from_matrix(m: &Matrix4<f64>, location: Location, rotation_tolerance
     if bottom.iter().any(|v| v.abs() > BOTTOM_ROW_TOLERANCE) {
         return Err(Error::invalid(
             location,
-            format!(
-                "last row is [{}, {}, {}, {}], not [0, 0, 0, 1]",
-                m[(3, 0)],
-                m[(3, 1)],
-                m[(3, 2)],
-                m[(3, 3)]
-            ),
+            format!("last row is [{}, {}, {}, {}], not [0, 0, 0, 1]", m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)]),
             "pass 4x4 homogeneous rigid transforms, row-major (translation in the last column); \
              if your matrices are column-major, transpose them",
         ));
     }
     let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
     let t = Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]);
-    let rotation = checked_rotation(&r, rotation_tolerance).map_err(|d| rotation_error(location, d, rotation_tolerance))?;
+    let rotation =
+        checked_rotation(&r, rotation_tolerance).map_err(|d| rotation_error(location, d, rotation_tolerance))?;
     Ok(isometry(rotation, t))
 }
 
 fn rotation_error(location: Location, defect: RotationDefect, tolerance: f64) -> Error {
     match defect {
-        RotationDefect::NotFinite => Error::invalid(location, "rotation contains NaN or infinity", "re-measure this pose"),
+        RotationDefect::NotFinite => {
+            Error::invalid(location, "rotation contains NaN or infinity", "re-measure this pose")
+        }
         RotationDefect::Reflection { det } => Error::invalid(
             location,
             format!("rotation block has determinant {det:.6} <= 0 (a reflection, not a rotation)"),
@@ -158,12 +155,12 @@ fn rotation_error(location: Location, defect: RotationDefect, tolerance: f64) ->
 }
 
 /// Checks every matrix of `poses`, naming `argument` and the index in any error.
-pub fn poses_from_matrices(poses: &[Matrix4<f64>], argument: &str, rotation_tolerance: f64) -> Result<Vec<Isometry3<f64>>> {
-    poses
-        .iter()
-        .enumerate()
-        .map(|(i, m)| pose_from_matrix(m, Location::at(argument, i), rotation_tolerance))
-        .collect()
+pub fn poses_from_matrices(
+    poses: &[Matrix4<f64>],
+    argument: &str,
+    rotation_tolerance: f64,
+) -> Result<Vec<Isometry3<f64>>> {
+    poses.iter().enumerate().map(|(i, m)| pose_from_matrix(m, Location::at(argument, i), rotation_tolerance)).collect()
 }
 
 /// Index pairs `(i, j)` of the motions to form from `n` poses.

@@ -41,7 +41,8 @@ impl Summary {
 
 /// Residuals of every motion for the estimate `x`.
 pub fn motion_residuals(motions: &[Motion], x: &Isometry3<f64>) -> Residuals {
-    let mut out = Residuals { rotation: Vec::with_capacity(motions.len()), translation: Vec::with_capacity(motions.len()) };
+    let mut out =
+        Residuals { rotation: Vec::with_capacity(motions.len()), translation: Vec::with_capacity(motions.len()) };
     for m in motions {
         let ax = m.a * x;
         let xb = x * m.b;

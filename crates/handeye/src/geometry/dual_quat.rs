@@ -66,7 +66,14 @@ impl DualQuat {
     /// The 8-vector `(q_r, q_d)`, each in wxyz order.
     pub fn to_vec8_wxyz(&self) -> SVector<f64, 8> {
         SVector::<f64, 8>::from_column_slice(&[
-            self.real.w, self.real.i, self.real.j, self.real.k, self.dual.w, self.dual.i, self.dual.j, self.dual.k,
+            self.real.w,
+            self.real.i,
+            self.real.j,
+            self.real.k,
+            self.dual.w,
+            self.dual.i,
+            self.dual.j,
+            self.dual.k,
         ])
     }
 

@@ -190,10 +190,8 @@ fn null_space_combination(v7: &SVector<f64, 8>, v8: &SVector<f64, 8>) -> Option<
     } else {
         vec![e_hi]
     };
-    let best = candidates
-        .into_iter()
-        .map(|l| ((l.transpose() * real_form * l)[0], l))
-        .max_by(|x, y| x.0.total_cmp(&y.0))?;
+    let best =
+        candidates.into_iter().map(|l| ((l.transpose() * real_form * l)[0], l)).max_by(|x, y| x.0.total_cmp(&y.0))?;
     (best.0 > 0.0 && best.0.is_finite()).then(|| {
         let s = 1.0 / best.0.sqrt();
         (best.1[0] * s, best.1[1] * s)
@@ -221,4 +219,3 @@ impl Solver for Daniilidis {
 fn to_isometry(dq: &DualQuat) -> Result<nalgebra::Isometry3<f64>> {
     dq.to_isometry().ok_or_else(|| Error::DegenerateMotion { reason: "the solution has no rotation part".into() })
 }
-

@@ -66,7 +66,11 @@ impl FromStr for Method {
     fn from_str(s: &str) -> Result<Self> {
         Method::ALL.iter().copied().find(|m| m.as_str() == s).ok_or_else(|| {
             let names: Vec<&str> = Method::ALL.iter().map(|m| m.as_str()).collect();
-            Error::invalid(Location::whole("method"), format!("unknown method {s:?}"), format!("use one of {}", names.join(", ")))
+            Error::invalid(
+                Location::whole("method"),
+                format!("unknown method {s:?}"),
+                format!("use one of {}", names.join(", ")),
+            )
         })
     }
 }
@@ -179,9 +183,8 @@ fn sign_by_axis_geometry(pairs: &mut [(DualQuat, DualQuat)], ambiguous: &[bool])
     let mut decided: Vec<bool> = ambiguous.iter().map(|&amb| !amb).collect();
     let anchored = decided.iter().any(|&d| d);
     if !anchored {
-        let anchor = (0..pairs.len()).max_by(|&i, &j| {
-            pairs[i].0.real.imag().norm().total_cmp(&pairs[j].0.real.imag().norm())
-        });
+        let anchor =
+            (0..pairs.len()).max_by(|&i, &j| pairs[i].0.real.imag().norm().total_cmp(&pairs[j].0.real.imag().norm()));
         if let Some(k) = anchor {
             decided[k] = true;
         }
