@@ -218,10 +218,10 @@ def test_max_iterations_zero(rig):
 
 def test_negative_max_iterations():
     rig = make_rig(1, 6, "eye_in_hand")
-    # BUG: a negative max_iterations raises OverflowError ("can't convert negative int to
-    # unsigned", from the PyO3 conversion to usize) instead of InvalidInputError naming it.
-    with pytest.raises(handeye.InvalidInputError, match="max_iterations"):
-        calibrate(rig, method="zhang", max_iterations=-1)
+    # Regression: this once raised OverflowError from the conversion to an unsigned integer.
+    for bad in (-1, 2**70, 2.5, "ten"):
+        with pytest.raises(handeye.InvalidInputError, match="max_iterations"):
+            calibrate(rig, method="zhang", max_iterations=bad)
 
 
 @pytest.mark.parametrize("kwargs, name", [

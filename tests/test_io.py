@@ -278,9 +278,8 @@ def test_csv_without_rows(tmp_path):
 
 def test_csv_line_numbers_count_blank_lines(tmp_path):
     """A blank line between rows must not shift the line numbers of later errors."""
-    # BUG: read_csv_poses (io/poses.py) numbers data rows as body_start + 2 + k, but
-    # csv.DictReader skips blank lines, so after one blank line every reported line number is one
-    # too small: here the bad value is on line 7 and the message says "line 6".
+    # Regression: csv.DictReader skips blank lines, so counting rows (instead of the reader's
+    # line_num) once reported "line 6" for the bad value on line 7.
     rig = make_rig(17, 8, "eye_in_hand")
 
     def edit(lines):

@@ -113,6 +113,7 @@ def test_every_handeye_method_agrees_with_opencv_park_on_moveit_data(moveit_samp
 # - 179..180 deg (scalar parts near zero, so noise decides their sign): OpenCV's answer is off
 #   by more than handeye's (+0.3 deg or +5 mm) in 4/20 (eye-in-hand) and 8/20 (eye-to-hand)
 #   seeds, by up to 3.8 deg / 31 mm; handeye stays within 0.08 deg / 1.5 mm on all of them.
+# (docs/conventions.md says "OpenCV has no sign rule"; that describes OpenCV before 4.10.)
 
 def _raw_opencv_sign_disagreements(rig: Rig) -> int:
     g = rig.robot_poses if rig.setup == "eye_in_hand" else np.array([inverse(p) for p in rig.robot_poses])
@@ -177,7 +178,7 @@ def test_rotations_near_a_half_turn(setup):
     # Observed: OpenCV's Daniilidis is worse on a fair share of the seeds (4/20 eye-in-hand,
     # 8/20 eye-to-hand at the time of writing, worst 3.1 / 3.8 deg): near 180 deg the scalar
     # parts are ~0 and noise flips OpenCV's qw >= 0 sign choice for A and B independently;
-    # handeye re-signs ambiguous pairs with an estimate of X.
+    # handeye signs such pairs by other means (docs/conventions.md, "Sign of motion quaternions").
     assert len(opencv_worse) >= 2, opencv_worse
     assert theirs_err[:, 0].max() > 1.0
     # And never better by a meaningful margin.

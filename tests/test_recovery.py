@@ -101,26 +101,19 @@ def test_noiseless_and_noisy_residuals_differ(setup):
 def test_noisy_half_turns_do_not_give_a_confident_wrong_x(setup, method):
     """Two clusters of orientations half a turn apart (179.8..180 deg) with 0.002 rad / 2 mm
     noise: the camera rotation axes span three or more directions, so X is well determined
-    (the true X fits with residuals of about 0.2 deg / 4 mm). An error would be tolerable; a
-    wrong X is not.
+    (the true X fits with residuals of about 0.2 deg / 4 mm) and must be recovered.
 
-    BUG: the sign of each motion's quaternion pair is decided by noise near 180 deg, and the
-    re-alignment with a first estimate (solvers/mod.rs realign_signs) does not recover; the
-    solvers then return an X about 140-180 deg from the truth, with no error, e.g.
-    two_cluster_rig(4, 6, "eye_in_hand", lo_deg=179.8, hi_deg=180, jitter_rad=0.001) with
-    "zhang"/"zhang_closed_form" (176.7 deg off), and two_cluster_rig(9, 6, "eye_to_hand", ...)
-    with "daniilidis" (139 deg off).
+    Regression test: before commit 675cdb6 ("Sign handling near 180 deg") the sign of each
+    near-half-turn motion pair was left to noise and the re-alignment with a first estimate did
+    not recover, so e.g. two_cluster_rig(4, 6, "eye_in_hand", lo_deg=179.8, hi_deg=180,
+    jitter_rad=0.001) gave an X 176.7 deg off with "zhang"/"zhang_closed_form", and
+    two_cluster_rig(9, 6, "eye_to_hand", ...) 139 deg off with "daniilidis", with no error.
     """
-    # BUG: fails for zhang and zhang_closed_form (both setups) and daniilidis (eye_to_hand):
-    # a confidently wrong X (140-180 deg off) on well-determined noisy near-half-turn data.
     wrong = []
     for n in (6, 10):
         for seed in range(10):
             rig = two_cluster_rig(seed, n, setup, lo_deg=179.8, hi_deg=180.0, jitter_rad=0.001)
-            try:
-                cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=setup, method=method)
-            except handeye.HandEyeError:
-                continue
+            cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=setup, method=method)
             rot, trans = handeye.transform_difference(cal.X, rig.X)
             if rot > 1.0 or trans > 5.0:
                 truth_rms = residual_rms_deg(rig, rig.X, cal.motion_pairs)

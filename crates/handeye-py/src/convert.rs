@@ -3,7 +3,7 @@
 use handeye::{Error, Location};
 use nalgebra::Matrix4;
 use numpy::ndarray::Array2;
-use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArrayDyn};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
 fn shape_text(shape: &[usize]) -> String {
@@ -21,6 +21,10 @@ pub fn matrices(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<V
             expected: "an array of shape (N, 4, 4) of homogeneous transforms".into(),
             got: shape_text(shape),
         });
+    }
+    // C-contiguous input (the usual case) is read as rows of 16 numbers; other layouts by index.
+    if let Some(flat) = view.as_slice() {
+        return Ok(flat.chunks_exact(16).map(Matrix4::from_row_slice).collect());
     }
     Ok((0..shape[0]).map(|k| Matrix4::from_fn(|r, c| view[[k, r, c]])).collect())
 }
@@ -64,4 +68,31 @@ pub fn pairs_to_py<'py>(py: Python<'py>, pairs: &[(usize, usize)]) -> Bound<'py,
             v as i64
         }),
     )
+}
+
+/// Any array-like as a read-only float64 array: float64 ndarrays as they are (no copy), anything
+/// else through `numpy.asarray(value, dtype=float64)`.
+pub fn float_array<'py>(
+    py: Python<'py>,
+    value: &Bound<'py, PyAny>,
+    argument: &str,
+) -> Result<PyReadonlyArrayDyn<'py, f64>, Error> {
+    if let Ok(arr) = value.cast::<numpy::PyArrayDyn<f64>>() {
+        return Ok(arr.readonly());
+    }
+    let converted = py
+        .import("numpy")
+        .and_then(|np| {
+            let kwargs = pyo3::types::PyDict::new(py);
+            kwargs.set_item("dtype", "float64")?;
+            np.call_method("asarray", (value,), Some(&kwargs))
+        })
+        .and_then(|a| Ok(a.cast_into::<numpy::PyArrayDyn<f64>>()?.readonly()));
+    converted.map_err(|e| {
+        Error::invalid(
+            Location::whole(argument),
+            format!("cannot be read as an array of numbers ({})", e.value(py)),
+            "pass a numpy array (or nested lists) of floats",
+        )
+    })
 }

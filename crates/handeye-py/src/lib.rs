@@ -1,11 +1,14 @@
 //! PyO3 bindings: `handeye._core`. Arrays are copied into nalgebra types while the GIL is held,
 //! the solve runs with the GIL released, and results come back as numpy arrays.
 
+mod calibration;
 mod convert;
 mod errors;
 
+use calibration::{PyCalibration, PyObservability, PyResiduals};
+
 use handeye::motion::pose_from_matrix;
-use handeye::{CalibrateOptions, Calibration, Error, Location, Method, PairSelection, Setup};
+use handeye::{CalibrateOptions, Error, Location, Method, PairSelection, Setup};
 use nalgebra::Matrix4;
 use numpy::PyReadonlyArrayDyn;
 use pyo3::prelude::*;
@@ -37,9 +40,6 @@ fn options(
     if !(tolerance.is_finite() && tolerance >= 0.0) {
         return Err(Error::invalid(Location::whole("tolerance"), "must be a non-negative number", "use e.g. 1e-10"));
     }
-    if max_iterations == 0 {
-        return Err(Error::invalid(Location::whole("max_iterations"), "must be at least 1", "use e.g. 100"));
-    }
     o.rotation_tolerance = rotation_tolerance;
     o.solve.max_iterations = max_iterations;
     o.solve.tolerance = tolerance;
@@ -51,116 +51,102 @@ fn options(
     Ok(o)
 }
 
-/// A calibration held on the Rust side; `handeye.Calibration` reads it lazily, so that a
-/// caller who wants only X pays for nothing else.
-#[pyclass(frozen, module = "handeye._core")]
-struct CoreCalibration {
-    cal: Calibration,
-}
-
-#[pymethods]
-impl CoreCalibration {
-    /// X as a (4, 4) float64 array.
-    fn x<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
-        convert::matrix_to_py(py, &self.cal.x.to_homogeneous())
-    }
-
-    #[getter]
-    fn method(&self) -> &'static str {
-        self.cal.method.as_str()
-    }
-
-    #[getter]
-    fn iterations(&self) -> Option<usize> {
-        self.cal.solution.iterations
-    }
-
-    /// (M, 2) int64 pose indices of each motion.
-    fn motion_pairs<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<i64>> {
-        convert::pairs_to_py(py, &self.cal.motion_pairs())
-    }
-
-    /// (rotation in degrees, translation in millimetres), one entry per motion.
-    fn residuals<'py>(&self, py: Python<'py>) -> (Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<f64>>) {
-        let r = self.cal.residuals();
-        (
-            convert::vector_to_py(py, r.rotation.iter().map(|v| v.to_degrees()).collect()),
-            convert::vector_to_py(py, r.translation.iter().map(|v| v * 1000.0).collect()),
+/// `max_iterations` as given from Python (None means the default, 100), checked.
+fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, Error> {
+    let Some(value) = max_iterations else { return Ok(100) };
+    let n: Option<i64> = value.extract().ok();
+    n.and_then(|n| usize::try_from(n).ok()).filter(|&n| n >= 1).ok_or_else(|| {
+        Error::invalid(
+            Location::whole("max_iterations"),
+            format!("is {value}, must be an integer from 1 to 2**63 - 1"),
+            "use e.g. 100",
         )
-    }
-
-    /// (K, 4, 4) X after each iteration, or None for closed-form methods.
-    fn trace<'py>(&self, py: Python<'py>) -> Option<Bound<'py, numpy::PyArray3<f64>>> {
-        self.cal.method.is_iterative().then(|| {
-            let ms: Vec<Matrix4<f64>> = self.cal.solution.trace.iter().map(|t| t.to_homogeneous()).collect();
-            convert::matrices_to_py(py, &ms)
-        })
-    }
-
-    /// Singular values of the Daniilidis system T for these motions, largest first (8,).
-    fn singular_values<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
-        convert::vector_to_py(py, handeye::solvers::daniilidis::singular_values(&self.cal.motions))
-    }
-
-    /// (rotating motions, axis spread in degrees, dominant axis (x, y, z)).
-    fn observability(&self) -> (usize, f64, (f64, f64, f64)) {
-        let o = &self.cal.observability;
-        let a = o.dominant_axis();
-        (o.rotating_motions, o.axis_spread.to_degrees(), (a.x, a.y, a.z))
-    }
+    })
 }
 
-/// Calibrates from absolute poses; see `handeye.calibrate` for the documented interface.
+/// Hand-eye calibration from absolute poses.
+///
+/// Args:
+///     robot_poses: (N, 4, 4) base_T_flange, metres (the robot's forward kinematics).
+///     camera_poses: (N, 4, 4) camera_T_target, metres (the target seen by the camera, e.g. from
+///         solvePnP: OpenCV's rvec/tvec is camera_T_target).
+///     setup: "eye_in_hand" (camera on the flange; X = flange_T_camera) or "eye_to_hand" (camera
+///         fixed, target on the flange; X = base_T_camera). Never invert inputs by hand.
+///     method: one of handeye.METHODS ("daniilidis", "zhang", "zhang_closed_form").
+///     pairs: "all" (every i < j, N(N-1)/2 motions) or "consecutive" (i, i+1).
+///     x0: (4, 4) previous X to warm-start iterative methods (re-calibration).
+///     max_iterations, tolerance: iteration cap (default 100) and stopping rule (change of X's unit dual
+///         quaternion) of iterative methods.
+///     rotation_tolerance: rotation blocks with |R^T R - I|_F up to this are projected onto SO(3);
+///         larger deviations raise InvalidInputError.
+///     keep_trace: keep X after every iteration in Calibration.trace.
+///
+/// Returns:
+///     Calibration.
+///
+/// Raises:
+///     InvalidInputError: bad shapes, NaN/Inf, non-rotations, unknown options.
+///     DegenerateMotionError: the motions cannot determine X (says which part, and what to record).
+///     ConvergenceError: an iterative method hit max_iterations.
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses, setup, method, pairs, x0=None, max_iterations=100, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
+#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", method="daniilidis", pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
 #[allow(clippy::too_many_arguments)]
-fn calibrate<'py>(
-    py: Python<'py>,
-    robot_poses: PyReadonlyArrayDyn<'py, f64>,
-    camera_poses: PyReadonlyArrayDyn<'py, f64>,
+fn calibrate(
+    py: Python<'_>,
+    robot_poses: &Bound<'_, PyAny>,
+    camera_poses: &Bound<'_, PyAny>,
     setup: &str,
     method: &str,
     pairs: &str,
-    x0: Option<PyReadonlyArrayDyn<'py, f64>>,
-    max_iterations: usize,
+    x0: Option<&Bound<'_, PyAny>>,
+    max_iterations: Option<&Bound<'_, PyAny>>,
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
-) -> PyResult<CoreCalibration> {
+) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
+        let x0 = x0.map(|x| convert::float_array(py, x, "x0")).transpose()?;
+        let max_iterations = check_iterations(max_iterations)?;
         let opts = options(method, pairs, x0.as_ref(), max_iterations, tolerance, rotation_tolerance, keep_trace)?;
-        let robot = convert::matrices(&robot_poses, "robot_poses")?;
-        let camera = convert::matrices(&camera_poses, "camera_poses")?;
+        let robot = convert::matrices(&convert::float_array(py, robot_poses, "robot_poses")?, "robot_poses")?;
+        let camera = convert::matrices(&convert::float_array(py, camera_poses, "camera_poses")?, "camera_poses")?;
         Ok((setup, opts, robot, camera))
     })();
     let (setup, opts, robot, camera) = prepared.map_err(|e| errors::to_py(py, e))?;
+    let n_poses = robot.len();
     let result = py.detach(|| handeye::calibrate(&robot, &camera, setup, &opts));
-    Ok(CoreCalibration { cal: result.map_err(|e| errors::to_py(py, e))? })
+    Ok(PyCalibration::live(py, result.map_err(|e| errors::to_py(py, e))?, Some(n_poses)))
 }
 
-/// Solves `A X = X B` from relative motions; see `handeye.solve_axxb`.
+/// Solve A[k] @ X = X @ B[k] for relative motions A, B of shape (M, 4, 4), metres.
+///
+/// Same methods, options and errors as `calibrate`; the result has setup None.
 #[pyfunction]
-#[pyo3(signature = (a, b, method, x0=None, max_iterations=100, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
-#[allow(clippy::too_many_arguments)]
-fn solve_axxb<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArrayDyn<'py, f64>,
-    b: PyReadonlyArrayDyn<'py, f64>,
+#[pyo3(name = "solve_axxb", signature = (A, B, *, method="daniilidis", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
+#[allow(clippy::too_many_arguments, non_snake_case)]
+fn solve_axxb(
+    py: Python<'_>,
+    A: &Bound<'_, PyAny>,
+    B: &Bound<'_, PyAny>,
     method: &str,
-    x0: Option<PyReadonlyArrayDyn<'py, f64>>,
-    max_iterations: usize,
+    x0: Option<&Bound<'_, PyAny>>,
+    max_iterations: Option<&Bound<'_, PyAny>>,
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
-) -> PyResult<CoreCalibration> {
+) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
+        let x0 = x0.map(|x| convert::float_array(py, x, "x0")).transpose()?;
+        let max_iterations = check_iterations(max_iterations)?;
         let opts = options(method, "all", x0.as_ref(), max_iterations, tolerance, rotation_tolerance, keep_trace)?;
-        Ok((opts, convert::matrices(&a, "A")?, convert::matrices(&b, "B")?))
+        let a = convert::matrices(&convert::float_array(py, A, "A")?, "A")?;
+        let b = convert::matrices(&convert::float_array(py, B, "B")?, "B")?;
+        Ok((opts, a, b))
     })();
     let (opts, a, b) = prepared.map_err(|e| errors::to_py(py, e))?;
     let result = py.detach(|| handeye::solve_axxb(&a, &b, &opts));
-    Ok(CoreCalibration { cal: result.map_err(|e| errors::to_py(py, e))? })
+    Ok(PyCalibration::live(py, result.map_err(|e| errors::to_py(py, e))?, None))
 }
 
 /// `(name, description, iterative)` for every method.
@@ -245,7 +231,9 @@ fn transform_difference(
 /// The extension module.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<CoreCalibration>()?;
+    m.add_class::<PyCalibration>()?;
+    m.add_class::<PyResiduals>()?;
+    m.add_class::<PyObservability>()?;
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(solve_axxb, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;

@@ -165,8 +165,8 @@ def read_csv_poses(path: Union[str, Path], *, units: Optional[str] = None) -> Po
                             "name the columns robot_x, ..., robot_qw, ..., camera_qz (see docs/file_formats.md)")
     robot: List[np.ndarray] = []
     camera: List[np.ndarray] = []
-    for k, row in enumerate(reader):
-        line = body_start + 2 + k
+    for row in reader:
+        line = body_start + reader.line_num  # the reader counts the lines it consumed, blank ones too
         if None in row.values() or None in row:
             raise PoseFileError(p, f"line {line}", "has the wrong number of fields")
         robot.append(_pose_from_row(p, line, "robot", row, scale))

@@ -58,49 +58,90 @@ pub fn system_matrix(motions: &[Motion]) -> DMatrix<f64> {
 /// `Q^T P = [[d'.d, (d' x s)^T], [d x s', (s'.s) I - s s'^T]]`,
 /// so only dot, cross and outer products of 3-vectors are summed (about 60 flops a motion).
 fn gram(pairs: &[(DualQuat, DualQuat)]) -> SMatrix<f64, 8, 8> {
-    #[derive(Default)]
+    /// Sums for `P^T P` (or `Q^T Q`): `d.d`, `d x s`, `|s|^2`, and `s s^T` (upper triangle).
+    #[derive(Default, Clone, Copy)]
     struct Sums {
         dd: f64,
-        dxs: Vector3<f64>,
-        ss_norm: f64,
-        ss: Matrix3<f64>,
+        dxs: [f64; 3],
+        s2: f64,
+        ss: [f64; 6], // xx, xy, xz, yy, yz, zz
+    }
+    fn add(acc: &mut Sums, d: &Vector3<f64>, s: &Vector3<f64>) {
+        acc.dd += d.dot(d);
+        let c = d.cross(s);
+        acc.dxs[0] += c.x;
+        acc.dxs[1] += c.y;
+        acc.dxs[2] += c.z;
+        acc.s2 += s.dot(s);
+        acc.ss[0] += s.x * s.x;
+        acc.ss[1] += s.x * s.y;
+        acc.ss[2] += s.x * s.z;
+        acc.ss[3] += s.y * s.y;
+        acc.ss[4] += s.y * s.z;
+        acc.ss[5] += s.z * s.z;
+    }
+    fn block(acc: &Sums) -> Matrix4<f64> {
+        let [xx, xy, xz, yy, yz, zz] = acc.ss;
+        let [cx, cy, cz] = acc.dxs;
+        let n = acc.s2;
+        Matrix4::new(
+            acc.dd,
+            cx,
+            cy,
+            cz, //
+            cx,
+            n - xx,
+            -xy,
+            -xz, //
+            cy,
+            -xy,
+            n - yy,
+            -yz, //
+            cz,
+            -xz,
+            -yz,
+            n - zz,
+        )
     }
     let mut real = Sums::default();
     let mut dual = Sums::default();
-    let (mut dpd, mut dpxs, mut dxsp, mut sps) = (0.0, Vector3::zeros(), Vector3::zeros(), 0.0);
+    let (mut dpd, mut sps) = (0.0, 0.0);
+    let (mut dpxs, mut dxsp) = (Vector3::zeros(), Vector3::zeros());
     let mut s_sp = Matrix3::zeros();
     for (a, b) in pairs {
         let (av, bv) = (a.real.imag(), b.real.imag());
         let (adv, bdv) = (a.dual.imag(), b.dual.imag());
         let (d, s) = (av - bv, av + bv);
         let (dp, sp) = (adv - bdv, adv + bdv);
-        for (acc, d, s) in [(&mut real, &d, &s), (&mut dual, &dp, &sp)] {
-            acc.dd += d.dot(d);
-            acc.dxs += d.cross(s);
-            acc.ss_norm += s.dot(s);
-            acc.ss += s * s.transpose();
-        }
+        add(&mut real, &d, &s);
+        add(&mut dual, &dp, &sp);
         dpd += dp.dot(&d);
         dpxs += dp.cross(&s);
         dxsp += d.cross(&sp);
         sps += sp.dot(&s);
         s_sp += s * sp.transpose();
     }
-    let sym = |acc: &Sums| {
-        let mut m = Matrix4::zeros();
-        m[(0, 0)] = acc.dd;
-        m.fixed_view_mut::<3, 1>(1, 0).copy_from(&acc.dxs);
-        m.fixed_view_mut::<1, 3>(0, 1).copy_from(&acc.dxs.transpose());
-        m.fixed_view_mut::<3, 3>(1, 1).copy_from(&(Matrix3::identity() * acc.ss_norm - acc.ss));
-        m
-    };
-    let ptp = sym(&real);
-    let qtq = sym(&dual);
-    let mut qtp = Matrix4::zeros();
-    qtp[(0, 0)] = dpd;
-    qtp.fixed_view_mut::<1, 3>(0, 1).copy_from(&dpxs.transpose());
-    qtp.fixed_view_mut::<3, 1>(1, 0).copy_from(&dxsp);
-    qtp.fixed_view_mut::<3, 3>(1, 1).copy_from(&(Matrix3::identity() * sps - s_sp));
+    let ptp = block(&real);
+    let qtq = block(&dual);
+    let m = Matrix3::identity() * sps - s_sp;
+    let qtp = Matrix4::new(
+        dpd,
+        dpxs.x,
+        dpxs.y,
+        dpxs.z, //
+        dxsp.x,
+        m[(0, 0)],
+        m[(0, 1)],
+        m[(0, 2)], //
+        dxsp.y,
+        m[(1, 0)],
+        m[(1, 1)],
+        m[(1, 2)], //
+        dxsp.z,
+        m[(2, 0)],
+        m[(2, 1)],
+        m[(2, 2)],
+    );
     let mut g = SMatrix::<f64, 8, 8>::zeros();
     g.fixed_view_mut::<4, 4>(0, 0).copy_from(&(ptp + qtq));
     g.fixed_view_mut::<4, 4>(0, 4).copy_from(&qtp);
@@ -137,14 +178,17 @@ fn null_space(g: &SMatrix<f64, 8, 8>) -> (SVector<f64, 8>, SVector<f64, 8>) {
             -0.19, 0.47, 0.31, -0.59, 0.13, 0.41, -0.67, 0.07,
         ]);
         orthonormalize(&mut y);
+        let mut previous_move = 1.0;
         for _ in 0..12 {
             let mut z = chol.solve(&y);
             orthonormalize(&mut z);
             let moved = (z - y * (y.transpose() * z)).norm();
             y = z;
-            if moved < 1e-14 {
+            // Linear convergence: the next step would move by about moved^2 / previous_move.
+            if moved < 1e-14 || moved * moved < 1e-16 * previous_move {
                 return (y.column(0).into_owned(), y.column(1).into_owned());
             }
+            previous_move = moved;
         }
     }
     let eig = SymmetricEigen::new(*g);

@@ -1,0 +1,532 @@
+//! `handeye.Calibration`, `handeye.Residuals` and `handeye.Observability`: Python classes backed
+//! by Rust. A calibration computed here keeps its motions and computes residuals, pose indices,
+//! the iteration trace, singular values and observability on first access, so that a caller who
+//! wants only X pays for nothing else. One restored by `from_dict` holds the stored values.
+
+use crate::convert;
+use handeye::residuals::Summary;
+use handeye::{Calibration, Error, Location};
+use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyList};
+
+/// Format tag written by `to_dict` and required by `from_dict`.
+pub const FORMAT: &str = "handeye.calibration/1";
+
+fn summary_dict<'py>(py: Python<'py>, r: &PyResiduals) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let (rot, trans) = (Summary::of(&r.rotation), Summary::of(&r.translation));
+    d.set_item("rotation_deg_rms", rot.rms)?;
+    d.set_item("rotation_deg_median", rot.median)?;
+    d.set_item("rotation_deg_max", rot.max)?;
+    d.set_item("translation_mm_rms", trans.rms)?;
+    d.set_item("translation_mm_median", trans.median)?;
+    d.set_item("translation_mm_max", trans.max)?;
+    Ok(d)
+}
+
+/// Per-motion disagreement between `A @ X` and `X @ B`.
+///
+/// `rotation_deg`: geodesic angle between the rotations of A X and X B, degrees, one per motion.
+/// `translation_mm`: norm of the difference of their translations, millimetres, one per motion.
+#[pyclass(frozen, module = "handeye", name = "Residuals")]
+pub struct PyResiduals {
+    rotation_array: Py<PyArray1<f64>>,
+    translation_array: Py<PyArray1<f64>>,
+    rotation: Vec<f64>,
+    translation: Vec<f64>,
+}
+
+impl PyResiduals {
+    fn new(py: Python<'_>, rotation_deg: Vec<f64>, translation_mm: Vec<f64>) -> Self {
+        Self {
+            rotation_array: convert::vector_to_py(py, rotation_deg.clone()).unbind(),
+            translation_array: convert::vector_to_py(py, translation_mm.clone()).unbind(),
+            rotation: rotation_deg,
+            translation: translation_mm,
+        }
+    }
+}
+
+#[pymethods]
+impl PyResiduals {
+    /// (M,) rotation residuals in degrees.
+    #[getter]
+    fn rotation_deg(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
+        self.rotation_array.clone_ref(py)
+    }
+    /// (M,) translation residuals in millimetres.
+    #[getter]
+    fn translation_mm(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
+        self.translation_array.clone_ref(py)
+    }
+    /// Root mean square of the rotation residuals (deg).
+    #[getter]
+    fn rotation_deg_rms(&self) -> f64 {
+        Summary::of(&self.rotation).rms
+    }
+    /// Median rotation residual (deg).
+    #[getter]
+    fn rotation_deg_median(&self) -> f64 {
+        Summary::of(&self.rotation).median
+    }
+    /// Largest rotation residual (deg).
+    #[getter]
+    fn rotation_deg_max(&self) -> f64 {
+        Summary::of(&self.rotation).max
+    }
+    /// Root mean square of the translation residuals (mm).
+    #[getter]
+    fn translation_mm_rms(&self) -> f64 {
+        Summary::of(&self.translation).rms
+    }
+    /// Median translation residual (mm).
+    #[getter]
+    fn translation_mm_median(&self) -> f64 {
+        Summary::of(&self.translation).median
+    }
+    /// Largest translation residual (mm).
+    #[getter]
+    fn translation_mm_max(&self) -> f64 {
+        Summary::of(&self.translation).max
+    }
+    /// rms, median and max of both residuals, as a dict.
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        summary_dict(py, self)
+    }
+    fn __len__(&self) -> usize {
+        self.rotation.len()
+    }
+    fn __repr__(&self) -> String {
+        let (r, t) = (Summary::of(&self.rotation), Summary::of(&self.translation));
+        format!(
+            "Residuals(rotation_deg rms={:.4} max={:.4}, translation_mm rms={:.4} max={:.4}, motions={})",
+            r.rms,
+            r.max,
+            t.rms,
+            t.max,
+            self.rotation.len()
+        )
+    }
+}
+
+/// How well the camera rotation axes cover directions (what makes X determinable).
+///
+/// `rotating_motions`: motions that rotate the camera by more than 1 degree.
+/// `axis_spread_deg`: spread of their rotation axes (for two axes, the angle between them).
+/// `dominant_axis`: the dominant rotation axis, camera frame (sign arbitrary).
+#[pyclass(frozen, module = "handeye", name = "Observability")]
+pub struct PyObservability {
+    #[pyo3(get)]
+    rotating_motions: usize,
+    #[pyo3(get)]
+    axis_spread_deg: f64,
+    #[pyo3(get)]
+    dominant_axis: (f64, f64, f64),
+}
+
+#[pymethods]
+impl PyObservability {
+    /// As a JSON-ready dict.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("rotating_motions", self.rotating_motions)?;
+        d.set_item("axis_spread_deg", self.axis_spread_deg)?;
+        let (x, y, z) = self.dominant_axis;
+        d.set_item("dominant_axis", vec![x, y, z])?;
+        Ok(d)
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "Observability(rotating_motions={}, axis_spread_deg={:.3})",
+            self.rotating_motions, self.axis_spread_deg
+        )
+    }
+}
+
+/// The result of a calibration.
+///
+/// Attributes:
+///     X: (4, 4) float64: flange_T_camera (eye-in-hand), base_T_camera (eye-to-hand), or the X of
+///         A X = X B for `solve_axxb` (setup None). Translation in metres.
+///     setup: "eye_in_hand", "eye_to_hand" or None.
+///     method: the solver's name.
+///     iterations: iterations run (iterative methods), else None.
+///     n_poses: absolute pose pairs given (None for `solve_axxb`).
+///     n_motions: relative motions used.
+///     motion_pairs: (M, 2) int64, the (i, j) pose indices of each motion.
+///     residuals: per-motion `Residuals` of A X = X B.
+///     trace: (K, 4, 4) X after each iteration (iterative methods), else None.
+///     singular_values: (8,) singular values of Daniilidis' 6M x 8 system for these motions,
+///         largest first (sigma_1 / sigma_6 is seed 001's condition number).
+///     observability: rotation-axis coverage of the motions.
+///
+/// Everything but X is computed on first access. `to_dict` / `to_json` and `from_dict` /
+/// `from_json` round-trip it exactly.
+#[pyclass(frozen, module = "handeye", name = "Calibration")]
+pub struct PyCalibration {
+    x_array: Py<PyArray2<f64>>,
+    setup: Option<String>,
+    method: String,
+    iterations: Option<usize>,
+    n_poses: Option<usize>,
+    n_motions: usize,
+    live: Option<Calibration>,
+    motion_pairs: PyOnceLock<Py<PyArray2<i64>>>,
+    residuals: PyOnceLock<Py<PyResiduals>>,
+    trace: PyOnceLock<Option<Py<PyArray3<f64>>>>,
+    singular_values: PyOnceLock<Option<Py<PyArray1<f64>>>>,
+    observability: PyOnceLock<Py<PyObservability>>,
+}
+
+impl PyCalibration {
+    /// Wraps a calibration computed by the library.
+    pub fn live(py: Python<'_>, cal: Calibration, n_poses: Option<usize>) -> Self {
+        Self {
+            x_array: convert::matrix_to_py(py, &cal.x.to_homogeneous()).unbind(),
+            setup: cal.setup.map(|s| s.as_str().to_owned()),
+            method: cal.method.as_str().to_owned(),
+            iterations: cal.solution.iterations,
+            n_poses,
+            n_motions: cal.motions.len(),
+            live: Some(cal),
+            motion_pairs: PyOnceLock::new(),
+            residuals: PyOnceLock::new(),
+            trace: PyOnceLock::new(),
+            singular_values: PyOnceLock::new(),
+            observability: PyOnceLock::new(),
+        }
+    }
+
+    fn x_matrix(&self, py: Python<'_>) -> Matrix4<f64> {
+        let arr = self.x_array.bind(py).readonly();
+        let v = arr.as_array();
+        Matrix4::from_fn(|r, c| v[[r, c]])
+    }
+
+    fn rotation_quaternion(&self, py: Python<'_>) -> UnitQuaternion<f64> {
+        let m = self.x_matrix(py);
+        let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r))
+    }
+
+    fn lazy<'a, T>(&self, py: Python<'_>, cell: &'a PyOnceLock<T>, make: impl FnOnce(&Calibration) -> T) -> &'a T {
+        // Stored calibrations have every cell filled at construction, so `live` is set here.
+        cell.get_or_init(py, || match &self.live {
+            Some(cal) => make(cal),
+            None => unreachable_cell(),
+        })
+    }
+}
+
+#[allow(clippy::panic)] // only reachable by a bug in from_dict, which fills every cell
+fn unreachable_cell<T>() -> T {
+    panic!("handeye internal error: a stored Calibration is missing a value")
+}
+
+#[pymethods]
+impl PyCalibration {
+    /// (4, 4) float64: the estimate of X.
+    #[getter(X)]
+    fn x(&self, py: Python<'_>) -> Py<PyArray2<f64>> {
+        self.x_array.clone_ref(py)
+    }
+    /// "eye_in_hand", "eye_to_hand" or None.
+    #[getter]
+    fn setup(&self) -> Option<&str> {
+        self.setup.as_deref()
+    }
+    /// The solver's name.
+    #[getter]
+    fn method(&self) -> &str {
+        &self.method
+    }
+    /// Iterations run (iterative methods), else None.
+    #[getter]
+    fn iterations(&self) -> Option<usize> {
+        self.iterations
+    }
+    /// Absolute pose pairs given (None for `solve_axxb`).
+    #[getter]
+    fn n_poses(&self) -> Option<usize> {
+        self.n_poses
+    }
+    /// Relative motions used.
+    #[getter]
+    fn n_motions(&self) -> usize {
+        self.n_motions
+    }
+    /// (M, 2) int64: the (i, j) pose indices of each motion.
+    #[getter]
+    fn motion_pairs(&self, py: Python<'_>) -> Py<PyArray2<i64>> {
+        self.lazy(py, &self.motion_pairs, |c| convert::pairs_to_py(py, &c.motion_pairs()).unbind()).clone_ref(py)
+    }
+    /// Per-motion residuals of A X = X B.
+    #[getter]
+    fn residuals(&self, py: Python<'_>) -> PyResult<Py<PyResiduals>> {
+        let cell = &self.residuals;
+        if let Some(r) = cell.get(py) {
+            return Ok(r.clone_ref(py));
+        }
+        let made = self.lazy(py, cell, |c| {
+            let r = c.residuals();
+            let rot = r.rotation.iter().map(|v| v.to_degrees()).collect();
+            let trans = r.translation.iter().map(|v| v * 1000.0).collect();
+            // Allocation of a small Python object; failure here means the interpreter is out of memory.
+            Py::new(py, PyResiduals::new(py, rot, trans)).unwrap_or_else(|_| unreachable_cell())
+        });
+        Ok(made.clone_ref(py))
+    }
+    /// (K, 4, 4) X after each iteration (iterative methods), else None.
+    #[getter]
+    fn trace(&self, py: Python<'_>) -> Option<Py<PyArray3<f64>>> {
+        self.lazy(py, &self.trace, |c| {
+            c.method.is_iterative().then(|| {
+                let ms: Vec<Matrix4<f64>> = c.solution.trace.iter().map(|t| t.to_homogeneous()).collect();
+                convert::matrices_to_py(py, &ms).unbind()
+            })
+        })
+        .as_ref()
+        .map(|a| a.clone_ref(py))
+    }
+    /// (8,) singular values of Daniilidis' system T for these motions, largest first.
+    #[getter]
+    fn singular_values(&self, py: Python<'_>) -> Option<Py<PyArray1<f64>>> {
+        self.lazy(py, &self.singular_values, |c| {
+            Some(convert::vector_to_py(py, handeye::solvers::daniilidis::singular_values(&c.motions)).unbind())
+        })
+        .as_ref()
+        .map(|a| a.clone_ref(py))
+    }
+    /// Rotation-axis coverage of the motions.
+    #[getter]
+    fn observability(&self, py: Python<'_>) -> Py<PyObservability> {
+        self.lazy(py, &self.observability, |c| {
+            let o = &c.observability;
+            let a = o.dominant_axis();
+            let obs = PyObservability {
+                rotating_motions: o.rotating_motions,
+                axis_spread_deg: o.axis_spread.to_degrees(),
+                dominant_axis: (a.x, a.y, a.z),
+            };
+            Py::new(py, obs).unwrap_or_else(|_| unreachable_cell())
+        })
+        .clone_ref(py)
+    }
+    /// (3, 3) rotation of X.
+    #[getter]
+    fn rotation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let m = self.x_matrix(py);
+        PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_fn((3, 3), |(r, c)| m[(r, c)]))
+    }
+    /// (3,) translation of X in metres.
+    #[getter]
+    fn translation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let m = self.x_matrix(py);
+        convert::vector_to_py(py, vec![m[(0, 3)], m[(1, 3)], m[(2, 3)]])
+    }
+    /// (3,) translation of X in millimetres.
+    #[getter]
+    fn translation_mm<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let m = self.x_matrix(py);
+        convert::vector_to_py(py, vec![m[(0, 3)] * 1e3, m[(1, 3)] * 1e3, m[(2, 3)] * 1e3])
+    }
+    /// Rotation of X as a Hamilton unit quaternion, order (w, x, y, z), w >= 0.
+    #[getter]
+    fn quaternion_wxyz<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let q = self.rotation_quaternion(py);
+        let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+        convert::vector_to_py(py, vec![s * q.w, s * q.i, s * q.j, s * q.k])
+    }
+    /// Rotation of X as a Hamilton unit quaternion, order (x, y, z, w) (ROS, SciPy), w >= 0.
+    #[getter]
+    fn quaternion_xyzw<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let q = self.rotation_quaternion(py);
+        let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+        convert::vector_to_py(py, vec![s * q.i, s * q.j, s * q.k, s * q.w])
+    }
+
+    /// A JSON-ready dict; `Calibration.from_dict` restores it exactly.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let tolist = |obj: Bound<'py, PyAny>| obj.call_method0("tolist");
+        d.set_item("format", FORMAT)?;
+        d.set_item("X", tolist(self.x_array.bind(py).clone().into_any())?)?;
+        d.set_item("setup", self.setup.as_deref())?;
+        d.set_item("method", &self.method)?;
+        d.set_item("iterations", self.iterations)?;
+        d.set_item("n_poses", self.n_poses)?;
+        d.set_item("n_motions", self.n_motions)?;
+        d.set_item("translation_mm", tolist(self.translation_mm(py).into_any())?)?;
+        d.set_item("quaternion_wxyz", tolist(self.quaternion_wxyz(py).into_any())?)?;
+        d.set_item("motion_pairs", tolist(self.motion_pairs(py).into_bound(py).into_any())?)?;
+        let res = self.residuals(py)?;
+        let res = res.bind(py).get();
+        let rd = PyDict::new(py);
+        rd.set_item("rotation_deg", PyList::new(py, &res.rotation)?)?;
+        rd.set_item("translation_mm", PyList::new(py, &res.translation)?)?;
+        rd.set_item("summary", summary_dict(py, res)?)?;
+        d.set_item("residuals", rd)?;
+        match self.trace(py) {
+            Some(t) => d.set_item("trace", tolist(t.into_bound(py).into_any())?)?,
+            None => d.set_item("trace", py.None())?,
+        }
+        match self.singular_values(py) {
+            Some(s) => d.set_item("singular_values", tolist(s.into_bound(py).into_any())?)?,
+            None => d.set_item("singular_values", py.None())?,
+        }
+        d.set_item("observability", self.observability(py).bind(py).get().to_dict(py)?)?;
+        Ok(d)
+    }
+
+    /// Inverse of `to_dict` (derived entries such as `translation_mm` are recomputed, not read).
+    #[staticmethod]
+    fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<PyCalibration> {
+        stored_from_dict(py, d).map_err(|e| crate::errors::to_py(py, e))
+    }
+
+    /// JSON text of `to_dict` (floats written with round-trip precision); keyword arguments go to
+    /// `json.dumps`.
+    #[pyo3(signature = (**kwargs))]
+    fn to_json(&self, py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<String> {
+        py.import("json")?.call_method("dumps", (self.to_dict(py)?,), kwargs)?.extract()
+    }
+
+    /// Inverse of `to_json`.
+    #[staticmethod]
+    fn from_json(py: Python<'_>, text: &str) -> PyResult<PyCalibration> {
+        let d = py.import("json")?.call_method1("loads", (text,))?;
+        PyCalibration::from_dict(py, &d)
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let m = self.x_matrix(py);
+        let what = match self.setup.as_deref() {
+            Some("eye_in_hand") => "flange_T_camera",
+            Some("eye_to_hand") => "base_T_camera",
+            _ => "X",
+        };
+        let res = self.residuals(py)?;
+        let setup = self.setup.as_deref().map_or("None".to_owned(), |s| format!("'{s}'"));
+        let iterations = self.iterations.map_or("None".to_owned(), |n| n.to_string());
+        Ok(format!(
+            "Calibration({what}: t_mm=({:.3}, {:.3}, {:.3}), method='{}', setup={setup}, motions={}, iterations={iterations}, {})",
+            m[(0, 3)] * 1e3,
+            m[(1, 3)] * 1e3,
+            m[(2, 3)] * 1e3,
+            self.method,
+            self.n_motions,
+            res.bind(py).get().__repr__()
+        ))
+    }
+}
+
+fn bad(key: &str, what: &str) -> Error {
+    Error::invalid(
+        Location::whole(&format!("calibration dict key {key:?}")),
+        what,
+        "pass a dict written by Calibration.to_dict (or its JSON)",
+    )
+}
+
+fn item<'py>(d: &Bound<'py, PyDict>, key: &str) -> Result<Bound<'py, PyAny>, Error> {
+    d.get_item(key).ok().flatten().ok_or_else(|| bad(key, "is missing"))
+}
+
+fn floats(py: Python<'_>, obj: &Bound<'_, PyAny>, key: &str) -> Result<(Vec<f64>, Vec<usize>), Error> {
+    let arr = convert::float_array(py, obj, key)?;
+    let view = arr.as_array();
+    Ok((view.iter().copied().collect(), view.shape().to_vec()))
+}
+
+fn optional<'py>(obj: Bound<'py, PyAny>) -> Option<Bound<'py, PyAny>> {
+    (!obj.is_none()).then_some(obj)
+}
+
+fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibration, Error> {
+    let d = obj.cast::<PyDict>().map_err(|_| bad("format", "the value is not a dict"))?;
+    let format: String = item(d, "format")?.extract().map_err(|_| bad("format", "is not a string"))?;
+    if format != FORMAT {
+        return Err(bad("format", &format!("is {format:?}, expected {FORMAT:?}")));
+    }
+    let (x, x_shape) = floats(py, &item(d, "X")?, "X")?;
+    if x_shape != [4, 4] {
+        return Err(bad("X", "is not a 4x4 matrix"));
+    }
+    let x = Matrix4::from_row_slice(&x);
+    let setup: Option<String> = item(d, "setup")?.extract().map_err(|_| bad("setup", "is not a string or null"))?;
+    if let Some(s) = &setup {
+        s.parse::<handeye::Setup>()?;
+    }
+    let method: String = item(d, "method")?.extract().map_err(|_| bad("method", "is not a string"))?;
+    let iterations: Option<usize> =
+        item(d, "iterations")?.extract().map_err(|_| bad("iterations", "is not an integer or null"))?;
+    let n_poses: Option<usize> =
+        item(d, "n_poses")?.extract().map_err(|_| bad("n_poses", "is not an integer or null"))?;
+    let rows: Vec<Vec<usize>> =
+        item(d, "motion_pairs")?.extract().map_err(|_| bad("motion_pairs", "is not a list of index pairs"))?;
+    let pairs: Vec<(usize, usize)> = rows
+        .iter()
+        .map(|r| match r.as_slice() {
+            [i, j] => Ok((*i, *j)),
+            _ => Err(bad("motion_pairs", "has a row that is not two indices")),
+        })
+        .collect::<Result<_, _>>()?;
+    let res = item(d, "residuals")?;
+    let res = res.cast::<PyDict>().map_err(|_| bad("residuals", "is not a dict"))?;
+    let (rot, _) = floats(py, &item(res, "rotation_deg")?, "residuals.rotation_deg")?;
+    let (trans, _) = floats(py, &item(res, "translation_mm")?, "residuals.translation_mm")?;
+    if rot.len() != pairs.len() || trans.len() != pairs.len() {
+        return Err(bad("residuals", "do not have one entry per motion"));
+    }
+    let trace = match optional(item(d, "trace")?) {
+        None => None,
+        Some(t) => {
+            let (v, shape) = floats(py, &t, "trace")?;
+            if !(v.is_empty() || (shape.len() == 3 && shape[1] == 4 && shape[2] == 4)) {
+                return Err(bad("trace", "is not a list of 4x4 matrices"));
+            }
+            let ms: Vec<Matrix4<f64>> = v.chunks_exact(16).map(Matrix4::from_row_slice).collect();
+            Some(convert::matrices_to_py(py, &ms).unbind())
+        }
+    };
+    let singular = match optional(item(d, "singular_values")?) {
+        None => None,
+        Some(s) => Some(convert::vector_to_py(py, floats(py, &s, "singular_values")?.0).unbind()),
+    };
+    let obs = item(d, "observability")?;
+    let obs = obs.cast::<PyDict>().map_err(|_| bad("observability", "is not a dict"))?;
+    let axis: Vec<f64> = item(obs, "dominant_axis")?.extract().map_err(|_| bad("observability", "has no axis"))?;
+    if axis.len() != 3 {
+        return Err(bad("observability", "dominant_axis is not 3 numbers"));
+    }
+    let observability = PyObservability {
+        rotating_motions: item(obs, "rotating_motions")?.extract().map_err(|_| bad("observability", "bad count"))?,
+        axis_spread_deg: item(obs, "axis_spread_deg")?.extract().map_err(|_| bad("observability", "bad spread"))?,
+        dominant_axis: (axis[0], axis[1], axis[2]),
+    };
+    let to_py_err = |_| bad("observability", "could not be stored");
+    let cal = PyCalibration {
+        x_array: convert::matrix_to_py(py, &x).unbind(),
+        setup,
+        method,
+        iterations,
+        n_poses,
+        n_motions: pairs.len(),
+        live: None,
+        motion_pairs: PyOnceLock::new(),
+        residuals: PyOnceLock::new(),
+        trace: PyOnceLock::new(),
+        singular_values: PyOnceLock::new(),
+        observability: PyOnceLock::new(),
+    };
+    // Fresh cells: `set` cannot find them full.
+    let _ = cal.motion_pairs.set(py, convert::pairs_to_py(py, &pairs).unbind());
+    let _ = cal.residuals.set(py, Py::new(py, PyResiduals::new(py, rot, trans)).map_err(to_py_err)?);
+    let _ = cal.trace.set(py, trace);
+    let _ = cal.singular_values.set(py, singular);
+    let _ = cal.observability.set(py, Py::new(py, observability).map_err(to_py_err)?);
+    Ok(cal)
+}
