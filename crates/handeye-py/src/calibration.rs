@@ -212,18 +212,21 @@ impl PyCalibration {
         UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r))
     }
 
-    fn lazy<'a, T>(&self, py: Python<'_>, cell: &'a PyOnceLock<T>, make: impl FnOnce(&Calibration) -> T) -> &'a T {
-        // Stored calibrations have every cell filled at construction, so `live` is set here.
-        cell.get_or_init(py, || match &self.live {
+    /// The value in `cell`, made from the live calibration on first use. Stored calibrations
+    /// have every cell filled by `from_dict`, so an empty cell without one is an internal error.
+    fn lazy<'a, T>(
+        &self,
+        py: Python<'_>,
+        cell: &'a PyOnceLock<T>,
+        make: impl FnOnce(&Calibration) -> PyResult<T>,
+    ) -> PyResult<&'a T> {
+        cell.get_or_try_init(py, || match &self.live {
             Some(cal) => make(cal),
-            None => unreachable_cell(),
+            None => Err(pyo3::exceptions::PyRuntimeError::new_err(
+                "handeye internal error: a restored Calibration is missing a value; please report it",
+            )),
         })
     }
-}
-
-#[allow(clippy::panic)] // only reachable by a bug in from_dict, which fills every cell
-fn unreachable_cell<T>() -> T {
-    panic!("handeye internal error: a stored Calibration is missing a value")
 }
 
 #[pymethods]
@@ -260,60 +263,56 @@ impl PyCalibration {
     }
     /// (M, 2) int64: the (i, j) pose indices of each motion.
     #[getter]
-    fn motion_pairs(&self, py: Python<'_>) -> Py<PyArray2<i64>> {
-        self.lazy(py, &self.motion_pairs, |c| convert::pairs_to_py(py, &c.motion_pairs()).unbind()).clone_ref(py)
+    fn motion_pairs(&self, py: Python<'_>) -> PyResult<Py<PyArray2<i64>>> {
+        Ok(self
+            .lazy(py, &self.motion_pairs, |c| Ok(convert::pairs_to_py(py, &c.motion_pairs()).unbind()))?
+            .clone_ref(py))
     }
     /// Per-motion residuals of A X = X B.
     #[getter]
     fn residuals(&self, py: Python<'_>) -> PyResult<Py<PyResiduals>> {
-        let cell = &self.residuals;
-        if let Some(r) = cell.get(py) {
-            return Ok(r.clone_ref(py));
-        }
-        let made = self.lazy(py, cell, |c| {
+        let made = self.lazy(py, &self.residuals, |c| {
             let r = c.residuals();
             let rot = r.rotation.iter().map(|v| v.to_degrees()).collect();
             let trans = r.translation.iter().map(|v| v * 1000.0).collect();
-            // Allocation of a small Python object; failure here means the interpreter is out of memory.
-            Py::new(py, PyResiduals::new(py, rot, trans)).unwrap_or_else(|_| unreachable_cell())
-        });
+            Py::new(py, PyResiduals::new(py, rot, trans))
+        })?;
         Ok(made.clone_ref(py))
     }
     /// (K, 4, 4) X after each iteration (iterative methods), else None.
     #[getter]
-    fn trace(&self, py: Python<'_>) -> Option<Py<PyArray3<f64>>> {
-        self.lazy(py, &self.trace, |c| {
-            c.method.is_iterative().then(|| {
+    fn trace(&self, py: Python<'_>) -> PyResult<Option<Py<PyArray3<f64>>>> {
+        let t = self.lazy(py, &self.trace, |c| {
+            Ok(c.method.is_iterative().then(|| {
                 let ms: Vec<Matrix4<f64>> = c.solution.trace.iter().map(|t| t.to_homogeneous()).collect();
                 convert::matrices_to_py(py, &ms).unbind()
-            })
-        })
-        .as_ref()
-        .map(|a| a.clone_ref(py))
+            }))
+        })?;
+        Ok(t.as_ref().map(|a| a.clone_ref(py)))
     }
     /// (8,) singular values of Daniilidis' system T for these motions, largest first.
     #[getter]
-    fn singular_values(&self, py: Python<'_>) -> Option<Py<PyArray1<f64>>> {
-        self.lazy(py, &self.singular_values, |c| {
-            Some(convert::vector_to_py(py, handeye::solvers::daniilidis::singular_values(&c.motions)).unbind())
-        })
-        .as_ref()
-        .map(|a| a.clone_ref(py))
+    fn singular_values(&self, py: Python<'_>) -> PyResult<Option<Py<PyArray1<f64>>>> {
+        let s = self.lazy(py, &self.singular_values, |c| {
+            Ok(Some(convert::vector_to_py(py, handeye::solvers::daniilidis::singular_values(&c.motions)).unbind()))
+        })?;
+        Ok(s.as_ref().map(|a| a.clone_ref(py)))
     }
     /// Rotation-axis coverage of the motions.
     #[getter]
-    fn observability(&self, py: Python<'_>) -> Py<PyObservability> {
-        self.lazy(py, &self.observability, |c| {
-            let o = &c.observability;
-            let a = o.dominant_axis();
-            let obs = PyObservability {
-                rotating_motions: o.rotating_motions,
-                axis_spread_deg: o.axis_spread.to_degrees(),
-                dominant_axis: (a.x, a.y, a.z),
-            };
-            Py::new(py, obs).unwrap_or_else(|_| unreachable_cell())
-        })
-        .clone_ref(py)
+    fn observability(&self, py: Python<'_>) -> PyResult<Py<PyObservability>> {
+        Ok(self
+            .lazy(py, &self.observability, |c| {
+                let o = &c.observability;
+                let a = o.dominant_axis();
+                let obs = PyObservability {
+                    rotating_motions: o.rotating_motions,
+                    axis_spread_deg: o.axis_spread.to_degrees(),
+                    dominant_axis: (a.x, a.y, a.z),
+                };
+                Py::new(py, obs)
+            })?
+            .clone_ref(py))
     }
     /// (3, 3) rotation of X.
     #[getter]
@@ -361,7 +360,7 @@ impl PyCalibration {
         d.set_item("n_motions", self.n_motions)?;
         d.set_item("translation_mm", tolist(self.translation_mm(py).into_any())?)?;
         d.set_item("quaternion_wxyz", tolist(self.quaternion_wxyz(py).into_any())?)?;
-        d.set_item("motion_pairs", tolist(self.motion_pairs(py).into_bound(py).into_any())?)?;
+        d.set_item("motion_pairs", tolist(self.motion_pairs(py)?.into_bound(py).into_any())?)?;
         let res = self.residuals(py)?;
         let res = res.bind(py).get();
         let rd = PyDict::new(py);
@@ -369,15 +368,15 @@ impl PyCalibration {
         rd.set_item("translation_mm", PyList::new(py, &res.translation)?)?;
         rd.set_item("summary", summary_dict(py, res)?)?;
         d.set_item("residuals", rd)?;
-        match self.trace(py) {
+        match self.trace(py)? {
             Some(t) => d.set_item("trace", tolist(t.into_bound(py).into_any())?)?,
             None => d.set_item("trace", py.None())?,
         }
-        match self.singular_values(py) {
+        match self.singular_values(py)? {
             Some(s) => d.set_item("singular_values", tolist(s.into_bound(py).into_any())?)?,
             None => d.set_item("singular_values", py.None())?,
         }
-        d.set_item("observability", self.observability(py).bind(py).get().to_dict(py)?)?;
+        d.set_item("observability", self.observability(py)?.bind(py).get().to_dict(py)?)?;
         Ok(d)
     }
 
