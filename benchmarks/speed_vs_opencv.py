@@ -31,15 +31,9 @@ reported figure is the median over blocks of the time per call, with the interqu
 from __future__ import annotations
 
 import argparse
-import datetime
 import gc
 import json
-import os
-import platform
-import re
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -47,6 +41,9 @@ import cv2
 import numpy as np
 
 import handeye
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import machine, replace_section as _replace_section  # noqa: E402
 
 SIZES = (5, 10, 30, 100)
 OPENCV_METHODS = {
@@ -176,26 +173,6 @@ def measure(cases, budget_s: float, seed: int, min_rounds: int = 5):
 
 # ---------------------------------------------------------------- report
 
-def machine() -> dict:
-    model = platform.processor() or platform.machine()
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, timeout=5).stdout
-        found = re.search(r"^Model name:\s*(.+)$", out, re.M)
-        model = found.group(1).strip() if found else model
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return {
-        "cpu": model,
-        "cores": os.cpu_count(),
-        "os": platform.platform(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "opencv": cv2.__version__,
-        "handeye": handeye.__version__,
-        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-    }
-
-
 def report(info: dict, labels, stats, rounds: int, quick: bool):
     """Markdown text and the ratio at TARGET_N (OpenCV fastest / handeye daniilidis)."""
     ocv = [label for label in labels if label.startswith("OpenCV")]
@@ -228,37 +205,9 @@ def report(info: dict, labels, stats, rounds: int, quick: bool):
     return "\n".join(lines), ratio
 
 
-def write_atomic(path: Path, text: str) -> None:
-    mode = path.stat().st_mode & 0o777 if path.exists() else 0o644
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-
-
 def replace_section(path: Path, body: str, create: bool) -> bool:
     """Put body between the markers of path; create the file if allowed. False if not done."""
-    section = f"{START}\n{body}\n{END}"
-    if not path.exists():
-        if not create:
-            return False
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(path, f"# Results\n\n## Speed versus OpenCV\n\n{section}\n")
-        return True
-    text = path.read_text(encoding="utf-8")
-    i, j = text.find(START), text.find(END)
-    if i < 0 or j < i:
-        if not create:
-            return False
-        write_atomic(path, text.rstrip("\n") + f"\n\n## Speed versus OpenCV\n\n{section}\n")
-        return True
-    write_atomic(path, text[:i] + section + text[j + len(END):])
-    return True
+    return _replace_section(path, START, END, body, "Speed versus OpenCV", create)
 
 
 def main(argv=None) -> int:

@@ -15,7 +15,10 @@ PAIRS = ("all", "consecutive")
 
 
 def test_constants():
-    assert handeye.METHODS == ("daniilidis", "zhang", "zhang_closed_form")
+    assert handeye.METHODS == (
+        "tsai_lenz", "park_martin", "horaud_dornaika", "andreff", "andreff_scale", "chou_kamel",
+        "daniilidis", "zhang", "zhang_closed_form", "shah", "li",
+    )
     assert handeye.SETUPS == ("eye_in_hand", "eye_to_hand")
     assert handeye.PAIRS == ("all", "consecutive")
     descriptions = handeye.method_descriptions()
@@ -203,7 +206,41 @@ def test_json_round_trip_is_lossless(setup, method, keep_trace):
     _assert_same_calibration(cal, handeye.Calibration.from_dict(d))
 
 
-@pytest.mark.parametrize("method", handeye.METHODS)
+AXXB_METHODS = tuple(m for m in handeye.METHODS if m not in ("shah", "li"))
+
+
+@pytest.mark.parametrize("method", ["shah", "li"])
+def test_robot_world_methods_need_absolute_poses(method):
+    rig = make_rig(2, 6, "eye_in_hand")
+    A = np.array([rig.robot_motion(i, i + 1) for i in range(rig.n - 1)])
+    B = np.array([rig.camera_motion(i, i + 1) for i in range(rig.n - 1)])
+    with pytest.raises(handeye.InvalidInputError, match="absolute poses"):
+        handeye.solve_axxb(A, B, method=method)
+
+
+@pytest.mark.parametrize("setup", SETUPS)
+@pytest.mark.parametrize("method", ["shah", "li"])
+def test_robot_world_methods_return_y(setup, method):
+    rig = make_rig(4, 8, setup)
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=setup, method=method)
+    # Y closes the loop: base_T_target (eye-in-hand) or flange_T_target (eye-to-hand).
+    robot0 = rig.robot_poses[0] if setup == "eye_in_hand" else inverse(rig.robot_poses[0])
+    assert frobenius(cal.Y, robot0 @ rig.X @ rig.camera_poses[0]) < 1e-9
+    assert cal.pose_residuals is not None and len(cal.pose_residuals) == rig.n
+    assert cal.pose_residuals.translation_mm_max < 1e-6
+    assert cal.n_motions == rig.n * (rig.n - 1) // 2
+    back = handeye.Calibration.from_json(cal.to_json())
+    assert np.array_equal(back.Y, cal.Y)
+    assert np.array_equal(back.pose_residuals.rotation_deg, cal.pose_residuals.rotation_deg)
+
+
+def test_other_methods_have_no_y():
+    rig = make_rig(4, 8, "eye_in_hand")
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, method="tsai_lenz")
+    assert cal.Y is None and cal.pose_residuals is None and cal.scale is None
+
+
+@pytest.mark.parametrize("method", AXXB_METHODS)
 def test_json_round_trip_of_solve_axxb(method):
     rig = make_rig(2, 6, "eye_in_hand", noisy=True)
     A = np.array([rig.robot_motion(i, i + 1) for i in range(rig.n - 1)])
@@ -257,7 +294,7 @@ def test_reversed_order_gives_the_same_x(exact_rig):
     assert frobenius(cal.X, rig.X) < 1e-9
 
 
-@pytest.mark.parametrize("method", handeye.METHODS)
+@pytest.mark.parametrize("method", AXXB_METHODS)
 def test_solve_axxb(method):
     rig = make_rig(5, 8, "eye_in_hand")
     pairs = [(i, j) for i in range(rig.n) for j in range(i + 1, rig.n)]

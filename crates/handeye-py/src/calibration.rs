@@ -168,6 +168,8 @@ impl PyObservability {
 #[pyclass(frozen, module = "handeye", name = "Calibration")]
 pub struct PyCalibration {
     x_array: Py<PyArray2<f64>>,
+    y_array: Option<Py<PyArray2<f64>>>,
+    scale: Option<f64>,
     setup: Option<String>,
     method: String,
     iterations: Option<usize>,
@@ -176,6 +178,7 @@ pub struct PyCalibration {
     live: Option<Calibration>,
     motion_pairs: PyOnceLock<Py<PyArray2<i64>>>,
     residuals: PyOnceLock<Py<PyResiduals>>,
+    pose_residuals: PyOnceLock<Option<Py<PyResiduals>>>,
     trace: PyOnceLock<Option<Py<PyArray3<f64>>>>,
     singular_values: PyOnceLock<Option<Py<PyArray1<f64>>>>,
     observability: PyOnceLock<Py<PyObservability>>,
@@ -186,14 +189,17 @@ impl PyCalibration {
     pub fn live(py: Python<'_>, cal: Calibration, n_poses: Option<usize>) -> Self {
         Self {
             x_array: convert::matrix_to_py(py, &cal.x.to_homogeneous()).unbind(),
+            y_array: cal.solution.y.map(|y| convert::matrix_to_py(py, &y.to_homogeneous()).unbind()),
+            scale: cal.solution.scale,
             setup: cal.setup.map(|s| s.as_str().to_owned()),
             method: cal.method.as_str().to_owned(),
             iterations: cal.solution.iterations,
             n_poses,
-            n_motions: cal.motions.len(),
+            n_motions: cal.motion_pairs().len(),
             live: Some(cal),
             motion_pairs: PyOnceLock::new(),
             residuals: PyOnceLock::new(),
+            pose_residuals: PyOnceLock::new(),
             trace: PyOnceLock::new(),
             singular_values: PyOnceLock::new(),
             observability: PyOnceLock::new(),
@@ -235,6 +241,17 @@ impl PyCalibration {
     #[getter(X)]
     fn x(&self, py: Python<'_>) -> Py<PyArray2<f64>> {
         self.x_array.clone_ref(py)
+    }
+    /// (4, 4) float64 Y of A_i X = Y B_i for robot-world methods ("shah", "li"): base_T_target
+    /// (eye-in-hand) or flange_T_target (eye-to-hand); None for the others.
+    #[getter(Y)]
+    fn y(&self, py: Python<'_>) -> Option<Py<PyArray2<f64>>> {
+        self.y_array.as_ref().map(|y| y.clone_ref(py))
+    }
+    /// Scale of the camera translations found by "andreff_scale" (metric = scale x given), else None.
+    #[getter]
+    fn scale(&self) -> Option<f64> {
+        self.scale
     }
     /// "eye_in_hand", "eye_to_hand" or None.
     #[getter]
@@ -278,6 +295,20 @@ impl PyCalibration {
             Py::new(py, PyResiduals::new(py, rot, trans))
         })?;
         Ok(made.clone_ref(py))
+    }
+    /// Per-pose residuals of A_i X = Y B_i for robot-world methods ("shah", "li"), else None.
+    #[getter]
+    fn pose_residuals(&self, py: Python<'_>) -> PyResult<Option<Py<PyResiduals>>> {
+        let made = self.lazy(py, &self.pose_residuals, |c| {
+            c.pose_residuals()
+                .map(|r| {
+                    let rot = r.rotation.iter().map(|v| v.to_degrees()).collect();
+                    let trans = r.translation.iter().map(|v| v * 1000.0).collect();
+                    Py::new(py, PyResiduals::new(py, rot, trans))
+                })
+                .transpose()
+        })?;
+        Ok(made.as_ref().map(|r| r.clone_ref(py)))
     }
     /// (K, 4, 4) X after each iteration (iterative methods), else None.
     #[getter]
@@ -353,6 +384,11 @@ impl PyCalibration {
         let tolist = |obj: Bound<'py, PyAny>| obj.call_method0("tolist");
         d.set_item("format", FORMAT)?;
         d.set_item("X", tolist(self.x_array.bind(py).clone().into_any())?)?;
+        match &self.y_array {
+            Some(y) => d.set_item("Y", tolist(y.bind(py).clone().into_any())?)?,
+            None => d.set_item("Y", py.None())?,
+        }
+        d.set_item("scale", self.scale)?;
         d.set_item("setup", self.setup.as_deref())?;
         d.set_item("method", &self.method)?;
         d.set_item("iterations", self.iterations)?;
@@ -368,6 +404,17 @@ impl PyCalibration {
         rd.set_item("translation_mm", PyList::new(py, &res.translation)?)?;
         rd.set_item("summary", summary_dict(py, res)?)?;
         d.set_item("residuals", rd)?;
+        match self.pose_residuals(py)? {
+            Some(p) => {
+                let p = p.bind(py).get();
+                let pd = PyDict::new(py);
+                pd.set_item("rotation_deg", PyList::new(py, &p.rotation)?)?;
+                pd.set_item("translation_mm", PyList::new(py, &p.translation)?)?;
+                pd.set_item("summary", summary_dict(py, p)?)?;
+                d.set_item("pose_residuals", pd)?;
+            }
+            None => d.set_item("pose_residuals", py.None())?,
+        }
         match self.trace(py)? {
             Some(t) => d.set_item("trace", tolist(t.into_bound(py).into_any())?)?,
             None => d.set_item("trace", py.None())?,
@@ -455,6 +502,17 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         return Err(bad("X", "is not a 4x4 matrix"));
     }
     let x = Matrix4::from_row_slice(&x);
+    let y = match optional(item(d, "Y")?) {
+        None => None,
+        Some(v) => {
+            let (y, shape) = floats(py, &v, "Y")?;
+            if shape != [4, 4] {
+                return Err(bad("Y", "is not a 4x4 matrix or null"));
+            }
+            Some(convert::matrix_to_py(py, &Matrix4::from_row_slice(&y)).unbind())
+        }
+    };
+    let scale: Option<f64> = item(d, "scale")?.extract().map_err(|_| bad("scale", "is not a number or null"))?;
     let setup: Option<String> = item(d, "setup")?.extract().map_err(|_| bad("setup", "is not a string or null"))?;
     if let Some(s) = &setup {
         s.parse::<handeye::Setup>()?;
@@ -480,6 +538,18 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
     if rot.len() != pairs.len() || trans.len() != pairs.len() {
         return Err(bad("residuals", "do not have one entry per motion"));
     }
+    let pose_residuals = match optional(item(d, "pose_residuals")?) {
+        None => None,
+        Some(p) => {
+            let p = p.cast::<PyDict>().map_err(|_| bad("pose_residuals", "is not a dict or null"))?;
+            let (rot, _) = floats(py, &item(p, "rotation_deg")?, "pose_residuals.rotation_deg")?;
+            let (trans, _) = floats(py, &item(p, "translation_mm")?, "pose_residuals.translation_mm")?;
+            if rot.len() != trans.len() {
+                return Err(bad("pose_residuals", "have rotation and translation lists of different lengths"));
+            }
+            Some((rot, trans))
+        }
+    };
     let trace = match optional(item(d, "trace")?) {
         None => None,
         Some(t) => {
@@ -509,6 +579,8 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
     let to_py_err = |_| bad("observability", "could not be stored");
     let cal = PyCalibration {
         x_array: convert::matrix_to_py(py, &x).unbind(),
+        y_array: y,
+        scale,
         setup,
         method,
         iterations,
@@ -517,6 +589,7 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         live: None,
         motion_pairs: PyOnceLock::new(),
         residuals: PyOnceLock::new(),
+        pose_residuals: PyOnceLock::new(),
         trace: PyOnceLock::new(),
         singular_values: PyOnceLock::new(),
         observability: PyOnceLock::new(),
@@ -524,6 +597,11 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
     // Fresh cells: `set` cannot find them full.
     let _ = cal.motion_pairs.set(py, convert::pairs_to_py(py, &pairs).unbind());
     let _ = cal.residuals.set(py, Py::new(py, PyResiduals::new(py, rot, trans)).map_err(to_py_err)?);
+    let pose = match pose_residuals {
+        Some((rot, trans)) => Some(Py::new(py, PyResiduals::new(py, rot, trans)).map_err(to_py_err)?),
+        None => None,
+    };
+    let _ = cal.pose_residuals.set(py, pose);
     let _ = cal.trace.set(py, trace);
     let _ = cal.singular_values.set(py, singular);
     let _ = cal.observability.set(py, Py::new(py, observability).map_err(to_py_err)?);

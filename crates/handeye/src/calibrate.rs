@@ -4,9 +4,11 @@
 use crate::diagnostics::{check_observability, Observability, ObservabilityOptions};
 use crate::error::{Error, Location, Result};
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;
-use crate::motion::{motions_from_pairs, motions_from_poses, poses_from_matrices, Motion, PairSelection, Setup};
-use crate::residuals::{motion_residuals, Residuals};
-use crate::solvers::{solve, Method, Solution, SolveOptions};
+use crate::motion::{
+    motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion, PairSelection, Setup,
+};
+use crate::residuals::{motion_residuals, pose_residuals, Residuals};
+use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
 /// Everything [`calibrate`] and [`solve_axxb`] can be told.
@@ -47,16 +49,25 @@ pub struct Calibration {
     pub method: Method,
     /// The solver's own output (iterations, trace).
     pub solution: Solution,
-    /// The motions used, in order.
+    /// The relative motions formed from the poses (for robot-world methods too: they are what
+    /// the observability check and the singular values are about).
     pub motions: Vec<Motion>,
+    /// The absolute pairs `(A_i, B_i)` of `A_i X = Y B_i`, for robot-world methods; else empty.
+    pub poses: Vec<(Isometry3<f64>, Isometry3<f64>)>,
     /// Rotation-axis coverage of the motions.
     pub observability: Observability,
 }
 
 impl Calibration {
-    /// Per-motion residuals of `A X = X B` (computed on request: most callers only want X).
+    /// Per-motion residuals of `A X = X B`, computed on request (most callers only want X).
+    /// They are defined alike for every method, robot-world ones included.
     pub fn residuals(&self) -> Residuals {
         motion_residuals(&self.motions, &self.x)
+    }
+
+    /// Per-pose residuals of `A_i X = Y B_i`, for robot-world methods (which return Y).
+    pub fn pose_residuals(&self) -> Option<Residuals> {
+        self.solution.y.map(|y| pose_residuals(&self.poses, &self.x, &y))
     }
 
     /// `(from, to)` pose indices of each motion used.
@@ -65,14 +76,34 @@ impl Calibration {
     }
 }
 
-fn run(motions: Vec<Motion>, setup: Option<Setup>, options: &CalibrateOptions) -> Result<Calibration> {
+fn finite(t: &Isometry3<f64>) -> bool {
+    t.to_homogeneous().iter().all(|v| v.is_finite())
+}
+
+fn run(
+    motions: Vec<Motion>,
+    poses: Vec<(Isometry3<f64>, Isometry3<f64>)>,
+    setup: Option<Setup>,
+    options: &CalibrateOptions,
+) -> Result<Calibration> {
     let observability = check_observability(&motions, &options.observability)?;
-    let solution = solve(options.method, &motions, &options.solve)?;
-    let x = solution.x;
-    if !x.to_homogeneous().iter().all(|v| v.is_finite()) {
+    let solution = if options.method.is_robot_world() {
+        if poses.is_empty() {
+            return Err(Error::invalid(
+                Location::whole("method"),
+                format!("{} solves A X = Y B and needs absolute poses, not relative motions", options.method),
+                "call calibrate with robot and camera poses",
+            ));
+        }
+        solve_robot_world(options.method, &poses)?
+    } else {
+        solve(options.method, &motions, &options.solve)?
+    };
+    if !finite(&solution.x) || !solution.y.as_ref().is_none_or(finite) {
         return Err(Error::DegenerateMotion { reason: "the solver produced a non-finite X".into() });
     }
-    Ok(Calibration { x, setup, method: options.method, solution, motions, observability })
+    let poses = if options.method.is_robot_world() { poses } else { Vec::new() };
+    Ok(Calibration { x: solution.x, setup, method: options.method, solution, motions, poses, observability })
 }
 
 fn check_warm_start(options: &CalibrateOptions) -> Result<()> {
@@ -115,7 +146,8 @@ pub fn calibrate(
         });
     }
     let motions = motions_from_poses(&robot, &camera, setup, options.pairs)?;
-    run(motions, Some(setup), options)
+    let poses = if options.method.is_robot_world() { robot_world_pairs(&robot, &camera, setup) } else { Vec::new() };
+    run(motions, poses, Some(setup), options)
 }
 
 /// Solves `A X = X B` from relative motions given directly (4x4 row-major, metres).
@@ -131,5 +163,5 @@ pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOpt
     let a = poses_from_matrices(a, "A", options.rotation_tolerance)?;
     let b = poses_from_matrices(b, "B", options.rotation_tolerance)?;
     let motions = motions_from_pairs(&a, &b)?;
-    run(motions, None, options)
+    run(motions, Vec::new(), None, options)
 }

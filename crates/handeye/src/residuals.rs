@@ -51,3 +51,15 @@ pub fn motion_residuals(motions: &[Motion], x: &Isometry3<f64>) -> Residuals {
     }
     out
 }
+
+/// Residuals of `A_i X = Y B_i` for each absolute pair, for the estimates `x`, `y`.
+pub fn pose_residuals(poses: &[(Isometry3<f64>, Isometry3<f64>)], x: &Isometry3<f64>, y: &Isometry3<f64>) -> Residuals {
+    let mut out = Residuals { rotation: Vec::with_capacity(poses.len()), translation: Vec::with_capacity(poses.len()) };
+    for (a, b) in poses {
+        let ax = a * x;
+        let yb = y * b;
+        out.rotation.push(angle_between(ax.rotation.quaternion(), yb.rotation.quaternion()));
+        out.translation.push((ax.translation.vector - yb.translation.vector).norm());
+    }
+    out
+}

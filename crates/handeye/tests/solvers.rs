@@ -35,6 +35,7 @@ fn method_names_round_trip() {
         assert_eq!(Method::from_str(m.as_str()).unwrap(), m);
         assert_eq!(m.to_string(), m.as_str());
         assert_eq!(m.is_iterative(), m == Method::Zhang);
+        assert_eq!(m.is_robot_world(), matches!(m, Method::Shah | Method::Li));
         assert!(!m.description().is_empty());
     }
 }
@@ -55,6 +56,20 @@ proptest! {
                     prop_assert_eq!(cal.method, method);
                     prop_assert_eq!(cal.setup, Some(setup));
                     prop_assert_eq!(cal.motion_pairs(), handeye::motion::pair_indices(n, pairs));
+                    if method.is_robot_world() {
+                        // Y is the fixed transform of the closure; A_i X = Y B_i for every pose.
+                        let y = cal.solution.y.expect("robot-world methods return Y");
+                        let y_true = match setup {
+                            Setup::EyeInHand => rig.base_t_flange[0] * rig.x * rig.camera_t_target[0],
+                            Setup::EyeToHand => rig.base_t_flange[0].inverse() * rig.x * rig.camera_t_target[0],
+                        };
+                        prop_assert!(frobenius(&y, &y_true) <= 1e-9, "{setup} {method}: Y");
+                        let pose = cal.pose_residuals().expect("pose residuals");
+                        prop_assert_eq!(pose.rotation.len(), n);
+                        prop_assert!(pose.rotation.iter().chain(&pose.translation).all(|r| *r < 1e-9));
+                    } else {
+                        prop_assert!(cal.solution.y.is_none() && cal.pose_residuals().is_none());
+                    }
                     let residuals = cal.residuals();
                     prop_assert!(residuals.rotation.iter().chain(&residuals.translation).all(|r| *r < 1e-9));
                 }
@@ -69,7 +84,7 @@ proptest! {
         let motions = motions_from_poses(&rig.base_t_flange, &rig.camera_t_target, rig.setup, PairSelection::All).unwrap();
         let a: Vec<_> = motions.iter().map(|m| m.a.to_homogeneous()).collect();
         let b: Vec<_> = motions.iter().map(|m| m.b.to_homogeneous()).collect();
-        for method in Method::ALL {
+        for method in Method::ALL.into_iter().filter(|m| !m.is_robot_world()) {
             let opts = options(method, PairSelection::All);
             let forward = solve_axxb(&a, &b, &opts).unwrap();
             prop_assert!(frobenius(&forward.x, &rig.x) <= 1e-9, "{method}");
@@ -190,6 +205,14 @@ fn exact_recovery_with_pure_half_turns() {
         for pairs in [PairSelection::Consecutive, PairSelection::All] {
             for method in Method::ALL {
                 let cal = calibrate(&rm, &cm, Setup::EyeInHand, &options(method, pairs));
+                if matches!(method, Method::AndreffScale | Method::Li) {
+                    // Pure rotations carry no robot translation to compare the camera's with: the
+                    // linear systems of andreff_scale and li lose their scale, and must say so
+                    // instead of guessing (the other methods solve rotation first and need none).
+                    let err = cal.expect_err("no scale here");
+                    assert!(matches!(err, handeye::Error::DegenerateMotion { .. }) && err.to_string().contains("scale"));
+                    continue;
+                }
                 match cal {
                     Ok(c) => {
                         let diff = frobenius(&c.x, &x);
@@ -300,6 +323,34 @@ fn daniilidis_and_zhang_agree_on_noisy_data() {
             }
             assert!(rotation_error_deg(&d.x, &z.x) < 0.5);
             assert!(translation_error_mm(&d.x, &z.x) < 5.0);
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(common::config(48))]
+
+    /// andreff_scale on camera translations given in unknown units (true = s x given) recovers X
+    /// in metres and the scale s, to 1e-9, in both setups.
+    #[test]
+    fn andreff_scale_recovers_x_and_the_scale(seed in any::<u64>(), n in 3usize..=15, log_scale in -3.0f64..3.0) {
+        let s = 10f64.powf(log_scale);
+        for setup in common::SETUPS {
+            let rig = exact_rig(seed, n, setup);
+            let robot = robot_matrices(&rig);
+            let camera: Vec<_> = camera_matrices(&rig)
+                .into_iter()
+                .map(|mut m| {
+                    for r in 0..3 {
+                        m[(r, 3)] /= s;
+                    }
+                    m
+                })
+                .collect();
+            let cal = calibrate(&robot, &camera, setup, &options(Method::AndreffScale, PairSelection::All)).unwrap();
+            prop_assert!(frobenius(&cal.x, &rig.x) <= 1e-9, "{setup}: |X_est - X| = {:e}", frobenius(&cal.x, &rig.x));
+            let got = cal.solution.scale.expect("andreff_scale reports the scale");
+            prop_assert!((got / s - 1.0).abs() <= 1e-9, "{setup}: scale {got} vs {s}");
         }
     }
 }

@@ -256,7 +256,7 @@ fn solve_signed(pairs: &[(DualQuat, DualQuat)]) -> Result<DualQuat> {
 impl Solver for Daniilidis {
     fn solve(&self, motions: &[Motion], _options: &SolveOptions) -> Result<Solution> {
         let dq = solve_with_signs(motions, solve_signed, |dq: &DualQuat| to_isometry(dq))?;
-        Ok(Solution { x: to_isometry(&dq)?, iterations: None, trace: Vec::new() })
+        Ok(Solution::closed_form(to_isometry(&dq)?))
     }
 }
 

@@ -1,6 +1,16 @@
-//! Hand-eye solvers for `A X = X B`. One file per published method; all implement [`Solver`].
+//! Hand-eye solvers. One file per published method, each citing its paper and equations.
+//! Methods for `A X = X B` implement [`Solver`] on relative motions; robot-world methods for
+//! `A_i X = Y B_i` implement [`RobotWorldSolver`] on absolute pose pairs.
 
+pub mod andreff;
+pub mod chou_kamel;
 pub mod daniilidis;
+pub mod horaud_dornaika;
+pub mod li;
+pub mod park_martin;
+pub mod shah;
+pub mod translation;
+pub mod tsai_lenz;
 pub mod zhang;
 
 use crate::error::{Error, Location, Result};
@@ -13,24 +23,60 @@ use std::str::FromStr;
 /// The methods this crate implements.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
+    /// Tsai and Lenz 1989: rotation from modified Rodrigues vectors, then translation.
+    TsaiLenz,
+    /// Park and Martin 1994: rotation on SO(3) from rotation logarithms, then translation.
+    ParkMartin,
+    /// Horaud and Dornaika 1995: rotation as a quaternion eigenvector, then translation.
+    HoraudDornaika,
+    /// Andreff, Horaud and Espiau 2001: one linear (Kronecker) system.
+    Andreff,
+    /// The same linear system with the camera translation scale unknown.
+    AndreffScale,
+    /// Chou and Kamel 1991: quaternion least squares for the rotation, then translation.
+    ChouKamel,
     /// Daniilidis 1999, dual-quaternion SVD (seed 001 sec. 3.3).
     Daniilidis,
     /// Zhang, Zhang, Yang 2017, two-step iteration (seed 000 eqs. 26-35).
     Zhang,
     /// The closed-form limit of the same iteration (dominant generalized eigenvector).
     ZhangClosedForm,
+    /// Shah 2013: robot-world/hand-eye `A X = Y B` by the Kronecker product.
+    Shah,
+    /// Li, Wang, Wu 2010: robot-world/hand-eye `A X = Y B`, one linear system.
+    Li,
 }
 
 impl Method {
     /// Every method, in documentation order.
-    pub const ALL: [Method; 3] = [Method::Daniilidis, Method::Zhang, Method::ZhangClosedForm];
+    pub const ALL: [Method; 11] = [
+        Method::TsaiLenz,
+        Method::ParkMartin,
+        Method::HoraudDornaika,
+        Method::Andreff,
+        Method::AndreffScale,
+        Method::ChouKamel,
+        Method::Daniilidis,
+        Method::Zhang,
+        Method::ZhangClosedForm,
+        Method::Shah,
+        Method::Li,
+    ];
 
     /// The name used in the Python API and the CLI.
     pub fn as_str(&self) -> &'static str {
         match self {
+            Method::TsaiLenz => "tsai_lenz",
+            Method::ParkMartin => "park_martin",
+            Method::HoraudDornaika => "horaud_dornaika",
+            Method::Andreff => "andreff",
+            Method::AndreffScale => "andreff_scale",
+            Method::ChouKamel => "chou_kamel",
             Method::Daniilidis => "daniilidis",
             Method::Zhang => "zhang",
             Method::ZhangClosedForm => "zhang_closed_form",
+            Method::Shah => "shah",
+            Method::Li => "li",
         }
     }
 
@@ -39,9 +85,33 @@ impl Method {
         matches!(self, Method::Zhang)
     }
 
+    /// Whether the method solves robot-world/hand-eye `A_i X = Y B_i` from absolute poses
+    /// (and so also returns Y).
+    pub fn is_robot_world(&self) -> bool {
+        matches!(self, Method::Shah | Method::Li)
+    }
+
     /// One line: what the method is, and its reference.
     pub fn description(&self) -> &'static str {
         match self {
+            Method::TsaiLenz => {
+                "rotation from modified Rodrigues vectors, then translation by least squares (Tsai, Lenz, IEEE TRA 5(3), 1989)"
+            }
+            Method::ParkMartin => {
+                "rotation on SO(3) from rotation logarithms, then translation (Park, Martin, IEEE TRA 10(5), 1994)"
+            }
+            Method::HoraudDornaika => {
+                "rotation as the quaternion eigenvector, then translation (Horaud, Dornaika, IJRR 14(3), 1995)"
+            }
+            Method::Andreff => {
+                "one linear system by the Kronecker product, translation refit with the rotation (Andreff, Horaud, Espiau, 3DIM 1999 / IJRR 20(3), 2001)"
+            }
+            Method::AndreffScale => {
+                "the Kronecker system with the camera translation scale unknown; also returns the scale (Andreff, Horaud, Espiau 2001)"
+            }
+            Method::ChouKamel => {
+                "quaternion least squares (SVD) for the rotation, then translation (Chou, Kamel, IJRR 10(3), 1991)"
+            }
             Method::Daniilidis => {
                 "dual-quaternion SVD, rotation and translation together (Daniilidis, IJRR 18(3), 1999; seed 001 sec. 3.3)"
             }
@@ -50,6 +120,12 @@ impl Method {
             }
             Method::ZhangClosedForm => {
                 "closed-form fixed point of the Zhang-Zhang-Yang iteration (dominant generalized eigenvector)"
+            }
+            Method::Shah => {
+                "robot-world/hand-eye A X = Y B by the Kronecker product; returns X and Y (Shah, J. Mech. Robot. 5(3), 2013)"
+            }
+            Method::Li => {
+                "robot-world/hand-eye A X = Y B as one linear system; returns X and Y (Li, Wang, Wu, Int. J. Phys. Sci. 5(10), 2010)"
             }
         }
     }
@@ -103,6 +179,17 @@ pub struct Solution {
     pub iterations: Option<usize>,
     /// X after each iteration (iterative methods, when asked for).
     pub trace: Vec<Isometry3<f64>>,
+    /// Y of `A_i X = Y B_i` (robot-world methods).
+    pub y: Option<Isometry3<f64>>,
+    /// Scale of the camera translations (`andreff_scale`): metric = scale x given.
+    pub scale: Option<f64>,
+}
+
+impl Solution {
+    /// A solution holding X only.
+    pub fn closed_form(x: Isometry3<f64>) -> Self {
+        Self { x, iterations: None, trace: Vec::new(), y: None, scale: None }
+    }
 }
 
 /// A hand-eye solver for `A X = X B`.
@@ -111,12 +198,42 @@ pub trait Solver {
     fn solve(&self, motions: &[Motion], options: &SolveOptions) -> Result<Solution>;
 }
 
-/// Runs `method` on `motions`.
+/// A robot-world/hand-eye solver for `A_i X = Y B_i` from absolute pose pairs `(A_i, B_i)`.
+pub trait RobotWorldSolver {
+    /// Estimates X and Y (in [`Solution::y`]). The caller has checked observability.
+    fn solve(&self, pairs: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<Solution>;
+}
+
+/// Runs the `A X = X B` method `method` on `motions`.
 pub fn solve(method: Method, motions: &[Motion], options: &SolveOptions) -> Result<Solution> {
     match method {
+        Method::TsaiLenz => tsai_lenz::TsaiLenz.solve(motions, options),
+        Method::ParkMartin => park_martin::ParkMartin.solve(motions, options),
+        Method::HoraudDornaika => horaud_dornaika::HoraudDornaika.solve(motions, options),
+        Method::Andreff => andreff::Andreff { free_scale: false }.solve(motions, options),
+        Method::AndreffScale => andreff::Andreff { free_scale: true }.solve(motions, options),
+        Method::ChouKamel => chou_kamel::ChouKamel.solve(motions, options),
         Method::Daniilidis => daniilidis::Daniilidis.solve(motions, options),
         Method::Zhang => zhang::Zhang { closed_form: false }.solve(motions, options),
         Method::ZhangClosedForm => zhang::Zhang { closed_form: true }.solve(motions, options),
+        Method::Shah | Method::Li => Err(Error::invalid(
+            Location::whole("method"),
+            format!("{method} solves A X = Y B and needs absolute poses, not relative motions"),
+            "call calibrate with robot and camera poses",
+        )),
+    }
+}
+
+/// Runs the robot-world method `method` on absolute pose pairs `(A_i, B_i)`, `A_i X = Y B_i`.
+pub fn solve_robot_world(method: Method, pairs: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<Solution> {
+    match method {
+        Method::Shah => shah::Shah.solve(pairs),
+        Method::Li => li::Li.solve(pairs),
+        _ => Err(Error::invalid(
+            Location::whole("method"),
+            format!("{method} is not a robot-world method"),
+            "use shah or li",
+        )),
     }
 }
 
@@ -135,8 +252,11 @@ pub(crate) fn signed_pairs(motions: &[Motion]) -> Vec<(DualQuat, DualQuat)> {
         .map(|m| {
             let a = DualQuat::from_isometry(&m.a);
             let b = DualQuat::from_isometry(&m.b);
-            if a.real.w * b.real.w + a.dual.w * b.dual.w < 0.0 {
-                (a, b.neg())
+            let b = if a.real.w * b.real.w + a.dual.w * b.dual.w < 0.0 { b.neg() } else { b };
+            // Both together to a.w >= 0, so that rotation vectors taken from the pair have angles
+            // in [0, pi] as OpenCV's Rodrigues gives them; the pair's equations are unchanged.
+            if a.real.w < 0.0 {
+                (a.neg(), b.neg())
             } else {
                 (a, b)
             }
@@ -155,17 +275,18 @@ pub(crate) fn is_ambiguous(a: &DualQuat, b: &DualQuat) -> bool {
     (a.real.w * b.real.w).abs() < AMBIGUOUS_REAL && (a.dual.w * b.dual.w).abs() < AMBIGUOUS_DUAL
 }
 
-/// Re-signs each ambiguous `b` to agree with `x* a x` for the estimate `x` (8-vector dot
-/// product of the dual quaternions); returns whether any changed.
+/// Re-signs each ambiguous `b` to agree with `q_X* a q_X` for the rotation of the estimate `x`
+/// (for the right rotation that dot product is +-1, so it decides even where the scalar parts
+/// cannot); returns whether any changed.
 pub(crate) fn realign_signs(pairs: &mut [(DualQuat, DualQuat)], x: &Isometry3<f64>) -> bool {
-    let xq = DualQuat::from_isometry(x);
+    let xq = x.rotation.quaternion();
     let mut changed = false;
     for (a, b) in pairs.iter_mut() {
         if !is_ambiguous(a, b) {
             continue;
         }
-        let predicted = xq.conjugate().mul(a).mul(&xq);
-        if predicted.to_vec8_wxyz().dot(&b.to_vec8_wxyz()) < 0.0 {
+        let predicted = xq.conjugate() * a.real * xq;
+        if predicted.coords.dot(&b.real.coords) < 0.0 {
             *b = b.neg();
             changed = true;
         }

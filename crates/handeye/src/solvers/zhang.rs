@@ -197,6 +197,6 @@ impl Solver for Zhang {
         };
         let estimate = solve_with_signs(motions, run, |e: &Estimate| e.dq.to_isometry().ok_or_else(no_estimate))?;
         let x = estimate.dq.to_isometry().ok_or_else(no_estimate)?;
-        Ok(Solution { x, iterations: estimate.iterations, trace: estimate.trace })
+        Ok(Solution { iterations: estimate.iterations, trace: estimate.trace, ..Solution::closed_form(x) })
     }
 }

@@ -1,0 +1,84 @@
+//! Li, Wang and Wu, "Simultaneous robot-world and hand-eye calibration using dual-quaternions and
+//! Kronecker product", Int. J. Physical Sciences 5(10), 2010 (the Kronecker formulation, eq. 19).
+//!
+//! For `A_i X = Y B_i`, with row-major vec (`vec(A M) = (A (x) I) vec M`,
+//! `vec(M B) = (I (x) B^T) vec M`), all four unknowns `z = (vec R_X, vec R_Y, t_X, t_Y)` solve
+//! one linear system, twelve rows per pose:
+//!
+//! ```text
+//! [ R_A (x) I_3   -I_3 (x) R_B^T    0     0   ] z = [  0  ]
+//! [     0         -I_3 (x) t_B^T   R_A  -I_3  ]     [ -t_A]
+//! ```
+//!
+//! solved by least squares; the rotation blocks are then projected onto SO(3) and the translations
+//! kept, as OpenCV does.
+
+use super::{RobotWorldSolver, Solution};
+use crate::error::{Error, Result};
+use crate::geometry::rotation::nearest_rotation;
+use crate::geometry::se3::isometry;
+use nalgebra::{Isometry3, Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
+
+/// The method; stateless.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Li;
+
+fn rotation(block: &[f64]) -> Result<UnitQuaternion<f64>> {
+    let m = Matrix3::from_row_slice(block);
+    let det = m.determinant();
+    if !det.is_finite() || det.abs() < 1e-12 {
+        return Err(Error::DegenerateMotion { reason: "a rotation block of the Li system is singular".into() });
+    }
+    let r = nearest_rotation(&(m * det.signum()));
+    Ok(UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)))
+}
+
+/// Solves the normal equations by eigendecomposition, refusing a system that is singular to
+/// rounding: Cholesky would return garbage for it instead of failing.
+fn solve_symmetric(normal: &SMatrix<f64, 24, 24>, rhs: &SVector<f64, 24>) -> Result<SVector<f64, 24>> {
+    let eig = nalgebra::SymmetricEigen::new(*normal);
+    let largest = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
+    if !eig.eigenvalues.iter().all(|&l| l > largest * 1e-13) {
+        return Err(Error::DegenerateMotion {
+            reason: "the Li system is singular: the robot rotations do not vary enough, or the flange \
+                     positions do not (then the translation scale of the linear system is free; shah, which \
+                     solves the rotations first, does not need it)"
+                .into(),
+        });
+    }
+    Ok(eig.eigenvectors * (eig.eigenvectors.transpose() * rhs).component_div(&eig.eigenvalues))
+}
+
+impl RobotWorldSolver for Li {
+    fn solve(&self, pairs: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<Solution> {
+        let mut normal = SMatrix::<f64, 24, 24>::zeros();
+        let mut rhs = SVector::<f64, 24>::zeros();
+        for (a, b) in pairs {
+            let ra = a.rotation.to_rotation_matrix().into_inner();
+            let rb = b.rotation.to_rotation_matrix().into_inner();
+            let tb = b.translation.vector;
+            let mut k = SMatrix::<f64, 12, 24>::zeros();
+            for i in 0..3 {
+                for j in 0..3 {
+                    for p in 0..3 {
+                        k[(3 * i + p, 3 * j + p)] += ra[(i, j)]; // R_A (x) I_3
+                        k[(3 * i + p, 9 + 3 * i + j)] -= rb[(j, p)]; // -(I_3 (x) R_B^T)
+                    }
+                    k[(9 + i, 9 + 3 * i + j)] = -tb[j]; // -(I_3 (x) t_B^T)
+                    k[(9 + i, 18 + j)] = ra[(i, j)];
+                }
+                k[(9 + i, 21 + i)] = -1.0;
+            }
+            let mut b_rhs = SVector::<f64, 12>::zeros();
+            b_rhs.fixed_rows_mut::<3>(9).copy_from(&(-a.translation.vector));
+            normal += k.tr_mul(&k);
+            rhs += k.tr_mul(&b_rhs);
+        }
+        let z = solve_symmetric(&normal, &rhs)?;
+        let r_x = rotation(&z.as_slice()[0..9])?;
+        let r_y = rotation(&z.as_slice()[9..18])?;
+        let x = isometry(r_x, Vector3::new(z[18], z[19], z[20]));
+        let y = isometry(r_y, Vector3::new(z[21], z[22], z[23]));
+        Ok(Solution { y: Some(y), ..Solution::closed_form(x) })
+    }
+}
