@@ -212,6 +212,25 @@ fn quaternion_wxyz_to_rotation<'py>(
     Ok(numpy::PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_fn((3, 3), |(i, j)| r[(i, j)])))
 }
 
+/// Rotation vector (axis times angle, radians; OpenCV's Rodrigues form) -> rotation matrix (3, 3).
+#[pyfunction]
+#[pyo3(signature = (rotation_vector, argument="rotation_vector"))]
+fn rotation_vector_to_matrix<'py>(
+    py: Python<'py>,
+    rotation_vector: [f64; 3],
+    argument: &str,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    if !rotation_vector.iter().all(|v| v.is_finite()) {
+        return Err(errors::to_py(
+            py,
+            Error::invalid(Location::whole(argument), "contains NaN or infinity", "pass a finite rotation vector"),
+        ));
+    }
+    let w = nalgebra::Vector3::from(rotation_vector);
+    let r = handeye::geometry::rotation::so3_exp(&w).to_rotation_matrix().into_inner();
+    Ok(numpy::PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_fn((3, 3), |(i, j)| r[(i, j)])))
+}
+
 /// Rotation (deg) and translation (mm) difference between two 4x4 rigid transforms.
 #[pyfunction]
 fn transform_difference(
@@ -240,6 +259,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rotation_to_quaternion_wxyz, m)?)?;
     m.add_function(wrap_pyfunction!(quaternion_wxyz_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(transform_difference, m)?)?;
+    m.add_function(wrap_pyfunction!(rotation_vector_to_matrix, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
