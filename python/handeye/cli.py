@@ -18,6 +18,11 @@ from .errors import HandEyeError
 from .io import load_poses, read_moveit_samples
 
 X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
+Y_NAMES = {"eye_in_hand": "base_T_target", "eye_to_hand": "flange_T_target"}
+
+
+def _matrix_lines(m: np.ndarray) -> List[str]:
+    return ["  [" + "  ".join(f"{v:+.6f}" for v in row) + "]" for row in m]
 
 
 def example_dir() -> Path:
@@ -35,7 +40,7 @@ def _format_text(cal: Calibration, seconds: float, source: str) -> str:
         "",
         f"X = {X_NAMES.get(cal.setup or '', 'X')} (4x4, translation in metres):",
     ]
-    lines += ["  [" + "  ".join(f"{v:+.6f}" for v in row) + "]" for row in cal.X]
+    lines += _matrix_lines(cal.X)
     t = cal.translation_mm
     w, x, y, z = cal.quaternion_wxyz
     lines += [
@@ -50,6 +55,14 @@ def _format_text(cal: Calibration, seconds: float, source: str) -> str:
         f"rotation axes: {cal.observability.rotating_motions} rotating motions, spread "
         f"{cal.observability.axis_spread_deg:.1f} deg",
     ]
+    if cal.scale is not None:
+        lines.append(f"camera translation scale: {cal.scale:.6f} (metric = scale x given)")
+    if cal.Y is not None:
+        p = cal.pose_residuals
+        lines += ["", f"Y = {Y_NAMES.get(cal.setup or '', 'Y')} (4x4, translation in metres):"]
+        lines += _matrix_lines(cal.Y)
+        lines.append(f"residuals of A_i X = Y B_i over {len(p)} poses: rotation rms {p.rotation_deg_rms:.4f} deg, "
+                     f"translation rms {p.translation_mm_rms:.3f} mm")
     return "\n".join(lines)
 
 

@@ -210,7 +210,9 @@ fn exact_recovery_with_pure_half_turns() {
                     // linear systems of andreff_scale and li lose their scale, and must say so
                     // instead of guessing (the other methods solve rotation first and need none).
                     let err = cal.expect_err("no scale here");
-                    assert!(matches!(err, handeye::Error::DegenerateMotion { .. }) && err.to_string().contains("scale"));
+                    assert!(
+                        matches!(err, handeye::Error::DegenerateMotion { .. }) && err.to_string().contains("scale")
+                    );
                     continue;
                 }
                 match cal {

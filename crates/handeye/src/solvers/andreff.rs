@@ -32,11 +32,12 @@ pub struct Andreff {
     pub free_scale: bool,
 }
 
-/// The twelve rows of one motion: `(matrix, right-hand side)`.
-pub fn motion_rows(m: &Motion) -> (SMatrix<f64, 12, 12>, SVector<f64, 12>) {
+/// The twelve rows of one motion: `(matrix, right-hand side)`, with the robot translations
+/// divided by `lengths.0` and the camera translations by `lengths.1`.
+pub fn motion_rows(m: &Motion, lengths: (f64, f64)) -> (SMatrix<f64, 12, 12>, SVector<f64, 12>) {
     let ra = m.a.rotation.to_rotation_matrix().into_inner();
     let rb = m.b.rotation.to_rotation_matrix().into_inner();
-    let tb = m.b.translation.vector;
+    let tb = m.b.translation.vector / lengths.1;
     let mut k = SMatrix::<f64, 12, 12>::zeros();
     for i in 0..3 {
         for j in 0..3 {
@@ -59,17 +60,23 @@ pub fn motion_rows(m: &Motion) -> (SMatrix<f64, 12, 12>, SVector<f64, 12>) {
         k[(9 + i, 9 + i)] += 1.0; // I_3 - R_A
     }
     let mut rhs = SVector::<f64, 12>::zeros();
-    rhs.fixed_rows_mut::<3>(9).copy_from(&m.a.translation.vector);
+    rhs.fixed_rows_mut::<3>(9).copy_from(&(m.a.translation.vector / lengths.0));
     (k, rhs)
 }
 
-/// The normal equations of the stacked system, and those of its nine rotation rows alone.
-fn normal_equations(motions: &[Motion]) -> (SMatrix<f64, 12, 12>, SVector<f64, 12>, SMatrix<f64, 9, 9>) {
+/// The normal equations of the stacked system, and those of its nine rotation rows alone, with
+/// robot and camera translations each in units of their own mean length, so that the weight of
+/// the translation rows against the rotation rows depends neither on the caller's units nor on
+/// the unknown camera scale.
+fn normal_equations(
+    motions: &[Motion],
+    lengths: (f64, f64),
+) -> (SMatrix<f64, 12, 12>, SVector<f64, 12>, SMatrix<f64, 9, 9>) {
     let mut normal = SMatrix::<f64, 12, 12>::zeros();
     let mut rhs = SVector::<f64, 12>::zeros();
     let mut rotation = SMatrix::<f64, 9, 9>::zeros();
     for m in motions {
-        let (k, b) = motion_rows(m);
+        let (k, b) = motion_rows(m, lengths);
         normal += k.tr_mul(&k);
         rhs += k.tr_mul(&b);
         let rows = k.fixed_view::<9, 9>(0, 0);
@@ -124,16 +131,22 @@ fn joint_solution(normal: &SMatrix<f64, 12, 12>, rhs: &SVector<f64, 12>) -> Resu
 
 impl Solver for Andreff {
     fn solve(&self, motions: &[Motion], _options: &SolveOptions) -> Result<Solution> {
-        let (normal, rhs, rotation_normal) = normal_equations(motions);
+        let robot_length = super::length_scale(motions);
+        let camera_mean =
+            motions.iter().map(|m| m.b.translation.vector.norm()).sum::<f64>() / motions.len().max(1) as f64;
+        let camera_length = if camera_mean.is_finite() && camera_mean > 0.0 { camera_mean } else { 1.0 };
+        let (normal, rhs, rotation_normal) = normal_equations(motions, (robot_length, camera_length));
         if self.free_scale {
             let z = joint_solution(&normal, &rhs)?;
-            let (r, scale) = rotation_and_scale(&z)?;
+            let (r, block_scale) = rotation_and_scale(&z)?;
+            // The block is vec(R) s L_cam / L_robot for the true scale s (metric = s x given).
+            let scale = block_scale * robot_length / camera_length;
             if scale <= 0.0 {
                 return Err(Error::DegenerateMotion {
                     reason: "the camera translation scale came out negative: the data are inconsistent".into(),
                 });
             }
-            let t = Vector3::new(z[9], z[10], z[11]);
+            let t = Vector3::new(z[9], z[10], z[11]) * robot_length;
             return Ok(Solution { scale: Some(scale), ..Solution::closed_form(isometry(r, t)) });
         }
         let (r, _) = rotation_and_scale(&rotation_rows_only(&rotation_normal)?)?;

@@ -31,16 +31,16 @@ fn rotation(pairs: &[(DualQuat, DualQuat)]) -> Result<UnitQuaternion<f64>> {
         normal += p.tr_mul(&p);
     }
     let eig = SymmetricEigen::new(normal);
-    let smallest = (0..4).min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).ok_or_else(|| {
-        Error::DegenerateMotion { reason: "the Chou-Kamel eigenproblem failed".into() }
-    })?;
+    let smallest = (0..4)
+        .min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))
+        .ok_or_else(|| Error::DegenerateMotion { reason: "the Chou-Kamel eigenproblem failed".into() })?;
     Ok(UnitQuaternion::from_quaternion(from_vec4_wxyz(&eig.eigenvectors.column(smallest).into_owned())))
 }
 
 impl Solver for ChouKamel {
     fn solve(&self, motions: &[Motion], _options: &SolveOptions) -> Result<Solution> {
         let x = |r: &UnitQuaternion<f64>| Ok(isometry(*r, translation_least_squares(motions, r)?));
-        let r = solve_with_signs(motions, rotation, x)?;
+        let r = solve_with_signs(motions, super::length_scale(motions), rotation, x)?;
         Ok(Solution::closed_form(x(&r)?))
     }
 }

@@ -44,7 +44,7 @@ pub fn motion_block(a: &DualQuat, b: &DualQuat) -> SMatrix<f64, 6, 8> {
 
 /// The full `6n x 8` matrix T of seed 001 eq. (9), with the crate's sign rule applied.
 pub fn system_matrix(motions: &[Motion]) -> DMatrix<f64> {
-    let pairs = signed_pairs(motions);
+    let pairs = signed_pairs(motions, 1.0).pairs;
     let mut t = DMatrix::zeros(6 * pairs.len(), 8);
     for (k, (a, b)) in pairs.iter().enumerate() {
         t.view_mut((6 * k, 0), (6, 8)).copy_from(&motion_block(a, b));
@@ -152,7 +152,7 @@ fn gram(pairs: &[(DualQuat, DualQuat)]) -> SMatrix<f64, 8, 8> {
 
 /// The Gram matrix `T^T T` of [`system_matrix`] (for tests and diagnostics).
 pub fn system_gram(motions: &[Motion]) -> SMatrix<f64, 8, 8> {
-    gram(&signed_pairs(motions))
+    gram(&signed_pairs(motions, 1.0).pairs)
 }
 
 /// Singular values of T, largest first (`sigma_1 / sigma_6` is seed 001's condition number).
@@ -255,8 +255,12 @@ fn solve_signed(pairs: &[(DualQuat, DualQuat)]) -> Result<DualQuat> {
 
 impl Solver for Daniilidis {
     fn solve(&self, motions: &[Motion], _options: &SolveOptions) -> Result<Solution> {
-        let dq = solve_with_signs(motions, solve_signed, |dq: &DualQuat| to_isometry(dq))?;
-        Ok(Solution::closed_form(to_isometry(&dq)?))
+        // Solved with translations in units of the motions' mean translation (conditioning and
+        // signs independent of the caller's units), then brought back to metres.
+        let length = super::length_scale(motions);
+        let metric = |dq: &DualQuat| to_isometry(&DualQuat { real: dq.real, dual: dq.dual * length });
+        let dq = solve_with_signs(motions, length, solve_signed, metric)?;
+        Ok(Solution::closed_form(metric(&dq)?))
     }
 }
 

@@ -25,9 +25,9 @@ fn rotation(pairs: &[(DualQuat, DualQuat)]) -> Result<UnitQuaternion<f64>> {
         a += m.tr_mul(&m);
     }
     let eig = SymmetricEigen::new(a);
-    let smallest = (0..4).min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).ok_or_else(|| {
-        Error::DegenerateMotion { reason: "the Horaud-Dornaika eigenproblem failed".into() }
-    })?;
+    let smallest = (0..4)
+        .min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))
+        .ok_or_else(|| Error::DegenerateMotion { reason: "the Horaud-Dornaika eigenproblem failed".into() })?;
     let q = from_vec4_wxyz(&eig.eigenvectors.column(smallest).into_owned());
     Ok(UnitQuaternion::from_quaternion(q))
 }
@@ -35,7 +35,7 @@ fn rotation(pairs: &[(DualQuat, DualQuat)]) -> Result<UnitQuaternion<f64>> {
 impl Solver for HoraudDornaika {
     fn solve(&self, motions: &[Motion], _options: &SolveOptions) -> Result<Solution> {
         let x = |r: &UnitQuaternion<f64>| Ok(isometry(*r, translation_least_squares(motions, r)?));
-        let r = solve_with_signs(motions, rotation, x)?;
+        let r = solve_with_signs(motions, super::length_scale(motions), rotation, x)?;
         Ok(Solution::closed_form(x(&r)?))
     }
 }

@@ -16,7 +16,7 @@ pub mod zhang;
 use crate::error::{Error, Location, Result};
 use crate::geometry::DualQuat;
 use crate::motion::Motion;
-use nalgebra::{Isometry3, UnitQuaternion};
+use nalgebra::{Isometry3, Matrix3, UnitQuaternion};
 use std::fmt;
 use std::str::FromStr;
 
@@ -104,7 +104,7 @@ impl Method {
                 "rotation as the quaternion eigenvector, then translation (Horaud, Dornaika, IJRR 14(3), 1995)"
             }
             Method::Andreff => {
-                "one linear system by the Kronecker product, translation refit with the rotation (Andreff, Horaud, Espiau, 3DIM 1999 / IJRR 20(3), 2001)"
+                "rotation from the Kronecker-product linear system, then translation with it (Andreff, Horaud, Espiau, IJRR 20(3), 2001)"
             }
             Method::AndreffScale => {
                 "the Kronecker system with the camera translation scale unknown; also returns the scale (Andreff, Horaud, Espiau 2001)"
@@ -237,54 +237,88 @@ pub fn solve_robot_world(method: Method, pairs: &[(Isometry3<f64>, Isometry3<f64
     }
 }
 
-/// Dual quaternions `(a, b)` of each motion with consistent signs, and whether each sign is
-/// ambiguous.
+/// The length the solvers measure translations in: the mean translation of the robot motions
+/// (1 if they do not translate). Dual parts are divided by it before solving, so that the sign
+/// rule, the stopping rules and the conditioning of the linear systems do not depend on whether
+/// the caller's data are in metres or millimetres.
+pub(crate) fn length_scale(motions: &[Motion]) -> f64 {
+    let mean = motions.iter().map(|m| m.a.translation.vector.norm()).sum::<f64>() / motions.len().max(1) as f64;
+    if mean.is_finite() && mean > 0.0 {
+        mean
+    } else {
+        1.0
+    }
+}
+
+/// Motion pairs with consistent signs, translations in units of [`length_scale`].
+pub(crate) struct SignedPairs {
+    /// `(a, b)` per motion.
+    pub pairs: Vec<(DualQuat, DualQuat)>,
+    /// Whether the scalar parts could not decide the pair's sign.
+    pub ambiguous: Vec<bool>,
+}
+
+/// Below this |product of real scalar parts| (both rotations above about 151 deg) the real part
+/// leaves the sign to noise.
+const AMBIGUOUS_REAL: f64 = 0.25 * 0.25;
+/// The dual scalar part decides instead when the translation along the axis is at least this
+/// fraction of the motion's translation, for both A and B...
+const DECISIVE_ALONG_AXIS: f64 = 0.1;
+/// ...and the motion translates by at least this fraction of the length scale.
+const DECISIVE_TRANSLATION: f64 = 1e-3;
+
+/// Dual quaternions `(a, b)` of each motion with consistent signs, dual parts divided by `length`.
 ///
 /// `q` and `-q` are the same transform, but `a x = x b` holds for one relative sign only. For a
 /// consistent pair both scalar parts agree (screw congruence: `a_r.w = b_r.w` is the rotation
-/// angle, `a_d.w = b_d.w` the translation along the axis), so `b` is negated when
-/// `a_r.w b_r.w + a_d.w b_d.w < 0` (both seeds use the real part alone; the dual part keeps the
-/// rule sound near 180 deg, where the real scalars vanish). Never by forcing `w >= 0` on each.
-/// When both products are too small to trust, the pair is marked ambiguous for [`sign_motions`].
-pub(crate) fn signed_pairs(motions: &[Motion]) -> Vec<(DualQuat, DualQuat)> {
-    motions
-        .iter()
-        .map(|m| {
-            let a = DualQuat::from_isometry(&m.a);
-            let b = DualQuat::from_isometry(&m.b);
-            let b = if a.real.w * b.real.w + a.dual.w * b.dual.w < 0.0 { b.neg() } else { b };
-            // Both together to a.w >= 0, so that rotation vectors taken from the pair have angles
-            // in [0, pi] as OpenCV's Rodrigues gives them; the pair's equations are unchanged.
-            if a.real.w < 0.0 {
-                (a.neg(), b.neg())
+/// angle, `a_d.w = b_d.w` the translation along the axis), so `b` is negated when `a_r.w b_r.w < 0`
+/// (both seeds' rule), never by forcing `w >= 0` on each. Near 180 deg the real scalars vanish;
+/// then the dual ones decide if the motion translates along its axis enough to tell, and
+/// otherwise the pair is marked ambiguous for [`solve_with_signs`].
+pub(crate) fn signed_pairs(motions: &[Motion], length: f64) -> SignedPairs {
+    let scale = 1.0 / length;
+    let mut pairs = Vec::with_capacity(motions.len());
+    let mut ambiguous = Vec::with_capacity(motions.len());
+    for m in motions {
+        let mut a = DualQuat::from_isometry(&m.a);
+        let mut b = DualQuat::from_isometry(&m.b);
+        a.dual *= scale;
+        b.dual *= scale;
+        let real = a.real.w * b.real.w;
+        let (flip, unsure) = if real.abs() >= AMBIGUOUS_REAL {
+            (real < 0.0, false)
+        } else {
+            let telling = |q: &DualQuat| {
+                let half_t = q.dual.norm(); // |t| / 2, in units of the length scale
+                half_t >= 0.5 * DECISIVE_TRANSLATION && q.dual.w.abs() >= DECISIVE_ALONG_AXIS * half_t
+            };
+            if telling(&a) && telling(&b) {
+                (a.dual.w * b.dual.w < 0.0, false)
             } else {
-                (a, b)
+                (real < 0.0, true)
             }
-        })
-        .collect()
-}
-
-/// Below these products of scalar parts the sign of a pair is left to noise: real parts of
-/// `|w| < 0.25` (rotations above about 151 deg) and dual parts of `|w| < 1 mm` (half the translation
-/// along the axis, in metres).
-const AMBIGUOUS_REAL: f64 = 0.25 * 0.25;
-const AMBIGUOUS_DUAL: f64 = 1e-3 * 1e-3;
-
-/// Whether the scalar-part rule cannot be trusted for this (signed) pair.
-pub(crate) fn is_ambiguous(a: &DualQuat, b: &DualQuat) -> bool {
-    (a.real.w * b.real.w).abs() < AMBIGUOUS_REAL && (a.dual.w * b.dual.w).abs() < AMBIGUOUS_DUAL
+        };
+        if flip {
+            b = b.neg();
+        }
+        // Both together to a.w >= 0, so that rotation vectors taken from the pair have angles in
+        // [0, pi] as OpenCV's Rodrigues gives them; the pair's equations are unchanged.
+        if a.real.w < 0.0 {
+            (a, b) = (a.neg(), b.neg());
+        }
+        pairs.push((a, b));
+        ambiguous.push(unsure);
+    }
+    SignedPairs { pairs, ambiguous }
 }
 
 /// Re-signs each ambiguous `b` to agree with `q_X* a q_X` for the rotation of the estimate `x`
 /// (for the right rotation that dot product is +-1, so it decides even where the scalar parts
 /// cannot); returns whether any changed.
-pub(crate) fn realign_signs(pairs: &mut [(DualQuat, DualQuat)], x: &Isometry3<f64>) -> bool {
+fn realign_signs(signed: &mut SignedPairs, x: &Isometry3<f64>) -> bool {
     let xq = x.rotation.quaternion();
     let mut changed = false;
-    for (a, b) in pairs.iter_mut() {
-        if !is_ambiguous(a, b) {
-            continue;
-        }
+    for ((a, b), _) in signed.pairs.iter_mut().zip(&signed.ambiguous).filter(|(_, &amb)| amb) {
         let predicted = xq.conjugate() * a.real * xq;
         if predicted.coords.dot(&b.real.coords) < 0.0 {
             *b = b.neg();
@@ -296,12 +330,13 @@ pub(crate) fn realign_signs(pairs: &mut [(DualQuat, DualQuat)], x: &Isometry3<f6
 
 /// Signs the ambiguous pairs by the geometry of the rotation axes: for consistently signed pairs
 /// `vec(b_k) . vec(b_l) = vec(a_k) . vec(a_l)` (B's vector parts are A's rotated by `R_X^T`), so
-/// the sign of an ambiguous pair follows from its inner products with pairs already signed.
-/// Pairs are signed greedily, the most decisive first. Returns whether the signs are anchored to
-/// unambiguous pairs; if every pair was ambiguous, one of them anchors the rest and the common
-/// sign is still open.
-fn sign_by_axis_geometry(pairs: &mut [(DualQuat, DualQuat)], ambiguous: &[bool]) -> bool {
-    let mut decided: Vec<bool> = ambiguous.iter().map(|&amb| !amb).collect();
+/// pair k agrees with the signed pairs l when `sum_l (a_k . a_l)(b_k . b_l) = a_k^T S b_k > 0`,
+/// `S = sum_l a_l b_l^T`. Two passes, O(M): the decisive pairs first, then the rest against the
+/// grown S. Returns whether the signs are anchored to unambiguous pairs; if every pair was
+/// ambiguous, the one with the largest rotation anchors the rest and the common sign is open.
+fn sign_by_axis_geometry(signed: &mut SignedPairs) -> bool {
+    let pairs = &mut signed.pairs;
+    let mut decided: Vec<bool> = signed.ambiguous.iter().map(|&amb| !amb).collect();
     let anchored = decided.iter().any(|&d| d);
     if !anchored {
         let anchor =
@@ -310,68 +345,72 @@ fn sign_by_axis_geometry(pairs: &mut [(DualQuat, DualQuat)], ambiguous: &[bool])
             decided[k] = true;
         }
     }
-    loop {
-        let mut best: Option<(usize, f64)> = None;
-        for k in (0..pairs.len()).filter(|&k| !decided[k]) {
-            let (ak, bk) = (pairs[k].0.real.imag(), pairs[k].1.real.imag());
-            let score: f64 = (0..pairs.len())
-                .filter(|&l| decided[l])
-                .map(|l| ak.dot(&pairs[l].0.real.imag()) * bk.dot(&pairs[l].1.real.imag()))
-                .sum();
-            if best.is_none_or(|(_, s)| score.abs() > s.abs()) {
-                best = Some((k, score));
+    let outer = |(a, b): &(DualQuat, DualQuat)| a.real.imag() * b.real.imag().transpose();
+    let mut s: Matrix3<f64> = pairs.iter().zip(&decided).filter(|(_, &d)| d).map(|(p, _)| outer(p)).sum();
+    for last_pass in [false, true] {
+        let snapshot = s;
+        let norm = snapshot.norm();
+        for (k, pair) in pairs.iter_mut().enumerate() {
+            if decided[k] {
+                continue;
+            }
+            let (a, b) = (pair.0.real.imag(), pair.1.real.imag());
+            let score = a.dot(&(snapshot * b));
+            if last_pass || score.abs() > 1e-3 * norm * a.norm() * b.norm() {
+                if score < 0.0 {
+                    pair.1 = pair.1.neg();
+                }
+                decided[k] = true;
+                s += outer(pair);
             }
         }
-        let Some((k, score)) = best else { break };
-        if score < 0.0 {
-            pairs[k].1 = pairs[k].1.neg();
-        }
-        decided[k] = true;
     }
     anchored
 }
 
-/// Sum over motions of the rotation residual (rad) and translation residual (m) of `x`.
-fn misfit(motions: &[Motion], x: &Isometry3<f64>) -> f64 {
+/// Sum over motions of the rotation residuals (rad) and the translation residuals in units of
+/// `length`, for the (metric) estimate `x`.
+fn misfit(motions: &[Motion], x: &Isometry3<f64>, length: f64) -> f64 {
     let r = crate::residuals::motion_residuals(motions, x);
-    r.rotation.iter().sum::<f64>() + r.translation.iter().sum::<f64>()
+    r.rotation.iter().sum::<f64>() + r.translation.iter().sum::<f64>() / length
 }
 
-/// Signs every pair and solves with `solve_signed`. Pairs whose scalar parts cannot decide
-/// their sign are signed by the geometry of the rotation axes ([`sign_by_axis_geometry`]); when
-/// no pair anchors that, both common signs are solved and the better fit kept. Finally the
-/// ambiguous pairs are re-signed by the estimate of X until the signs stop changing.
+/// Signs every pair (translations in units of `length`) and solves with `solve_signed`. Pairs
+/// whose scalar parts cannot decide their sign are signed by the geometry of the rotation axes
+/// ([`sign_by_axis_geometry`]); when no pair anchors that, both common signs are solved and the
+/// better fit kept. Finally the ambiguous pairs are re-signed by the estimate of X (`estimate`
+/// returns it in metres) until the signs stop changing (at most four passes).
 pub(crate) fn solve_with_signs<T>(
     motions: &[Motion],
+    length: f64,
     mut solve_signed: impl FnMut(&[(DualQuat, DualQuat)]) -> Result<T>,
     estimate: impl Fn(&T) -> Result<Isometry3<f64>>,
 ) -> Result<T> {
-    let mut pairs = signed_pairs(motions);
-    let ambiguous: Vec<bool> = pairs.iter().map(|(a, b)| is_ambiguous(a, b)).collect();
-    if !ambiguous.iter().any(|&amb| amb) {
-        return solve_signed(&pairs);
+    let mut signed = signed_pairs(motions, length);
+    if !signed.ambiguous.iter().any(|&amb| amb) {
+        return solve_signed(&signed.pairs);
     }
-    let anchored = sign_by_axis_geometry(&mut pairs, &ambiguous);
-    let mut current = solve_signed(&pairs);
+    let anchored = sign_by_axis_geometry(&mut signed);
+    let mut current = solve_signed(&signed.pairs);
     if !anchored {
-        let flipped: Vec<(DualQuat, DualQuat)> = pairs.iter().map(|(a, b)| (*a, b.neg())).collect();
+        let flipped: Vec<(DualQuat, DualQuat)> = signed.pairs.iter().map(|(a, b)| (*a, b.neg())).collect();
         if let Ok(alternative) = solve_signed(&flipped) {
             let better = match &current {
-                Ok(c) => misfit(motions, &estimate(&alternative)?) < misfit(motions, &estimate(c)?),
+                Ok(c) => misfit(motions, &estimate(&alternative)?, length) < misfit(motions, &estimate(c)?, length),
                 Err(_) => true,
             };
             if better {
                 current = Ok(alternative);
-                pairs = flipped;
+                signed.pairs = flipped;
             }
         }
     }
     let mut current = current?;
     for _ in 0..4 {
-        if !realign_signs(&mut pairs, &estimate(&current)?) {
+        if !realign_signs(&mut signed, &estimate(&current)?) {
             break;
         }
-        current = solve_signed(&pairs)?;
+        current = solve_signed(&signed.pairs)?;
     }
     Ok(current)
 }

@@ -41,7 +41,7 @@ fn rotation(pairs: &[(DualQuat, DualQuat)]) -> Result<UnitQuaternion<f64>> {
 impl Solver for TsaiLenz {
     fn solve(&self, motions: &[Motion], _options: &SolveOptions) -> Result<Solution> {
         let x = |r: &UnitQuaternion<f64>| Ok(isometry(*r, translation_least_squares(motions, r)?));
-        let r = solve_with_signs(motions, rotation, x)?;
+        let r = solve_with_signs(motions, super::length_scale(motions), rotation, x)?;
         Ok(Solution::closed_form(x(&r)?))
     }
 }

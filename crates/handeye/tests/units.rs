@@ -1,0 +1,84 @@
+//! Units must not change answers: the same noisy data in metres, millimetres or kilometres give
+//! the same rotation and a translation scaled by the same factor, for every method (each measures
+//! translations in units of the data's own length scale). Near-180-degree motions are included,
+//! where the sign rule once mixed units (a dual scalar part in m^2 added to a unitless real one)
+//! and gave answers 15 deg off in millimetres.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use common::{camera_matrices, robot_matrices, rotation_error_deg, with_camera_noise};
+use handeye::sim::exact_rig;
+use handeye::{calibrate, CalibrateOptions, Method, PairSelection, Setup};
+use nalgebra::Matrix4;
+
+fn scaled(ms: &[Matrix4<f64>], s: f64) -> Vec<Matrix4<f64>> {
+    ms.iter()
+        .map(|m| {
+            let mut m = *m;
+            for r in 0..3 {
+                m[(r, 3)] *= s;
+            }
+            m
+        })
+        .collect()
+}
+
+fn rigs() -> Vec<(String, handeye::sim::Rig)> {
+    let mut out = Vec::new();
+    for seed in 0..6u64 {
+        for setup in common::SETUPS {
+            out.push((
+                format!("random seed {seed} {setup}"),
+                with_camera_noise(&exact_rig(seed, 12, setup), seed + 50, 1e-3, 1e-3),
+            ));
+            let half = common::half_turn_rig(seed, 8, setup, 179.5f64.to_radians());
+            out.push((format!("near half turns seed {seed} {setup}"), with_camera_noise(&half, seed + 90, 1e-3, 1e-3)));
+        }
+    }
+    out
+}
+
+#[test]
+fn answers_do_not_depend_on_units() {
+    for (name, rig) in rigs() {
+        let (robot, camera) = (robot_matrices(&rig), camera_matrices(&rig));
+        for method in Method::ALL {
+            let opts = CalibrateOptions { method, pairs: PairSelection::All, ..CalibrateOptions::default() };
+            let metres = calibrate(&robot, &camera, rig.setup, &opts).unwrap();
+            for s in [1e3, 1e-3, 1e6] {
+                let other = calibrate(&scaled(&robot, s), &scaled(&camera, s), rig.setup, &opts)
+                    .unwrap_or_else(|e| panic!("{name} {method} x{s}: {e}"));
+                let rot = rotation_error_deg(&metres.x, &other.x);
+                let dt = (metres.x.translation.vector * s - other.x.translation.vector).norm() / s;
+                assert!(
+                    rot < 1e-7 && dt < 1e-9,
+                    "{name} {method} x{s}: rotation differs by {rot:e} deg, translation by {dt:e} m"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn millimetre_poses_of_eye_to_hand_near_half_turns_match_metres() {
+    // The reviewer's case in spirit: large translations in mm with motions near 180 deg.
+    for seed in 0..10u64 {
+        let rig = with_camera_noise(
+            &common::half_turn_rig(seed, 10, Setup::EyeToHand, 179.9f64.to_radians()),
+            seed,
+            1e-3,
+            1e-3,
+        );
+        let opts = CalibrateOptions { method: Method::Daniilidis, ..CalibrateOptions::default() };
+        let m = calibrate(&robot_matrices(&rig), &camera_matrices(&rig), rig.setup, &opts).unwrap();
+        let mm = calibrate(&scaled(&robot_matrices(&rig), 1e3), &scaled(&camera_matrices(&rig), 1e3), rig.setup, &opts)
+            .unwrap();
+        assert!(rotation_error_deg(&m.x, &mm.x) < 1e-7, "seed {seed}");
+        assert!(
+            rotation_error_deg(&m.x, &rig.x) < 1.0,
+            "seed {seed}: {} deg from the truth",
+            rotation_error_deg(&m.x, &rig.x)
+        );
+    }
+}
