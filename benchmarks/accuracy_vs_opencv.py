@@ -50,6 +50,13 @@ handeye/OpenCV; verdict "ok" if all four ratios are <= 1.10 and handeye fails no
 OpenCV, else "WORSE". A failure is an exception or a non-finite result. A second table does the same
 for Y of the robot-world methods. Methods not yet in handeye.METHODS are skipped (OpenCV's figures
 are still shown, as the target).
+
+Notes under the tables give the evidence for the differences, all computed in the same run: per
+trial, how often handeye's error is the larger one in each WORSE row (a few outliers or systematic);
+whether the project method, fed OpenCV's own formulation, reproduces OpenCV's answer (motions formed
+as inv(T_j) T_i; TSAI's motion filter; ANDREFF's joint solve = andreff_scale; the robot-world equation
+written the other way round); and, unless --literal, the WORSE eye-in-hand rows re-run on the same
+seeds without robot noise, as OpenCV's own test runs them.
 """
 
 from __future__ import annotations
@@ -189,14 +196,19 @@ def error(T_est, T_true):
     return angle, 1000 * np.linalg.norm(T_est[:3, 3] - T_true[:3, 3])
 
 
-def run_trial(setup, all_cases, robot, camera, X, Y):
-    """{(lib, name): ((X rot, X trans), (Y rot, Y trans))}; NaN for a failure."""
+def run_trial(setup, all_cases, robot, camera, X, Y, estimates=None):
+    """{(lib, name): ((X rot, X trans), (Y rot, Y trans))}; NaN for a failure.
+
+    If estimates is a dict, it receives {(lib, name): (X_est, Y_est or None)} of the methods that ran.
+    """
     cv_in = opencv_inputs(setup, robot, camera)
     out = {}
     for lib, name, _, run in all_cases:
         try:
             X_est, Y_est = run(robot, camera, cv_in)
             out[(lib, name)] = (error(X_est, X), error(Y_est, Y) if Y_est is not None else (np.nan, np.nan))
+            if estimates is not None:
+                estimates[(lib, name)] = (X_est, Y_est)
         except Exception:  # noqa: BLE001 -- a failure is counted, whatever it is
             out[(lib, name)] = ((np.nan, np.nan), (np.nan, np.nan))
     return out
@@ -228,6 +240,92 @@ def check_exact(seed: int) -> None:
                  "a convention is mapped wrongly or a method is broken:\n" + "\n".join(bad))
 
 
+# ---------------------------------------------------------------- evidence for the notes
+
+# sin(theta/2) band of the motions that OpenCV 5.x's TSAI keeps (robot and camera rotation both inside),
+# inferred from its outputs: opencv/opencv PR #24897 ("Fix handeye") made TSAI leave out motions of small
+# and of near-180-deg rotation. The notes report how often this rule reproduces OpenCV's TSAI.
+TSAI_KEEP = (0.15, 0.85)
+
+
+def opencv_motions(cv_in):
+    """calibrateHandEye's motions, i < j: A = inv(Hg_j) Hg_i, B = Hc_j inv(Hc_i) (handeye's: i, j swapped)."""
+    Hg = [transform(R, t) for R, t in zip(*cv_in["gripper2base"])]
+    Hc = [transform(R, t) for R, t in zip(*cv_in["target2cam"])]
+    pairs = [(i, j) for i in range(len(Hg)) for j in range(i + 1, len(Hg))]
+    return np.array([inv(Hg[j]) @ Hg[i] for i, j in pairs]), np.array([Hc[j] @ inv(Hc[i]) for i, j in pairs])
+
+
+def sin_half_angle(T: np.ndarray) -> np.ndarray:
+    """sin(theta/2) of the rotations of (k, 4, 4) transforms."""
+    c = np.clip((np.trace(T[:, :3, :3], axis1=1, axis2=2) - 1) / 2, -1.0, 1.0)
+    return np.sqrt((1 - c) / 2)
+
+
+def probe_trial(setup, robot, camera, est, X, Y):
+    """({key: (deg, mm)}, {name: ((X rot, X trans), (Y rot, Y trans))}) for one trial.
+
+    The first holds per-trial differences that test why handeye and OpenCV differ: est holds this
+    trial's estimates (run_trial's); a key is missing when a method it needs is missing or failed, and
+    (inf, inf) when the probe's own solve failed. The second holds the errors against the truth of
+    handeye's robot-world methods given the equation in OpenCV's orientation (NaN for a failure).
+    """
+    cv_in = opencv_inputs(setup, robot, camera)
+    A, B = opencv_motions(cv_in)
+    out = {}
+
+    def probe(key, solve, ref_key, which=0):
+        ref = est.get(ref_key)
+        if ref is None or ref[which] is None:
+            return
+        try:
+            out[key] = error(solve(), ref[which])
+        except Exception:  # noqa: BLE001
+            out[key] = (np.inf, np.inf)
+
+    def axxb(name, keep=slice(None)):
+        return lambda: handeye.solve_axxb(A[keep], B[keep], method=name).X
+
+    methods = set(handeye.METHODS)
+    if "tsai_lenz" in methods:
+        s = np.stack([sin_half_angle(A), sin_half_angle(B)])
+        keep = (s.min(axis=0) >= TSAI_KEEP[0]) & (s.max(axis=0) <= TSAI_KEEP[1])
+        probe("tsai_lenz filtered", axxb("tsai_lenz", keep), ("OpenCV", "tsai_lenz"))
+    for name in ("tsai_lenz", "park_martin", "horaud_dornaika", "daniilidis", "andreff"):
+        if name in methods and ("handeye", name) in est:
+            probe(f"{name} own", lambda name=name: est[("handeye", name)][0], ("OpenCV", name))
+    for name in ("park_martin", "horaud_dornaika", "daniilidis"):
+        if name in methods:
+            probe(f"{name} on OpenCV's motions", axxb(name), ("OpenCV", name))
+    if "andreff" in methods and ("handeye", "andreff") in est:
+        probe("andreff vs horaud_dornaika", lambda: est[("handeye", "andreff")][0],
+              ("handeye", "horaud_dornaika"))
+    if "andreff_scale" in methods:
+        probe("andreff_scale on OpenCV's motions", axxb("andreff_scale"), ("OpenCV", "andreff"))
+    # Robot-world in OpenCV's orientation: A_i = camera_T_target, B_i = inv(base2gripper as OpenCV gets it);
+    # that is handeye's eye-in-hand pairing with robot := camera_T_target, camera := inv(base2gripper).
+    flipped_camera = np.array([inv(transform(R, t)) for R, t in zip(*cv_in["base2gripper"])])
+    flipped_errors = {}
+    for name, _ in ROBOT_WORLD:
+        if name not in methods:
+            continue
+        try:
+            cal = handeye.calibrate(camera, flipped_camera, setup="eye_in_hand", method=name)
+            flipped = (inv(cal.Y), inv(cal.X))  # OpenCV's X = inv(Y'), its Y = inv(X')
+            flipped_errors[name] = (error(flipped[0], X), error(flipped[1], Y))
+        except Exception:  # noqa: BLE001
+            flipped = None
+            flipped_errors[name] = ((np.nan, np.nan), (np.nan, np.nan))
+        for which, label in ((0, "X"), (1, "Y")):
+            if flipped is not None:
+                probe(f"{name} flipped {label}", lambda w=which: flipped[w], ("OpenCV", name), which)
+            elif ("OpenCV", name) in est:
+                out[f"{name} flipped {label}"] = (np.inf, np.inf)  # the probe's own solve failed
+        if ("handeye", name) in est:
+            probe(f"{name} own X", lambda name=name: est[("handeye", name)][0], ("OpenCV", name), 0)
+    return out, flipped_errors
+
+
 # ---------------------------------------------------------------- report
 
 def stats(samples: np.ndarray):
@@ -237,6 +335,14 @@ def stats(samples: np.ndarray):
         return len(samples), np.nan, np.nan, np.nan, np.nan
     (r50, t50), (r95, t95) = np.percentile(ok, [50, 95], axis=0)
     return len(samples) - len(ok), r50, r95, t50, t95
+
+
+def compare(ours: np.ndarray, theirs: np.ndarray, which: int):
+    """(handeye stats, OpenCV stats, the four ratios handeye/OpenCV, verdict ok?) of X (0) or Y (1)."""
+    a, b = stats(ours[:, which]), stats(theirs[:, which])
+    ratios = [x / y for x, y in zip(a[1:], b[1:])]
+    good = all(r <= RATIO_LIMIT for r in ratios) and a[0] <= b[0]  # NaN compares False
+    return a, b, ratios, good
 
 
 def table(rows, which: int) -> list:
@@ -256,16 +362,182 @@ def table(rows, which: int) -> list:
             cells = [f"{v:.4g}" for v in a[1:]]
             fails, verdict, label = f"{a[0]}", "-", name
         else:
-            ratios = [x / y for x, y in zip(a[1:], b[1:])]
+            _, _, ratios, good = compare(ours, theirs, which)
             cells = [f"{x:.4g} / {y:.4g} ({r:.2f})" for x, y, r in zip(a[1:], b[1:], ratios)]
-            good = all(r <= RATIO_LIMIT for r in ratios) and a[0] <= b[0]  # NaN compares False
             fails, verdict, label = f"{a[0]} / {b[0]}", "ok" if good else "**WORSE**", name
         lines.append(f"| {setup} | {label} | {ocv or '-'} | " + " | ".join(cells)
                      + f" | {fails} | {verdict} |")
     return lines
 
 
-def report(info, results, args, seconds: float, missing, unknown) -> str:
+MATCH_DEG, MATCH_MM = 1e-6, 1e-6  # "reproduces": within these of OpenCV's answer
+QUANTITY, UNIT = ("rotation", "translation"), ("deg", "mm")
+
+
+def ratio_text(ratios) -> str:
+    return "(" + ", ".join(f"{r:.2f}" for r in ratios) + ")"
+
+
+def paired(ours: np.ndarray, theirs: np.ndarray, which: int, j: int):
+    """(share of trials where handeye's error is larger, median per-trial difference) of one quantity."""
+    x, y = ours[:, which, j], theirs[:, which, j]
+    ok = ~(np.isnan(x) | np.isnan(y))
+    d = x[ok] - y[ok]
+    return float(np.mean(d > 0)), float(np.median(d))
+
+
+def probe_summary(probe_data, key, setups=None):
+    """(trials reproduced, trials probed, worst deg, worst mm, median deg, median mm) over setups, or None."""
+    arrays = [probe_data[s][key] for s in (setups or handeye.SETUPS) if key in probe_data.get(s, {})]
+    if not arrays:
+        return None
+    a = np.concatenate(arrays)
+    hit = int(np.sum((a[:, 0] <= MATCH_DEG) & (a[:, 1] <= MATCH_MM)))
+    return (hit, len(a), float(a[:, 0].max()), float(a[:, 1].max()), float(np.median(a[:, 0])),
+            float(np.median(a[:, 1])))
+
+
+def worst_text(summary) -> str:
+    return f"worst {summary[2]:.2g} deg, {summary[3]:.2g} mm"
+
+
+def median_text(summary) -> str:
+    return f"median difference {summary[4]:.2g} deg, {summary[5]:.2g} mm"
+
+
+def notes(results, probe_data, literal, flipped, args) -> list:
+    """The Notes paragraph: why handeye and OpenCV differ, every number measured in this run."""
+    out = []
+    rows = [(setup, name, ocv, which) for setup in handeye.SETUPS for name, ocv in HAND_EYE + ROBOT_WORLD
+            for which in ((0, 1) if (name, ocv) in ROBOT_WORLD else (0,))
+            if ocv and (setup, "handeye", name) in results and (setup, "OpenCV", name) in results]
+    pair = lambda r: (results[(r[0], "handeye", r[1])], results[(r[0], "OpenCV", r[1])])  # noqa: E731
+    worse = [r for r in rows if not compare(*pair(r), r[3])[3]]
+    label = lambda setup, name, which: f"{setup} {name} {'XY'[which]}"  # noqa: E731
+
+    parts = []
+    for setup, name, ocv, which in worse:
+        ours, theirs = pair((setup, name))
+        ratios = compare(ours, theirs, which)[2]
+        for j in (0, 1):
+            if max(ratios[2 * j], ratios[2 * j + 1]) > RATIO_LIMIT:
+                share, med = paired(ours, theirs, which, j)
+                parts.append(f"{label(setup, name, which)} {QUANTITY[j]} {100 * share:.0f}% "
+                             f"(median {med:+.3g} {UNIT[j]})")
+    if parts:
+        out.append("- Per trial, where a WORSE ratio exceeds 1.10, share of trials in which handeye's error "
+                   "is the larger one (median per-trial difference): " + "; ".join(parts) + ".")
+
+    t, t_own = probe_summary(probe_data, "tsai_lenz filtered"), probe_summary(probe_data, "tsai_lenz own")
+    if t and t_own:
+        lo, hi = TSAI_KEEP
+        band = f"{np.degrees(2 * np.arcsin(lo)):.1f} to {np.degrees(2 * np.arcsin(hi)):.1f} deg"
+        out.append(
+            "- tsai_lenz / TSAI: OpenCV 5.x's TSAI leaves motions out (opencv/opencv PR #24897). Keeping "
+            f"only those whose robot and camera rotations both have sin(theta/2) in [{lo:g}, {hi:g}] "
+            f"({band}; the rule inferred here), tsai_lenz on OpenCV's motions gives TSAI's X in {t[0]} of "
+            f"{t[1]} trials ({worst_text(t)}). handeye's tsai_lenz keeps every motion "
+            f"({median_text(t_own)}).")
+
+    probed = [(n, probe_summary(probe_data, f"{n} on OpenCV's motions"),
+               probe_summary(probe_data, f"{n} own"))
+              for n in ("park_martin", "horaud_dornaika", "daniilidis")]
+    probed = [(n, a, b) for n, a, b in probed if a and b]
+    same = [(n, a, b) for n, a, b in probed if a[0] == a[1]]
+    if same:
+        on_cv = [a for _, a, _ in same]
+        own = [b for _, _, b in same]
+        out.append(
+            "- " + ", ".join(n for n, _, _ in same) + ": on OpenCV's motions (inv(T_j) T_i where handeye "
+            f"forms inv(T_i) T_j) they give OpenCV's X in every trial (worst {max(a[2] for a in on_cv):.2g} "
+            f"deg, {max(a[3] for a in on_cv):.2g} mm). On their own motions only the translation least "
+            f"squares moves (rotation within {max(b[2] for b in own):.2g} deg; translation median "
+            f"{max(b[5] for b in own):.2g} mm, worst {max(b[3] for b in own):.2g} mm): it is not invariant "
+            "under inverting the motions.")
+    for n, a, _ in probed:
+        if a[0] < a[1]:
+            out.append(f"- {n}: even on OpenCV's motions it gives {dict(HAND_EYE)[n]}'s X in only {a[0]} of "
+                       f"{a[1]} trials ({median_text(a)}): not the same computation as OpenCV's.")
+
+    a_h = probe_summary(probe_data, "andreff vs horaud_dornaika")
+    a_s = probe_summary(probe_data, "andreff_scale on OpenCV's motions")
+    keys = [("handeye", "andreff"), ("OpenCV", "andreff"), ("handeye", "andreff_scale")]
+    per_setup, rotation_ratios = [], []
+    for setup in handeye.SETUPS:
+        ours, theirs, scaled = (results.get((setup, lib, name)) for lib, name in keys)
+        if ours is not None and theirs is not None and scaled is not None:
+            r_o, r_s = compare(ours, theirs, 0)[2], compare(scaled, theirs, 0)[2]
+            rotation_ratios += r_o[:2]
+            per_setup.append(f"{setup} andreff {ratio_text(r_o)}, andreff_scale {ratio_text(r_s)}")
+    if a_h and a_s and per_setup:
+        joint = (f"exactly what handeye's andreff_scale computes (on OpenCV's motions it gives ANDREFF's X "
+                 f"in every trial, {worst_text(a_s)})" if a_s[0] == a_s[1] else
+                 f"as handeye's andreff_scale does, though weighted differently (on OpenCV's motions it "
+                 f"gives ANDREFF's X in {a_s[0]} of {a_s[1]} trials, {median_text(a_s)})")
+        verdict = ("gives the better rotation" if min(rotation_ratios) > 1 else
+                   "does not give the better rotation everywhere")
+        out.append(
+            "- andreff / ANDREFF differ by design: handeye's andreff takes R_X from the nine homogeneous "
+            f"Kronecker rows alone (here within {a_h[2]:.2g} deg of horaud_dornaika's in every trial) and "
+            "refits t_X with it; OpenCV solves the joint 12-unknown system and keeps its t_X, " + joint
+            + ". The joint solve also draws R_X from the translation rows (I (x) t_B^T), and on this "
+            f"protocol {verdict}; ratios to ANDREFF (rotation median, p95, translation median, p95): "
+            + "; ".join(per_setup) + ".")
+
+    flips = [(n, probe_summary(probe_data, f"{n} flipped X"), probe_summary(probe_data, f"{n} flipped Y"))
+             for n, _ in ROBOT_WORLD]
+    flips = [f for f in flips if f[1] and f[2]]
+    if flips:
+        found = []
+        for n, x, y in flips:
+            if x[0] == y[0] == x[1]:
+                found.append(f"{n} gives OpenCV's X and Y in every trial (worst {max(x[2], y[2]):.2g} deg, "
+                             f"{max(x[3], y[3]):.2g} mm)")
+            else:
+                found.append(f"{n} gives them in {min(x[0], y[0])} of {x[1]} trials (median difference "
+                             f"{max(x[4], y[4]):.2g} deg, {max(x[5], y[5]):.2g} mm: more differs than the "
+                             "orientation)")
+        shah_own = probe_summary(probe_data, "shah own X")
+        out.append(
+            "- " + ", ".join(n for n, *_ in flips) + " / " + ", ".join(o for _, o in ROBOT_WORLD)
+            + ": OpenCV writes A_i X = Y B_i the other way round. handeye takes A_i = the robot pose "
+            "(base_T_flange, inverted for eye_to_hand), B_i = inv(camera_T_target); OpenCV takes "
+            "A_i = camera_T_target, B_i = inv(the robot pose it is given): the inverse equation, X and Y "
+            "swapped and inverted. "
+            "Given that orientation (calibrate(camera_T_target, inv(base2gripper), setup=\"eye_in_hand\")), "
+            "handeye's "
+            + "; ".join(found) + ". The rotation residuals do not change under the inversion"
+            + (f" (shah's R_X is SHAH's within {shah_own[2]:.2g} deg)" if shah_own else "")
+            + "; the translation residuals do: handeye's are vectors in the base frame (flange frame for "
+            "eye_to_hand), OpenCV's in the camera frame, so the least squares weights the noise differently, "
+            "and li's joint solve carries that into its rotations.")
+        parts = []
+        for setup, name, ocv, which in worse:
+            if (name, ocv) in ROBOT_WORLD and (setup, "handeye", name) in flipped:
+                _, _, ratios, good = compare(flipped[(setup, "handeye", name)], pair((setup, name))[1], which)
+                parts.append(f"{label(setup, name, which)} {ratio_text(ratios)} {'ok' if good else 'WORSE'}")
+        if parts:
+            out.append("- The robot-world rows WORSE above, handeye given OpenCV's orientation (same trials, "
+                       "ratios as in the table): " + "; ".join(parts) + ".")
+
+    if literal:
+        parts = []
+        for setup, name, ocv, which in worse:
+            if setup == "eye_in_hand" and ("handeye", name) in literal and ("OpenCV", name) in literal:
+                _, _, ratios, good = compare(literal[("handeye", name)], literal[("OpenCV", name)], which)
+                parts.append(f"{name} {'XY'[which]} {ratio_text(ratios)} {'ok' if good else 'WORSE'}")
+        if parts:
+            out.append(
+                "- Eye-in-hand robot noise, which OpenCV's own test discards: without it (--literal, "
+                f"{len(next(iter(literal.values())))} trials, same seeds) the eye-in-hand rows WORSE above "
+                "read " + "; ".join(parts) + ".")
+    if out:
+        out = ["Notes (every figure measured in this run):", "", *out]
+    return out
+
+
+def report(info, results, args, seconds: float, missing, unknown, probe_data=None, literal=None,
+           flipped=None) -> str:
     rows_x, rows_y = [], []
     for setup in handeye.SETUPS:
         for name, ocv in HAND_EYE + ROBOT_WORLD:
@@ -300,6 +572,9 @@ def report(info, results, args, seconds: float, missing, unknown) -> str:
     if rows_y:
         lines += ["", "Y of the robot-world methods (base_T_target for eye_in_hand, "
                       "flange_T_target for eye_to_hand):", "", *table(rows_y, 1)]
+    note_lines = notes(results, probe_data or {}, literal, flipped or {}, args)
+    if note_lines:
+        lines += ["", *note_lines]
     if missing:
         lines += ["", "Not yet in handeye.METHODS (skipped): " + ", ".join(missing) + "."]
     if unknown:
@@ -331,20 +606,39 @@ def main(argv=None) -> int:
 
     check_exact(args.seed)
     t0 = time.perf_counter()
-    results = {}
+    results, probe_data, flipped_results = {}, {}, {}
     for s, setup in enumerate(handeye.SETUPS):
         all_cases = cases(setup)
         per_case = {(lib, name): np.empty((args.trials, 2, 2)) for lib, name, _, _ in all_cases}
+        per_probe = {}
         for trial in range(args.trials):
             rng = np.random.default_rng([args.seed, s, trial])
             robot, camera, X, Y = simulate(rng, setup, noise=True, robot_noise=not args.literal)
-            for key, errs in run_trial(setup, all_cases, robot, camera, X, Y).items():
+            estimates = {}
+            for key, errs in run_trial(setup, all_cases, robot, camera, X, Y, estimates).items():
                 per_case[key][trial] = errs
+            diffs, flipped = probe_trial(setup, robot, camera, estimates, X, Y)
+            for key, diff in diffs.items():
+                per_probe.setdefault(key, []).append(diff)
+            for name, errs in flipped.items():
+                key = (setup, "handeye", name)
+                flipped_results.setdefault(key, np.full((args.trials, 2, 2), np.nan))[trial] = errs
         for (lib, name), samples in per_case.items():
             results[(setup, lib, name)] = samples
+        probe_data[setup] = {key: np.array(v) for key, v in per_probe.items()}
+    literal = None
+    if not args.literal:  # the same eye-in-hand trials without robot noise, as OpenCV's test runs them
+        s, setup = handeye.SETUPS.index("eye_in_hand"), "eye_in_hand"
+        all_cases = cases(setup)
+        literal = {(lib, name): np.empty((args.trials, 2, 2)) for lib, name, _, _ in all_cases}
+        for trial in range(args.trials):
+            rng = np.random.default_rng([args.seed, s, trial])
+            robot, camera, X, Y = simulate(rng, setup, noise=True, robot_noise=False)
+            for key, errs in run_trial(setup, all_cases, robot, camera, X, Y).items():
+                literal[key][trial] = errs
     seconds = time.perf_counter() - t0
 
-    text = report(machine(), results, args, seconds, missing, unknown)
+    text = report(machine(), results, args, seconds, missing, unknown, probe_data, literal, flipped_results)
     print()
     print(text)
     if args.write_docs:

@@ -1,31 +1,43 @@
-"""Speed of handeye.calibrate versus cv2.calibrateHandEye, timed from Python on identical inputs.
+"""Speed of handeye.calibrate versus OpenCV's hand-eye functions, timed from Python on identical inputs.
 
 Run (from the repository root, with the package importable):
 
-    python benchmarks/speed_vs_opencv.py            # full run, about 1.5 minutes
-    python benchmarks/speed_vs_opencv.py --quick    # about 10 seconds
+    python benchmarks/speed_vs_opencv.py            # full run, about 3 minutes
+    python benchmarks/speed_vs_opencv.py --quick    # about 15 seconds
     python benchmarks/speed_vs_opencv.py --write-docs --json bench.json
 
-What is timed, for N = 5, 10, 30, 100 poses (all pairs, N(N-1)/2 motions; OpenCV also uses all pairs):
+What is timed, for N = 5, 10, 30, 100 poses (all pairs, N(N-1)/2 motions; OpenCV's calibrateHandEye
+also uses all pairs):
   * every project method: handeye.calibrate(robot, camera, setup="eye_in_hand", method=m, pairs="all").X
-    with robot, camera the (N, 4, 4) float64 arrays (built before timing);
-  * every OpenCV method (TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS): cv2.calibrateHandEye(R_gripper2base,
-    t_gripper2base, R_target2cam, t_target2cam, method=...) with the same poses as lists of contiguous
-    3x3 / 3x1 arrays (built before timing, as a user holding those arrays would).
+    (and .Y for the robot-world methods shah and li) with robot, camera the (N, 4, 4) float64 arrays
+    (built before timing);
+  * every OpenCV hand-eye method (TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS): cv2.calibrateHandEye(
+    R_gripper2base, t_gripper2base, R_target2cam, t_target2cam, method=...), and both robot-world
+    methods (SHAH, LI): cv2.calibrateRobotWorldHandEye(R_world2cam, t_world2cam, R_base2gripper,
+    t_base2gripper, method=...) with world2cam = camera_T_target and base2gripper = inv(base_T_flange)
+    (eye-in-hand; as in benchmarks/accuracy_vs_opencv.py), returning base2world = inv(Y) and
+    gripper2cam = inv(X); the poses as lists of contiguous 3x3 / 3x1 arrays (built before timing, as a
+    user holding those arrays would).
 Note that handeye.calibrate also returns residuals and observability; OpenCV returns only R and t.
 
 Inputs: a seeded synthetic eye-in-hand rig. X = flange_T_camera has a random rotation and a 0.1 m
 translation; robot poses base_T_flange lie in a 0.5 m cube with rotations of up to 60 deg about random
 axes around a tool-down orientation; camera_T_target follows from the closure
-base_T_flange @ X @ camera_T_target = base_T_target and is perturbed by a rotation vector and a
-translation with N(0, 1 mrad) and N(0, 1 mm) components. Before any timing every method's X must be
-within 1 deg and 10 mm of the truth, else the script aborts (a fast wrong answer is not reported).
+base_T_flange @ X @ camera_T_target = base_T_target (= Y) and is perturbed by a rotation vector and a
+translation with N(0, 1 mrad) and N(0, 1 mm) components. Before any timing every method's X (and the
+robot-world methods' Y) must be within 1 deg and 10 mm of the truth, else the script aborts (a fast
+wrong answer is not reported).
 
 Protocol: each (N, method) case is warmed up, then its repetitions per block are chosen so one block
 lasts about 20 ms. Blocks are interleaved: every round runs one block of every case, in a fresh
 (seeded) random order, until the time budget is spent, so machine noise is spread over all cases.
 Each block is timed with time.perf_counter_ns with the garbage collector off (as timeit does); the
 reported figure is the median over blocks of the time per call, with the interquartile range.
+
+Report: a table of the times (one row per method, one column per N), and a table of ratios, OpenCV's
+median time over handeye's, for every method both libraries have (tsai_lenz/TSAI, park_martin/PARK,
+horaud_dornaika/HORAUD, andreff/ANDREFF, daniilidis/DANIILIDIS, shah/SHAH, li/LI), and of OpenCV's
+fastest hand-eye method and its DANIILIDIS over handeye daniilidis; then the target line.
 """
 
 from __future__ import annotations
@@ -53,7 +65,18 @@ OPENCV_METHODS = {
     "ANDREFF": cv2.CALIB_HAND_EYE_ANDREFF,
     "DANIILIDIS": cv2.CALIB_HAND_EYE_DANIILIDIS,
 }
+OPENCV_ROBOT_WORLD = {
+    "SHAH": cv2.CALIB_ROBOT_WORLD_HAND_EYE_SHAH,
+    "LI": cv2.CALIB_ROBOT_WORLD_HAND_EYE_LI,
+}
+# handeye method -> the OpenCV method of the same name
+SAME_METHOD = {
+    "tsai_lenz": "TSAI", "park_martin": "PARK", "horaud_dornaika": "HORAUD", "andreff": "ANDREFF",
+    "daniilidis": "DANIILIDIS", "shah": "SHAH", "li": "LI",
+}
+ROBOT_WORLD = ("shah", "li")
 BLOCK_NS = 20_000_000  # target duration of one measurement block
+BUDGET_S, QUICK_BUDGET_S = 150.0, 8.0  # time budget of the interleaved rounds
 MAX_ROT_DEG, MAX_TRANS_MM = 1.0, 10.0  # sanity limits against the true X
 TARGET_N, TARGET_RATIO = 10, 50.0
 ROOT = Path(__file__).resolve().parent.parent
@@ -83,7 +106,7 @@ def unit(rng: np.random.Generator) -> np.ndarray:
 
 
 def make_rig(n: int, seed: int):
-    """(base_T_flange, camera_T_target, X_true) for n poses."""
+    """(base_T_flange, camera_T_target, X_true, Y_true = base_T_target) for n poses."""
     rng = np.random.default_rng([seed, n])
     X = transform(rotvec_to_matrix(unit(rng) * rng.uniform(0, np.pi)), 0.1 * unit(rng))
     base_T_target = transform(rotvec_to_matrix(unit(rng) * 0.3), np.array([0.6, 0.0, 0.0]))
@@ -95,42 +118,71 @@ def make_rig(n: int, seed: int):
         exact = np.linalg.inv(robot[i] @ X) @ base_T_target
         camera[i] = transform(rotvec_to_matrix(rng.normal(0, 1e-3, 3)) @ exact[:3, :3],
                               exact[:3, 3] + rng.normal(0, 1e-3, 3))
-    return robot, camera, X
+    return robot, camera, X, base_T_target
+
+
+def split(poses):
+    """Lists of contiguous 3x3 rotations and 3x1 translations, as OpenCV takes them."""
+    return ([np.ascontiguousarray(T[:3, :3]) for T in poses],
+            [np.ascontiguousarray(T[:3, 3:4]) for T in poses])
 
 
 def make_cases(seed: int):
-    """One (N, label, zero-argument callable returning a 4x4 X, X_true) per case; inputs prepared here."""
+    """One (N, label, zero-argument callable, X_true, Y_true) per case; inputs prepared here.
+
+    The callable returns what the library returns; as_matrices turns it into (X, Y or None).
+    """
     cases = []
     for n in SIZES:
-        robot, camera, X_true = make_rig(n, seed)
+        robot, camera, X_true, Y_true = make_rig(n, seed)
         for name in handeye.METHODS:
-            def run(name=name, robot=robot, camera=camera):
-                return handeye.calibrate(robot, camera, setup="eye_in_hand", method=name, pairs="all").X
-            cases.append((n, f"handeye {name}", run, X_true))
-        R_g2b = [np.ascontiguousarray(T[:3, :3]) for T in robot]
-        t_g2b = [np.ascontiguousarray(T[:3, 3:4]) for T in robot]
-        R_t2c = [np.ascontiguousarray(T[:3, :3]) for T in camera]
-        t_t2c = [np.ascontiguousarray(T[:3, 3:4]) for T in camera]
+            if name in ROBOT_WORLD:
+                def run(name=name, robot=robot, camera=camera):
+                    cal = handeye.calibrate(robot, camera, setup="eye_in_hand", method=name, pairs="all")
+                    return cal.X, cal.Y
+            else:
+                def run(name=name, robot=robot, camera=camera):
+                    return handeye.calibrate(robot, camera, setup="eye_in_hand", method=name, pairs="all").X
+            cases.append((n, f"handeye {name}", run, X_true, Y_true))
+        g2b, t2c = split(robot), split(camera)
+        b2g = split(np.array([np.linalg.inv(T) for T in robot]))  # base2gripper = inv(base_T_flange)
         for name, flag in OPENCV_METHODS.items():
-            def run(flag=flag, a=R_g2b, b=t_g2b, c=R_t2c, d=t_t2c):
-                return cv2.calibrateHandEye(a, b, c, d, method=flag)
-            cases.append((n, f"OpenCV {name}", run, X_true))
+            def run(flag=flag, a=g2b, c=t2c):
+                return cv2.calibrateHandEye(*a, *c, method=flag)
+            cases.append((n, f"OpenCV {name}", run, X_true, Y_true))
+        for name, flag in OPENCV_ROBOT_WORLD.items():
+            def run(flag=flag, w2c=t2c, b=b2g):  # world2cam = camera_T_target
+                return cv2.calibrateRobotWorldHandEye(*w2c, *b, method=flag)
+            cases.append((n, f"OpenCV {name}", run, X_true, Y_true))
     return cases
 
 
-def as_matrix(result) -> np.ndarray:
-    if isinstance(result, tuple):  # OpenCV: (R, t)
-        return transform(result[0], np.asarray(result[1]).ravel())
-    return result
+def as_matrices(result):
+    """(X, Y or None) from a case's result."""
+    if isinstance(result, np.ndarray):  # handeye X
+        return result, None
+    if len(result) == 2 and np.shape(result[0]) == (4, 4):  # handeye (X, Y)
+        return result
+    if len(result) == 2:  # calibrateHandEye: R_cam2gripper, t_cam2gripper
+        return transform(result[0], np.asarray(result[1]).ravel()), None
+    R_b2w, t_b2w, R_g2c, t_g2c = result  # calibrateRobotWorldHandEye
+    return (np.linalg.inv(transform(R_g2c, np.asarray(t_g2c).ravel())),
+            np.linalg.inv(transform(R_b2w, np.asarray(t_b2w).ravel())))
 
 
 def check_sanity(cases) -> dict:
     errors, bad = {}, []
-    for n, label, run, X_true in cases:
-        rot_deg, trans_mm = handeye.transform_difference(as_matrix(run()), X_true)
-        errors[f"{n}/{label}"] = (rot_deg, trans_mm)
-        if not (rot_deg <= MAX_ROT_DEG and trans_mm <= MAX_TRANS_MM):
-            bad.append(f"  N={n} {label}: {rot_deg:.4g} deg, {trans_mm:.4g} mm from the true X")
+    for n, label, run, X_true, Y_true in cases:
+        X, Y = as_matrices(run())
+        found = {"X": handeye.transform_difference(X, X_true)}
+        if Y is not None:
+            found["Y"] = handeye.transform_difference(Y, Y_true)
+        elif label.split()[1] in ROBOT_WORLD + tuple(OPENCV_ROBOT_WORLD):
+            bad.append(f"  N={n} {label}: returned no Y")
+        errors[f"{n}/{label}"] = found
+        for which, (rot_deg, trans_mm) in found.items():
+            if not (rot_deg <= MAX_ROT_DEG and trans_mm <= MAX_TRANS_MM):
+                bad.append(f"  N={n} {label}: {rot_deg:.4g} deg, {trans_mm:.4g} mm from the true {which}")
     if bad:
         sys.exit("ABORT: answers outside 1 deg / 10 mm of the truth, not timing them:\n" + "\n".join(bad))
     return errors
@@ -159,7 +211,7 @@ def choose_reps(run) -> int:
 
 
 def measure(cases, budget_s: float, seed: int, min_rounds: int = 5):
-    reps = [choose_reps(run) for _, _, run, _ in cases]
+    reps = [choose_reps(case[2]) for case in cases]
     per_call = [[] for _ in cases]
     rng = np.random.default_rng(seed)
     t_end = time.perf_counter() + budget_s
@@ -173,35 +225,53 @@ def measure(cases, budget_s: float, seed: int, min_rounds: int = 5):
 
 # ---------------------------------------------------------------- report
 
+def ratio_cell(r: float) -> str:
+    return f"{r:.1f}x" if r >= 1 else f"{r:.2f}x"
+
+
 def report(info: dict, labels, stats, rounds: int, quick: bool):
-    """Markdown text and the ratio at TARGET_N (OpenCV fastest / handeye daniilidis)."""
-    ocv = [label for label in labels if label.startswith("OpenCV")]
+    """Markdown text and the ratio at TARGET_N (OpenCV's fastest hand-eye method / handeye daniilidis)."""
+    hand_eye = [f"OpenCV {name}" for name in OPENCV_METHODS if f"OpenCV {name}" in labels]
+    sizes = " | ".join(f"N = {n} ({n * (n - 1) // 2} motions)" for n in SIZES)
     lines = [
         f"Machine: {info['cpu']}, {info['cores']} cores, {info['os']}  ",
         f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}, "
         f"handeye {info['handeye']}; {info['date']}  ",
         f"Median µs per call (interquartile range) over {rounds} interleaved blocks of ~20 ms each"
-        f"{' (--quick)' if quick else ''}; all pairs, eye-in-hand, seeded synthetic rig.",
+        f"{' (--quick)' if quick else ''}; all pairs, eye-in-hand, seeded synthetic rig. OpenCV TSAI ... "
+        "DANIILIDIS are cv2.calibrateHandEye, SHAH and LI cv2.calibrateRobotWorldHandEye.",
         "",
-        "| N | motions | " + " | ".join(labels)
-        + " | OpenCV fastest / handeye daniilidis | OpenCV Daniilidis / handeye daniilidis |",
-        "|---:|---:|" + "---:|" * (len(labels) + 2),
+        "| method | " + sizes + " |",
+        "|---|" + "---:|" * len(SIZES),
     ]
-    target_ratio = None
+    for label in labels:
+        lines.append(f"| {label} | " + " | ".join(f"{stats[(n, label)][0]:.1f} ({stats[(n, label)][1]:.1f})"
+                                                  for n in SIZES) + " |")
+    lines += [
+        "",
+        "Speed-up, OpenCV's median time over handeye's (above 1: handeye is faster), for the methods both "
+        "have:",
+        "",
+        "| handeye / OpenCV | " + sizes + " |",
+        "|---|" + "---:|" * len(SIZES),
+    ]
+    for name, ocv in SAME_METHOD.items():
+        if f"handeye {name}" in labels and f"OpenCV {ocv}" in labels:
+            speedups = [stats[(n, f"OpenCV {ocv}")][0] / stats[(n, f"handeye {name}")][0] for n in SIZES]
+            lines.append(f"| {name} / {ocv} | " + " | ".join(ratio_cell(r) for r in speedups) + " |")
+    target_ratio, cells = None, []
     for n in SIZES:
-        med = {label: stats[(n, label)][0] for label in labels}
-        cells = [f"{med[label]:.1f} ({stats[(n, label)][1]:.1f})" for label in labels]
-        fastest = min(ocv, key=med.get)
-        ratio = med[fastest] / med["handeye daniilidis"]
-        ratio_dq = med["OpenCV DANIILIDIS"] / med["handeye daniilidis"]
+        fastest = min(hand_eye, key=lambda label: stats[(n, label)][0])
+        ratio = stats[(n, fastest)][0] / stats[(n, "handeye daniilidis")][0]
+        cells.append(f"{ratio_cell(ratio)} ({fastest.split()[1]})")
         if n == TARGET_N:
             target_ratio = (ratio, fastest)
-        lines.append(f"| {n} | {n * (n - 1) // 2} | " + " | ".join(cells)
-                     + f" | {ratio:.1f}x ({fastest.split()[1]}) | {ratio_dq:.1f}x |")
+    lines.append("| daniilidis / fastest of calibrateHandEye | " + " | ".join(cells) + " |")
     ratio, fastest = target_ratio
     met = "MET" if ratio >= TARGET_RATIO else "NOT MET"
-    lines += ["", f"Target \"handeye daniilidis at least {TARGET_RATIO:g}x faster than OpenCV's fastest method "
-                  f"at N = {TARGET_N}\": {met} (measured {ratio:.1f}x against {fastest})."]
+    lines += ["", f"Target \"handeye daniilidis at least {TARGET_RATIO:g}x faster than OpenCV's fastest "
+                  f"method at N = {TARGET_N}\" (the fastest of cv2.calibrateHandEye's methods, which solve "
+                  f"the same A X = X B): {met} (measured {ratio:.1f}x against {fastest})."]
     return "\n".join(lines), ratio
 
 
@@ -212,7 +282,7 @@ def replace_section(path: Path, body: str, create: bool) -> bool:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    parser.add_argument("--quick", action="store_true", help="about 10 s instead of 1-2 min")
+    parser.add_argument("--quick", action="store_true", help="about 15 s instead of about 3 min")
     parser.add_argument("--write-docs", action="store_true",
                         help="replace the marked section in docs/results.md and README.md")
     parser.add_argument("--json", metavar="PATH", help="dump the raw numbers to PATH")
@@ -223,12 +293,12 @@ def main(argv=None) -> int:
 
     cases = make_cases(args.seed)
     errors = check_sanity(cases)
-    reps, per_call, rounds = measure(cases, 8.0 if args.quick else 80.0, args.seed)
+    reps, per_call, rounds = measure(cases, QUICK_BUDGET_S if args.quick else BUDGET_S, args.seed)
     stats = {}
-    for (n, label, _, _), samples in zip(cases, per_call):
+    for (n, label, *_), samples in zip(cases, per_call):
         q25, q50, q75 = np.percentile(samples, [25, 50, 75])
         stats[(n, label)] = (float(q50), float(q75 - q25))
-    labels = list(dict.fromkeys(label for _, label, _, _ in cases))
+    labels = list(dict.fromkeys(label for _, label, *_ in cases))
     info = machine()
     text, ratio = report(info, labels, stats, rounds, args.quick)
     print(text)
@@ -240,7 +310,7 @@ def main(argv=None) -> int:
             "cases": [{"n": n, "motions": n * (n - 1) // 2, "method": label, "reps_per_block": r,
                        "median_us": stats[(n, label)][0], "iqr_us": stats[(n, label)][1],
                        "error_deg_mm": errors[f"{n}/{label}"], "per_call_us": samples}
-                      for (n, label, _, _), r, samples in zip(cases, reps, per_call)],
+                      for (n, label, *_), r, samples in zip(cases, reps, per_call)],
         }
         Path(args.json).write_text(json.dumps(raw, indent=1), encoding="utf-8")
         print(f"\nRaw numbers written to {args.json}")

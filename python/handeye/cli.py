@@ -68,6 +68,10 @@ def _format_text(cal: Calibration, seconds: float, source: str) -> str:
 
 def _calibrate(args: argparse.Namespace) -> int:
     reference = None
+    if args.example and args.file:
+        print(f"handeye: error: give either a pose FILE or --example, not both (got {args.file} and --example)",
+              file=sys.stderr)
+        return 2
     if args.example:
         folder = example_dir()
         data = read_moveit_samples(folder / "pose_samples.json")

@@ -7,7 +7,7 @@ use crate::convert;
 use handeye::residuals::Summary;
 use handeye::{Calibration, Error, Location};
 use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion};
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArray3};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList};
@@ -33,34 +33,27 @@ fn summary_dict<'py>(py: Python<'py>, r: &PyResiduals) -> PyResult<Bound<'py, Py
 /// `translation_mm`: norm of the difference of their translations, millimetres, one per motion.
 #[pyclass(frozen, module = "handeye", name = "Residuals")]
 pub struct PyResiduals {
-    rotation_array: Py<PyArray1<f64>>,
-    translation_array: Py<PyArray1<f64>>,
     rotation: Vec<f64>,
     translation: Vec<f64>,
 }
 
 impl PyResiduals {
-    fn new(py: Python<'_>, rotation_deg: Vec<f64>, translation_mm: Vec<f64>) -> Self {
-        Self {
-            rotation_array: convert::vector_to_py(py, rotation_deg.clone()).unbind(),
-            translation_array: convert::vector_to_py(py, translation_mm.clone()).unbind(),
-            rotation: rotation_deg,
-            translation: translation_mm,
-        }
+    fn new(rotation_deg: Vec<f64>, translation_mm: Vec<f64>) -> Self {
+        Self { rotation: rotation_deg, translation: translation_mm }
     }
 }
 
 #[pymethods]
 impl PyResiduals {
-    /// (M,) rotation residuals in degrees.
+    /// (M,) rotation residuals in degrees (a new array on each access).
     #[getter]
-    fn rotation_deg(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
-        self.rotation_array.clone_ref(py)
+    fn rotation_deg<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        convert::vector_to_py(py, self.rotation.clone())
     }
-    /// (M,) translation residuals in millimetres.
+    /// (M,) translation residuals in millimetres (a new array on each access).
     #[getter]
-    fn translation_mm(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
-        self.translation_array.clone_ref(py)
+    fn translation_mm<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        convert::vector_to_py(py, self.translation.clone())
     }
     /// Root mean square of the rotation residuals (deg).
     #[getter]
@@ -167,8 +160,8 @@ impl PyObservability {
 /// `from_json` round-trip it exactly.
 #[pyclass(frozen, module = "handeye", name = "Calibration")]
 pub struct PyCalibration {
-    x_array: Py<PyArray2<f64>>,
-    y_array: Option<Py<PyArray2<f64>>>,
+    x: Matrix4<f64>,
+    y: Option<Matrix4<f64>>,
     scale: Option<f64>,
     setup: Option<String>,
     method: String,
@@ -176,20 +169,20 @@ pub struct PyCalibration {
     n_poses: Option<usize>,
     n_motions: usize,
     live: Option<Calibration>,
-    motion_pairs: PyOnceLock<Py<PyArray2<i64>>>,
+    motion_pairs: PyOnceLock<Vec<(usize, usize)>>,
     residuals: PyOnceLock<Py<PyResiduals>>,
     pose_residuals: PyOnceLock<Option<Py<PyResiduals>>>,
-    trace: PyOnceLock<Option<Py<PyArray3<f64>>>>,
-    singular_values: PyOnceLock<Option<Py<PyArray1<f64>>>>,
+    trace: PyOnceLock<Option<Vec<Matrix4<f64>>>>,
+    singular_values: PyOnceLock<Option<Vec<f64>>>,
     observability: PyOnceLock<Py<PyObservability>>,
 }
 
 impl PyCalibration {
     /// Wraps a calibration computed by the library.
-    pub fn live(py: Python<'_>, cal: Calibration, n_poses: Option<usize>) -> Self {
+    pub fn live(cal: Calibration, n_poses: Option<usize>) -> Self {
         Self {
-            x_array: convert::matrix_to_py(py, &cal.x.to_homogeneous()).unbind(),
-            y_array: cal.solution.y.map(|y| convert::matrix_to_py(py, &y.to_homogeneous()).unbind()),
+            x: cal.x.to_homogeneous(),
+            y: cal.solution.y.map(|y| y.to_homogeneous()),
             scale: cal.solution.scale,
             setup: cal.setup.map(|s| s.as_str().to_owned()),
             method: cal.method.as_str().to_owned(),
@@ -206,14 +199,8 @@ impl PyCalibration {
         }
     }
 
-    fn x_matrix(&self, py: Python<'_>) -> Matrix4<f64> {
-        let arr = self.x_array.bind(py).readonly();
-        let v = arr.as_array();
-        Matrix4::from_fn(|r, c| v[[r, c]])
-    }
-
-    fn rotation_quaternion(&self, py: Python<'_>) -> UnitQuaternion<f64> {
-        let m = self.x_matrix(py);
+    fn rotation_quaternion(&self) -> UnitQuaternion<f64> {
+        let m = self.x;
         let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
         UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r))
     }
@@ -237,16 +224,17 @@ impl PyCalibration {
 
 #[pymethods]
 impl PyCalibration {
-    /// (4, 4) float64: the estimate of X.
+    /// (4, 4) float64: the estimate of X (a new array on each access: the result cannot be
+    /// changed through it).
     #[getter(X)]
-    fn x(&self, py: Python<'_>) -> Py<PyArray2<f64>> {
-        self.x_array.clone_ref(py)
+    fn x<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        convert::matrix_to_py(py, &self.x)
     }
     /// (4, 4) float64 Y of A_i X = Y B_i for robot-world methods ("shah", "li"): base_T_target
     /// (eye-in-hand) or flange_T_target (eye-to-hand); None for the others.
     #[getter(Y)]
-    fn y(&self, py: Python<'_>) -> Option<Py<PyArray2<f64>>> {
-        self.y_array.as_ref().map(|y| y.clone_ref(py))
+    fn y<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.y.as_ref().map(|y| convert::matrix_to_py(py, y))
     }
     /// Scale of the camera translations found by "andreff_scale" (metric = scale x given), else None.
     #[getter]
@@ -280,10 +268,8 @@ impl PyCalibration {
     }
     /// (M, 2) int64: the (i, j) pose indices of each motion.
     #[getter]
-    fn motion_pairs(&self, py: Python<'_>) -> PyResult<Py<PyArray2<i64>>> {
-        Ok(self
-            .lazy(py, &self.motion_pairs, |c| Ok(convert::pairs_to_py(py, &c.motion_pairs()).unbind()))?
-            .clone_ref(py))
+    fn motion_pairs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        Ok(convert::pairs_to_py(py, self.lazy(py, &self.motion_pairs, |c| Ok(c.motion_pairs()))?))
     }
     /// Per-motion residuals of A X = X B.
     #[getter]
@@ -292,7 +278,7 @@ impl PyCalibration {
             let r = c.residuals();
             let rot = r.rotation.iter().map(|v| v.to_degrees()).collect();
             let trans = r.translation.iter().map(|v| v * 1000.0).collect();
-            Py::new(py, PyResiduals::new(py, rot, trans))
+            Py::new(py, PyResiduals::new(rot, trans))
         })?;
         Ok(made.clone_ref(py))
     }
@@ -304,7 +290,7 @@ impl PyCalibration {
                 .map(|r| {
                     let rot = r.rotation.iter().map(|v| v.to_degrees()).collect();
                     let trans = r.translation.iter().map(|v| v * 1000.0).collect();
-                    Py::new(py, PyResiduals::new(py, rot, trans))
+                    Py::new(py, PyResiduals::new(rot, trans))
                 })
                 .transpose()
         })?;
@@ -312,22 +298,18 @@ impl PyCalibration {
     }
     /// (K, 4, 4) X after each iteration (iterative methods), else None.
     #[getter]
-    fn trace(&self, py: Python<'_>) -> PyResult<Option<Py<PyArray3<f64>>>> {
+    fn trace<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray3<f64>>>> {
         let t = self.lazy(py, &self.trace, |c| {
-            Ok(c.method.is_iterative().then(|| {
-                let ms: Vec<Matrix4<f64>> = c.solution.trace.iter().map(|t| t.to_homogeneous()).collect();
-                convert::matrices_to_py(py, &ms).unbind()
-            }))
+            Ok(c.method.is_iterative().then(|| c.solution.trace.iter().map(|t| t.to_homogeneous()).collect()))
         })?;
-        Ok(t.as_ref().map(|a| a.clone_ref(py)))
+        Ok(t.as_ref().map(|ms| convert::matrices_to_py(py, ms)))
     }
     /// (8,) singular values of Daniilidis' system T for these motions, largest first.
     #[getter]
-    fn singular_values(&self, py: Python<'_>) -> PyResult<Option<Py<PyArray1<f64>>>> {
-        let s = self.lazy(py, &self.singular_values, |c| {
-            Ok(Some(convert::vector_to_py(py, handeye::solvers::daniilidis::singular_values(&c.motions)).unbind()))
-        })?;
-        Ok(s.as_ref().map(|a| a.clone_ref(py)))
+    fn singular_values<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
+        let s = self
+            .lazy(py, &self.singular_values, |c| Ok(Some(handeye::solvers::daniilidis::singular_values(&c.motions))))?;
+        Ok(s.as_ref().map(|v| convert::vector_to_py(py, v.clone())))
     }
     /// Rotation-axis coverage of the motions.
     #[getter]
@@ -348,32 +330,32 @@ impl PyCalibration {
     /// (3, 3) rotation of X.
     #[getter]
     fn rotation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let m = self.x_matrix(py);
+        let m = self.x;
         PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_fn((3, 3), |(r, c)| m[(r, c)]))
     }
     /// (3,) translation of X in metres.
     #[getter]
     fn translation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let m = self.x_matrix(py);
+        let m = self.x;
         convert::vector_to_py(py, vec![m[(0, 3)], m[(1, 3)], m[(2, 3)]])
     }
     /// (3,) translation of X in millimetres.
     #[getter]
     fn translation_mm<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let m = self.x_matrix(py);
+        let m = self.x;
         convert::vector_to_py(py, vec![m[(0, 3)] * 1e3, m[(1, 3)] * 1e3, m[(2, 3)] * 1e3])
     }
     /// Rotation of X as a Hamilton unit quaternion, order (w, x, y, z), w >= 0.
     #[getter]
     fn quaternion_wxyz<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let q = self.rotation_quaternion(py);
+        let q = self.rotation_quaternion();
         let s = if q.w < 0.0 { -1.0 } else { 1.0 };
         convert::vector_to_py(py, vec![s * q.w, s * q.i, s * q.j, s * q.k])
     }
     /// Rotation of X as a Hamilton unit quaternion, order (x, y, z, w) (ROS, SciPy), w >= 0.
     #[getter]
     fn quaternion_xyzw<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let q = self.rotation_quaternion(py);
+        let q = self.rotation_quaternion();
         let s = if q.w < 0.0 { -1.0 } else { 1.0 };
         convert::vector_to_py(py, vec![s * q.i, s * q.j, s * q.k, s * q.w])
     }
@@ -383,9 +365,9 @@ impl PyCalibration {
         let d = PyDict::new(py);
         let tolist = |obj: Bound<'py, PyAny>| obj.call_method0("tolist");
         d.set_item("format", FORMAT)?;
-        d.set_item("X", tolist(self.x_array.bind(py).clone().into_any())?)?;
-        match &self.y_array {
-            Some(y) => d.set_item("Y", tolist(y.bind(py).clone().into_any())?)?,
+        d.set_item("X", tolist(self.x(py).into_any())?)?;
+        match self.y(py) {
+            Some(y) => d.set_item("Y", tolist(y.into_any())?)?,
             None => d.set_item("Y", py.None())?,
         }
         d.set_item("scale", self.scale)?;
@@ -396,7 +378,7 @@ impl PyCalibration {
         d.set_item("n_motions", self.n_motions)?;
         d.set_item("translation_mm", tolist(self.translation_mm(py).into_any())?)?;
         d.set_item("quaternion_wxyz", tolist(self.quaternion_wxyz(py).into_any())?)?;
-        d.set_item("motion_pairs", tolist(self.motion_pairs(py)?.into_bound(py).into_any())?)?;
+        d.set_item("motion_pairs", tolist(self.motion_pairs(py)?.into_any())?)?;
         let res = self.residuals(py)?;
         let res = res.bind(py).get();
         let rd = PyDict::new(py);
@@ -416,11 +398,11 @@ impl PyCalibration {
             None => d.set_item("pose_residuals", py.None())?,
         }
         match self.trace(py)? {
-            Some(t) => d.set_item("trace", tolist(t.into_bound(py).into_any())?)?,
+            Some(t) => d.set_item("trace", tolist(t.into_any())?)?,
             None => d.set_item("trace", py.None())?,
         }
         match self.singular_values(py)? {
-            Some(s) => d.set_item("singular_values", tolist(s.into_bound(py).into_any())?)?,
+            Some(s) => d.set_item("singular_values", tolist(s.into_any())?)?,
             None => d.set_item("singular_values", py.None())?,
         }
         d.set_item("observability", self.observability(py)?.bind(py).get().to_dict(py)?)?;
@@ -448,7 +430,7 @@ impl PyCalibration {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let m = self.x_matrix(py);
+        let m = self.x;
         let what = match self.setup.as_deref() {
             Some("eye_in_hand") => "flange_T_camera",
             Some("eye_to_hand") => "base_T_camera",
@@ -502,6 +484,7 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         return Err(bad("X", "is not a 4x4 matrix"));
     }
     let x = Matrix4::from_row_slice(&x);
+    handeye::motion::pose_from_matrix(&x, Location::whole("calibration dict key \"X\""), 1e-6)?;
     let y = match optional(item(d, "Y")?) {
         None => None,
         Some(v) => {
@@ -509,7 +492,9 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
             if shape != [4, 4] {
                 return Err(bad("Y", "is not a 4x4 matrix or null"));
             }
-            Some(convert::matrix_to_py(py, &Matrix4::from_row_slice(&y)).unbind())
+            let y = Matrix4::from_row_slice(&y);
+            handeye::motion::pose_from_matrix(&y, Location::whole("calibration dict key \"Y\""), 1e-6)?;
+            Some(y)
         }
     };
     let scale: Option<f64> = item(d, "scale")?.extract().map_err(|_| bad("scale", "is not a number or null"))?;
@@ -518,6 +503,7 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         s.parse::<handeye::Setup>()?;
     }
     let method: String = item(d, "method")?.extract().map_err(|_| bad("method", "is not a string"))?;
+    method.parse::<handeye::Method>()?;
     let iterations: Option<usize> =
         item(d, "iterations")?.extract().map_err(|_| bad("iterations", "is not an integer or null"))?;
     let n_poses: Option<usize> =
@@ -557,13 +543,12 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
             if !(v.is_empty() || (shape.len() == 3 && shape[1] == 4 && shape[2] == 4)) {
                 return Err(bad("trace", "is not a list of 4x4 matrices"));
             }
-            let ms: Vec<Matrix4<f64>> = v.chunks_exact(16).map(Matrix4::from_row_slice).collect();
-            Some(convert::matrices_to_py(py, &ms).unbind())
+            Some(v.chunks_exact(16).map(Matrix4::from_row_slice).collect::<Vec<_>>())
         }
     };
     let singular = match optional(item(d, "singular_values")?) {
         None => None,
-        Some(s) => Some(convert::vector_to_py(py, floats(py, &s, "singular_values")?.0).unbind()),
+        Some(v) => Some(floats(py, &v, "singular_values")?.0),
     };
     let obs = item(d, "observability")?;
     let obs = obs.cast::<PyDict>().map_err(|_| bad("observability", "is not a dict"))?;
@@ -578,8 +563,8 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
     };
     let to_py_err = |_| bad("observability", "could not be stored");
     let cal = PyCalibration {
-        x_array: convert::matrix_to_py(py, &x).unbind(),
-        y_array: y,
+        x,
+        y,
         scale,
         setup,
         method,
@@ -595,10 +580,10 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         observability: PyOnceLock::new(),
     };
     // Fresh cells: `set` cannot find them full.
-    let _ = cal.motion_pairs.set(py, convert::pairs_to_py(py, &pairs).unbind());
-    let _ = cal.residuals.set(py, Py::new(py, PyResiduals::new(py, rot, trans)).map_err(to_py_err)?);
+    let _ = cal.motion_pairs.set(py, pairs);
+    let _ = cal.residuals.set(py, Py::new(py, PyResiduals::new(rot, trans)).map_err(to_py_err)?);
     let pose = match pose_residuals {
-        Some((rot, trans)) => Some(Py::new(py, PyResiduals::new(py, rot, trans)).map_err(to_py_err)?),
+        Some((rot, trans)) => Some(Py::new(py, PyResiduals::new(rot, trans)).map_err(to_py_err)?),
         None => None,
     };
     let _ = cal.pose_residuals.set(py, pose);

@@ -20,6 +20,13 @@ pub fn matrices(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<V
             location: Location::whole(argument),
             expected: "an array of shape (N, 4, 4) of homogeneous transforms".into(),
             got: shape_text(shape),
+            remedy: if shape == [4, 4] {
+                "a single 4x4 matrix is one pose: pass a stack of them, e.g. np.stack(poses) (at least 3)".into()
+            } else if shape.len() == 3 && shape[1] == 3 && shape[2] == 4 {
+                "add the last row [0, 0, 0, 1] to each 3x4 matrix".into()
+            } else {
+                "pass one 4x4 row-major homogeneous matrix per pose".into()
+            },
         });
     }
     // C-contiguous input (the usual case) is read as rows of 16 numbers; other layouts by index.
@@ -38,6 +45,7 @@ pub fn matrix(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<Mat
             location: Location::whole(argument),
             expected: "an array of shape (4, 4)".into(),
             got: shape_text(shape),
+            remedy: "pass one 4x4 row-major homogeneous matrix".into(),
         });
     }
     Ok(Matrix4::from_fn(|r, c| view[[r, c]]))
@@ -79,6 +87,14 @@ pub fn float_array<'py>(
 ) -> Result<PyReadonlyArrayDyn<'py, f64>, Error> {
     if let Ok(arr) = value.cast::<numpy::PyArrayDyn<f64>>() {
         return Ok(arr.readonly());
+    }
+    let complex = py.import("numpy").and_then(|np| np.call_method1("iscomplexobj", (value,))?.extract::<bool>());
+    if complex.unwrap_or(false) {
+        return Err(Error::invalid(
+            Location::whole(argument),
+            "is complex",
+            "pass real numbers (the imaginary part would be dropped silently otherwise)",
+        ));
     }
     let converted = py
         .import("numpy")

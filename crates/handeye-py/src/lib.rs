@@ -51,10 +51,24 @@ fn options(
     Ok(o)
 }
 
+/// A warm start only means something to an iterative method; say so rather than drop it silently.
+fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
+    if opts.solve.initial_rotation.is_some() && !opts.method.is_iterative() {
+        let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+        PyErr::warn(
+            py,
+            category.as_any(),
+            c"x0 is used only by iterative methods (\"zhang\"); this method ignores it",
+            1,
+        )?;
+    }
+    Ok(())
+}
+
 /// `max_iterations` as given from Python (None means the default, 100), checked.
 fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, Error> {
     let Some(value) = max_iterations else { return Ok(100) };
-    let n: Option<i64> = value.extract().ok();
+    let n: Option<i64> = if value.is_instance_of::<pyo3::types::PyBool>() { None } else { value.extract().ok() };
     n.and_then(|n| usize::try_from(n).ok()).filter(|&n| n >= 1).ok_or_else(|| {
         Error::invalid(
             Location::whole("max_iterations"),
@@ -114,9 +128,10 @@ fn calibrate(
         Ok((setup, opts, robot, camera))
     })();
     let (setup, opts, robot, camera) = prepared.map_err(|e| errors::to_py(py, e))?;
+    warn_if_x0_unused(py, &opts)?;
     let n_poses = robot.len();
     let result = py.detach(|| handeye::calibrate(&robot, &camera, setup, &opts));
-    Ok(PyCalibration::live(py, result.map_err(|e| errors::to_py(py, e))?, Some(n_poses)))
+    Ok(PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, Some(n_poses)))
 }
 
 /// Solve A[k] @ X = X @ B[k] for relative motions A, B of shape (M, 4, 4), metres.
@@ -145,8 +160,9 @@ fn solve_axxb(
         Ok((opts, a, b))
     })();
     let (opts, a, b) = prepared.map_err(|e| errors::to_py(py, e))?;
+    warn_if_x0_unused(py, &opts)?;
     let result = py.detach(|| handeye::solve_axxb(&a, &b, &opts));
-    Ok(PyCalibration::live(py, result.map_err(|e| errors::to_py(py, e))?, None))
+    Ok(PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, None))
 }
 
 /// `(name, description, iterative)` for every method.
@@ -171,6 +187,7 @@ fn rotation_to_quaternion_wxyz(
                 location: Location::whole("rotation"),
                 expected: "an array of shape (3, 3)".into(),
                 got: format!("shape {:?}", view.shape()),
+                remedy: "pass one 3x3 rotation matrix".into(),
             },
         ));
     }

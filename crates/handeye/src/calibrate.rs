@@ -7,7 +7,7 @@ use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
     motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion, PairSelection, Setup,
 };
-use crate::residuals::{motion_residuals, pose_residuals, Residuals};
+use crate::residuals::{pose_residuals, scaled_motion_residuals, Residuals};
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
@@ -60,9 +60,10 @@ pub struct Calibration {
 
 impl Calibration {
     /// Per-motion residuals of `A X = X B`, computed on request (most callers only want X).
-    /// They are defined alike for every method, robot-world ones included.
+    /// They are defined alike for every method, robot-world ones included; with a camera scale
+    /// (`andreff_scale`), the camera motions are first brought to metres with it.
     pub fn residuals(&self) -> Residuals {
-        motion_residuals(&self.motions, &self.x)
+        scaled_motion_residuals(&self.motions, &self.x, self.solution.scale.unwrap_or(1.0))
     }
 
     /// Per-pose residuals of `A_i X = Y B_i`, for robot-world methods (which return Y).
@@ -133,6 +134,7 @@ pub fn calibrate(
             location: Location::whole("camera_poses"),
             expected: format!("as many poses as robot_poses ({})", base_t_flange.len()),
             got: format!("{} poses", camera_t_target.len()),
+            remedy: "give one camera pose per robot pose, in the same order".into(),
         });
     }
     let robot = poses_from_matrices(base_t_flange, "robot_poses", options.rotation_tolerance)?;
@@ -158,6 +160,7 @@ pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOpt
             location: Location::whole("B"),
             expected: format!("as many motions as A ({})", a.len()),
             got: format!("{} motions", b.len()),
+            remedy: "give one camera motion B[k] per robot motion A[k]".into(),
         });
     }
     let a = poses_from_matrices(a, "A", options.rotation_tolerance)?;

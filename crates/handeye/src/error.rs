@@ -48,7 +48,7 @@ pub enum Error {
         remedy: String,
     },
     /// Array shapes or lengths that do not fit together.
-    #[error("{location}: expected {expected}, got {got}")]
+    #[error("{location}: expected {expected}, got {got}; {remedy}")]
     ShapeMismatch {
         /// Which argument.
         location: Location,
@@ -56,6 +56,8 @@ pub enum Error {
         expected: String,
         /// What was given, in words.
         got: String,
+        /// What the caller can do about it.
+        remedy: String,
     },
     /// Not enough usable data to determine X.
     #[error("need at least {need} {what}, got {got}; {remedy}")]

@@ -111,7 +111,11 @@ const BOTTOM_ROW_TOLERANCE: f64 = 1e-9;
 /// Checks one 4x4 homogeneous matrix and returns it as a rigid transform.
 pub fn pose_from_matrix(m: &Matrix4<f64>, location: Location, rotation_tolerance: f64) -> Result<Isometry3<f64>> {
     if m.iter().any(|v| !v.is_finite()) {
-        return Err(Error::invalid(location, "contains NaN or infinity", "remove or re-measure this pose"));
+        return Err(Error::invalid(
+            location,
+            "contains NaN or infinity",
+            "replace it with finite values (remove or re-measure the pose)",
+        ));
     }
     let bottom = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)] - 1.0];
     if bottom.iter().any(|v| v.abs() > BOTTOM_ROW_TOLERANCE) {
@@ -183,6 +187,7 @@ pub fn motions_from_poses(
             location: Location::whole("camera_poses"),
             expected: format!("as many poses as robot_poses ({})", base_t_flange.len()),
             got: format!("{}", camera_t_target.len()),
+            remedy: "give one camera pose per robot pose, in the same order".into(),
         });
     }
     // Eye-to-hand is eye-in-hand with the robot poses inverted (ARCHITECTURE.md).
@@ -205,6 +210,7 @@ pub fn motions_from_pairs(a: &[Isometry3<f64>], b: &[Isometry3<f64>]) -> Result<
             location: Location::whole("B"),
             expected: format!("as many motions as A ({})", a.len()),
             got: format!("{}", b.len()),
+            remedy: "give one camera motion B[k] per robot motion A[k]".into(),
         });
     }
     Ok(a.iter().zip(b).enumerate().map(|(k, (a, b))| Motion { a: *a, b: *b, from: k, to: k }).collect())

@@ -41,11 +41,19 @@ impl Summary {
 
 /// Residuals of every motion for the estimate `x`.
 pub fn motion_residuals(motions: &[Motion], x: &Isometry3<f64>) -> Residuals {
+    scaled_motion_residuals(motions, x, 1.0)
+}
+
+/// Residuals of every motion for the estimate `x`, with the camera translations multiplied by
+/// `camera_scale` first (the scale `andreff_scale` finds: metric = scale x given).
+pub fn scaled_motion_residuals(motions: &[Motion], x: &Isometry3<f64>, camera_scale: f64) -> Residuals {
     let mut out =
         Residuals { rotation: Vec::with_capacity(motions.len()), translation: Vec::with_capacity(motions.len()) };
     for m in motions {
+        let mut b = m.b;
+        b.translation.vector *= camera_scale;
         let ax = m.a * x;
-        let xb = x * m.b;
+        let xb = x * b;
         out.rotation.push(angle_between(ax.rotation.quaternion(), xb.rotation.quaternion()));
         out.translation.push((ax.translation.vector - xb.translation.vector).norm());
     }

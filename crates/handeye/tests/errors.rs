@@ -113,9 +113,10 @@ fn mismatched_lengths_are_shape_mismatch() {
     let rig = default_rig();
     let camera = camera_matrices(&rig);
     match calibrate_default(&robot_matrices(&rig), &camera[..7]) {
-        Err(Error::ShapeMismatch { location, expected, got }) => {
+        Err(Error::ShapeMismatch { location, expected, got, remedy }) => {
             assert_eq!(location, Location::whole("camera_poses"));
             assert!(expected.contains('8') && got.contains('7'), "{expected} / {got}");
+            assert!(remedy.contains("one camera pose per robot pose"), "{remedy}");
         }
         other => panic!("{other:?}"),
     }

@@ -80,7 +80,7 @@ def read_json_poses(path: Union[str, Path], *, units: Optional[str] = None) -> P
     except OSError as exc:
         raise PoseFileError(p, "", f"cannot be read ({exc.strerror})") from None
     if isinstance(data, list):
-        return read_moveit_samples(p, data=data)
+        return read_moveit_samples(p, data=data, units=units)
     if not isinstance(data, dict):
         raise PoseFileError(p, "", "top level must be an object with robot_poses and camera_poses")
     for key in ("robot_poses", "camera_poses"):
@@ -98,9 +98,10 @@ def read_json_poses(path: Union[str, Path], *, units: Optional[str] = None) -> P
     return PoseData(robot, camera, _setup(p, 'key "setup"', data.get("setup")), p)
 
 
-def read_moveit_samples(path: Union[str, Path], *, data: Any = None) -> PoseData:
-    """MoveIt calibration's sample file: a list of `[eef_wrt_world, obj_wrt_sensor]` 4x4 pairs,
-    metres. eef_wrt_world is base_T_flange; obj_wrt_sensor is camera_T_target. No setup is stored."""
+def read_moveit_samples(path: Union[str, Path], *, data: Any = None, units: Optional[str] = None) -> PoseData:
+    """MoveIt calibration's sample file: a list of `[eef_wrt_world, obj_wrt_sensor]` 4x4 pairs.
+    eef_wrt_world is base_T_flange; obj_wrt_sensor is camera_T_target. The file stores neither
+    units nor setup: MoveIt writes metres, which is the default; `units="mm"` says otherwise."""
     p = str(path)
     if data is None:
         try:
@@ -113,6 +114,9 @@ def read_moveit_samples(path: Union[str, Path], *, data: Any = None) -> PoseData
         raise PoseFileError(p, "", "is not a list of [4x4, 4x4] pairs") from None
     if arr.ndim != 4 or arr.shape[1:] != (2, 4, 4):
         raise PoseFileError(p, "", f"has shape {arr.shape}, expected (N, 2, 4, 4) pairs of 4x4 matrices")
+    scale = _units_scale(p, "units", units if units is not None else "m")
+    arr = arr.copy()
+    arr[:, :, :3, 3] *= scale
     return PoseData(arr[:, 0].copy(), arr[:, 1].copy(), None, p)
 
 

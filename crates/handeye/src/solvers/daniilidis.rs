@@ -255,12 +255,8 @@ fn solve_signed(pairs: &[(DualQuat, DualQuat)]) -> Result<DualQuat> {
 
 impl Solver for Daniilidis {
     fn solve(&self, motions: &[Motion], _options: &SolveOptions) -> Result<Solution> {
-        // Solved with translations in units of the motions' mean translation (conditioning and
-        // signs independent of the caller's units), then brought back to metres.
-        let length = super::length_scale(motions);
-        let metric = |dq: &DualQuat| to_isometry(&DualQuat { real: dq.real, dual: dq.dual * length });
-        let dq = solve_with_signs(motions, length, solve_signed, metric)?;
-        Ok(Solution::closed_form(metric(&dq)?))
+        let dq = solve_with_signs(motions, super::length_scale(motions), solve_signed, to_isometry)?;
+        Ok(Solution::closed_form(to_isometry(&dq)?))
     }
 }
 

@@ -10,8 +10,9 @@
 //! [     0         -I_3 (x) t_B^T   R_A  -I_3  ]     [ -t_A]
 //! ```
 //!
-//! solved by least squares; the rotation blocks are then projected onto SO(3) and the translations
-//! kept, as OpenCV does.
+//! solved by least squares in the caller's units (as the paper and OpenCV: the weight of the
+//! translation rows against the rotation rows depends on them); the rotation blocks are then
+//! projected onto SO(3) and the translations kept, as OpenCV does.
 
 use super::{RobotWorldSolver, Solution};
 use crate::error::{Error, Result};
@@ -40,9 +41,10 @@ fn solve_symmetric(normal: &SMatrix<f64, 24, 24>, rhs: &SVector<f64, 24>) -> Res
     let largest = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
     if !eig.eigenvalues.iter().all(|&l| l > largest * 1e-13) {
         return Err(Error::DegenerateMotion {
-            reason: "the Li system is singular: the robot rotations do not vary enough, or the flange \
-                     positions do not (then the translation scale of the linear system is free; shah, which \
-                     solves the rotations first, does not need it)"
+            reason: "the Li system is singular to rounding: the robot rotations do not vary enough, or the \
+                     flange positions do not (then the translation scale of the linear system is free), or the \
+                     translations are very large against the rotations (give them in metres); shah, which \
+                     solves the rotations first, needs none of this"
                 .into(),
         });
     }
@@ -51,16 +53,12 @@ fn solve_symmetric(normal: &SMatrix<f64, 24, 24>, rhs: &SVector<f64, 24>) -> Res
 
 impl RobotWorldSolver for Li {
     fn solve(&self, pairs: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<Solution> {
-        // Translations in units of the mean robot translation, so that the weight of the
-        // translation rows against the rotation rows does not depend on the caller's units.
-        let mean = pairs.iter().map(|(a, _)| a.translation.vector.norm()).sum::<f64>() / pairs.len().max(1) as f64;
-        let length = if mean.is_finite() && mean > 0.0 { mean } else { 1.0 };
         let mut normal = SMatrix::<f64, 24, 24>::zeros();
         let mut rhs = SVector::<f64, 24>::zeros();
         for (a, b) in pairs {
             let ra = a.rotation.to_rotation_matrix().into_inner();
             let rb = b.rotation.to_rotation_matrix().into_inner();
-            let tb = b.translation.vector / length;
+            let tb = b.translation.vector;
             let mut k = SMatrix::<f64, 12, 24>::zeros();
             for i in 0..3 {
                 for j in 0..3 {
@@ -74,15 +72,15 @@ impl RobotWorldSolver for Li {
                 k[(9 + i, 21 + i)] = -1.0;
             }
             let mut b_rhs = SVector::<f64, 12>::zeros();
-            b_rhs.fixed_rows_mut::<3>(9).copy_from(&(-a.translation.vector / length));
+            b_rhs.fixed_rows_mut::<3>(9).copy_from(&(-a.translation.vector));
             normal += k.tr_mul(&k);
             rhs += k.tr_mul(&b_rhs);
         }
         let z = solve_symmetric(&normal, &rhs)?;
         let r_x = rotation(&z.as_slice()[0..9])?;
         let r_y = rotation(&z.as_slice()[9..18])?;
-        let x = isometry(r_x, Vector3::new(z[18], z[19], z[20]) * length);
-        let y = isometry(r_y, Vector3::new(z[21], z[22], z[23]) * length);
+        let x = isometry(r_x, Vector3::new(z[18], z[19], z[20]));
+        let y = isometry(r_y, Vector3::new(z[21], z[22], z[23]));
         Ok(Solution { y: Some(y), ..Solution::closed_form(x) })
     }
 }

@@ -119,7 +119,7 @@ impl Method {
                 "two-step iteration on the dual-quaternion real and dual parts (Zhang, Zhang, Yang, IJCARS 2017, eqs. 26-35)"
             }
             Method::ZhangClosedForm => {
-                "closed-form fixed point of the Zhang-Zhang-Yang iteration (dominant generalized eigenvector)"
+                "closed-form fixed point of the same iteration: its dominant generalized eigenvector (Zhang, Zhang, Yang, IJCARS 2017)"
             }
             Method::Shah => {
                 "robot-world/hand-eye A X = Y B by the Kronecker product; returns X and Y (Shah, J. Mech. Robot. 5(3), 2013)"
@@ -158,7 +158,8 @@ pub struct SolveOptions {
     pub initial_rotation: Option<UnitQuaternion<f64>>,
     /// Iteration cap.
     pub max_iterations: usize,
-    /// Stop when the unit dual quaternion of X changes by less than this (8-vector norm).
+    /// Stop when the unit dual quaternion of X changes by less than this (8-vector norm, the dual
+    /// part in units of the data's mean motion translation, so the rule does not depend on units).
     pub tolerance: f64,
     /// Keep X after every iteration in [`Solution::trace`].
     pub keep_trace: bool,
@@ -237,10 +238,11 @@ pub fn solve_robot_world(method: Method, pairs: &[(Isometry3<f64>, Isometry3<f64
     }
 }
 
-/// The length the solvers measure translations in: the mean translation of the robot motions
-/// (1 if they do not translate). Dual parts are divided by it before solving, so that the sign
-/// rule, the stopping rules and the conditioning of the linear systems do not depend on whether
-/// the caller's data are in metres or millimetres.
+/// The data's own length scale: the mean translation of the robot motions (1 if they do not
+/// translate). Decisions that compare a translation with a rotation (the sign rule, stopping
+/// rules, fit comparisons) measure translations in it, so that they do not depend on whether the
+/// caller's data are in metres or millimetres. The estimators themselves work in the caller's
+/// units, as the papers (and OpenCV) do.
 pub(crate) fn length_scale(motions: &[Motion]) -> f64 {
     let mean = motions.iter().map(|m| m.a.translation.vector.norm()).sum::<f64>() / motions.len().max(1) as f64;
     if mean.is_finite() && mean > 0.0 {
@@ -250,7 +252,7 @@ pub(crate) fn length_scale(motions: &[Motion]) -> f64 {
     }
 }
 
-/// Motion pairs with consistent signs, translations in units of [`length_scale`].
+/// Motion pairs with consistent signs.
 pub(crate) struct SignedPairs {
     /// `(a, b)` per motion.
     pub pairs: Vec<(DualQuat, DualQuat)>,
@@ -267,7 +269,8 @@ const DECISIVE_ALONG_AXIS: f64 = 0.1;
 /// ...and the motion translates by at least this fraction of the length scale.
 const DECISIVE_TRANSLATION: f64 = 1e-3;
 
-/// Dual quaternions `(a, b)` of each motion with consistent signs, dual parts divided by `length`.
+/// Dual quaternions `(a, b)` of each motion with consistent signs; `length` is the data's length
+/// scale ([`length_scale`]), used only to judge whether a translation is large enough to tell.
 ///
 /// `q` and `-q` are the same transform, but `a x = x b` holds for one relative sign only. For a
 /// consistent pair both scalar parts agree (screw congruence: `a_r.w = b_r.w` is the rotation
@@ -276,21 +279,18 @@ const DECISIVE_TRANSLATION: f64 = 1e-3;
 /// then the dual ones decide if the motion translates along its axis enough to tell, and
 /// otherwise the pair is marked ambiguous for [`solve_with_signs`].
 pub(crate) fn signed_pairs(motions: &[Motion], length: f64) -> SignedPairs {
-    let scale = 1.0 / length;
     let mut pairs = Vec::with_capacity(motions.len());
     let mut ambiguous = Vec::with_capacity(motions.len());
     for m in motions {
-        let mut a = DualQuat::from_isometry(&m.a);
+        let a = DualQuat::from_isometry(&m.a);
         let mut b = DualQuat::from_isometry(&m.b);
-        a.dual *= scale;
-        b.dual *= scale;
         let real = a.real.w * b.real.w;
         let (flip, unsure) = if real.abs() >= AMBIGUOUS_REAL {
             (real < 0.0, false)
         } else {
             let telling = |q: &DualQuat| {
-                let half_t = q.dual.norm(); // |t| / 2, in units of the length scale
-                half_t >= 0.5 * DECISIVE_TRANSLATION && q.dual.w.abs() >= DECISIVE_ALONG_AXIS * half_t
+                let half_t = q.dual.norm(); // |t| / 2
+                half_t >= 0.5 * DECISIVE_TRANSLATION * length && q.dual.w.abs() >= DECISIVE_ALONG_AXIS * half_t
             };
             if telling(&a) && telling(&b) {
                 (a.dual.w * b.dual.w < 0.0, false)
@@ -303,10 +303,7 @@ pub(crate) fn signed_pairs(motions: &[Motion], length: f64) -> SignedPairs {
         }
         // Both together to a.w >= 0, so that rotation vectors taken from the pair have angles in
         // [0, pi] as OpenCV's Rodrigues gives them; the pair's equations are unchanged.
-        if a.real.w < 0.0 {
-            (a, b) = (a.neg(), b.neg());
-        }
-        pairs.push((a, b));
+        pairs.push(if a.real.w < 0.0 { (a.neg(), b.neg()) } else { (a, b) });
         ambiguous.push(unsure);
     }
     SignedPairs { pairs, ambiguous }
@@ -375,11 +372,11 @@ fn misfit(motions: &[Motion], x: &Isometry3<f64>, length: f64) -> f64 {
     r.rotation.iter().sum::<f64>() + r.translation.iter().sum::<f64>() / length
 }
 
-/// Signs every pair (translations in units of `length`) and solves with `solve_signed`. Pairs
+/// Signs every pair (`length`: the data's length scale) and solves with `solve_signed`. Pairs
 /// whose scalar parts cannot decide their sign are signed by the geometry of the rotation axes
 /// ([`sign_by_axis_geometry`]); when no pair anchors that, both common signs are solved and the
-/// better fit kept. Finally the ambiguous pairs are re-signed by the estimate of X (`estimate`
-/// returns it in metres) until the signs stop changing (at most four passes).
+/// better fit kept. Finally the ambiguous pairs are re-signed by the estimate of X until the
+/// signs stop changing (at most four passes).
 pub(crate) fn solve_with_signs<T>(
     motions: &[Motion],
     length: f64,

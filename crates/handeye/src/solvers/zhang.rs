@@ -137,8 +137,12 @@ impl Normal {
 }
 
 /// Distance between two unit dual quaternions up to their common sign.
-fn change(a: &DualQuat, b: &DualQuat) -> f64 {
-    let (va, vb) = (a.to_vec8_wxyz(), b.to_vec8_wxyz());
+/// Distance between two unit dual quaternions up to their common sign, with the dual part (half
+/// the translation) in units of the data's length scale, so that the stopping rule means the
+/// same in metres and in millimetres.
+fn change(a: &DualQuat, b: &DualQuat, length: f64) -> f64 {
+    let v = |q: &DualQuat| DualQuat { real: q.real, dual: q.dual / length }.to_vec8_wxyz();
+    let (va, vb) = (v(a), v(b));
     (va - vb).norm().min((va + vb).norm())
 }
 
@@ -163,7 +167,7 @@ struct Estimate {
     trace: Vec<DualQuat>,
 }
 
-fn iterate(normal: &Normal, options: &SolveOptions) -> Result<Estimate> {
+fn iterate(normal: &Normal, options: &SolveOptions, length: f64) -> Result<Estimate> {
     let mut q_r = match options.initial_rotation {
         Some(r) => vec4_wxyz(r.quaternion()),
         None => default_start(&normal.iteration_matrix()),
@@ -174,9 +178,9 @@ fn iterate(normal: &Normal, options: &SolveOptions) -> Result<Estimate> {
     for n in 1..=options.max_iterations {
         let q_d = normal.dual_from_real(&q_r); // eq. (32)
         q_r = normal.real_from_dual(&q_d); // eq. (33)
-                                           // The paper rescales only at the end (eq. 34); the iterate shrinks by the eigenvalue
-                                           // (< 1) each step, so it is renormalised here to keep long runs from underflowing. The
-                                           // direction, which is all the estimate depends on, is unchanged.
+                                           // The paper rescales only at the end (eq. 34); the iterate shrinks by the eigenvalue (< 1)
+                                           // each step, so it is renormalised here to keep long runs from underflowing. The direction,
+                                           // which is all the estimate depends on, is unchanged.
         let norm = q_r.norm();
         if !norm.is_finite() || norm <= f64::MIN_POSITIVE {
             return Err(no_estimate());
@@ -186,7 +190,7 @@ fn iterate(normal: &Normal, options: &SolveOptions) -> Result<Estimate> {
         if options.keep_trace {
             trace.push(current);
         }
-        last_change = change(&current, &previous);
+        last_change = change(&current, &previous, length);
         if last_change <= options.tolerance {
             return Ok(Estimate { dq: current, iterations: Some(n), trace });
         }
@@ -203,19 +207,16 @@ fn closed_form(normal: &Normal) -> Result<Estimate> {
 
 impl Solver for Zhang {
     fn solve(&self, motions: &[Motion], options: &SolveOptions) -> Result<Solution> {
+        let length = super::length_scale(motions);
         let run = |pairs: &[(DualQuat, DualQuat)]| -> Result<Estimate> {
             let normal = Normal::new(pairs)?;
             if self.closed_form {
                 closed_form(&normal)
             } else {
-                iterate(&normal, options)
+                iterate(&normal, options, length)
             }
         };
-        // Solved with translations in units of the motions' mean translation, so that the stopping
-        // rule and the conditioning do not depend on the caller's units; X is brought back to metres.
-        let length = super::length_scale(motions);
-        let metric =
-            |dq: &DualQuat| DualQuat { real: dq.real, dual: dq.dual * length }.to_isometry().ok_or_else(no_estimate);
+        let metric = |dq: &DualQuat| dq.to_isometry().ok_or_else(no_estimate);
         let estimate = solve_with_signs(motions, length, run, |e: &Estimate| metric(&e.dq))?;
         let x = metric(&estimate.dq)?;
         let trace = estimate.trace.iter().map(metric).collect::<Result<Vec<_>>>()?;
