@@ -406,3 +406,28 @@ proptest! {
         prop_assert!(offset.cross(&c.axis).norm() < 1e-9, "Y maps the axis line onto the conjugate's");
     }
 }
+
+/// se3_exp against an independent computation, the matrix exponential of the 4x4 twist
+/// `[[omega]x, rho; 0, 0]` (round trips alone would hide an error shared by exp and log),
+/// including angles around the series switch where cancellation once cost 1e-10.
+#[test]
+fn se3_exp_matches_the_matrix_exponential() {
+    use handeye::geometry::quat::skew;
+    use handeye::geometry::se3::se3_exp;
+    use nalgebra::{Matrix4, Vector3, Vector6};
+    let mut rng = handeye::sim::Rng::new(77);
+    for angle in [0.0, 1e-9, 1e-6, 5e-5, 1e-4, 1.5e-4, 1e-3, 0.3, 2.0, 3.1] {
+        for _ in 0..20 {
+            let axis = rng.normal_vector(1.0).normalize();
+            let omega: Vector3<f64> = axis * angle;
+            let rho = rng.normal_vector(1.0);
+            let mut twist = Matrix4::zeros();
+            twist.fixed_view_mut::<3, 3>(0, 0).copy_from(&skew(&omega));
+            twist.fixed_view_mut::<3, 1>(0, 3).copy_from(&rho);
+            let reference = twist.exp();
+            let xi = Vector6::new(rho.x, rho.y, rho.z, omega.x, omega.y, omega.z);
+            let err = (se3_exp(&xi).to_homogeneous() - reference).norm();
+            assert!(err < 1e-13, "angle {angle}: |exp - expm| = {err:e}");
+        }
+    }
+}

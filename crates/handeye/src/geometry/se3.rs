@@ -17,16 +17,21 @@ pub fn isometry(rotation: UnitQuaternion<f64>, translation: Vector3<f64>) -> Iso
     Isometry3::from_parts(Translation3::from(translation), rotation)
 }
 
-/// The left Jacobian of SO(3), `V(omega)`, with `t = V rho` in `exp`.
+/// The left Jacobian of SO(3), `V(omega)`, with `t = V rho` in `exp`:
+/// `V = I + (1 - cos t)/t^2 K + (t - sin t)/t^3 K^2`, `t = |omega|`, `K = [omega]x`.
+/// `(1 - cos t)/t^2` is evaluated as `2 sin^2(t/2) / t^2` (no cancellation), and below
+/// `t = 1e-4` both coefficients by their Taylor series to fourth order.
 fn left_jacobian(omega: &Vector3<f64>) -> Matrix3<f64> {
     let theta = omega.norm();
     let k = skew(omega);
-    if theta < 1e-6 {
-        // Taylor series: I + K/2 + K^2/6 (error O(theta^3)).
-        return Matrix3::identity() + k * 0.5 + k * k / 6.0;
-    }
     let t2 = theta * theta;
-    Matrix3::identity() + k * ((1.0 - theta.cos()) / t2) + k * k * ((theta - theta.sin()) / (t2 * theta))
+    let (c1, c2) = if theta < 1e-4 {
+        (0.5 - t2 / 24.0 + t2 * t2 / 720.0, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0)
+    } else {
+        let h = (0.5 * theta).sin();
+        (2.0 * h * h / t2, (theta - theta.sin()) / (t2 * theta))
+    };
+    Matrix3::identity() + k * c1 + k * k * c2
 }
 
 /// SE(3) exponential of the twist `(rho, omega)`.
