@@ -87,8 +87,9 @@ def test_andreff_scale_recovers_x_and_the_scale(setup, seed):
     assert frobenius(cal.X, rig.X) < 1e-9
     assert abs(cal.scale - s) < 1e-9, (s, cal.scale)
     assert cal.residuals.rotation_deg_max < 1e-6
-    # And a method that assumes a metric camera does not recover X from the same data.
-    plain = handeye.calibrate(rig.robot_poses, cameras, setup=setup, method="andreff")
+    # A rotation-first method that assumes a metric camera does not recover X from the same data
+    # (the joint Kronecker solve of plain andreff absorbs the scale, as OpenCV's does).
+    plain = handeye.calibrate(rig.robot_poses, cameras, setup=setup, method="tsai_lenz")
     if abs(s - 1.0) > 0.05:
         assert frobenius(plain.X, rig.X) > 1e-4
 

@@ -285,16 +285,10 @@ def calibrate_robot_world_hand_eye(R_world2cam: Any, t_world2cam: Any, R_base2gr
 
     OpenCV solves ``world2cam[i] base2world = gripper2cam base2gripper[i]``. In handeye's names
     (eye-in-hand) that is ``base_T_flange[i] X camera_T_target[i] = Y`` with ``X = flange_T_camera =
-    inv(gripper2cam)`` and ``Y = base_T_target = inv(base2world)``, and ``handeye.calibrate(base_T_flange,
-    camera_T_target, setup="eye_in_hand", method=...)`` gives those X and Y (identical on exact
-    data). Its least squares, though, weigh the residuals of ``A_i X = Y B_i`` in the robot base
-    frame, OpenCV's in the camera frame, so on noisy data the two differ by about the noise level.
-    To give OpenCV's answer this function hands handeye OpenCV's own equation: ``A_i =
-    world2cam[i]`` as the "robot" poses and ``B_i = base2gripper[i]`` (given as its inverse, as
-    camera poses are), whose X and Y are then ``base2world`` and ``gripper2cam`` themselves. Shah
-    then gives OpenCV's answer on noisy data too; Li solves its linear system with the
-    translations in units of their mean length (handeye's unit-independent weighting), so on
-    noisy data it is close to OpenCV's Li but not identical (identical on exact data).
+    inv(gripper2cam)`` and ``Y = base_T_target = inv(base2world)``, which is what
+    ``handeye.calibrate(base_T_flange, camera_T_target, setup="eye_in_hand", method=...)`` solves;
+    handeye gives its solvers the equation in OpenCV's orientation, so the answers are OpenCV's on
+    noisy data too.
 
     For a fixed camera and the target on the flange, pass the robot poses ``gripper2base`` as
     ``R_base2gripper, t_base2gripper``, as with OpenCV: the results are then ``target_T_flange``
@@ -309,13 +303,12 @@ def calibrate_robot_world_hand_eye(R_world2cam: Any, t_world2cam: Any, R_base2gr
     r_b = _rotations(R_base2gripper, "R_base2gripper")
     t_b = _translations(t_base2gripper, "t_base2gripper")
     _same_lengths({"R_world2cam": r_w, "t_world2cam": t_w, "R_base2gripper": r_b, "t_base2gripper": t_b})
-    a = _transforms(r_w, t_w)  # world2cam = camera_T_target
-    b_inverse = _inverse(_transforms(r_b, t_b))  # inv(base2gripper) = base_T_flange
-    # handeye (eye-in-hand) solves robot_poses[i] X = Y inv(camera_poses[i]): here
-    # world2cam[i] base2world = gripper2cam base2gripper[i], OpenCV's equation term by term.
-    cal = _calibrate(a, b_inverse, name, {"robot_poses": "R_world2cam", "camera_poses": "R_base2gripper"})
-    base2world = np.asarray(cal.X, dtype=np.float64)
-    gripper2cam = np.asarray(cal.Y, dtype=np.float64)
+    camera_t_target = _transforms(r_w, t_w)  # world2cam
+    base_t_flange = _inverse(_transforms(r_b, t_b))  # inv(base2gripper)
+    cal = _calibrate(base_t_flange, camera_t_target, name,
+                     {"robot_poses": "R_base2gripper", "camera_poses": "R_world2cam"})
+    base2world = _inverse(np.asarray(cal.Y, dtype=np.float64)[None])[0]  # inv(base_T_target)
+    gripper2cam = _inverse(np.asarray(cal.X, dtype=np.float64)[None])[0]  # inv(flange_T_camera)
     R_base2world, t_base2world = _split(base2world)
     R_gripper2cam, t_gripper2cam = _split(gripper2cam)
     return R_base2world, t_base2world, R_gripper2cam, t_gripper2cam

@@ -230,7 +230,7 @@ impl PyCalibration {
     fn x<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         convert::matrix_to_py(py, &self.x)
     }
-    /// (4, 4) float64 Y of A_i X = Y B_i for robot-world methods ("shah", "li"): base_T_target
+    /// (4, 4) float64 Y for robot-world methods ("shah", "li"): base_T_target
     /// (eye-in-hand) or flange_T_target (eye-to-hand); None for the others.
     #[getter(Y)]
     fn y<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
@@ -282,7 +282,8 @@ impl PyCalibration {
         })?;
         Ok(made.clone_ref(py))
     }
-    /// Per-pose residuals of A_i X = Y B_i for robot-world methods ("shah", "li"), else None.
+    /// Per-pose residuals for robot-world methods ("shah", "li"): the fixed transform each pose
+    /// predicts (base_T_flange[i] @ X @ camera_T_target[i] eye-in-hand) against Y; else None.
     #[getter]
     fn pose_residuals(&self, py: Python<'_>) -> PyResult<Option<Py<PyResiduals>>> {
         let made = self.lazy(py, &self.pose_residuals, |c| {

@@ -52,7 +52,7 @@ pub struct Calibration {
     /// The relative motions formed from the poses (for robot-world methods too: they are what
     /// the observability check and the singular values are about).
     pub motions: Vec<Motion>,
-    /// The absolute pairs `(A_i, B_i)` of `A_i X = Y B_i`, for robot-world methods; else empty.
+    /// The absolute pairs `(M_i, C_i)` of `M_i X C_i = Y`, for robot-world methods; else empty.
     pub poses: Vec<(Isometry3<f64>, Isometry3<f64>)>,
     /// Rotation-axis coverage of the motions.
     pub observability: Observability,
@@ -66,7 +66,8 @@ impl Calibration {
         scaled_motion_residuals(&self.motions, &self.x, self.solution.scale.unwrap_or(1.0))
     }
 
-    /// Per-pose residuals of `A_i X = Y B_i`, for robot-world methods (which return Y).
+    /// Per-pose residuals of `M_i X C_i = Y` (the fixed transform each pose predicts, against Y),
+    /// for robot-world methods (which return Y).
     pub fn pose_residuals(&self) -> Option<Residuals> {
         self.solution.y.map(|y| pose_residuals(&self.poses, &self.x, &y))
     }

@@ -216,9 +216,9 @@ pub fn motions_from_pairs(a: &[Isometry3<f64>], b: &[Isometry3<f64>]) -> Result<
     Ok(a.iter().zip(b).enumerate().map(|(k, (a, b))| Motion { a: *a, b: *b, from: k, to: k }).collect())
 }
 
-/// Absolute pairs `(A_i, B_i)` of robot-world/hand-eye `A_i X = Y B_i`: eye-in-hand
-/// `base_T_flange[i] X camera_T_target[i] = Y` (Y = base_T_target) gives `A_i = base_T_flange[i]`,
-/// `B_i = inv(camera_T_target[i])`; eye-to-hand uses `inv(base_T_flange[i])` (Y = flange_T_target).
+/// Absolute pairs `(M_i, C_i)` of robot-world/hand-eye calibration, `M_i X C_i = Y` for every
+/// pose: eye-in-hand `M_i = base_T_flange[i]` (Y = base_T_target); eye-to-hand
+/// `M_i = inv(base_T_flange[i])` (Y = flange_T_target); `C_i = camera_T_target[i]`.
 pub fn robot_world_pairs(
     base_t_flange: &[Isometry3<f64>],
     camera_t_target: &[Isometry3<f64>],
@@ -228,11 +228,11 @@ pub fn robot_world_pairs(
         .iter()
         .zip(camera_t_target)
         .map(|(r, c)| {
-            let a = match setup {
+            let m = match setup {
                 Setup::EyeInHand => *r,
                 Setup::EyeToHand => r.inverse(),
             };
-            (a, c.inverse())
+            (m, *c)
         })
         .collect()
 }

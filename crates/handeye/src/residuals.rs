@@ -60,14 +60,14 @@ pub fn scaled_motion_residuals(motions: &[Motion], x: &Isometry3<f64>, camera_sc
     out
 }
 
-/// Residuals of `A_i X = Y B_i` for each absolute pair, for the estimates `x`, `y`.
+/// Residuals of `M_i X C_i = Y` for each absolute pair `(M_i, C_i)`: the fixed transform that
+/// pose i predicts against the estimate `y`, for the estimates `x`, `y`.
 pub fn pose_residuals(poses: &[(Isometry3<f64>, Isometry3<f64>)], x: &Isometry3<f64>, y: &Isometry3<f64>) -> Residuals {
     let mut out = Residuals { rotation: Vec::with_capacity(poses.len()), translation: Vec::with_capacity(poses.len()) };
-    for (a, b) in poses {
-        let ax = a * x;
-        let yb = y * b;
-        out.rotation.push(angle_between(ax.rotation.quaternion(), yb.rotation.quaternion()));
-        out.translation.push((ax.translation.vector - yb.translation.vector).norm());
+    for (m, c) in poses {
+        let predicted = m * x * c;
+        out.rotation.push(angle_between(predicted.rotation.quaternion(), y.rotation.quaternion()));
+        out.translation.push((predicted.translation.vector - y.translation.vector).norm());
     }
     out
 }

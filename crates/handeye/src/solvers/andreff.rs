@@ -10,12 +10,17 @@
 //! ```
 //!
 //! The rotation rows are homogeneous, so in the joint solve `vec R_X` comes out scaled by whatever
-//! scale the camera translations `t_B` carry: that is the structure-from-motion case,
-//! `andreff_scale`, which returns the scale `cbrt(det R')` of the solved block and the metric `t_X`
-//! of the same solve. With a metric camera (`andreff`) the scale is known, so the rotation is taken
-//! from the homogeneous rows alone (their null vector, projected onto SO(3)) and the translation is
-//! then fitted with it (as in Tsai and Lenz, eq. 15); OpenCV instead solves the joint system and
-//! keeps its `t_X`. All agree exactly on exact data.
+//! scale the camera translations `t_B` carry. That is the structure-from-motion case,
+//! `andreff_scale`, which returns the scale `cbrt(det R')` of the solved block with the metric
+//! `t_X` of the same solve. `andreff` (metric camera) takes the same joint solve and projects the
+//! block onto SO(3), as OpenCV does; the translation rows carry rotation information too, which is
+//! why the joint solve beats taking the rotation from the homogeneous rows alone (measured in
+//! benchmarks/accuracy_vs_opencv.py). Robot and camera translations are measured in units of their
+//! own mean lengths, so that the weight of translation rows against rotation rows depends neither
+//! on the caller's units nor on the unknown camera scale. Where the joint system is singular
+//! because the robot translations carry no scale (pure rotations about the flange origin),
+//! `andreff` takes the rotation from the homogeneous rows alone and fits the translation with it,
+//! and `andreff_scale` reports that the scale is undetermined.
 
 use super::translation::translation_least_squares;
 use super::{Solution, SolveOptions, Solver};
@@ -149,7 +154,17 @@ impl Solver for Andreff {
             let t = Vector3::new(z[9], z[10], z[11]) * robot_length;
             return Ok(Solution { scale: Some(scale), ..Solution::closed_form(isometry(r, t)) });
         }
-        let (r, _) = rotation_and_scale(&rotation_rows_only(&rotation_normal)?)?;
-        Ok(Solution::closed_form(isometry(r, translation_least_squares(motions, &r)?)))
+        match joint_solution(&normal, &rhs) {
+            Ok(z) => {
+                let (r, _) = rotation_and_scale(&z)?;
+                Ok(Solution::closed_form(isometry(r, Vector3::new(z[9], z[10], z[11]) * robot_length)))
+            }
+            // Singular joint system (no robot translation to carry a scale): the rotation needs
+            // none, and with the scale known the translation follows from it.
+            Err(_) => {
+                let (r, _) = rotation_and_scale(&rotation_rows_only(&rotation_normal)?)?;
+                Ok(Solution::closed_form(isometry(r, translation_least_squares(motions, &r)?)))
+            }
+        }
     }
 }

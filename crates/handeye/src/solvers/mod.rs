@@ -104,7 +104,7 @@ impl Method {
                 "rotation as the quaternion eigenvector, then translation (Horaud, Dornaika, IJRR 14(3), 1995)"
             }
             Method::Andreff => {
-                "rotation from the Kronecker-product linear system, then translation with it (Andreff, Horaud, Espiau, IJRR 20(3), 2001)"
+                "rotation and translation from one Kronecker-product linear system (Andreff, Horaud, Espiau, IJRR 20(3), 2001)"
             }
             Method::AndreffScale => {
                 "the Kronecker system with the camera translation scale unknown; also returns the scale (Andreff, Horaud, Espiau 2001)"
@@ -225,17 +225,27 @@ pub fn solve(method: Method, motions: &[Motion], options: &SolveOptions) -> Resu
     }
 }
 
-/// Runs the robot-world method `method` on absolute pose pairs `(A_i, B_i)`, `A_i X = Y B_i`.
-pub fn solve_robot_world(method: Method, pairs: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<Solution> {
-    match method {
-        Method::Shah => shah::Shah.solve(pairs),
-        Method::Li => li::Li.solve(pairs),
-        _ => Err(Error::invalid(
-            Location::whole("method"),
-            format!("{method} is not a robot-world method"),
-            "use shah or li",
-        )),
-    }
+/// Runs the robot-world method `method` on absolute pairs `(M_i, C_i)` with `M_i X C_i = Y`.
+///
+/// The solvers are given the equation as OpenCV writes it, `C_i X' = Y' inv(M_i)` with
+/// `X' = inv(Y)` and `Y' = inv(X)`: the estimators are not invariant to how the equation is
+/// written (their translation residuals live in the camera frame this way), and this is the form
+/// the Shah and Li implementations users compare against use.
+pub fn solve_robot_world(method: Method, poses: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<Solution> {
+    let pairs: Vec<(Isometry3<f64>, Isometry3<f64>)> = poses.iter().map(|(m, c)| (*c, m.inverse())).collect();
+    let flipped = match method {
+        Method::Shah => shah::Shah.solve(&pairs)?,
+        Method::Li => li::Li.solve(&pairs)?,
+        _ => {
+            return Err(Error::invalid(
+                Location::whole("method"),
+                format!("{method} is not a robot-world method"),
+                "use shah or li",
+            ))
+        }
+    };
+    let y_prime = flipped.y.ok_or_else(|| Error::DegenerateMotion { reason: "the solver returned no Y".into() })?;
+    Ok(Solution { y: Some(flipped.x.inverse()), ..Solution::closed_form(y_prime.inverse()) })
 }
 
 /// The data's own length scale: the mean translation of the robot motions (1 if they do not
