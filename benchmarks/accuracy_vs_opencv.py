@@ -297,32 +297,14 @@ def probe_trial(setup, robot, camera, est, X, Y):
     for name in ("park_martin", "horaud_dornaika", "daniilidis"):
         if name in methods:
             probe(f"{name} on OpenCV's motions", axxb(name), ("OpenCV", name))
-    if "andreff" in methods and ("handeye", "andreff") in est:
-        probe("andreff vs horaud_dornaika", lambda: est[("handeye", "andreff")][0],
-              ("handeye", "horaud_dornaika"))
     if "andreff_scale" in methods:
         probe("andreff_scale on OpenCV's motions", axxb("andreff_scale"), ("OpenCV", "andreff"))
-    # Robot-world in OpenCV's orientation: A_i = camera_T_target, B_i = inv(base2gripper as OpenCV gets it);
-    # that is handeye's eye-in-hand pairing with robot := camera_T_target, camera := inv(base2gripper).
-    flipped_camera = np.array([inv(transform(R, t)) for R, t in zip(*cv_in["base2gripper"])])
-    flipped_errors = {}
     for name, _ in ROBOT_WORLD:
-        if name not in methods:
-            continue
-        try:
-            cal = handeye.calibrate(camera, flipped_camera, setup="eye_in_hand", method=name)
-            flipped = (inv(cal.Y), inv(cal.X))  # OpenCV's X = inv(Y'), its Y = inv(X')
-            flipped_errors[name] = (error(flipped[0], X), error(flipped[1], Y))
-        except Exception:  # noqa: BLE001
-            flipped = None
-            flipped_errors[name] = ((np.nan, np.nan), (np.nan, np.nan))
-        for which, label in ((0, "X"), (1, "Y")):
-            if flipped is not None:
-                probe(f"{name} flipped {label}", lambda w=which: flipped[w], ("OpenCV", name), which)
-            elif ("OpenCV", name) in est:
-                out[f"{name} flipped {label}"] = (np.inf, np.inf)  # the probe's own solve failed
-        if ("handeye", name) in est:
-            probe(f"{name} own X", lambda name=name: est[("handeye", name)][0], ("OpenCV", name), 0)
+        if name in methods and ("handeye", name) in est:
+            for which, label in ((0, "X"), (1, "Y")):
+                probe(f"{name} own {label}", lambda name=name, w=which: est[("handeye", name)][w],
+                      ("OpenCV", name), which)
+    flipped_errors = {}  # kept for the report's signature; handeye now uses OpenCV's orientation itself
     return out, flipped_errors
 
 
@@ -459,66 +441,39 @@ def notes(results, probe_data, literal, flipped, args) -> list:
             out.append(f"- {n}: even on OpenCV's motions it gives {dict(HAND_EYE)[n]}'s X in only {a[0]} of "
                        f"{a[1]} trials ({median_text(a)}): not the same computation as OpenCV's.")
 
-    a_h = probe_summary(probe_data, "andreff vs horaud_dornaika")
+    a_own = probe_summary(probe_data, "andreff own")
     a_s = probe_summary(probe_data, "andreff_scale on OpenCV's motions")
     keys = [("handeye", "andreff"), ("OpenCV", "andreff"), ("handeye", "andreff_scale")]
-    per_setup, rotation_ratios = [], []
+    per_setup = []
     for setup in handeye.SETUPS:
         ours, theirs, scaled = (results.get((setup, lib, name)) for lib, name in keys)
         if ours is not None and theirs is not None and scaled is not None:
             r_o, r_s = compare(ours, theirs, 0)[2], compare(scaled, theirs, 0)[2]
-            rotation_ratios += r_o[:2]
             per_setup.append(f"{setup} andreff {ratio_text(r_o)}, andreff_scale {ratio_text(r_s)}")
-    if a_h and a_s and per_setup:
-        joint = (f"exactly what handeye's andreff_scale computes (on OpenCV's motions it gives ANDREFF's X "
-                 f"in every trial, {worst_text(a_s)})" if a_s[0] == a_s[1] else
-                 f"as handeye's andreff_scale does, though weighted differently (on OpenCV's motions it "
-                 f"gives ANDREFF's X in {a_s[0]} of {a_s[1]} trials, {median_text(a_s)})")
-        verdict = ("gives the better rotation" if min(rotation_ratios) > 1 else
-                   "does not give the better rotation everywhere")
+    if a_own and a_s and per_setup:
         out.append(
-            "- andreff / ANDREFF differ by design: handeye's andreff takes R_X from the nine homogeneous "
-            f"Kronecker rows alone (here within {a_h[2]:.2g} deg of horaud_dornaika's in every trial) and "
-            "refits t_X with it; OpenCV solves the joint 12-unknown system and keeps its t_X, " + joint
-            + ". The joint solve also draws R_X from the translation rows (I (x) t_B^T), and on this "
-            f"protocol {verdict}; ratios to ANDREFF (rotation median, p95, translation median, p95): "
-            + "; ".join(per_setup) + ".")
+            "- andreff / ANDREFF: both solve the joint 12-unknown Kronecker system and project its rotation "
+            "block; handeye measures robot and camera translations in units of their own mean lengths "
+            "(OpenCV in the caller's units), which weighs the translation rows against the rotation rows "
+            f"differently: handeye's andreff gives ANDREFF's X in {a_own[0]} of {a_own[1]} trials "
+            f"({median_text(a_own)}; andreff_scale on OpenCV's motions: {a_s[0]} of {a_s[1]}). Ratios to "
+            "ANDREFF (rotation median, p95, translation median, p95): " + "; ".join(per_setup) + ".")
 
-    flips = [(n, probe_summary(probe_data, f"{n} flipped X"), probe_summary(probe_data, f"{n} flipped Y"))
-             for n, _ in ROBOT_WORLD]
-    flips = [f for f in flips if f[1] and f[2]]
-    if flips:
-        found = []
-        for n, x, y in flips:
+    found = []
+    for name, ocv in ROBOT_WORLD:
+        x, y = probe_summary(probe_data, f"{name} own X"), probe_summary(probe_data, f"{name} own Y")
+        if x and y:
             if x[0] == y[0] == x[1]:
-                found.append(f"{n} gives OpenCV's X and Y in every trial (worst {max(x[2], y[2]):.2g} deg, "
+                found.append(f"{name} gives {ocv}'s X and Y in every trial (worst {max(x[2], y[2]):.2g} deg, "
                              f"{max(x[3], y[3]):.2g} mm)")
             else:
-                found.append(f"{n} gives them in {min(x[0], y[0])} of {x[1]} trials (median difference "
-                             f"{max(x[4], y[4]):.2g} deg, {max(x[5], y[5]):.2g} mm: more differs than the "
-                             "orientation)")
-        shah_own = probe_summary(probe_data, "shah own X")
+                found.append(f"{name} gives {ocv}'s X and Y in {min(x[0], y[0])} of {x[1]} trials (median "
+                             f"difference {max(x[4], y[4]):.2g} deg, {max(x[5], y[5]):.2g} mm)")
+    if found:
         out.append(
-            "- " + ", ".join(n for n, *_ in flips) + " / " + ", ".join(o for _, o in ROBOT_WORLD)
-            + ": OpenCV writes A_i X = Y B_i the other way round. handeye takes A_i = the robot pose "
-            "(base_T_flange, inverted for eye_to_hand), B_i = inv(camera_T_target); OpenCV takes "
-            "A_i = camera_T_target, B_i = inv(the robot pose it is given): the inverse equation, X and Y "
-            "swapped and inverted. "
-            "Given that orientation (calibrate(camera_T_target, inv(base2gripper), setup=\"eye_in_hand\")), "
-            "handeye's "
-            + "; ".join(found) + ". The rotation residuals do not change under the inversion"
-            + (f" (shah's R_X is SHAH's within {shah_own[2]:.2g} deg)" if shah_own else "")
-            + "; the translation residuals do: handeye's are vectors in the base frame (flange frame for "
-            "eye_to_hand), OpenCV's in the camera frame, so the least squares weights the noise differently, "
-            "and li's joint solve carries that into its rotations.")
-        parts = []
-        for setup, name, ocv, which in worse:
-            if (name, ocv) in ROBOT_WORLD and (setup, "handeye", name) in flipped:
-                _, _, ratios, good = compare(flipped[(setup, "handeye", name)], pair((setup, name))[1], which)
-                parts.append(f"{label(setup, name, which)} {ratio_text(ratios)} {'ok' if good else 'WORSE'}")
-        if parts:
-            out.append("- The robot-world rows WORSE above, handeye given OpenCV's orientation (same trials, "
-                       "ratios as in the table): " + "; ".join(parts) + ".")
+            "- Robot-world: handeye hands its solvers the equation in OpenCV's orientation "
+            "(camera_T_target[i] inv(Y) = inv(X) inv(M_i)), since the least squares are not invariant to "
+            "how it is written; per trial, " + "; ".join(found) + ".")
 
     if literal:
         parts = []

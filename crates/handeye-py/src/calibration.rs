@@ -41,6 +41,14 @@ impl PyResiduals {
     fn new(rotation_deg: Vec<f64>, translation_mm: Vec<f64>) -> Self {
         Self { rotation: rotation_deg, translation: translation_mm }
     }
+
+    /// The library's residuals (radians, metres) in the report units (degrees, millimetres).
+    fn from_library(r: &handeye::residuals::Residuals) -> Self {
+        Self::new(
+            r.rotation.iter().map(|v| v.to_degrees()).collect(),
+            r.translation.iter().map(|v| v * 1000.0).collect(),
+        )
+    }
 }
 
 #[pymethods]
@@ -274,26 +282,14 @@ impl PyCalibration {
     /// Per-motion residuals of A X = X B.
     #[getter]
     fn residuals(&self, py: Python<'_>) -> PyResult<Py<PyResiduals>> {
-        let made = self.lazy(py, &self.residuals, |c| {
-            let r = c.residuals();
-            let rot = r.rotation.iter().map(|v| v.to_degrees()).collect();
-            let trans = r.translation.iter().map(|v| v * 1000.0).collect();
-            Py::new(py, PyResiduals::new(rot, trans))
-        })?;
-        Ok(made.clone_ref(py))
+        Ok(self.lazy(py, &self.residuals, |c| Py::new(py, PyResiduals::from_library(&c.residuals())))?.clone_ref(py))
     }
     /// Per-pose residuals for robot-world methods ("shah", "li"): the fixed transform each pose
     /// predicts (base_T_flange[i] @ X @ camera_T_target[i] eye-in-hand) against Y; else None.
     #[getter]
     fn pose_residuals(&self, py: Python<'_>) -> PyResult<Option<Py<PyResiduals>>> {
         let made = self.lazy(py, &self.pose_residuals, |c| {
-            c.pose_residuals()
-                .map(|r| {
-                    let rot = r.rotation.iter().map(|v| v.to_degrees()).collect();
-                    let trans = r.translation.iter().map(|v| v * 1000.0).collect();
-                    Py::new(py, PyResiduals::new(rot, trans))
-                })
-                .transpose()
+            c.pose_residuals().map(|r| Py::new(py, PyResiduals::from_library(&r))).transpose()
         })?;
         Ok(made.as_ref().map(|r| r.clone_ref(py)))
     }
