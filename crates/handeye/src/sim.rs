@@ -111,3 +111,111 @@ pub fn perturb(t: &Isometry3<f64>, rng: &mut Rng, rotation_sigma: f64, translati
     let dr = UnitQuaternion::from_scaled_axis(rng.normal_vector(rotation_sigma));
     isometry(dr * t.rotation, t.translation.vector + rng.normal_vector(translation_sigma))
 }
+
+/// Settings of [`continuous_sequence`]: a smooth, endoscope-like recording (seed 001 sec. 4.2).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SequenceOptions {
+    /// Number of frames.
+    pub frames: usize,
+    /// Typical rotation between neighbouring frames (radians).
+    pub step_rotation: f64,
+    /// Typical translation between neighbouring frames (metres).
+    pub step_translation: f64,
+    /// How much the velocity keeps from frame to frame (0: white noise, close to 1: smooth).
+    pub smoothness: f64,
+    /// Per-axis standard deviation of the camera pose noise: rotation (radians), translation (m).
+    pub camera_noise: (f64, f64),
+    /// Per-axis standard deviation of the ordinary robot pose noise (radians, metres).
+    pub robot_noise: (f64, f64),
+    /// Fraction of frames whose robot pose is an outlier; they are the frames where the direction
+    /// of motion changes most, as seed 001 observed on the AESOP robot.
+    pub outlier_fraction: f64,
+    /// Size of an outlier's robot pose error: rotation (radians), translation (metres).
+    pub outlier_error: (f64, f64),
+}
+
+impl Default for SequenceOptions {
+    fn default() -> Self {
+        Self {
+            frames: 100,
+            step_rotation: 2f64.to_radians(),
+            step_translation: 0.005,
+            smoothness: 0.9,
+            camera_noise: (5e-4, 5e-4),
+            robot_noise: (2e-4, 2e-4),
+            outlier_fraction: 0.0,
+            outlier_error: (3f64.to_radians(), 0.01),
+        }
+    }
+}
+
+/// A simulated recording: the (noisy) poses, the true X, and which robot poses are outliers.
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    /// The poses as measured (noise and outliers applied) and the true X.
+    pub rig: Rig,
+    /// `outliers[i]`: robot pose i carries an outlier error.
+    pub outliers: Vec<bool>,
+}
+
+/// A continuous sequence: the flange moves smoothly (angular and linear velocities follow a
+/// first-order smoothed random walk), so neighbouring frames differ by small rotations about
+/// similar axes; camera poses follow from the closure and get noise; robot poses get noise, and
+/// the `outlier_fraction` of frames where the direction of motion turns most get a large error
+/// (seed 001 sec. 4.2: "when the direction of movement changes substantially, pose information is
+/// very unreliable"; the error does not accumulate).
+pub fn continuous_sequence(seed: u64, setup: Setup, options: &SequenceOptions) -> Sequence {
+    let mut rng = Rng::new(seed);
+    let x = rng.isometry(0.1);
+    let fixed = rng.isometry(0.3);
+    let n = options.frames;
+    let keep = options.smoothness.clamp(0.0, 0.999);
+    let fresh = (1.0 - keep * keep).sqrt(); // keeps the velocities' variance stationary
+    let mut omega = rng.normal_vector(options.step_rotation / 3f64.sqrt());
+    let mut velocity = rng.normal_vector(options.step_translation / 3f64.sqrt());
+    let mut pose = rng.isometry(0.3);
+    let mut truth = Vec::with_capacity(n);
+    let mut turns = Vec::with_capacity(n);
+    for _ in 0..n {
+        truth.push(pose);
+        let previous = velocity;
+        omega = omega * keep + rng.normal_vector(options.step_rotation / 3f64.sqrt()) * fresh;
+        velocity = velocity * keep + rng.normal_vector(options.step_translation / 3f64.sqrt()) * fresh;
+        // How sharply the direction of motion turns at this frame (angle between velocities).
+        turns.push(previous.angle(&velocity));
+        let step = isometry(UnitQuaternion::from_scaled_axis(omega), velocity);
+        pose *= step; // motion expressed in the flange frame
+    }
+    let camera_t_target: Vec<Isometry3<f64>> = truth
+        .iter()
+        .map(|b| {
+            let c = match setup {
+                Setup::EyeInHand => x.inverse() * b.inverse() * fixed,
+                Setup::EyeToHand => x.inverse() * b * fixed,
+            };
+            perturb(&c, &mut rng, options.camera_noise.0, options.camera_noise.1)
+        })
+        .collect();
+    let count = ((options.outlier_fraction.clamp(0.0, 1.0) * n as f64).round() as usize).min(n);
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| turns[j].total_cmp(&turns[i]));
+    let mut outliers = vec![false; n];
+    for &i in &order[..count] {
+        outliers[i] = true;
+    }
+    let base_t_flange = truth
+        .iter()
+        .zip(&outliers)
+        .map(|(b, &bad)| {
+            let noisy = perturb(b, &mut rng, options.robot_noise.0, options.robot_noise.1);
+            if bad {
+                let dr = rng.normal_vector(1.0).normalize() * options.outlier_error.0;
+                let dt = rng.normal_vector(1.0).normalize() * options.outlier_error.1;
+                isometry(UnitQuaternion::from_scaled_axis(dr) * noisy.rotation, noisy.translation.vector + dt)
+            } else {
+                noisy
+            }
+        })
+        .collect();
+    Sequence { rig: Rig { setup, x, base_t_flange, camera_t_target }, outliers }
+}
