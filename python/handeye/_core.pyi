@@ -119,3 +119,16 @@ def quaternion_wxyz_to_rotation(
 ) -> npt.NDArray[np.float64]: ...
 def transform_difference(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> Tuple[float, float]: ...
 def rotation_vector_to_matrix(rotation_vector: List[float], argument: str = "rotation_vector") -> npt.NDArray[np.float64]: ...
+def continuous_sequence(
+    seed: int,
+    setup: str = "eye_in_hand",
+    *,
+    frames: int = 100,
+    step_rotation_deg: float = 2.0,
+    step_translation_mm: float = 5.0,
+    smoothness: float = 0.9,
+    camera_noise: Tuple[float, float] = (5e-4, 5e-4),
+    robot_noise: Tuple[float, float] = (2e-4, 2e-4),
+    outlier_fraction: float = 0.0,
+    outlier_error: Tuple[float, float] = (3.0, 10.0),
+) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], List[bool]]: ...

@@ -264,6 +264,63 @@ fn transform_difference(
     Ok((angle.to_degrees(), (ta.translation.vector - tb.translation.vector).norm() * 1000.0))
 }
 
+/// A seeded continuous, endoscope-like sequence (`handeye.sim.continuous_sequence`):
+/// `(base_T_flange (N, 4, 4), camera_T_target (N, 4, 4), X (4, 4), outliers (N,) bool)`.
+#[pyfunction]
+#[pyo3(signature = (seed, setup="eye_in_hand", *, frames=100, step_rotation_deg=2.0, step_translation_mm=5.0, smoothness=0.9, camera_noise=(5e-4, 5e-4), robot_noise=(2e-4, 2e-4), outlier_fraction=0.0, outlier_error=(3.0, 10.0)))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn continuous_sequence<'py>(
+    py: Python<'py>,
+    seed: u64,
+    setup: &str,
+    frames: usize,
+    step_rotation_deg: f64,
+    step_translation_mm: f64,
+    smoothness: f64,
+    camera_noise: (f64, f64),
+    robot_noise: (f64, f64),
+    outlier_fraction: f64,
+    outlier_error: (f64, f64),
+) -> PyResult<(
+    Bound<'py, numpy::PyArray3<f64>>,
+    Bound<'py, numpy::PyArray3<f64>>,
+    Bound<'py, numpy::PyArray2<f64>>,
+    Vec<bool>,
+)> {
+    let setup = Setup::from_str(setup).map_err(|e| errors::to_py(py, e))?;
+    let values = [step_rotation_deg, step_translation_mm, smoothness, camera_noise.0, camera_noise.1, robot_noise.0];
+    let more = [robot_noise.1, outlier_fraction, outlier_error.0, outlier_error.1];
+    if frames < 2 || !values.iter().chain(&more).all(|v| v.is_finite() && *v >= 0.0) || outlier_fraction > 1.0 {
+        return Err(errors::to_py(
+            py,
+            Error::invalid(
+                Location::whole("continuous_sequence"),
+                "needs frames >= 2 and finite, non-negative settings (outlier_fraction at most 1)",
+                "check the arguments",
+            ),
+        ));
+    }
+    let options = handeye::sim::SequenceOptions {
+        frames,
+        step_rotation: step_rotation_deg.to_radians(),
+        step_translation: step_translation_mm * 1e-3,
+        smoothness,
+        camera_noise,
+        robot_noise,
+        outlier_fraction,
+        outlier_error: (outlier_error.0.to_radians(), outlier_error.1 * 1e-3),
+    };
+    let s = py.detach(|| handeye::sim::continuous_sequence(seed, setup, &options));
+    let robot: Vec<Matrix4<f64>> = s.rig.base_t_flange.iter().map(|t| t.to_homogeneous()).collect();
+    let camera: Vec<Matrix4<f64>> = s.rig.camera_t_target.iter().map(|t| t.to_homogeneous()).collect();
+    Ok((
+        convert::matrices_to_py(py, &robot),
+        convert::matrices_to_py(py, &camera),
+        convert::matrix_to_py(py, &s.rig.x.to_homogeneous()),
+        s.outliers,
+    ))
+}
+
 /// The extension module.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -277,6 +334,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(quaternion_wxyz_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(transform_difference, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_vector_to_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(continuous_sequence, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
