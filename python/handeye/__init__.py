@@ -7,6 +7,7 @@
 See docs/conventions.md for frames, units and quaternion orders.
 """
 
+from . import sim
 from ._core import __version__
 from .api import (
     METHODS,
