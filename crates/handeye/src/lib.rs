@@ -28,6 +28,7 @@ pub mod error;
 pub mod geometry;
 pub mod motion;
 pub mod residuals;
+pub mod robust;
 pub mod sim;
 pub mod solvers;
 

@@ -1,0 +1,15 @@
+//! Robust calibration after seed 001 (Schmidt, Vogt, Niemann 2003): selection of movement pairs
+//! for numerical stability (sec. 4.1, [`selection`]) and RANSAC against bad robot poses
+//! (sec. 4.2, [`mod@ransac`]).
+//!
+//! A typical pipeline: form all relative movements from the poses
+//! ([`crate::motion::motions_from_poses`] with [`crate::PairSelection::All`]), pre-select them by
+//! camera rotation angle ([`selection::preselect`]), select the best-rated pairs
+//! ([`selection::select_exhaustive`] up to about 150 frames, [`selection::select_scalable`]
+//! beyond), then run [`ransac::ransac`] on the selected movements.
+
+pub mod ransac;
+pub mod selection;
+
+pub use ransac::{ransac, RansacOptions, RansacResult};
+pub use selection::{preselect, select_exhaustive, select_scalable, Selection};
