@@ -250,14 +250,10 @@ def test_calibrate_hand_eye_daniilidis_equals_opencv_on_noisy_data(setup, n):
 
 @pytest.mark.parametrize("setup", SETUPS)
 def test_calibrate_hand_eye_andreff_on_noisy_data_is_close_to_opencv(setup):
-    """By design not identical: handeye's andreff takes the rotation from the homogeneous Kronecker
-    rows alone and refits the translation with the projected rotation; OpenCV solves the joint
-    12-unknown system and keeps its translation. Measured over these data sets (15 per N and
-    setup, relative rotations 20..110 deg, 0.002 rad / 2 mm noise), largest difference:
-    N = 3: 0.33 deg / 19 mm (median 0.04 deg / 2 mm; three noisy poses determine X only loosely,
-    both are then several mm from the truth); N = 5: 0.08 deg / 1.3 mm; N = 10: 0.045 deg /
-    0.44 mm; N = 20: 0.02 deg / 0.43 mm. Equally close to the truth: median X errors for N >= 5
-    within about 10% of OpenCV's, better as often as worse."""
+    """By design not identical: both solve the joint 12-unknown Kronecker system, but handeye
+    measures robot and camera translations in units of their own mean lengths, OpenCV in metres,
+    which weighs the translation rows differently. Required here: close to OpenCV's answer and about
+    as close to the truth (the accuracy benchmark measures the difference on OpenCV's protocol)."""
     ours_err, theirs_err = [], []
     for n in NS:
         for seed in range(15):

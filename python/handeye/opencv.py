@@ -247,14 +247,14 @@ def calibrate_hand_eye(R_gripper2base: Any, t_gripper2base: Any, R_target2cam: A
     Differences from OpenCV: malformed input raises :class:`handeye.InvalidInputError` (naming the
     argument and index) and data that cannot determine the result raises
     :class:`handeye.DegenerateMotionError`, where OpenCV raises ``cv2.error`` or returns an
-    arbitrary matrix. ``"andreff"`` refits the translation with the rotation after projecting it
-    onto SO(3), so on noisy data it differs slightly from OpenCV's Andreff (identical on exact
-    data). OpenCV (since 4.10, PR #24897) leaves out of its Tsai-Lenz solution every motion that
-    rotates by less than about 17.3 or more than about 116.4 degrees; handeye's ``tsai_lenz`` uses
-    every motion, so the two agree exactly when every motion lies in that range (and on exact
-    data, if OpenCV keeps enough motions). ``"daniilidis"`` solves its dual-quaternion system with
-    the translations in units of their mean length (handeye's unit-independent weighting), so on
-    noisy data it is close to OpenCV's Daniilidis but not identical (identical on exact data).
+    arbitrary matrix. ``"andreff"`` solves the same joint Kronecker system as OpenCV's, but with
+    robot and camera translations in units of their own mean lengths, so on noisy data it differs
+    slightly from OpenCV's Andreff (identical on exact data; on OpenCV's own test protocol it is
+    the more accurate, see docs/results.md). OpenCV (since 4.10, PR #24897) leaves out of its
+    Tsai-Lenz solution every motion that rotates by less than about 17.3 or more than about 116.4
+    degrees; handeye's ``tsai_lenz`` uses every motion, so the two agree exactly when every motion
+    lies in that range (and on exact data, if OpenCV keeps enough motions). Park-Martin, Horaud
+    and Daniilidis give OpenCV's answer on noisy data too.
     """
     name = _method(method, HAND_EYE_METHODS, _OPENCV_HAND_EYE_NAMES, METHODS)
     r_g = _rotations(R_gripper2base, "R_gripper2base")

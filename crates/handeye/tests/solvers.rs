@@ -356,3 +356,43 @@ proptest! {
         }
     }
 }
+
+/// Half turns about three mutually perpendicular axes (the review's rig): the axis geometry says
+/// nothing about their signs. With no flange translation X is genuinely not unique (several sign
+/// sets fit exactly) and every method must raise; with a little translation the data decide, and
+/// every method must find the truth.
+#[test]
+fn perpendicular_half_turns_are_either_solved_or_refused() {
+    use handeye::geometry::se3::isometry;
+    use nalgebra::{UnitQuaternion, Vector3};
+    for seed in 0..6u64 {
+        for shift in [0.0, 0.001, 0.05] {
+            let mut rng = handeye::sim::Rng::new(seed);
+            let x = rng.isometry(0.2);
+            let base_t_target = rng.isometry(0.5);
+            let g0 = rng.isometry(0.5);
+            let mut robot = vec![g0];
+            for axis in [Vector3::x_axis(), Vector3::y_axis(), Vector3::z_axis()] {
+                let t = rng.normal_vector(1.0).normalize() * shift;
+                robot.push(g0 * isometry(UnitQuaternion::from_axis_angle(&axis, PI), t));
+            }
+            let camera: Vec<_> = robot.iter().map(|b| x.inverse() * b.inverse() * base_t_target).collect();
+            let rm: Vec<_> = robot.iter().map(|t| t.to_homogeneous()).collect();
+            let cm: Vec<_> = camera.iter().map(|t| t.to_homogeneous()).collect();
+            for pairs in [PairSelection::All, PairSelection::Consecutive] {
+                for method in Method::ALL {
+                    match calibrate(&rm, &cm, Setup::EyeInHand, &options(method, pairs)) {
+                        Ok(c) => {
+                            let err = frobenius(&c.x, &x);
+                            assert!(err <= 1e-6, "seed {seed} shift {shift} {pairs:?} {method}: |X_est - X| = {err:e}");
+                        }
+                        Err(e) => assert!(
+                            matches!(e, handeye::Error::DegenerateMotion { .. }),
+                            "seed {seed} shift {shift} {pairs:?} {method}: {e}"
+                        ),
+                    }
+                }
+            }
+        }
+    }
+}

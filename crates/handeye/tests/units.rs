@@ -107,3 +107,22 @@ fn millimetre_poses_of_eye_to_hand_near_half_turns_match_metres() {
         );
     }
 }
+
+#[test]
+fn exact_data_in_millimetres_is_recovered_by_every_method() {
+    // Exact data determine X whatever the units; a solver that squares its condition number (Li
+    // once solved its normal equations) loses that in millimetres.
+    for seed in 0..8u64 {
+        for setup in common::SETUPS {
+            let rig = exact_rig(seed, 10, setup);
+            let (robot, camera) = (scaled(&robot_matrices(&rig), 1e3), scaled(&camera_matrices(&rig), 1e3));
+            for method in Method::ALL {
+                let opts = CalibrateOptions { method, ..CalibrateOptions::default() };
+                let cal = calibrate(&robot, &camera, setup, &opts).unwrap_or_else(|e| panic!("{method}: {e}"));
+                let rot = rotation_error_deg(&cal.x, &rig.x);
+                let dt = (cal.x.translation.vector / 1e3 - rig.x.translation.vector).norm();
+                assert!(rot < 1e-9 && dt < 1e-9, "seed {seed} {setup} {method}: {rot:e} deg, {dt:e} m");
+            }
+        }
+    }
+}

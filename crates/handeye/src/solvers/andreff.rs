@@ -13,9 +13,9 @@
 //! scale the camera translations `t_B` carry. That is the structure-from-motion case,
 //! `andreff_scale`, which returns the scale `cbrt(det R')` of the solved block with the metric
 //! `t_X` of the same solve. `andreff` (metric camera) takes the same joint solve and projects the
-//! block onto SO(3), as OpenCV does; the translation rows carry rotation information too, which is
-//! why the joint solve beats taking the rotation from the homogeneous rows alone (measured in
-//! benchmarks/accuracy_vs_opencv.py). Robot and camera translations are measured in units of their
+//! block onto SO(3), as OpenCV does; the translation rows carry rotation information too (an
+//! earlier version that took the rotation from the homogeneous rows alone was worse in rotation
+//! than OpenCV's ANDREFF on its test protocol). Robot and camera translations are measured in units of their
 //! own mean lengths, so that the weight of translation rows against rotation rows depends neither
 //! on the caller's units nor on the unknown camera scale. Where the joint system is singular
 //! because the robot translations carry no scale (pure rotations about the flange origin),
@@ -111,8 +111,9 @@ fn rotation_and_scale(z: &SVector<f64, 12>) -> Result<(UnitQuaternion<f64>, f64)
     if !det.is_finite() || det.abs() < 1e-12 {
         return Err(Error::DegenerateMotion { reason: "the Andreff rotation block is singular".into() });
     }
-    // A negative determinant is the homogeneous rows' sign ambiguity only when the scale is free;
-    // otherwise the translation rows fix the sign.
+    // The block's sign is fixed by the translation rows in the joint solve and free for the
+    // homogeneous rows alone; either way a rotation has positive determinant, so the block is
+    // signed by its determinant (andreff_scale then checks that the scale came out positive).
     let r = nearest_rotation(&(block * det.signum()));
     Ok((UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)), det.cbrt()))
 }

@@ -18,7 +18,7 @@ use super::{RobotWorldSolver, Solution};
 use crate::error::{Error, Result};
 use crate::geometry::rotation::nearest_rotation;
 use crate::geometry::se3::isometry;
-use nalgebra::{Isometry3, Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Rotation3, SMatrix, UnitQuaternion, Vector3};
 
 /// The method; stateless.
 #[derive(Debug, Clone, Copy, Default)]
@@ -34,28 +34,30 @@ fn rotation(block: &[f64]) -> Result<UnitQuaternion<f64>> {
     Ok(UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)))
 }
 
-/// Solves the normal equations by eigendecomposition, refusing a system that is singular to
-/// rounding: Cholesky would return garbage for it instead of failing.
-fn solve_symmetric(normal: &SMatrix<f64, 24, 24>, rhs: &SVector<f64, 24>) -> Result<SVector<f64, 24>> {
-    let eig = nalgebra::SymmetricEigen::new(*normal);
-    let largest = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
-    if !eig.eigenvalues.iter().all(|&l| l > largest * 1e-13) {
-        return Err(Error::DegenerateMotion {
-            reason: "the Li system is singular to rounding: the robot rotations do not vary enough, or the \
-                     flange positions do not (then the translation scale of the linear system is free), or the \
-                     translations are very large against the rotations (give them in metres); shah, which \
-                     solves the rotations first, needs none of this"
-                .into(),
-        });
+/// Solves the stacked system by SVD (not its normal equations, which would square the condition
+/// number: in millimetres that cost the exact-data answer 1e-8), refusing one that is singular to
+/// rounding.
+fn solve_stacked(k: DMatrix<f64>, b: DVector<f64>) -> Result<DVector<f64>> {
+    let singular = || Error::DegenerateMotion {
+        reason: "the Li system is singular to rounding: the robot rotations do not vary enough, or the \
+                 flange positions do not (then the translation scale of the linear system is free), or the \
+                 translations are very large against the rotations (give them in metres); shah, which \
+                 solves the rotations first, needs none of this"
+            .into(),
+    };
+    let svd = k.svd(true, true);
+    let largest = svd.singular_values.iter().copied().fold(0.0, f64::max);
+    if !svd.singular_values.iter().all(|&s| s > largest * 1e-12) {
+        return Err(singular());
     }
-    Ok(eig.eigenvectors * (eig.eigenvectors.transpose() * rhs).component_div(&eig.eigenvalues))
+    svd.solve(&b, 0.0).map_err(|_| singular())
 }
 
 impl RobotWorldSolver for Li {
     fn solve(&self, pairs: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<Solution> {
-        let mut normal = SMatrix::<f64, 24, 24>::zeros();
-        let mut rhs = SVector::<f64, 24>::zeros();
-        for (a, b) in pairs {
+        let mut stacked = DMatrix::<f64>::zeros(12 * pairs.len(), 24);
+        let mut rhs = DVector::<f64>::zeros(12 * pairs.len());
+        for (row, (a, b)) in pairs.iter().enumerate() {
             let ra = a.rotation.to_rotation_matrix().into_inner();
             let rb = b.rotation.to_rotation_matrix().into_inner();
             let tb = b.translation.vector;
@@ -71,12 +73,10 @@ impl RobotWorldSolver for Li {
                 }
                 k[(9 + i, 21 + i)] = -1.0;
             }
-            let mut b_rhs = SVector::<f64, 12>::zeros();
-            b_rhs.fixed_rows_mut::<3>(9).copy_from(&(-a.translation.vector));
-            normal += k.tr_mul(&k);
-            rhs += k.tr_mul(&b_rhs);
+            stacked.view_mut((12 * row, 0), (12, 24)).copy_from(&k);
+            rhs.rows_mut(12 * row + 9, 3).copy_from(&(-a.translation.vector));
         }
-        let z = solve_symmetric(&normal, &rhs)?;
+        let z = solve_stacked(stacked, rhs)?;
         let r_x = rotation(&z.as_slice()[0..9])?;
         let r_y = rotation(&z.as_slice()[9..18])?;
         let x = isometry(r_x, Vector3::new(z[18], z[19], z[20]));

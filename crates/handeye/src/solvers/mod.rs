@@ -341,7 +341,7 @@ fn realign_signs(signed: &mut SignedPairs, x: &Isometry3<f64>) -> bool {
 /// `S = sum_l a_l b_l^T`. Two passes, O(M): the decisive pairs first, then the rest against the
 /// grown S. Returns whether the signs are anchored to unambiguous pairs; if every pair was
 /// ambiguous, the one with the largest rotation anchors the rest and the common sign is open.
-fn sign_by_axis_geometry(signed: &mut SignedPairs) -> bool {
+fn sign_by_axis_geometry(signed: &mut SignedPairs) -> (bool, Vec<usize>) {
     let pairs = &mut signed.pairs;
     let mut decided: Vec<bool> = signed.ambiguous.iter().map(|&amb| !amb).collect();
     let anchored = decided.iter().any(|&d| d);
@@ -354,6 +354,7 @@ fn sign_by_axis_geometry(signed: &mut SignedPairs) -> bool {
     }
     let outer = |(a, b): &(DualQuat, DualQuat)| a.real.imag() * b.real.imag().transpose();
     let mut s: Matrix3<f64> = pairs.iter().zip(&decided).filter(|(_, &d)| d).map(|(p, _)| outer(p)).sum();
+    let mut undecided = Vec::new();
     for last_pass in [false, true] {
         let snapshot = s;
         let norm = snapshot.norm();
@@ -363,23 +364,42 @@ fn sign_by_axis_geometry(signed: &mut SignedPairs) -> bool {
             }
             let (a, b) = (pair.0.real.imag(), pair.1.real.imag());
             let score = a.dot(&(snapshot * b));
-            if last_pass || score.abs() > 1e-3 * norm * a.norm() * b.norm() {
+            let decisive = score.abs() > 1e-3 * norm * a.norm() * b.norm();
+            if decisive || last_pass {
                 if score < 0.0 {
                     pair.1 = pair.1.neg();
                 }
                 decided[k] = true;
                 s += outer(pair);
+                if !decisive {
+                    // Perpendicular to every signed axis: the geometry says nothing about it.
+                    undecided.push(k);
+                }
             }
         }
     }
-    anchored
+    (anchored, undecided)
 }
+
+/// Ambiguous pairs whose sign neither the scalar parts nor the axis geometry decide are tried
+/// both ways, up to this many (2^n solves).
+const MAX_ENUMERATED_SIGNS: usize = 8;
 
 /// Sum over motions of the rotation residuals (rad) and the translation residuals in units of
 /// `length`, for the (metric) estimate `x`.
 fn misfit(motions: &[Motion], x: &Isometry3<f64>, length: f64) -> f64 {
     let r = crate::residuals::motion_residuals(motions, x);
     r.rotation.iter().sum::<f64>() + r.translation.iter().sum::<f64>() / length
+}
+
+fn several_solutions(count: usize) -> Error {
+    Error::DegenerateMotion {
+        reason: format!(
+            "the motions admit more than one X: {count} motion(s) rotate by about 180 deg about axes \
+             perpendicular to the others', with too little translation along them to tell the \
+             solutions apart; record motions with other rotation angles (e.g. 30-120 deg)"
+        ),
+    }
 }
 
 /// Signs every pair (`length`: the data's length scale) and solves with `solve_signed`. Pairs
@@ -397,22 +417,49 @@ pub(crate) fn solve_with_signs<T>(
     if !signed.ambiguous.iter().any(|&amb| amb) {
         return solve_signed(&signed.pairs);
     }
-    let anchored = sign_by_axis_geometry(&mut signed);
-    let mut current = solve_signed(&signed.pairs);
+    let (anchored, undecided) = sign_by_axis_geometry(&mut signed);
+    if undecided.len() > MAX_ENUMERATED_SIGNS {
+        return Err(several_solutions(undecided.len()));
+    }
+    // Candidate sign sets: every combination of the undecided pairs, and, when nothing anchors
+    // the signs, both common signs. Each is solved and judged by its fit to the motions.
+    let mut flips: Vec<Vec<usize>> = (0..1usize << undecided.len())
+        .map(|mask| undecided.iter().enumerate().filter(|(bit, _)| mask >> bit & 1 == 1).map(|(_, &k)| k).collect())
+        .collect();
     if !anchored {
-        let flipped: Vec<(DualQuat, DualQuat)> = signed.pairs.iter().map(|(a, b)| (*a, b.neg())).collect();
-        if let Ok(alternative) = solve_signed(&flipped) {
-            let better = match &current {
-                Ok(c) => misfit(motions, &estimate(&alternative)?, length) < misfit(motions, &estimate(c)?, length),
-                Err(_) => true,
-            };
-            if better {
-                current = Ok(alternative);
-                signed.pairs = flipped;
-            }
+        let all: Vec<usize> = (0..signed.pairs.len()).collect();
+        let complements: Vec<Vec<usize>> =
+            flips.iter().map(|f| all.iter().copied().filter(|k| !f.contains(k)).collect()).collect();
+        flips.extend(complements);
+    }
+    let mut candidates: Vec<(f64, Isometry3<f64>, Vec<(DualQuat, DualQuat)>, T)> = Vec::new();
+    for flip in &flips {
+        let mut pairs = signed.pairs.clone();
+        for &k in flip {
+            pairs[k].1 = pairs[k].1.neg();
+        }
+        if let Ok(t) = solve_signed(&pairs) {
+            let x = estimate(&t)?;
+            candidates.push((misfit(motions, &x, length), x, pairs, t));
         }
     }
-    let mut current = current?;
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut candidates = candidates.into_iter();
+    let Some((best_fit, best_x, best_pairs, best)) = candidates.next() else {
+        return solve_signed(&signed.pairs); // every candidate failed: report the solver's own error
+    };
+    // Another sign set that fits about as well but gives a different X: the data do not decide.
+    let tolerance = 1.5 * best_fit + 1e-9 * motions.len() as f64;
+    for (fit, x, _, _) in candidates {
+        let differs = crate::geometry::quat::angle_between(x.rotation.quaternion(), best_x.rotation.quaternion())
+            > 1e-6
+            || (x.translation.vector - best_x.translation.vector).norm() > 1e-6 * length;
+        if fit <= tolerance && differs {
+            return Err(several_solutions(undecided.len().max(1)));
+        }
+    }
+    signed.pairs = best_pairs;
+    let mut current = best;
     for _ in 0..4 {
         if !realign_signs(&mut signed, &estimate(&current)?) {
             break;

@@ -58,7 +58,22 @@ impl RobotWorldSolver for Shah {
         let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
             return Err(Error::DegenerateMotion { reason: "the Shah SVD failed".into() });
         };
-        let top = (0..9).max_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j])).unwrap_or(0);
+        let mut order: Vec<usize> = (0..9).collect();
+        order.sort_by(|&i, &j| svd.singular_values[j].total_cmp(&svd.singular_values[i]));
+        let top = order[0];
+        let (s1, s2) = (svd.singular_values[order[0]], svd.singular_values[order[1]]);
+        // A repeated leading singular value: several rotation pairs fit the rotations equally well
+        // (e.g. half turns about perpendicular axes), and Shah's rotations-first solve cannot use
+        // the translations to choose.
+        if s1.is_nan() || s1 <= 0.0 || s2 > s1 * (1.0 - 1e-6) {
+            return Err(Error::DegenerateMotion {
+                reason: "the robot rotations admit more than one rotation of X and Y (the leading singular \
+                         value of Shah's Kronecker sum is repeated, e.g. half turns about perpendicular axes); \
+                         record motions with other rotation angles, or use daniilidis, which also uses the \
+                         translations"
+                    .into(),
+            });
+        }
         let x_block = Matrix3::from_row_slice(v_t.row(top).transpose().as_slice());
         let y_block = Matrix3::from_row_slice(u.column(top).as_slice());
         // The singular pair is defined up to a common sign; rotations have positive determinant.

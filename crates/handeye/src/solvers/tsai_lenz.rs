@@ -29,9 +29,17 @@ fn rotation(pairs: &[(DualQuat, DualQuat)]) -> Result<UnitQuaternion<f64>> {
         normal += s.transpose() * s;
         rhs += s.transpose() * (pb - pa);
     }
-    let p_prime = normal.cholesky().map(|ch| ch.solve(&rhs)).ok_or_else(|| Error::DegenerateMotion {
-        reason: "the Tsai-Lenz rotation system is singular: the rotation axes are parallel".into(),
-    })?;
+    let near_half_turn = || Error::DegenerateMotion {
+        reason: "tsai_lenz cannot represent this X: its parameter P' = tan(theta/2) n diverges as the \
+                 rotation of X nears 180 deg (or the rotation axes are parallel); use another method, \
+                 e.g. daniilidis"
+            .into(),
+    };
+    let p_prime = normal.cholesky().map(|ch| ch.solve(&rhs)).ok_or_else(near_half_turn)?;
+    // |P'| = tan(theta/2): beyond 1e6 (theta within 2e-6 rad of pi) rounding dominates.
+    if !p_prime.iter().all(|v| v.is_finite()) || p_prime.norm() > 1e6 {
+        return Err(near_half_turn());
+    }
     let p_x = p_prime * (2.0 / (1.0 + p_prime.norm_squared()).sqrt()); // eq. (14)
     let v = p_x * 0.5; // sin(theta/2) n
     let w = (1.0 - v.norm_squared()).max(0.0).sqrt();
