@@ -432,7 +432,9 @@ pub(crate) fn solve_with_signs<T>(
             flips.iter().map(|f| all.iter().copied().filter(|k| !f.contains(k)).collect()).collect();
         flips.extend(complements);
     }
-    let mut candidates: Vec<(f64, Isometry3<f64>, Vec<(DualQuat, DualQuat)>, T)> = Vec::new();
+    // (misfit, X, the pairs as signed, the solver's result) per candidate sign set.
+    type Candidate<T> = (f64, Isometry3<f64>, Vec<(DualQuat, DualQuat)>, T);
+    let mut candidates: Vec<Candidate<T>> = Vec::new();
     for flip in &flips {
         let mut pairs = signed.pairs.clone();
         for &k in flip {
