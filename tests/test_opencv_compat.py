@@ -308,10 +308,11 @@ def _opencv_motions(rig: Rig):
 @pytest.mark.parametrize("setup", SETUPS)
 def test_opencv_tsai_drops_small_and_large_motions(setup):
     """OpenCV 5.1's Tsai-Lenz leaves out motions with sin(theta/2) < 0.15 (theta < 17.25 deg) or
-    above about 0.85 (theta > 116.4 deg); handeye's tsai_lenz uses every motion. Data with pairs of
-    nearly equal orientations (motions of 2..6 deg) and the rest 20..114 deg: OpenCV's answer is
-    handeye's Tsai-Lenz on the motions between 17.3 and 116 deg only, and differs from the one on
-    all motions (here by up to a few tenths of a degree / a few mm)."""
+    above about 0.85 (theta > 116.4 deg); handeye's tsai_lenz uses every motion, and the port
+    handeye.opencv does as OpenCV. Data with pairs of nearly equal orientations (motions of 2..6
+    deg) and the rest 20..114 deg: OpenCV's answer is handeye's Tsai-Lenz on the motions between
+    17.3 and 116 deg only, which the port returns; handeye.calibrate's (all motions) differs from it
+    (here by up to a few tenths of a degree / a few mm)."""
     differs = 0
     for seed in range(5):
         rng = np.random.default_rng(90 + seed)
@@ -332,7 +333,9 @@ def test_opencv_tsai_drops_small_and_large_motions(setup):
         subset = handeye.solve_axxb(np.array([a for a, _ in kept]), np.array([b for _, b in kept]), method="tsai_lenz").X
         theirs = opencv_hand_eye(rig, cv2.CALIB_HAND_EYE_TSAI)
         assert frobenius(subset, theirs) < 1e-9
-        ours = wrapper_hand_eye(rig, cv2.CALIB_HAND_EYE_TSAI)
+        assert frobenius(wrapper_hand_eye(rig, cv2.CALIB_HAND_EYE_TSAI), theirs) < 1e-9
+        ours = handeye.calibrate(rig.robot_poses[::-1].copy(), rig.camera_poses[::-1].copy(), setup=setup,
+                                 method="tsai_lenz").X
         rot, trans = handeye.transform_difference(ours, theirs)
         assert rot < 1.0 and trans < 10.0
         differs += frobenius(ours, theirs) > 1e-6
@@ -715,3 +718,15 @@ def test_rotations_about_one_axis_are_refused():
     for method in ROBOT_WORLD.values():
         with pytest.raises(handeye.DegenerateMotionError):
             hcv.calibrate_robot_world_hand_eye(*robot_world_args(rig), method=method)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_calibrate_hand_eye_tsai_gives_opencvs_answer_on_noisy_random_poses(seed):
+    """OpenCV's TSAI leaves out motions with small or large rotations; the port does the same, so
+    it returns OpenCV's answer also on noisy data with rotations of every size."""
+    rig = make_rig(900 + seed, 10, "eye_in_hand", noisy=True)
+    args = ([p[:3, :3] for p in rig.robot_poses], [p[:3, 3:] for p in rig.robot_poses],
+            [p[:3, :3] for p in rig.camera_poses], [p[:3, 3:] for p in rig.camera_poses])
+    R, t = hcv.calibrate_hand_eye(*args, method=hcv.CALIB_HAND_EYE_TSAI)
+    R_cv, t_cv = cv2.calibrateHandEye(*args, method=cv2.CALIB_HAND_EYE_TSAI)
+    assert frobenius(as_transform(R, t), as_transform(R_cv, t_cv)) < 1e-9

@@ -26,7 +26,7 @@ from typing import Any, Dict, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from . import _core
-from .api import METHODS, calibrate
+from .api import METHODS, calibrate, solve_axxb
 from .errors import HandEyeError, InvalidInputError
 
 #: ``cv::HandEyeCalibrationMethod`` values (OpenCV's ``calib3d`` / ``calib`` module).
@@ -252,9 +252,10 @@ def calibrate_hand_eye(R_gripper2base: Any, t_gripper2base: Any, R_target2cam: A
     slightly from OpenCV's Andreff (identical on exact data; on OpenCV's own test protocol it is
     the more accurate, see docs/results.md). OpenCV (since 4.10, PR #24897) leaves out of its
     Tsai-Lenz solution every motion that rotates by less than about 17.3 or more than about 116.4
-    degrees; handeye's ``tsai_lenz`` uses every motion, so the two agree exactly when every motion
-    lies in that range (and on exact data, if OpenCV keeps enough motions). Park-Martin, Horaud
-    and Daniilidis give OpenCV's answer on noisy data too.
+    degrees; to give OpenCV's answer this function does the same for ``CALIB_HAND_EYE_TSAI``
+    (``handeye.calibrate(..., method="tsai_lenz")`` uses every motion). When fewer than two motions
+    survive, OpenCV logs an error and returns an arbitrary matrix; this function then uses all of
+    them. Park-Martin, Horaud and Daniilidis give OpenCV's answer on noisy data too.
     """
     name = _method(method, HAND_EYE_METHODS, _OPENCV_HAND_EYE_NAMES, METHODS)
     r_g = _rotations(R_gripper2base, "R_gripper2base")
@@ -266,7 +267,38 @@ def calibrate_hand_eye(R_gripper2base: Any, t_gripper2base: Any, R_target2cam: A
     camera_poses = _transforms(r_c, t_c)  # camera_T_target
     cal = _calibrate(robot_poses, camera_poses, name,
                      {"robot_poses": "R_gripper2base", "camera_poses": "R_target2cam"}, reverse=True)
+    if name == "tsai_lenz":
+        cal = _tsai_on_opencvs_motions(robot_poses, camera_poses) or cal
     return _split(np.asarray(cal.X, dtype=np.float64))  # X = flange_T_camera = cam2gripper
+
+
+# OpenCV (4.10+, PR #24897) keeps a Tsai-Lenz motion only if sin(theta/2) of both its robot and its
+# camera rotation lies in this range (inferred from its outputs and reproduced on 2000 of 2000
+# trials in benchmarks/accuracy_vs_opencv.py).
+_OPENCV_TSAI_KEEP = (0.15, 0.85)
+
+
+def _tsai_on_opencvs_motions(robot_poses: np.ndarray, camera_poses: np.ndarray):
+    """handeye's tsai_lenz on the motions OpenCV's TSAI keeps (its direction, its filter), so that the
+    port gives OpenCV's answer; None (use all motions) when fewer than two survive, where OpenCV
+    itself logs an error and returns an arbitrary matrix."""
+    n = robot_poses.shape[0]
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    a = np.array([np.linalg.inv(robot_poses[j]) @ robot_poses[i] for i, j in pairs])  # OpenCV's Hgij
+    b = np.array([camera_poses[j] @ np.linalg.inv(camera_poses[i]) for i, j in pairs])  # OpenCV's Hcij
+
+    def sin_half(m: np.ndarray) -> np.ndarray:
+        c = np.clip((np.trace(m[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+        return np.sqrt((1.0 - c) / 2.0)
+
+    s = np.stack([sin_half(a), sin_half(b)])
+    keep = (s.min(axis=0) >= _OPENCV_TSAI_KEEP[0]) & (s.max(axis=0) <= _OPENCV_TSAI_KEEP[1])
+    if keep.sum() < 2:
+        return None
+    try:
+        return solve_axxb(a[keep], b[keep], method="tsai_lenz")
+    except HandEyeError:
+        return None
 
 
 def calibrate_robot_world_hand_eye(R_world2cam: Any, t_world2cam: Any, R_base2gripper: Any, t_base2gripper: Any,
