@@ -11,9 +11,8 @@ import tempfile
 from pathlib import Path
 
 import cv2
-import numpy as np
-
 import handeye
+import numpy as np
 
 
 def machine() -> dict:

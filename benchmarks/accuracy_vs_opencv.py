@@ -67,9 +67,8 @@ import time
 from pathlib import Path
 
 import cv2
-import numpy as np
-
 import handeye
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
@@ -172,12 +171,16 @@ def cases(setup: str):
                 return handeye.calibrate(robot, camera, setup=setup, method=name, pairs="all").X, None
             out.append(("handeye", name, ocv, run))
         if ocv is not None and not robot_world:
-            def run(robot, camera, cv_in, flag=getattr(cv2, f"CALIB_HAND_EYE_{ocv}")):
+            flag_value = getattr(cv2, f"CALIB_HAND_EYE_{ocv}")
+
+            def run(robot, camera, cv_in, flag=flag_value):
                 R, t = cv2.calibrateHandEye(*cv_in["gripper2base"], *cv_in["target2cam"], method=flag)
                 return transform(R, t), None
             out.append(("OpenCV", name, ocv, run))
         elif ocv is not None:
-            def run(robot, camera, cv_in, flag=getattr(cv2, f"CALIB_ROBOT_WORLD_HAND_EYE_{ocv}")):
+            flag_value = getattr(cv2, f"CALIB_ROBOT_WORLD_HAND_EYE_{ocv}")
+
+            def run(robot, camera, cv_in, flag=flag_value):
                 R_b2w, t_b2w, R_g2c, t_g2c = cv2.calibrateRobotWorldHandEye(
                     *cv_in["target2cam"], *cv_in["base2gripper"], method=flag)
                 return inv(transform(R_g2c, t_g2c)), inv(transform(R_b2w, t_b2w))
@@ -398,7 +401,7 @@ def notes(results, probe_data, literal, flipped, args) -> list:
     label = lambda setup, name, which: f"{setup} {name} {'XY'[which]}"  # noqa: E731
 
     parts = []
-    for setup, name, ocv, which in worse:
+    for setup, name, _ocv, which in worse:
         ours, theirs = pair((setup, name))
         ratios = compare(ours, theirs, which)[2]
         for j in (0, 1):
@@ -477,7 +480,7 @@ def notes(results, probe_data, literal, flipped, args) -> list:
 
     if literal:
         parts = []
-        for setup, name, ocv, which in worse:
+        for setup, name, _ocv, which in worse:
             if setup == "eye_in_hand" and ("handeye", name) in literal and ("OpenCV", name) in literal:
                 _, _, ratios, good = compare(literal[("handeye", name)], literal[("OpenCV", name)], which)
                 parts.append(f"{name} {'XY'[which]} {ratio_text(ratios)} {'ok' if good else 'WORSE'}")

@@ -50,12 +50,12 @@ import time
 from pathlib import Path
 
 import cv2
+import handeye
 import numpy as np
 
-import handeye
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import machine, replace_section as _replace_section  # noqa: E402
+from _common import machine  # noqa: E402
+from _common import replace_section as _replace_section
 
 SIZES = (5, 10, 30, 100)
 OPENCV_METHODS = {

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-import pytest
-
 import handeye
 import handeye.io
+import numpy as np
+import pytest
 from rigs import MOVEIT_DIR, SETUPS, Rig, make_rig
 
 

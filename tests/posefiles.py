@@ -8,9 +8,8 @@ import random
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-
 from rigs import Rig
+from scipy.spatial.transform import Rotation
 
 FIELDS = ("x", "y", "z", "qw", "qx", "qy", "qz")
 COLUMNS = [f"{side}_{f}" for side in ("robot", "camera") for f in FIELDS]

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import json
 
+import handeye
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
-
-import handeye
 from rigs import SETUPS, frobenius, inverse, make_rig
+from scipy.spatial.transform import Rotation
 
 PAIRS = ("all", "consecutive")
 

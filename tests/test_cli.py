@@ -8,12 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import handeye
 import numpy as np
 import pytest
-
-import handeye
-from rigs import frobenius, make_rig
 from posefiles import shuffled_columns, write_csv, write_json
+from rigs import frobenius, make_rig
 
 
 def console_script() -> str:

@@ -3,14 +3,13 @@ property test that no input ever gives a NaN X, a Rust panic or a foreign except
 
 from __future__ import annotations
 
+import handeye
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
-from scipy.spatial.transform import Rotation
-
-import handeye
 from rigs import SETUPS, frobenius, make_rig, transform
+from scipy.spatial.transform import Rotation
 
 
 @pytest.fixture
@@ -437,5 +436,5 @@ def test_returned_x_is_never_nan_on_the_error_cases(method):
     cases.append((rig.robot_poses * 2.0, rig.camera_poses))
     cases.append((rig.robot_poses[:2], rig.camera_poses[:2]))
     for robot, camera in cases:
-        _assert_sane(lambda: handeye.calibrate(robot, camera, method=method))
+        _assert_sane(lambda robot=robot, camera=camera: handeye.calibrate(robot, camera, method=method))
     assert frobenius(handeye.calibrate(rig.robot_poses, rig.camera_poses, method=method).X, rig.X) < 1e-9

@@ -3,10 +3,9 @@
 import threading
 import time
 
+import handeye
 import numpy as np
 from scipy.spatial.transform import Rotation
-
-import handeye
 
 
 def _rig(n: int, seed: int = 5):

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-import pytest
-from scipy.spatial.transform import Rotation
-
 import handeye
 import handeye.io
+import numpy as np
+import pytest
 from posefiles import COLUMNS, csv_lines, shuffled_columns, write_csv, write_json
 from rigs import SETUPS, frobenius, make_rig
+from scipy.spatial.transform import Rotation
 
 
 @pytest.fixture

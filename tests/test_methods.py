@@ -13,12 +13,11 @@ import subprocess
 import sys
 
 import cv2
+import handeye
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
-
-import handeye
 from rigs import SETUPS, frobenius, inverse, make_rig, transform
+from scipy.spatial.transform import Rotation
 
 ROBOT_WORLD = ("shah", "li")
 ALL_METHODS = (

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 import handeye
 import handeye.io
+import numpy as np
+import pytest
 from rigs import MOVEIT_DIR
 
 

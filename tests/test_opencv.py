@@ -10,10 +10,9 @@ cv2 is imported at module level on purpose: without OpenCV these tests fail, the
 from __future__ import annotations
 
 import cv2
+import handeye
 import numpy as np
 import pytest
-
-import handeye
 from rigs import SETUPS, Rig, frobenius, inverse, make_rig, opencv_rot2quat, transform, two_cluster_rig
 
 OTHER_METHODS = {

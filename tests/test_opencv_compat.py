@@ -26,13 +26,12 @@ import subprocess
 import sys
 
 import cv2
-import numpy as np
-import pytest
-from scipy.spatial.transform import Rotation
-
 import handeye
 import handeye.opencv as hcv
+import numpy as np
+import pytest
 from rigs import SETUPS, Rig, frobenius, inverse, make_rig, transform
+from scipy.spatial.transform import Rotation
 
 HAND_EYE = {  # handeye name -> OpenCV constant
     "tsai_lenz": cv2.CALIB_HAND_EYE_TSAI,
@@ -330,7 +329,8 @@ def test_opencv_tsai_drops_small_and_large_motions(setup):
         angles = np.array([np.degrees(Rotation.from_matrix(a[:3, :3]).magnitude()) for a, _ in motions])
         assert np.all((angles < 10.0) | ((angles > 20.0) & (angles < 114.0)))
         kept = [m for m, angle in zip(motions, angles) if 17.3 < angle < 116.0]
-        subset = handeye.solve_axxb(np.array([a for a, _ in kept]), np.array([b for _, b in kept]), method="tsai_lenz").X
+        subset = handeye.solve_axxb(np.array([a for a, _ in kept]), np.array([b for _, b in kept]),
+                                    method="tsai_lenz").X
         theirs = opencv_hand_eye(rig, cv2.CALIB_HAND_EYE_TSAI)
         assert frobenius(subset, theirs) < 1e-9
         assert frobenius(wrapper_hand_eye(rig, cv2.CALIB_HAND_EYE_TSAI), theirs) < 1e-9
@@ -380,7 +380,8 @@ def test_calibrate_robot_world_hand_eye_li_on_noisy_data_is_as_accurate_as_openc
                 rig = make_rig(100 + seed, n, setup, noisy=True)
                 ours = wrapper_robot_world(rig, hcv.CALIB_ROBOT_WORLD_HAND_EYE_LI)
                 theirs = opencv_robot_world(rig, cv2.CALIB_ROBOT_WORLD_HAND_EYE_LI)
-                ours_err.append([*handeye.transform_difference(ours[0], rig.X), *handeye.transform_difference(ours[1], rig.W)])
+                ours_err.append([*handeye.transform_difference(ours[0], rig.X),
+                                 *handeye.transform_difference(ours[1], rig.W)])
                 theirs_err.append([*handeye.transform_difference(theirs[0], rig.X),
                                    *handeye.transform_difference(theirs[1], rig.W)])
     ours_med, theirs_med = np.median(ours_err, axis=0), np.median(theirs_err, axis=0)
@@ -513,7 +514,8 @@ def test_opencv_refuses_some_translation_forms_that_we_take():
     for shape in ((3,), (1, 3)):
         with pytest.raises(cv2.error):
             cv2.calibrateRobotWorldHandEye(rotations(c), translations(c, shape), rotations(b), translations(b, shape))
-        out = hcv.calibrate_robot_world_hand_eye(rotations(c), translations(c, shape), rotations(b), translations(b, shape))
+        out = hcv.calibrate_robot_world_hand_eye(rotations(c), translations(c, shape), rotations(b),
+                                                 translations(b, shape))
         assert frobenius(inverse(as_transform(out[2], out[3])), rig.X) < 1e-9
 
 
@@ -691,9 +693,9 @@ def test_arguments_that_are_not_sequences(he_args):
 
 def test_unknown_methods(he_args, rw_args):
     for method in (5, -1, "tsai", "SHAH", 2.0, True, None):
-        _raises(lambda *a: hcv.calibrate_hand_eye(*a, method=method), he_args, "method")
+        _raises(lambda *a, method=method: hcv.calibrate_hand_eye(*a, method=method), he_args, "method")
     for method in (2, "daniilidis", "tsai_lenz", 1.0):
-        _raises(lambda *a: hcv.calibrate_robot_world_hand_eye(*a, method=method), rw_args, "method")
+        _raises(lambda *a, method=method: hcv.calibrate_robot_world_hand_eye(*a, method=method), rw_args, "method")
     exc = _raises(lambda *a: hcv.calibrate_hand_eye(*a, method=9), he_args, "CALIB_HAND_EYE_DANIILIDIS=4")
     assert "daniilidis" in str(exc)
 

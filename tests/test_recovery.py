@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import handeye
 import numpy as np
 import pytest
-
-import handeye
 from rigs import SETUPS, frobenius, make_rig, residual_rms_deg, two_cluster_rig
 
 

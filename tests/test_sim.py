@@ -1,9 +1,8 @@
 """handeye.sim: the seeded sequence generator exposed to Python."""
 
+import handeye
 import numpy as np
 import pytest
-
-import handeye
 from handeye.sim import continuous_sequence
 
 

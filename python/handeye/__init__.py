@@ -25,6 +25,7 @@ from .errors import ConvergenceError, DegenerateMotionError, HandEyeError, Inval
 
 __all__ = [
     "__version__",
+    "sim",
     "METHODS",
     "PAIRS",
     "SETUPS",

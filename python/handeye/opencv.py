@@ -100,7 +100,8 @@ def _as_real_array(value: Any, argument: str, index: int) -> np.ndarray:
         array = np.asarray(value)
     except Exception as exc:  # ragged nested lists and the like
         raise _error(argument, index, f"not an array of numbers ({exc})") from None
-    if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
+    real = np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)
+    if array.dtype == np.bool_ or not real:
         raise _error(argument, index, f"expected real numbers, got dtype {array.dtype}")
     array = array.astype(np.float64)
     if not np.all(np.isfinite(array)):
