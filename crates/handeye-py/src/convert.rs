@@ -36,6 +36,11 @@ pub fn matrices(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<V
     Ok((0..shape[0]).map(|k| Matrix4::from_fn(|r, c| view[[k, r, c]])).collect())
 }
 
+/// Any array-like `(N, 4, 4)` as row-major matrices (see [`float_array`] and [`matrices`]).
+pub fn batch(py: Python<'_>, value: &Bound<'_, PyAny>, argument: &str) -> Result<Vec<Matrix4<f64>>, Error> {
+    matrices(&float_array(py, value, argument)?, argument)
+}
+
 /// One row-major `(4, 4)` matrix.
 pub fn matrix(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<Matrix4<f64>, Error> {
     let view = array.as_array();

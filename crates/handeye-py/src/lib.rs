@@ -14,13 +14,14 @@ use numpy::PyReadonlyArrayDyn;
 use pyo3::prelude::*;
 use std::str::FromStr;
 
-/// Options as the Python API passes them.
+/// Options as the Python API passes them, checked.
 #[allow(clippy::too_many_arguments)]
 fn options(
+    py: Python<'_>,
     method: &str,
     pairs: &str,
-    x0: Option<&PyReadonlyArrayDyn<'_, f64>>,
-    max_iterations: usize,
+    x0: Option<&Bound<'_, PyAny>>,
+    max_iterations: Option<&Bound<'_, PyAny>>,
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
@@ -41,11 +42,11 @@ fn options(
         return Err(Error::invalid(Location::whole("tolerance"), "must be a non-negative number", "use e.g. 1e-10"));
     }
     o.rotation_tolerance = rotation_tolerance;
-    o.solve.max_iterations = max_iterations;
+    o.solve.max_iterations = check_iterations(max_iterations)?;
     o.solve.tolerance = tolerance;
     o.solve.keep_trace = keep_trace;
     if let Some(x0) = x0 {
-        let m = convert::matrix(x0, "x0")?;
+        let m = convert::matrix(&convert::float_array(py, x0, "x0")?, "x0")?;
         o.solve.initial_rotation = Some(pose_from_matrix(&m, Location::whole("x0"), rotation_tolerance)?.rotation);
     }
     Ok(o)
@@ -120,12 +121,13 @@ fn calibrate(
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let x0 = x0.map(|x| convert::float_array(py, x, "x0")).transpose()?;
-        let max_iterations = check_iterations(max_iterations)?;
-        let opts = options(method, pairs, x0.as_ref(), max_iterations, tolerance, rotation_tolerance, keep_trace)?;
-        let robot = convert::matrices(&convert::float_array(py, robot_poses, "robot_poses")?, "robot_poses")?;
-        let camera = convert::matrices(&convert::float_array(py, camera_poses, "camera_poses")?, "camera_poses")?;
-        Ok((setup, opts, robot, camera))
+        let opts = options(py, method, pairs, x0, max_iterations, tolerance, rotation_tolerance, keep_trace)?;
+        Ok((
+            setup,
+            opts,
+            convert::batch(py, robot_poses, "robot_poses")?,
+            convert::batch(py, camera_poses, "camera_poses")?,
+        ))
     })();
     let (setup, opts, robot, camera) = prepared.map_err(|e| errors::to_py(py, e))?;
     warn_if_x0_unused(py, &opts)?;
@@ -152,12 +154,8 @@ fn solve_axxb(
     keep_trace: bool,
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
-        let x0 = x0.map(|x| convert::float_array(py, x, "x0")).transpose()?;
-        let max_iterations = check_iterations(max_iterations)?;
-        let opts = options(method, "all", x0.as_ref(), max_iterations, tolerance, rotation_tolerance, keep_trace)?;
-        let a = convert::matrices(&convert::float_array(py, A, "A")?, "A")?;
-        let b = convert::matrices(&convert::float_array(py, B, "B")?, "B")?;
-        Ok((opts, a, b))
+        let opts = options(py, method, "all", x0, max_iterations, tolerance, rotation_tolerance, keep_trace)?;
+        Ok((opts, convert::batch(py, A, "A")?, convert::batch(py, B, "B")?))
     })();
     let (opts, a, b) = prepared.map_err(|e| errors::to_py(py, e))?;
     warn_if_x0_unused(py, &opts)?;
