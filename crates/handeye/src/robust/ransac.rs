@@ -37,6 +37,17 @@ pub const SCALE_OUTLIER_RATE: f64 = 0.75;
 /// Consensus refinement passes after the refit (re-threshold with the refit X, refit again).
 const REFINE_PASSES: usize = 3;
 
+/// Keeps `mask` as the best consensus if it has more inliers; returns whether it did.
+fn keep_if_larger(mask: Vec<bool>, best_mask: &mut Vec<bool>, best_count: &mut usize) -> bool {
+    let count = mask.iter().filter(|&&b| b).count();
+    if count > *best_count {
+        *best_count = count;
+        *best_mask = mask;
+        return true;
+    }
+    false
+}
+
 /// Settings of [`ransac`] (seed 001 sec. 4.2).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RansacOptions {
@@ -272,11 +283,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         };
         let Some((_, r)) = h else { break };
         samples += 1;
-        let mask = consensus(&r, rot_thr, trans_thr);
-        let count = mask.iter().filter(|&&b| b).count();
-        if count > best_count {
-            best_count = count;
-            best_mask = mask;
+        if keep_if_larger(consensus(&r, rot_thr, trans_thr), &mut best_mask, &mut best_count) {
             let eps = 1.0 - best_count as f64 / n as f64;
             required = required_samples(options.probability, eps, SAMPLE_SIZE);
         }
@@ -284,12 +291,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     // Hypotheses of phase 1 beyond the adaptive count were already paid for: count them too.
     for (_, r) in pending {
         samples += 1;
-        let mask = consensus(&r, rot_thr, trans_thr);
-        let count = mask.iter().filter(|&&b| b).count();
-        if count > best_count {
-            best_count = count;
-            best_mask = mask;
-        }
+        keep_if_larger(consensus(&r, rot_thr, trans_thr), &mut best_mask, &mut best_count);
     }
     if best_count < SAMPLE_SIZE {
         return Err(Error::DegenerateMotion {
