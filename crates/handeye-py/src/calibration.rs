@@ -4,6 +4,7 @@
 //! wants only X pays for nothing else. One restored by `from_dict` holds the stored values.
 
 use crate::convert;
+use crate::robust::PyRobustReport;
 use handeye::residuals::Summary;
 use handeye::{Calibration, Error, Location};
 use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion};
@@ -176,6 +177,7 @@ pub struct PyCalibration {
     iterations: Option<usize>,
     n_poses: Option<usize>,
     n_motions: usize,
+    robust: Option<PyRobustReport>,
     live: Option<Calibration>,
     motion_pairs: PyOnceLock<Vec<(usize, usize)>>,
     residuals: PyOnceLock<Py<PyResiduals>>,
@@ -193,10 +195,11 @@ impl PyCalibration {
             y: cal.solution.y.map(|y| y.to_homogeneous()),
             scale: cal.solution.scale,
             setup: cal.setup.map(|s| s.as_str().to_owned()),
-            method: cal.method.as_str().to_owned(),
+            method: if cal.robust.is_some() { crate::ROBUST.to_owned() } else { cal.method.as_str().to_owned() },
             iterations: cal.solution.iterations,
             n_poses,
-            n_motions: cal.motion_pairs().len(),
+            n_motions: cal.motions.len(),
+            robust: cal.robust.as_ref().map(|r| PyRobustReport::from_library(r, cal.method.as_str())),
             live: Some(cal),
             motion_pairs: PyOnceLock::new(),
             residuals: PyOnceLock::new(),
@@ -258,6 +261,21 @@ impl PyCalibration {
     #[getter]
     fn method(&self) -> &str {
         &self.method
+    }
+    /// What the robust pipeline selected and rejected (`method="robust"`), else None.
+    #[getter]
+    fn robust(&self) -> Option<PyRobustReport> {
+        self.robust.clone()
+    }
+    /// (N,) bool: pose i is not an outlier (`method="robust"`), else None.
+    #[getter]
+    fn pose_inliers<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<bool>>> {
+        self.robust.as_ref().map(|r| r.pose_inliers_array(py))
+    }
+    /// (M,) bool: motion k agrees with X (`method="robust"`), else None.
+    #[getter]
+    fn motion_inliers<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<bool>>> {
+        self.robust.as_ref().map(|r| r.motion_inliers_array(py))
     }
     /// Iterations run (iterative methods), else None.
     #[getter]
@@ -403,6 +421,10 @@ impl PyCalibration {
             None => d.set_item("singular_values", py.None())?,
         }
         d.set_item("observability", self.observability(py)?.bind(py).get().to_dict(py)?)?;
+        match &self.robust {
+            Some(r) => d.set_item("robust", r.to_dict(py)?)?,
+            None => d.set_item("robust", py.None())?,
+        }
         Ok(d)
     }
 
@@ -500,7 +522,18 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         s.parse::<handeye::Setup>()?;
     }
     let method: String = item(d, "method")?.extract().map_err(|_| bad("method", "is not a string"))?;
-    method.parse::<handeye::Method>()?;
+    if method != crate::ROBUST {
+        method.parse::<handeye::Method>()?;
+    }
+    // Older dicts have no "robust" key: they predate the robust pipeline.
+    let robust = match d.get_item("robust").ok().flatten().and_then(optional) {
+        None if method == crate::ROBUST => return Err(bad("robust", "is missing for method \"robust\"")),
+        None => None,
+        Some(r) => {
+            let r = r.cast::<PyDict>().map_err(|_| bad("robust", "is not a dict or null"))?;
+            Some(PyRobustReport::from_dict(r)?)
+        }
+    };
     let iterations: Option<usize> =
         item(d, "iterations")?.extract().map_err(|_| bad("iterations", "is not an integer or null"))?;
     let n_poses: Option<usize> =
@@ -568,6 +601,7 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         iterations,
         n_poses,
         n_motions: pairs.len(),
+        robust,
         live: None,
         motion_pairs: PyOnceLock::new(),
         residuals: PyOnceLock::new(),

@@ -4,8 +4,10 @@
 mod calibration;
 mod convert;
 mod errors;
+mod robust;
 
 use calibration::{PyCalibration, PyObservability, PyResiduals};
+use robust::PyRobustReport;
 
 use handeye::motion::pose_from_matrix;
 use handeye::{CalibrateOptions, Error, Location, Method, PairSelection, Setup};
@@ -19,6 +21,8 @@ use std::str::FromStr;
 fn options(
     py: Python<'_>,
     method: &str,
+    inner_method: &str,
+    robust: Option<&Bound<'_, PyAny>>,
     pairs: &str,
     x0: Option<&Bound<'_, PyAny>>,
     max_iterations: Option<&Bound<'_, PyAny>>,
@@ -26,11 +30,21 @@ fn options(
     rotation_tolerance: f64,
     keep_trace: bool,
 ) -> Result<CalibrateOptions, Error> {
-    let mut o = CalibrateOptions {
-        method: Method::from_str(method)?,
-        pairs: PairSelection::from_str(pairs)?,
-        ..CalibrateOptions::default()
+    let robust_given = robust.is_some_and(|r| !r.is_none());
+    let (method, robust) = if method == ROBUST {
+        (Method::from_str(inner_method)?, Some(robust::parse_options(robust)?))
+    } else {
+        if robust_given {
+            return Err(Error::invalid(
+                Location::whole("robust"),
+                format!("robust settings were given with method {method:?}"),
+                "use method=\"robust\" (inner_method chooses the solver), or drop robust=",
+            ));
+        }
+        (Method::from_str(method)?, None)
     };
+    let mut o =
+        CalibrateOptions { method, pairs: PairSelection::from_str(pairs)?, robust, ..CalibrateOptions::default() };
     if !(rotation_tolerance.is_finite() && rotation_tolerance > 0.0) {
         return Err(Error::invalid(
             Location::whole("rotation_tolerance"),
@@ -51,6 +65,12 @@ fn options(
     }
     Ok(o)
 }
+
+/// The method `calibrate` and `solve_axxb` use when none is named.
+pub const DEFAULT_METHOD: &str = "daniilidis";
+
+/// The method name of the robust pipeline (seed 001), which wraps an inner solver.
+pub const ROBUST: &str = "robust";
 
 /// A warm start only means something to an iterative method; say so rather than drop it silently.
 fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
@@ -104,7 +124,7 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///     DegenerateMotionError: the motions cannot determine X (says which part, and what to record).
 ///     ConvergenceError: an iterative method hit max_iterations.
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", method="daniilidis", pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
+#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
 #[allow(clippy::too_many_arguments)]
 fn calibrate(
     py: Python<'_>,
@@ -112,6 +132,8 @@ fn calibrate(
     camera_poses: &Bound<'_, PyAny>,
     setup: &str,
     method: &str,
+    inner_method: &str,
+    robust: Option<&Bound<'_, PyAny>>,
     pairs: &str,
     x0: Option<&Bound<'_, PyAny>>,
     max_iterations: Option<&Bound<'_, PyAny>>,
@@ -121,7 +143,18 @@ fn calibrate(
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let opts = options(py, method, pairs, x0, max_iterations, tolerance, rotation_tolerance, keep_trace)?;
+        let opts = options(
+            py,
+            method,
+            inner_method,
+            robust,
+            pairs,
+            x0,
+            max_iterations,
+            tolerance,
+            rotation_tolerance,
+            keep_trace,
+        )?;
         Ok((
             setup,
             opts,
@@ -140,13 +173,15 @@ fn calibrate(
 ///
 /// Same methods, options and errors as `calibrate`; the result has setup None.
 #[pyfunction]
-#[pyo3(name = "solve_axxb", signature = (A, B, *, method="daniilidis", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
+#[pyo3(name = "solve_axxb", signature = (A, B, *, method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
 #[allow(clippy::too_many_arguments, non_snake_case)]
 fn solve_axxb(
     py: Python<'_>,
     A: &Bound<'_, PyAny>,
     B: &Bound<'_, PyAny>,
     method: &str,
+    inner_method: &str,
+    robust: Option<&Bound<'_, PyAny>>,
     x0: Option<&Bound<'_, PyAny>>,
     max_iterations: Option<&Bound<'_, PyAny>>,
     tolerance: f64,
@@ -154,7 +189,18 @@ fn solve_axxb(
     keep_trace: bool,
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
-        let opts = options(py, method, "all", x0, max_iterations, tolerance, rotation_tolerance, keep_trace)?;
+        let opts = options(
+            py,
+            method,
+            inner_method,
+            robust,
+            "all",
+            x0,
+            max_iterations,
+            tolerance,
+            rotation_tolerance,
+            keep_trace,
+        )?;
         Ok((opts, convert::batch(py, A, "A")?, convert::batch(py, B, "B")?))
     })();
     let (opts, a, b) = prepared.map_err(|e| errors::to_py(py, e))?;
@@ -325,6 +371,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyCalibration>()?;
     m.add_class::<PyResiduals>()?;
     m.add_class::<PyObservability>()?;
+    m.add_class::<PyRobustReport>()?;
+    m.add("DEFAULT_METHOD", DEFAULT_METHOD)?;
+    m.add("ROBUST_KEYS", robust::ROBUST_KEYS.to_vec())?;
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(solve_axxb, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;

@@ -8,6 +8,7 @@ use crate::motion::{
     motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion, PairSelection, Setup,
 };
 use crate::residuals::{pose_residuals, scaled_motion_residuals, Residuals};
+use crate::robust::{calibrate_robust, RobustOptions, RobustReport};
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
@@ -24,6 +25,9 @@ pub struct CalibrateOptions {
     pub observability: ObservabilityOptions,
     /// Solver options (warm start, iteration cap, tolerance).
     pub solve: SolveOptions,
+    /// Run the robust pipeline of seed 001 (pre-selection, pair selection, RANSAC) with
+    /// `method` as its inner solver; `None` solves on every motion.
+    pub robust: Option<RobustOptions>,
 }
 
 impl Default for CalibrateOptions {
@@ -34,6 +38,7 @@ impl Default for CalibrateOptions {
             rotation_tolerance: DEFAULT_ROTATION_TOLERANCE,
             observability: ObservabilityOptions::default(),
             solve: SolveOptions::default(),
+            robust: None,
         }
     }
 }
@@ -50,12 +55,15 @@ pub struct Calibration {
     /// The solver's own output (iterations, trace).
     pub solution: Solution,
     /// The relative motions formed from the poses (for robot-world methods too: they are what
-    /// the observability check and the singular values are about).
+    /// the observability check and the singular values are about). With the robust pipeline
+    /// too: every motion formed, outliers included (see [`RobustReport::motion_inliers`]).
     pub motions: Vec<Motion>,
     /// The absolute pairs `(M_i, C_i)` of `M_i X C_i = Y`, for robot-world methods; else empty.
     pub poses: Vec<(Isometry3<f64>, Isometry3<f64>)>,
     /// Rotation-axis coverage of the motions.
     pub observability: Observability,
+    /// What the robust pipeline selected and rejected, when it ran.
+    pub robust: Option<RobustReport>,
 }
 
 impl Calibration {
@@ -89,6 +97,22 @@ fn run(
     options: &CalibrateOptions,
 ) -> Result<Calibration> {
     let observability = check_observability(&motions, &options.observability)?;
+    if let Some(robust) = &options.robust {
+        let (solution, report) = calibrate_robust(&motions, options.method, &options.solve, robust)?;
+        if !finite(&solution.x) {
+            return Err(Error::DegenerateMotion { reason: "the solver produced a non-finite X".into() });
+        }
+        return Ok(Calibration {
+            x: solution.x,
+            setup,
+            method: options.method,
+            solution,
+            motions,
+            poses: Vec::new(),
+            observability,
+            robust: Some(report),
+        });
+    }
     let solution = if options.method.is_robot_world() {
         if poses.is_empty() {
             return Err(Error::invalid(
@@ -105,7 +129,16 @@ fn run(
         return Err(Error::DegenerateMotion { reason: "the solver produced a non-finite X".into() });
     }
     let poses = if options.method.is_robot_world() { poses } else { Vec::new() };
-    Ok(Calibration { x: solution.x, setup, method: options.method, solution, motions, poses, observability })
+    Ok(Calibration {
+        x: solution.x,
+        setup,
+        method: options.method,
+        solution,
+        motions,
+        poses,
+        observability,
+        robust: None,
+    })
 }
 
 fn check_warm_start(options: &CalibrateOptions) -> Result<()> {
@@ -149,7 +182,11 @@ pub fn calibrate(
         });
     }
     let motions = motions_from_poses(&robot, &camera, setup, options.pairs)?;
-    let poses = if options.method.is_robot_world() { robot_world_pairs(&robot, &camera, setup) } else { Vec::new() };
+    let poses = if options.method.is_robot_world() && options.robust.is_none() {
+        robot_world_pairs(&robot, &camera, setup)
+    } else {
+        Vec::new()
+    };
     run(motions, poses, Some(setup), options)
 }
 

@@ -14,14 +14,14 @@ use crate::residuals::{motion_residuals, Residuals};
 use crate::robust::selection::camera_axis;
 use crate::sim::Rng;
 use crate::solvers::{length_scale, solve, Method, SolveOptions};
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Matrix3, Quaternion};
 
 /// Sample size `e` (seed 001 sec. 4.2: two movements, the minimum for hand-eye calibration).
 pub const SAMPLE_SIZE: usize = 2;
 /// Samples whose camera axes have `|a_1 . a_2|` above this are degenerate and skipped.
 pub const DEGENERATE_AXIS_DOT: f64 = 0.99;
 /// `k` of the automatic thresholds `max(k * 1.4826 * scale, floor)`.
-pub const THRESHOLD_K: f64 = 3.0;
+pub const THRESHOLD_K: f64 = 3.5;
 /// Quantile of the residuals that stands for the inliers' median in the automatic thresholds
 /// (see [`RansacOptions`]): it stays an inlier residual for movement outlier rates up to `1 - 2q`.
 pub const THRESHOLD_QUANTILE: f64 = 0.2;
@@ -144,22 +144,143 @@ pub fn required_samples(probability: f64, outlier_rate: f64, sample_size: usize)
     }
 }
 
+/// The `q` quantile of `values`, from an evenly strided subsample of at most
+/// [`QUANTILE_SAMPLE`] of them (a threshold needs two digits, not every residual).
 fn quantile(values: &[f64], q: f64) -> f64 {
     if values.is_empty() {
         return 0.0;
     }
-    let mut v = values.to_vec();
+    let stride = values.len().div_ceil(QUANTILE_SAMPLE);
+    let mut v: Vec<f64> = values.iter().step_by(stride).copied().collect();
     let k = ((v.len() as f64 * q).floor() as usize).min(v.len() - 1);
     let (_, x, _) = v.select_nth_unstable_by(k, f64::total_cmp);
     *x
 }
 
+/// Largest number of residuals the automatic thresholds' quantiles are taken from.
+const QUANTILE_SAMPLE: usize = 1024;
+
 fn consensus(r: &Residuals, rot: f64, trans: f64) -> Vec<bool> {
     r.rotation.iter().zip(&r.translation).map(|(a, t)| *a <= rot && *t <= trans).collect()
 }
 
+/// [`consensus`] on scores, for thresholds given as an angle (radians) and a distance.
+fn consensus_scores(s: &Scores, rot: f64, trans: f64) -> Vec<bool> {
+    let (rot, trans) = (rotation_score(rot), trans * trans);
+    s.rotation.iter().zip(&s.translation).map(|(a, t)| *a <= rot && *t <= trans).collect()
+}
+
 fn subset(motions: &[Motion], mask: &[bool]) -> Vec<Motion> {
     motions.iter().zip(mask).filter(|(_, &b)| b).map(|(m, _)| *m).collect()
+}
+
+/// The movements in the form the consensus test needs, for scoring many hypotheses fast.
+///
+/// Per hypothesis X and movement it computes `sin^2(theta / 2)` of the angle between `A X` and
+/// `X B` (the squared vector part of their quotient quaternion) and the squared translation
+/// distance `|(R_A - I) t_X + t_A - R_X t_B|^2`: monotone in the residuals of
+/// [`motion_residuals`], so thresholds and quantiles carry over, without the `atan2` and square
+/// root per movement.
+struct Scorer {
+    packed: Vec<Packed>,
+}
+
+/// One movement as plain numbers: `q_A`, `q_B` (w, x, y, z), `R_A - I` (row-major), `t_A`, `t_B`.
+#[derive(Clone, Copy)]
+struct Packed {
+    qa: [f64; 4],
+    qb: [f64; 4],
+    ra_minus_i: [f64; 9],
+    ta: [f64; 3],
+    tb: [f64; 3],
+}
+
+/// Squared scores of one hypothesis (see [`Scorer`]).
+#[derive(Debug, Clone, Default)]
+struct Scores {
+    rotation: Vec<f64>,
+    translation: Vec<f64>,
+}
+
+fn wxyz(q: &Quaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+impl Scorer {
+    fn new(motions: &[Motion]) -> Self {
+        let packed = motions
+            .iter()
+            .map(|m| {
+                let r = m.a.rotation.to_rotation_matrix().into_inner() - Matrix3::identity();
+                Packed {
+                    qa: wxyz(m.a.rotation.quaternion()),
+                    qb: wxyz(m.b.rotation.quaternion()),
+                    ra_minus_i: [
+                        r[(0, 0)],
+                        r[(0, 1)],
+                        r[(0, 2)],
+                        r[(1, 0)],
+                        r[(1, 1)],
+                        r[(1, 2)],
+                        r[(2, 0)],
+                        r[(2, 1)],
+                        r[(2, 2)],
+                    ],
+                    ta: m.a.translation.vector.into(),
+                    tb: m.b.translation.vector.into(),
+                }
+            })
+            .collect();
+        Self { packed }
+    }
+
+    fn score(&self, x: &Isometry3<f64>) -> Scores {
+        let qx = *x.rotation.quaternion();
+        // For unit p = q_A q_X and r = q_X q_B the quotient p^* r has scalar part c = p . r and
+        // squared vector part 1 - c^2 = sin^2(theta / 2). p is linear in q_A and r in q_B, so
+        // c = q_A^T M q_B with M_ij = (e_i q_X) . (q_X e_j), built once per hypothesis.
+        let basis = |i: usize| {
+            let mut e = [0.0; 4];
+            e[i] = 1.0;
+            Quaternion::new(e[0], e[1], e[2], e[3])
+        };
+        let mut m = [[0.0; 4]; 4];
+        for (i, row) in m.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = (basis(i) * qx).coords.dot(&(qx * basis(j)).coords);
+            }
+        }
+        let rx = x.rotation.to_rotation_matrix().into_inner();
+        let t = x.translation.vector;
+        let n = self.packed.len();
+        let mut out = Scores { rotation: Vec::with_capacity(n), translation: Vec::with_capacity(n) };
+        for p in &self.packed {
+            let mqb: [f64; 4] = std::array::from_fn(|i| (0..4).map(|j| m[i][j] * p.qb[j]).sum());
+            let c: f64 = (0..4).map(|i| p.qa[i] * mqb[i]).sum();
+            out.rotation.push((1.0 - c * c).max(0.0));
+            // t(A X) - t(X B) = (R_A - I) t_X + t_A - R_X t_B.
+            let r = &p.ra_minus_i;
+            let mut e2 = 0.0;
+            for row in 0..3 {
+                let e = r[3 * row] * t.x + r[3 * row + 1] * t.y + r[3 * row + 2] * t.z + p.ta[row]
+                    - (rx[(row, 0)] * p.tb[0] + rx[(row, 1)] * p.tb[1] + rx[(row, 2)] * p.tb[2]);
+                e2 += e * e;
+            }
+            out.translation.push(e2);
+        }
+        out
+    }
+}
+
+/// `sin^2(theta / 2)` for an angle in radians (clamped to `[0, pi]`): the rotation score of an
+/// angle.
+fn rotation_score(theta: f64) -> f64 {
+    (0.5 * theta.clamp(0.0, std::f64::consts::PI)).sin().powi(2)
+}
+
+/// The angle in radians of a rotation score.
+fn score_angle(score: f64) -> f64 {
+    2.0 * score.clamp(0.0, 1.0).sqrt().asin()
 }
 
 /// Pose mask from a movement mask: see [`RansacResult::pose_inliers`].
@@ -206,11 +327,12 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let max_draws = options.max_samples.saturating_mul(10).max(1);
     let scale_samples =
         if automatic { required_samples(options.probability, SCALE_OUTLIER_RATE, SAMPLE_SIZE) } else { 0 };
-    let mut hypotheses: Vec<(Isometry3<f64>, Residuals)> = Vec::new();
+    let scorer = Scorer::new(motions);
+    let mut hypotheses: Vec<(Isometry3<f64>, Scores)> = Vec::new();
     let mut draws = 0usize;
 
     // Draws one non-degenerate sample and solves it.
-    let draw = |rng: &mut Rng, draws: &mut usize| -> Option<(Isometry3<f64>, Residuals)> {
+    let draw = |rng: &mut Rng, draws: &mut usize| -> Option<(Isometry3<f64>, Scores)> {
         while *draws < max_draws {
             *draws += 1;
             let i = (rng.next_u64() % n as u64) as usize;
@@ -223,7 +345,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
                 continue;
             }
             if let Ok(sol) = solve(inner, &[motions[i], motions[j]], &solve_options) {
-                let r = motion_residuals(motions, &sol.x);
+                let r = scorer.score(&sol.x);
                 if r.rotation.iter().chain(&r.translation).all(|v| v.is_finite()) {
                     return Some((sol.x, r));
                 }
@@ -240,14 +362,15 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         }
     }
     let (rot_thr, trans_thr) = if automatic {
-        let best = hypotheses.iter().min_by(|x, y| {
-            let score = |r: &Residuals| {
-                quantile(&r.rotation, THRESHOLD_QUANTILE).max(ROTATION_FLOOR)
-                    * quantile(&r.translation, THRESHOLD_QUANTILE).max(TRANSLATION_FLOOR * length)
-            };
-            score(&x.1).total_cmp(&score(&y.1))
+        // Quantiles of the scores are the scores of the quantiles (both are monotone).
+        let q_rot = |r: &Scores| score_angle(quantile(&r.rotation, THRESHOLD_QUANTILE));
+        let q_trans = |r: &Scores| quantile(&r.translation, THRESHOLD_QUANTILE).sqrt();
+        // The least-quantile fit: each hypothesis' quantiles computed once.
+        let best = hypotheses.iter().map(|(_, r)| (q_rot(r), q_trans(r))).min_by(|x, y| {
+            let score = |(r, t): &(f64, f64)| r.max(ROTATION_FLOOR) * t.max(TRANSLATION_FLOOR * length);
+            score(x).total_cmp(&score(y))
         });
-        let Some((_, r)) = best else {
+        let Some((q_rot_best, q_trans_best)) = best else {
             return Err(Error::DegenerateMotion {
                 reason: format!(
                     "no pair of the {n} movements with non-parallel camera axes (|a.b| <= {DEGENERATE_AXIS_DOT}) \
@@ -255,9 +378,8 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
                 ),
             });
         };
-        let rot = (THRESHOLD_K * 1.4826 * quantile(&r.rotation, THRESHOLD_QUANTILE)).max(ROTATION_FLOOR);
-        let trans =
-            (THRESHOLD_K * 1.4826 * quantile(&r.translation, THRESHOLD_QUANTILE)).max(TRANSLATION_FLOOR * length);
+        let rot = (THRESHOLD_K * q_rot_best).max(ROTATION_FLOOR);
+        let trans = (THRESHOLD_K * q_trans_best).max(TRANSLATION_FLOOR * length);
         (
             if auto_rot { rot } else { options.rotation_threshold },
             if auto_trans { trans } else { options.translation_threshold },
@@ -283,7 +405,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         };
         let Some((_, r)) = h else { break };
         samples += 1;
-        if keep_if_larger(consensus(&r, rot_thr, trans_thr), &mut best_mask, &mut best_count) {
+        if keep_if_larger(consensus_scores(&r, rot_thr, trans_thr), &mut best_mask, &mut best_count) {
             let eps = 1.0 - best_count as f64 / n as f64;
             required = required_samples(options.probability, eps, SAMPLE_SIZE);
         }
@@ -291,7 +413,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     // Hypotheses of phase 1 beyond the adaptive count were already paid for: count them too.
     for (_, r) in pending {
         samples += 1;
-        keep_if_larger(consensus(&r, rot_thr, trans_thr), &mut best_mask, &mut best_count);
+        keep_if_larger(consensus_scores(&r, rot_thr, trans_thr), &mut best_mask, &mut best_count);
     }
     if best_count < SAMPLE_SIZE {
         return Err(Error::DegenerateMotion {
@@ -303,12 +425,24 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         });
     }
 
-    // Step 5: refit on the consensus, then re-threshold with the refit X while it changes.
+    // Step 5: refit on the consensus, then re-threshold with the refit X while it changes. The
+    // automatic thresholds came from a two-movement fit, whose own error inflates them; the refit
+    // X (from many movements) measures the noise better, so they are re-derived the same way
+    // from its residuals, and only ever tightened.
     let mut x = solve(inner, &subset(motions, &best_mask), &solve_options)?.x;
     let mut mask = best_mask;
-    let mut residuals = motion_residuals(motions, &x);
+    let mut scores = scorer.score(&x);
+    let (mut rot_thr, mut trans_thr) = (rot_thr, trans_thr);
     for _ in 0..REFINE_PASSES {
-        let next = consensus(&residuals, rot_thr, trans_thr);
+        if auto_rot {
+            let q = score_angle(quantile(&scores.rotation, THRESHOLD_QUANTILE));
+            rot_thr = rot_thr.min((THRESHOLD_K * q).max(ROTATION_FLOOR));
+        }
+        if auto_trans {
+            let q = quantile(&scores.translation, THRESHOLD_QUANTILE).sqrt();
+            trans_thr = trans_thr.min((THRESHOLD_K * q).max(TRANSLATION_FLOOR * length));
+        }
+        let next = consensus_scores(&scores, rot_thr, trans_thr);
         if next == mask || next.iter().filter(|&&b| b).count() < SAMPLE_SIZE {
             break;
         }
@@ -316,11 +450,12 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
             Ok(sol) => {
                 x = sol.x;
                 mask = next;
-                residuals = motion_residuals(motions, &x);
+                scores = scorer.score(&x);
             }
             Err(_) => break,
         }
     }
+    let residuals = motion_residuals(motions, &x);
     let mask = consensus(&residuals, rot_thr, trans_thr);
     Ok(RansacResult {
         x,

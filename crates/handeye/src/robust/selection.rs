@@ -7,16 +7,15 @@
 //! have ill-defined axes and are removed first by a pre-selection on the rotation angle.
 //!
 //! [`select_exhaustive`] rates all pairs (O(m^2) for m candidate movements; O(n^4) in frames,
-//! seed 001 sec. 4.1), [`select_scalable`] finds the same lowest-rated pairs without enumerating
-//! all of them (branch and bound over axis buckets, with a cap on the movements per bucket for
-//! very long recordings).
+//! seed 001 sec. 4.1); [`select_scalable`] first thins crowded axis directions to a bounded number
+//! of movements (stratified by direction, seeded), then searches those exactly, for recordings of
+//! thousands of frames.
 
 use crate::motion::Motion;
 use crate::sim::Rng;
-use crate::solvers::daniilidis::singular_values;
+use crate::solvers::daniilidis::singular_values_of;
 use nalgebra::Vector3;
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 /// Default lower bound of the camera rotation angle for pre-selection, radians: 10 deg, the
 /// value of seed 001 sec. 5 for sequence ALF1 (ALF2 used 15 deg).
@@ -24,11 +23,11 @@ pub const DEFAULT_MIN_ANGLE: f64 = 10.0 * std::f64::consts::PI / 180.0;
 /// Default upper bound of the camera rotation angle for pre-selection, radians: 170 deg
 /// (seed 001 sec. 5, ALF1; ALF2 used 165 deg).
 pub const DEFAULT_MAX_ANGLE: f64 = 170.0 * std::f64::consts::PI / 180.0;
-/// Number of fixed axis directions (on a hemisphere, a Fibonacci lattice) that
-/// [`select_scalable`] buckets the camera axes into.
+/// Number of equal-area cells of the hemisphere of axis directions that [`select_scalable`]
+/// stratifies the camera axes by.
 pub const SCALABLE_DIRECTIONS: usize = 128;
-/// Default cap on the movements kept per axis bucket by [`select_scalable`]; buckets with more
-/// members are subsampled (seeded). With it the pair enumeration is bounded by
+/// Default cap on the movements kept per axis cell by [`select_scalable`]; cells with more
+/// members are subsampled (seeded). With it the pairs rated are bounded by
 /// `(SCALABLE_DIRECTIONS * cap)^2 / 2` whatever the number of frames.
 pub const DEFAULT_BUCKET_CAP: usize = 64;
 
@@ -99,11 +98,10 @@ pub fn count_for_fraction(candidates: usize, fraction: f64) -> usize {
 /// `sigma_1 / sigma_6` of the Daniilidis system (seed 001 sec. 4.1) for the motions `indices`;
 /// `f64::INFINITY` when there are none or `sigma_6 <= eps * sigma_1` (numerically rank < 6).
 pub fn condition_number(motions: &[Motion], indices: &[usize]) -> f64 {
-    let chosen: Vec<Motion> = indices.iter().filter_map(|&k| motions.get(k).copied()).collect();
-    if chosen.is_empty() {
+    if !indices.iter().any(|&k| k < motions.len()) {
         return f64::INFINITY;
     }
-    let sv = singular_values(&chosen);
+    let sv = singular_values_of(indices.iter().filter_map(|&k| motions.get(k)));
     match (sv.first(), sv.get(5)) {
         (Some(&s1), Some(&s6)) if s1.is_finite() && s6 > f64::EPSILON * s1 => s1 / s6,
         _ => f64::INFINITY,
@@ -132,37 +130,6 @@ impl Ord for Rated {
     }
 }
 
-/// Keeps the `count` smallest entries seen (a max-heap of bounded size).
-struct Best {
-    count: usize,
-    heap: BinaryHeap<Rated>,
-}
-
-impl Best {
-    fn new(count: usize) -> Self {
-        Self { count, heap: BinaryHeap::with_capacity(count.min(1 << 20)) }
-    }
-    fn full(&self) -> bool {
-        self.heap.len() >= self.count
-    }
-    fn worst(&self) -> Option<f64> {
-        self.heap.peek().map(|r| r.s)
-    }
-    fn offer(&mut self, r: Rated) {
-        if self.count == 0 {
-            return;
-        }
-        if !self.full() {
-            self.heap.push(r);
-        } else if let Some(top) = self.heap.peek() {
-            if r < *top {
-                self.heap.pop();
-                self.heap.push(r);
-            }
-        }
-    }
-}
-
 /// Candidate indices that exist and have an axis, with their axes, deduplicated, in order.
 fn candidate_axes(motions: &[Motion], candidates: &[usize]) -> Vec<(usize, Vector3<f64>)> {
     let mut idx: Vec<usize> = candidates.iter().copied().filter(|&k| k < motions.len()).collect();
@@ -171,9 +138,8 @@ fn candidate_axes(motions: &[Motion], candidates: &[usize]) -> Vec<(usize, Vecto
     idx.into_iter().filter_map(|k| camera_axis(&motions[k]).map(|a| (k, a))).collect()
 }
 
-fn finish(motions: &[Motion], candidates: &[usize], best: Best) -> Selection {
-    let mut pairs: Vec<Rated> = best.heap.into_vec();
-    pairs.sort();
+/// The selection of `pairs` (sorted, lowest rating first) out of `candidates`.
+fn finish(motions: &[Motion], candidates: &[usize], pairs: Vec<Rated>) -> Selection {
     let mut used: Vec<usize> = pairs.iter().flat_map(|r| [r.i, r.j]).collect();
     used.sort_unstable();
     used.dedup();
@@ -191,18 +157,124 @@ fn finish(motions: &[Motion], candidates: &[usize], best: Best) -> Selection {
 /// Exhaustive selection (seed 001 sec. 4.1): rates every pair of `candidates` by eq. 10 and keeps
 /// the `count` with the lowest rating, which minimises eq. 11 over sets of `count` pairs.
 ///
-/// Cost O(m^2 log count) time and O(count) memory for m candidates (the pairs are rated, not
-/// stored, as the paper suggests). `count` larger than the number of pairs selects all of them;
+/// Every pair is rated (O(m^2) for m candidates), none is stored beyond those kept, as the paper
+/// suggests. To keep that fast, a threshold `tau` is first estimated from a seeded sample of
+/// pairs so that somewhat more than `count` pairs rate below it; the full pass then keeps every
+/// pair rated `<= tau` (screened in single precision, confirmed in double). If fewer than `count`
+/// were kept, `tau` grows and the pass repeats, so the result is always the exact `count` lowest
+/// (ties broken by pair index). `count` larger than the number of pairs selects all of them;
 /// no candidates, `count == 0`, or indices out of range (ignored) give an empty selection.
 pub fn select_exhaustive(motions: &[Motion], candidates: &[usize], count: usize) -> Selection {
     let axes = candidate_axes(motions, candidates);
-    let mut best = Best::new(count);
+    let m = axes.len();
+    let total = m.saturating_mul(m.saturating_sub(1)) / 2;
+    let mut tau = sampled_threshold(&axes, count, total);
+    let mut kept = loop {
+        let kept = pairs_rated_below(&axes, tau);
+        if kept.len() >= count.min(total) || tau >= 1.0 {
+            break kept;
+        }
+        tau = (tau * 4.0).clamp(1e-6, 1.0);
+    };
+    kept.sort();
+    kept.truncate(count);
+    finish(motions, candidates, kept)
+}
+
+/// A rating below which a little more than `count` of the `total` pairs are expected: a high
+/// quantile of the ratings of 65536 seeded random pairs (1.0, i.e. everything, when `count` is a
+/// large share of the pairs).
+fn sampled_threshold(axes: &[(usize, Vector3<f64>)], count: usize, total: usize) -> f64 {
+    const SAMPLES: usize = 1 << 16;
+    let m = axes.len() as u64;
+    if m < 2 || count.saturating_mul(4) >= total {
+        return 1.0;
+    }
+    let mut rng = Rng::new(0x5e1ec7);
+    let mut ratings: Vec<f64> = (0..SAMPLES)
+        .map(|_| {
+            let i = rng.next_u64() % m;
+            let j = (i + 1 + rng.next_u64() % (m - 1)) % m;
+            axes[i as usize].1.dot(&axes[j as usize].1).abs()
+        })
+        .collect();
+    // Twice the expected share plus a margin for the sampling error.
+    let share = 2.0 * count as f64 / total as f64;
+    let k = ((share * SAMPLES as f64) as usize + 64).min(SAMPLES - 1);
+    let (_, tau, _) = ratings.select_nth_unstable_by(k, f64::total_cmp);
+    (*tau).min(1.0)
+}
+
+/// Every pair `(i, j)` of `axes` with `|a_i . a_j| <= tau`.
+fn pairs_rated_below(axes: &[(usize, Vector3<f64>)], tau: f64) -> Vec<Rated> {
+    // Components in separate single-precision arrays: the inner loop over partners vectorises
+    // and only screens; the pairs it lets through are rated again exactly.
+    let xs: Vec<f32> = axes.iter().map(|(_, a)| a.x as f32).collect();
+    let ys: Vec<f32> = axes.iter().map(|(_, a)| a.y as f32).collect();
+    let zs: Vec<f32> = axes.iter().map(|(_, a)| a.z as f32).collect();
+    // Rounding of the components (3 x 2^-24) and of the sum stays under 1e-6.
+    let screen = (tau + 1e-6) as f32;
+    const CHUNK: usize = 32;
+    let mut ratings = [0.0f32; CHUNK];
+    let mut kept = Vec::new();
     for (p, (i, ai)) in axes.iter().enumerate() {
-        for (j, aj) in &axes[p + 1..] {
-            best.offer(Rated { s: ai.dot(aj).abs().min(1.0), i: *i, j: *j });
+        let (x, y, z) = (xs[p], ys[p], zs[p]);
+        let mut start = p + 1;
+        while start < axes.len() {
+            let end = (start + CHUNK).min(axes.len());
+            let len = end - start;
+            let any = match (
+                <&[f32; CHUNK]>::try_from(&xs[start..end]),
+                <&[f32; CHUNK]>::try_from(&ys[start..end]),
+                <&[f32; CHUNK]>::try_from(&zs[start..end]),
+            ) {
+                (Ok(u), Ok(v), Ok(w)) => screen_chunk((x, y, z), u, v, w, screen, &mut ratings),
+                _ => {
+                    for (k, r) in ratings[..len].iter_mut().enumerate() {
+                        let q = start + k;
+                        *r = (x * xs[q] + y * ys[q] + z * zs[q]).abs();
+                    }
+                    true
+                }
+            };
+            // Most chunks hold no pair below the threshold: one test skips them.
+            if any {
+                for (offset, &r) in ratings[..len].iter().enumerate() {
+                    if r <= screen {
+                        let (j, aj) = &axes[start + offset];
+                        let s = ai.dot(aj).abs().min(1.0);
+                        if s <= tau {
+                            kept.push(Rated { s, i: *i, j: *j });
+                        }
+                    }
+                }
+            }
+            start = end;
         }
     }
-    finish(motions, candidates, best)
+    kept
+}
+
+/// `|a . u_k|` for a chunk of partner axes (single precision) into `out`, and whether any is
+/// `<= screen`. Fixed-size arrays and an integer OR (associative, unlike a float minimum), so
+/// that the whole loop is unrolled and vectorised.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn screen_chunk<const N: usize>(
+    (x, y, z): (f32, f32, f32),
+    u: &[f32; N],
+    v: &[f32; N],
+    w: &[f32; N],
+    screen: f32,
+    out: &mut [f32; N],
+) -> bool {
+    let mut hits = 0u32;
+    for k in 0..N {
+        let r = (x * u[k] + y * v[k] + z * w[k]).abs();
+        out[k] = r;
+        hits |= (r <= screen) as u32;
+    }
+    hits != 0
 }
 
 /// [`select_scalable_with`] with the default bucket cap [`DEFAULT_BUCKET_CAP`].
@@ -211,23 +283,20 @@ pub fn select_scalable(motions: &[Motion], candidates: &[usize], count: usize, s
 }
 
 /// Pair selection for long recordings (seed 001 sec. 4.1's criterion, eqs. 10-11, without its
-/// O(n^4) enumeration).
+/// O(n^4) cost).
 ///
-/// 1. Each candidate's camera axis (as a line, sign ignored) goes to the nearest of
-///    [`SCALABLE_DIRECTIONS`] fixed directions on a hemisphere: O(m K). Each bucket records its
-///    angular radius `r` (the largest angle of a member from its direction).
-/// 2. Buckets with more than `bucket_cap` members keep `bucket_cap` of them, chosen at random
-///    with `seed` (deterministic).
-/// 3. For two buckets at line angle `t`, every pair of members has an angle of at most
-///    `t + r_p + r_q` (triangle inequality for lines), so a rating of at least
-///    `cos(min(pi/2, t + r_p + r_q))`. Bucket pairs are visited by increasing bound, their
-///    member pairs rated exactly, and the search stops once `count` pairs are held and the next
-///    bound exceeds the worst of them: O(K^2 log K) plus the pairs rated, which near-orthogonal
-///    buckets make about `count` in practice and `(K cap)^2 / 2` at worst.
+/// 1. Each candidate's camera axis (as a line: sign chosen so that z >= 0) goes to one of
+///    [`SCALABLE_DIRECTIONS`] cells of equal area on the hemisphere (8 bands of equal height in
+///    z, 16 sectors in azimuth): O(1) per movement.
+/// 2. Cells with more than `bucket_cap` members keep `bucket_cap` of them, chosen at random with
+///    `seed` (deterministic): the axis directions stay as diverse as in the whole recording,
+///    while crowded directions (a long recording revisits the same motions) are thinned.
+/// 3. The exact search of [`select_exhaustive`] runs on the kept movements: at most
+///    `SCALABLE_DIRECTIONS * bucket_cap` of them (8192 by default), whatever the frame count.
 ///
-/// Without subsampling (every bucket within the cap) this returns exactly the pairs of
-/// [`select_exhaustive`] (same tie-break); with it, the pairs that are best among the kept
-/// members. Edge cases as for [`select_exhaustive`]; `bucket_cap == 0` means no cap.
+/// Without thinning (every cell within the cap, or `bucket_cap == 0` for no cap) this returns
+/// exactly the pairs of [`select_exhaustive`]; with it, the best pairs among the kept movements.
+/// `condition_before` is always that of all candidates. Edge cases as for [`select_exhaustive`].
 pub fn select_scalable_with(
     motions: &[Motion],
     candidates: &[usize],
@@ -236,89 +305,38 @@ pub fn select_scalable_with(
     bucket_cap: usize,
 ) -> Selection {
     let axes = candidate_axes(motions, candidates);
-    let directions = hemisphere_directions(SCALABLE_DIRECTIONS);
-    let mut members: Vec<Vec<(usize, Vector3<f64>)>> = vec![Vec::new(); directions.len()];
+    let mut cells: Vec<Vec<usize>> = vec![Vec::new(); SCALABLE_DIRECTIONS];
     for (k, a) in &axes {
-        let mut best_d = 0;
-        let mut best_c = -1.0;
-        for (d, dir) in directions.iter().enumerate() {
-            let c = a.dot(dir).abs();
-            if c > best_c {
-                best_c = c;
-                best_d = d;
-            }
-        }
-        members[best_d].push((*k, *a));
+        cells[axis_cell(a)].push(*k);
     }
     let mut rng = Rng::new(seed);
-    if bucket_cap > 0 {
-        for bucket in members.iter_mut().filter(|b| b.len() > bucket_cap) {
+    let mut kept: Vec<usize> = Vec::with_capacity(axes.len().min(SCALABLE_DIRECTIONS * bucket_cap.max(1)));
+    for cell in &mut cells {
+        if bucket_cap > 0 && cell.len() > bucket_cap {
             // Partial Fisher-Yates: the first `bucket_cap` entries become a uniform sample.
             for t in 0..bucket_cap {
-                let r = t + (rng.next_u64() % (bucket.len() - t) as u64) as usize;
-                bucket.swap(t, r);
+                let r = t + (rng.next_u64() % (cell.len() - t) as u64) as usize;
+                cell.swap(t, r);
             }
-            bucket.truncate(bucket_cap);
-            bucket.sort_by_key(|m| m.0);
+            cell.truncate(bucket_cap);
         }
+        kept.extend_from_slice(cell);
     }
-    let line_angle = |u: &Vector3<f64>, v: &Vector3<f64>| u.dot(v).abs().min(1.0).acos();
-    let radius: Vec<f64> = members
-        .iter()
-        .zip(&directions)
-        .map(|(b, d)| b.iter().map(|(_, a)| line_angle(a, d)).fold(0.0, f64::max))
-        .collect();
-    let filled: Vec<usize> = (0..members.len()).filter(|&p| !members[p].is_empty()).collect();
-    let half_pi = std::f64::consts::FRAC_PI_2;
-    let mut bucket_pairs: Vec<(f64, usize, usize)> = Vec::new();
-    for (x, &p) in filled.iter().enumerate() {
-        for &q in &filled[x..] {
-            if p == q && members[p].len() < 2 {
-                continue;
-            }
-            let t = if p == q { 0.0 } else { line_angle(&directions[p], &directions[q]) };
-            let bound = (t + radius[p] + radius[q]).min(half_pi).cos().max(0.0) - 1e-12;
-            bucket_pairs.push((bound, p, q));
-        }
-    }
-    bucket_pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
-    let mut best = Best::new(count);
-    for (bound, p, q) in bucket_pairs {
-        if best.full() && best.worst().is_some_and(|w| bound > w) {
-            break;
-        }
-        let rate = |(i, ai): &(usize, Vector3<f64>), (j, aj): &(usize, Vector3<f64>)| {
-            let (i, j) = if i < j { (*i, *j) } else { (*j, *i) };
-            Rated { s: ai.dot(aj).abs().min(1.0), i, j }
-        };
-        if p == q {
-            let b = &members[p];
-            for (x, m1) in b.iter().enumerate() {
-                for m2 in &b[x + 1..] {
-                    best.offer(rate(m1, m2));
-                }
-            }
-        } else {
-            for m1 in &members[p] {
-                for m2 in &members[q] {
-                    best.offer(rate(m1, m2));
-                }
-            }
-        }
-    }
-    finish(motions, candidates, best)
+    let mut selection = select_exhaustive(motions, &kept, count);
+    selection.condition_before = condition_number(motions, &axes.iter().map(|(k, _)| *k).collect::<Vec<_>>());
+    selection
 }
 
-/// `n` nearly uniform directions on the upper hemisphere (a Fibonacci lattice); as lines they
-/// cover all axis directions.
-fn hemisphere_directions(n: usize) -> Vec<Vector3<f64>> {
-    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-    (0..n)
-        .map(|i| {
-            let z = (i as f64 + 0.5) / n as f64;
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            let phi = golden * i as f64;
-            Vector3::new(r * phi.cos(), r * phi.sin(), z)
-        })
-        .collect()
+/// Bands in z and sectors in azimuth of the hemisphere cells of [`select_scalable_with`].
+const CELL_BANDS: usize = 8;
+const CELL_SECTORS: usize = SCALABLE_DIRECTIONS / CELL_BANDS;
+
+/// The equal-area hemisphere cell of an axis taken as a line.
+fn axis_cell(a: &Vector3<f64>) -> usize {
+    let a = if a.z < 0.0 { -a } else { *a };
+    // Area on the sphere is proportional to dz, so bands of equal height have equal area.
+    let band = ((a.z.clamp(0.0, 1.0) * CELL_BANDS as f64) as usize).min(CELL_BANDS - 1);
+    let turn = (a.y.atan2(a.x) + std::f64::consts::PI) / std::f64::consts::TAU;
+    let sector = ((turn * CELL_SECTORS as f64) as usize).min(CELL_SECTORS - 1);
+    band * CELL_SECTORS + sector
 }

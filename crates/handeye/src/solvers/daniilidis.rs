@@ -6,7 +6,7 @@
 //! rotation axes differ, so its null space is two-dimensional, spanned by `v7, v8`; the unit
 //! dual-quaternion constraints `|q_r| = 1`, `q_r . q_d = 0` fix `x = l1 v7 + l2 v8` (eqs. 34-35).
 
-use super::{signed_pairs, solve_with_signs, Solution, SolveOptions, Solver};
+use super::{signed_pair, signed_pairs, solve_with_signs, Solution, SolveOptions, Solver};
 use crate::error::{Error, Result};
 use crate::geometry::quat::skew;
 use crate::geometry::DualQuat;
@@ -57,7 +57,7 @@ pub fn system_matrix(motions: &[Motion]) -> DMatrix<f64> {
 /// `P^T P = [[d.d, (d x s)^T], [d x s, |s|^2 I - s s^T]]`,
 /// `Q^T P = [[d'.d, (d' x s)^T], [d x s', (s'.s) I - s s'^T]]`,
 /// so only dot, cross and outer products of 3-vectors are summed (about 60 flops a motion).
-fn gram(pairs: &[(DualQuat, DualQuat)]) -> SMatrix<f64, 8, 8> {
+fn gram(pairs: impl IntoIterator<Item = (DualQuat, DualQuat)>) -> SMatrix<f64, 8, 8> {
     /// Sums for `P^T P` (or `Q^T Q`): `d.d`, `d x s`, `|s|^2`, and `s s^T` (upper triangle).
     #[derive(Default, Clone, Copy)]
     struct Sums {
@@ -152,12 +152,23 @@ fn gram(pairs: &[(DualQuat, DualQuat)]) -> SMatrix<f64, 8, 8> {
 
 /// The Gram matrix `T^T T` of [`system_matrix`] (for tests and diagnostics).
 pub fn system_gram(motions: &[Motion]) -> SMatrix<f64, 8, 8> {
-    gram(&signed_pairs(motions, 1.0).pairs)
+    system_gram_of(motions)
+}
+
+/// [`system_gram`] of any sequence of motions, streamed (no per-motion storage: the condition
+/// number of hundreds of thousands of candidate movements costs no memory).
+pub fn system_gram_of<'a>(motions: impl IntoIterator<Item = &'a Motion>) -> SMatrix<f64, 8, 8> {
+    gram(motions.into_iter().map(|m| signed_pair(m, 1.0).0))
 }
 
 /// Singular values of T, largest first (`sigma_1 / sigma_6` is seed 001's condition number).
 pub fn singular_values(motions: &[Motion]) -> Vec<f64> {
-    let eig = SymmetricEigen::new(system_gram(motions));
+    singular_values_of(motions)
+}
+
+/// [`singular_values`] of any sequence of motions, streamed.
+pub fn singular_values_of<'a>(motions: impl IntoIterator<Item = &'a Motion>) -> Vec<f64> {
+    let eig = SymmetricEigen::new(system_gram_of(motions));
     let mut v: Vec<f64> = eig.eigenvalues.iter().map(|l| l.max(0.0).sqrt()).collect();
     v.sort_by(|a, b| b.total_cmp(a));
     v
@@ -244,7 +255,7 @@ fn null_space_combination(v7: &SVector<f64, 8>, v8: &SVector<f64, 8>) -> Option<
 
 /// Solves one sign assignment: X's dual quaternion from the null space of T.
 fn solve_signed(pairs: &[(DualQuat, DualQuat)]) -> Result<DualQuat> {
-    let (v7, v8) = null_space(&gram(pairs));
+    let (v7, v8) = null_space(&gram(pairs.iter().copied()));
     let (l1, l2) = null_space_combination(&v7, &v8).ok_or_else(|| Error::DegenerateMotion {
         reason: "the null space of the Daniilidis system holds no unit dual quaternion; \
                  the motions are inconsistent or degenerate"

@@ -292,31 +292,38 @@ pub(crate) fn signed_pairs(motions: &[Motion], length: f64) -> SignedPairs {
     let mut pairs = Vec::with_capacity(motions.len());
     let mut ambiguous = Vec::with_capacity(motions.len());
     for m in motions {
-        let a = DualQuat::from_isometry(&m.a);
-        let mut b = DualQuat::from_isometry(&m.b);
-        let real = a.real.w * b.real.w;
-        let (flip, unsure) = if real.abs() >= AMBIGUOUS_REAL {
-            (real < 0.0, false)
-        } else {
-            let telling = |q: &DualQuat| {
-                let half_t = q.dual.norm(); // |t| / 2
-                half_t >= 0.5 * DECISIVE_TRANSLATION * length && q.dual.w.abs() >= DECISIVE_ALONG_AXIS * half_t
-            };
-            if telling(&a) && telling(&b) {
-                (a.dual.w * b.dual.w < 0.0, false)
-            } else {
-                (real < 0.0, true)
-            }
-        };
-        if flip {
-            b = b.neg();
-        }
-        // Both together to a.w >= 0, so that rotation vectors taken from the pair have angles in
-        // [0, pi] as OpenCV's Rodrigues gives them; the pair's equations are unchanged.
-        pairs.push(if a.real.w < 0.0 { (a.neg(), b.neg()) } else { (a, b) });
+        let (pair, unsure) = signed_pair(m, length);
+        pairs.push(pair);
         ambiguous.push(unsure);
     }
     SignedPairs { pairs, ambiguous }
+}
+
+/// One motion's dual quaternions under the sign rule of [`signed_pairs`], and whether the rule
+/// could not decide.
+pub(crate) fn signed_pair(m: &Motion, length: f64) -> ((DualQuat, DualQuat), bool) {
+    let a = DualQuat::from_isometry(&m.a);
+    let mut b = DualQuat::from_isometry(&m.b);
+    let real = a.real.w * b.real.w;
+    let (flip, unsure) = if real.abs() >= AMBIGUOUS_REAL {
+        (real < 0.0, false)
+    } else {
+        let telling = |q: &DualQuat| {
+            let half_t = q.dual.norm(); // |t| / 2
+            half_t >= 0.5 * DECISIVE_TRANSLATION * length && q.dual.w.abs() >= DECISIVE_ALONG_AXIS * half_t
+        };
+        if telling(&a) && telling(&b) {
+            (a.dual.w * b.dual.w < 0.0, false)
+        } else {
+            (real < 0.0, true)
+        }
+    };
+    if flip {
+        b = b.neg();
+    }
+    // Both together to a.w >= 0, so that rotation vectors taken from the pair have angles in
+    // [0, pi] as OpenCV's Rodrigues gives them; the pair's equations are unchanged.
+    (if a.real.w < 0.0 { (a.neg(), b.neg()) } else { (a, b) }, unsure)
 }
 
 /// Re-signs each ambiguous `b` to agree with `q_X* a q_X` for the rotation of the estimate `x`

@@ -1,0 +1,346 @@
+//! The robust calibration of seed 001: pre-selection of the movements by rotation angle, selection
+//! of the best-rated movement pairs (sec. 4.1), RANSAC against bad robot poses (sec. 4.2), and the
+//! final solve on what is left.
+//!
+//! RANSAC runs on the selected movements (well-conditioned samples, few movements to score); its
+//! X and thresholds are then applied to *every* movement formed: a pose is an outlier when most of
+//! its movements disagree (a bad robot pose spoils all the movements it takes part in, a good one
+//! only those with bad partners). The final solve uses every movement between good poses
+//! ([`Refit::Consensus`], the default, which on clean data is the plain solve on every movement),
+//! or only the selected ones that agree with X ([`Refit::Selected`], seed 001's step 5).
+
+use crate::error::{Error, Location, Result};
+use crate::motion::Motion;
+use crate::residuals::motion_residuals;
+use crate::robust::ransac::{self, RansacOptions, SAMPLE_SIZE};
+use crate::robust::selection::{
+    count_for_fraction, preselect, select_exhaustive, select_scalable, Selection, DEFAULT_MAX_ANGLE, DEFAULT_MIN_ANGLE,
+};
+use crate::solvers::{solve, Method, Solution, SolveOptions};
+
+/// How many movement pairs the selection keeps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PairCount {
+    /// This many pairs.
+    Count(usize),
+    /// This fraction of all pairs of candidate movements (seed 001 sec. 5 used 0.3 and 0.1).
+    Fraction(f64),
+}
+
+/// Default number of pairs kept: seed 001's 10% of the candidate pairs (its ALF2 setting) ...
+pub const DEFAULT_PAIR_FRACTION: f64 = 0.1;
+/// ... but no more than this many pairs (ALF2's 10% were 1720 pairs). Without a cap the
+/// fraction grows as the fourth power of the frames and selects nearly every movement.
+pub const DEFAULT_MAX_PAIRS: usize = 1000;
+/// Frames up to which the selection enumerates every pair, as seed 001 sec. 4.1 does (the paper
+/// reports this is feasible to about 100 frames; above, [`select_scalable`] is used). The switch
+/// is made on the candidate movements, whose pairs are what costs: exhaustive while there are at
+/// most `n (n - 1) / 2` of them for `n` = this.
+pub const DEFAULT_EXHAUSTIVE_FRAMES: usize = 150;
+/// Camera rotation below which a movement's axis is too ill-defined to rate, radians (1 deg):
+/// the relaxed pre-selection used when the default angle range leaves too few movements.
+const RELAXED_MIN_ANGLE: f64 = std::f64::consts::PI / 180.0;
+/// Passes of (final solve, re-judge the poses) after RANSAC.
+const FINAL_PASSES: usize = 3;
+
+/// Which movements the final solve uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Refit {
+    /// Every movement (of all those given) between two inlier poses: on data without outliers,
+    /// the plain solve on every movement.
+    Consensus,
+    /// Only the selected movements consistent with RANSAC's X, between inlier poses
+    /// (seed 001 sec. 4.2, step 5, on the movements of sec. 4.1).
+    Selected,
+}
+
+impl Refit {
+    /// The name used in the Python API.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Refit::Consensus => "consensus",
+            Refit::Selected => "selected",
+        }
+    }
+}
+
+impl std::str::FromStr for Refit {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "consensus" => Ok(Refit::Consensus),
+            "selected" => Ok(Refit::Selected),
+            _ => Err(Error::invalid(
+                Location::whole("refit"),
+                format!("unknown refit {s:?}"),
+                "use \"consensus\" (every consistent movement) or \"selected\" (the selected ones, as seed 001)",
+            )),
+        }
+    }
+}
+
+/// Settings of [`calibrate_robust`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobustOptions {
+    /// Pre-selection: the camera rotation angle of a movement must lie in
+    /// `[min_angle, max_angle]` radians (seed 001 sec. 5: 10-170 deg for ALF1, 15-165 deg for ALF2).
+    pub min_angle: f64,
+    /// See `min_angle`.
+    pub max_angle: f64,
+    /// How many pairs to select.
+    pub pair_count: PairCount,
+    /// Upper bound on the pairs selected whatever `pair_count` says; 0 means no bound.
+    pub max_pairs: usize,
+    /// Use the exhaustive search for up to this many frames (as candidate movements, see
+    /// [`DEFAULT_EXHAUSTIVE_FRAMES`]), the scalable one above.
+    pub exhaustive_frames: usize,
+    /// Run RANSAC (seed 001 sec. 4.2); without it the selected movements are solved directly.
+    pub ransac: bool,
+    /// RANSAC settings (its seed also seeds the scalable selection's subsampling).
+    pub ransac_options: RansacOptions,
+    /// Which movements the final solve uses (after RANSAC; without it, the selected ones).
+    pub refit: Refit,
+}
+
+impl Default for RobustOptions {
+    fn default() -> Self {
+        Self {
+            min_angle: DEFAULT_MIN_ANGLE,
+            max_angle: DEFAULT_MAX_ANGLE,
+            pair_count: PairCount::Fraction(DEFAULT_PAIR_FRACTION),
+            max_pairs: DEFAULT_MAX_PAIRS,
+            exhaustive_frames: DEFAULT_EXHAUSTIVE_FRAMES,
+            ransac: true,
+            ransac_options: RansacOptions::default(),
+            refit: Refit::Consensus,
+        }
+    }
+}
+
+impl RobustOptions {
+    /// Checks the settings, naming the one that is wrong.
+    pub fn validate(&self) -> Result<()> {
+        let angle_ok = |a: f64| a.is_finite() && (0.0..=std::f64::consts::PI).contains(&a);
+        if !angle_ok(self.min_angle) || !angle_ok(self.max_angle) || self.min_angle > self.max_angle {
+            return Err(Error::invalid(
+                Location::whole("robust[\"min_angle_deg\"], robust[\"max_angle_deg\"]"),
+                format!(
+                    "the pre-selection range [{:.3}, {:.3}] deg is not a range within [0, 180] deg",
+                    self.min_angle.to_degrees(),
+                    self.max_angle.to_degrees()
+                ),
+                "give 0 <= min_angle_deg <= max_angle_deg <= 180 (seed 001 used 10 and 170)",
+            ));
+        }
+        match self.pair_count {
+            PairCount::Count(0) => {
+                return Err(Error::invalid(
+                    Location::whole("robust[\"pairs\"]"),
+                    "selects 0 movement pairs",
+                    "give a positive number of pairs or a fraction in (0, 1]",
+                ))
+            }
+            PairCount::Fraction(f) if !(f.is_finite() && f > 0.0 && f <= 1.0) => {
+                return Err(Error::invalid(
+                    Location::whole("robust[\"pairs\"]"),
+                    format!("the fraction {f} is not in (0, 1]"),
+                    "give a fraction in (0, 1] (seed 001 used 0.3 and 0.1) or a number of pairs",
+                ))
+            }
+            _ => {}
+        }
+        let o = &self.ransac_options;
+        if !(o.probability.is_finite() && o.probability > 0.0 && o.probability < 1.0) {
+            return Err(Error::invalid(
+                Location::whole("robust[\"probability\"]"),
+                format!("{} is not in (0, 1)", o.probability),
+                "give the probability of drawing one clean sample, e.g. 0.99",
+            ));
+        }
+        if !(o.initial_outlier_rate.is_finite() && (0.0..1.0).contains(&o.initial_outlier_rate)) {
+            return Err(Error::invalid(
+                Location::whole("robust[\"outlier_rate\"]"),
+                format!("{} is not in [0, 1)", o.initial_outlier_rate),
+                "give the outlier rate assumed before a consensus is found, e.g. 0.5",
+            ));
+        }
+        if o.max_samples == 0 {
+            return Err(Error::invalid(
+                Location::whole("robust[\"max_samples\"]"),
+                "is 0",
+                "allow at least one sample (the default is 2000)",
+            ));
+        }
+        for (name, t) in [
+            ("robust[\"rotation_threshold_deg\"]", o.rotation_threshold),
+            ("robust[\"translation_threshold_mm\"]", o.translation_threshold),
+        ] {
+            if t.is_nan() || t < 0.0 || t.is_infinite() {
+                return Err(Error::invalid(
+                    Location::whole(name),
+                    format!("{t} is not a finite non-negative number"),
+                    "give a positive threshold, or 0 / None to derive it from the data",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the robust pipeline did; indices are into the movements the pipeline was given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobustReport {
+    /// Movements given (all formed from the poses).
+    pub formed: usize,
+    /// Movements left after the pre-selection.
+    pub candidates: usize,
+    /// The angle range of the pre-selection actually used, radians (relaxed to
+    /// `[1 deg, 180 deg]` when the requested one left fewer than two movements).
+    pub angle_range: (f64, f64),
+    /// Whether the exhaustive search (rather than the scalable one) selected the pairs.
+    pub exhaustive: bool,
+    /// The selection: its `motions` are the movements RANSAC and the final solve work on.
+    pub selection: Selection,
+    /// The RANSAC run on the selected movements, if RANSAC was asked for (its masks and
+    /// residuals are per selected movement, before the final solve).
+    pub ransac: Option<ransac::RansacResult>,
+    /// Which movements the final solve used.
+    pub refit: Refit,
+    /// Per movement given: consistent with the final X under the RANSAC thresholds (all true
+    /// without RANSAC).
+    pub motion_inliers: Vec<bool>,
+    /// Per pose (`0..=max pose index`): not an outlier by the majority rule of
+    /// [`ransac::pose_mask`] over every movement given, for the final X (all true without RANSAC).
+    pub pose_inliers: Vec<bool>,
+    /// Movements the final solve used.
+    pub used: usize,
+}
+
+/// The robust pipeline on the movements `motions` (typically all pairs of the poses): returns
+/// the final solution of `inner` and the report.
+pub fn calibrate_robust(
+    motions: &[Motion],
+    inner: Method,
+    solve_options: &SolveOptions,
+    options: &RobustOptions,
+) -> Result<(Solution, RobustReport)> {
+    options.validate()?;
+    if inner.is_robot_world() || inner == Method::AndreffScale {
+        return Err(Error::invalid(
+            Location::whole("inner_method"),
+            format!("{inner} cannot be the inner solver of the robust pipeline"),
+            "RANSAC compares A X with X B per movement: choose an A X = X B method with metric camera \
+             translations, e.g. daniilidis, zhang or park_martin",
+        ));
+    }
+    let mut angle_range = (options.min_angle, options.max_angle);
+    let mut candidates = preselect(motions, angle_range.0, angle_range.1);
+    if candidates.len() < SAMPLE_SIZE {
+        angle_range = (RELAXED_MIN_ANGLE, std::f64::consts::PI);
+        candidates = preselect(motions, angle_range.0, angle_range.1);
+    }
+    if candidates.len() < SAMPLE_SIZE {
+        return Err(Error::DegenerateMotion {
+            reason: format!(
+                "only {} of the {} movements rotate the camera by more than 1 deg; record poses that \
+                 rotate the camera about at least two different axes",
+                candidates.len(),
+                motions.len()
+            ),
+        });
+    }
+    let mut count = match options.pair_count {
+        PairCount::Count(c) => c,
+        PairCount::Fraction(f) => count_for_fraction(candidates.len(), f),
+    };
+    if options.max_pairs > 0 {
+        count = count.min(options.max_pairs);
+    }
+    let frames = options.exhaustive_frames;
+    let exhaustive = candidates.len() <= frames.saturating_mul(frames.saturating_sub(1)) / 2;
+    let selection = if exhaustive {
+        select_exhaustive(motions, &candidates, count)
+    } else {
+        select_scalable(motions, &candidates, count, options.ransac_options.seed)
+    };
+    let selected: Vec<Motion> = selection.motions.iter().map(|&k| motions[k]).collect();
+
+    if !options.ransac {
+        let solution = solve(inner, &selected, solve_options)?;
+        let report = RobustReport {
+            formed: motions.len(),
+            candidates: candidates.len(),
+            angle_range,
+            exhaustive,
+            refit: Refit::Selected,
+            motion_inliers: vec![true; motions.len()],
+            pose_inliers: vec![true; pose_count(motions)],
+            used: selected.len(),
+            selection,
+            ransac: None,
+        };
+        return Ok((solution, report));
+    }
+
+    let found = ransac::ransac(&selected, inner, &options.ransac_options)?;
+    let (rot, trans) = (found.rotation_threshold, found.translation_threshold);
+    // RANSAC's X judges every movement and, through them, every pose; the final solve on the
+    // movements between good poses may change that judgement, so the two alternate until the
+    // good poses stay the same (a few passes).
+    let mut solution = Solution::closed_form(found.x);
+    let mut used = found.inlier_count();
+    let mut motion_inliers = agreement(motions, &found.x, rot, trans);
+    let mut pose_inliers = ransac::pose_mask(motions, &motion_inliers);
+    for _ in 0..FINAL_PASSES {
+        let between_good = |k: usize| pose_inliers[motions[k].from] && pose_inliers[motions[k].to];
+        let chosen: Vec<Motion> = match options.refit {
+            // A pose judged good vouches for all its movements with good partners: rejecting
+            // single movements between good poses would only cut the noise's tail (and the
+            // largest, most telling motions with it). For motions given directly the pose mask
+            // is the movement mask.
+            Refit::Consensus => (0..motions.len()).filter(|&k| between_good(k)).map(|k| motions[k]).collect(),
+            Refit::Selected => selection
+                .motions
+                .iter()
+                .filter(|&&k| motion_inliers[k] && between_good(k))
+                .map(|&k| motions[k])
+                .collect(),
+        };
+        // Should the consistent set be too small or degenerate, the last good solve stands.
+        let Some(next) = (chosen.len() >= SAMPLE_SIZE).then(|| solve(inner, &chosen, solve_options).ok()).flatten()
+        else {
+            break;
+        };
+        solution = next;
+        used = chosen.len();
+        motion_inliers = agreement(motions, &solution.x, rot, trans);
+        let next_poses = ransac::pose_mask(motions, &motion_inliers);
+        if next_poses == pose_inliers {
+            break;
+        }
+        pose_inliers = next_poses;
+    }
+    let report = RobustReport {
+        formed: motions.len(),
+        candidates: candidates.len(),
+        angle_range,
+        exhaustive,
+        refit: options.refit,
+        motion_inliers,
+        pose_inliers,
+        used,
+        selection,
+        ransac: Some(found),
+    };
+    Ok((solution, report))
+}
+
+fn pose_count(motions: &[Motion]) -> usize {
+    motions.iter().map(|m| m.from.max(m.to) + 1).max().unwrap_or(0)
+}
+
+/// Per movement: whether `x` explains it within the thresholds (radians, the data's units).
+fn agreement(motions: &[Motion], x: &nalgebra::Isometry3<f64>, rot: f64, trans: f64) -> Vec<bool> {
+    let r = motion_residuals(motions, x);
+    r.rotation.iter().zip(&r.translation).map(|(&a, &t)| a <= rot && t <= trans).collect()
+}
