@@ -14,10 +14,12 @@ PAIRS = ("all", "consecutive")
 
 
 def test_constants():
-    assert handeye.METHODS == (
+    assert handeye.SOLVERS == (
         "tsai_lenz", "park_martin", "horaud_dornaika", "andreff", "andreff_scale", "chou_kamel",
         "daniilidis", "zhang", "zhang_closed_form", "shah", "li",
     )
+    assert handeye.METHODS == ("robust",) + handeye.SOLVERS
+    assert handeye.DEFAULT_METHOD == "robust"
     assert handeye.SETUPS == ("eye_in_hand", "eye_to_hand")
     assert handeye.PAIRS == ("all", "consecutive")
     descriptions = handeye.method_descriptions()

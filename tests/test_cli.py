@@ -72,7 +72,8 @@ def test_example_json(entry, moveit_reference, tmp_path):
     rot, trans = handeye.transform_difference(X, moveit_reference["X"])
     assert rot < 0.5 and trans < 2.0
     assert out["setup"] == "eye_to_hand"
-    assert out["method"] == "daniilidis"
+    assert out["method"] == "robust" and out["robust"]["inner_method"] == "daniilidis"
+    assert out["robust"]["pose_inliers"] == [True] * 50
     assert out["n_poses"] == 50 and out["n_motions"] == 1225
     assert out["reference"]["rotation_deg"] == pytest.approx(rot, abs=1e-9)
     assert out["reference"]["translation_mm"] == pytest.approx(trans, abs=1e-9)

@@ -27,8 +27,9 @@ ALL_METHODS = (
 
 
 def test_the_eleven_methods():
-    assert tuple(handeye.METHODS) == ALL_METHODS
-    assert set(handeye.method_descriptions()) == set(ALL_METHODS)
+    assert tuple(handeye.SOLVERS) == ALL_METHODS
+    assert tuple(handeye.METHODS) == ("robust",) + ALL_METHODS
+    assert set(handeye.method_descriptions()) == {"robust", *ALL_METHODS}
 
 
 # --- exact recovery ---------------------------------------------------------------------------------------
@@ -211,7 +212,7 @@ def _methods_listing() -> str:
 def test_handeye_methods_lists_every_method():
     lines = [line for line in _methods_listing().splitlines() if line.strip()]
     names = [line.split()[0] for line in lines]
-    assert sorted(names) == sorted(ALL_METHODS), names
+    assert names == ["robust", *ALL_METHODS], names
     for line in lines:
         assert len(line.split(None, 1)) == 2 and len(line.split(None, 1)[1]) > 20, line  # one line of text
 

@@ -17,11 +17,23 @@ from typing import Any, Dict, Tuple
 import numpy as np
 
 from . import _core
-from ._core import Calibration, Observability, Residuals, calibrate, solve_axxb
+from ._core import DEFAULT_METHOD, Calibration, Observability, Residuals, RobustReport, calibrate, solve_axxb
 from .errors import InvalidInputError
 
 SETUPS: Tuple[str, ...] = ("eye_in_hand", "eye_to_hand")
-METHODS: Tuple[str, ...] = tuple(name for name, _, _ in _core.methods())
+#: The solvers, each usable on its own or as the robust pipeline's inner solver.
+SOLVERS: Tuple[str, ...] = tuple(name for name, _, _ in _core.methods())
+#: Solvers the robust pipeline can use inside (it compares A X with X B per motion).
+INNER_METHODS: Tuple[str, ...] = tuple(m for m in SOLVERS if m not in ("andreff_scale", "shah", "li"))
+#: Every method name `calibrate` accepts; "robust" (the default) is seed 001's pipeline.
+METHODS: Tuple[str, ...] = ("robust",) + SOLVERS
+#: The keys of `calibrate(..., robust={...})` and what each means.
+ROBUST_KEYS: Dict[str, str] = dict(_core.ROBUST_KEYS)
+ROBUST_DESCRIPTION = (
+    "Schmidt, Vogt, Niemann 2003 (seed 001): movement pre-selection and pair selection by rotation axes, "
+    "RANSAC against bad robot poses, final solve with inner_method (default daniilidis) on the movements "
+    "between good poses"
+)
 PAIRS: Tuple[str, ...] = ("all", "consecutive")
 
 
@@ -37,12 +49,17 @@ def transform_difference(a: Any, b: Any) -> Tuple[float, float]:
 
 def method_descriptions() -> Dict[str, str]:
     """Every method's name and one line with its reference."""
-    return {name: text for name, text, _ in _core.methods()}
+    return {"robust": ROBUST_DESCRIPTION, **{name: text for name, text, _ in _core.methods()}}
 
 
 __all__ = [
     "SETUPS",
     "METHODS",
+    "SOLVERS",
+    "INNER_METHODS",
+    "DEFAULT_METHOD",
+    "ROBUST_KEYS",
+    "RobustReport",
     "PAIRS",
     "Calibration",
     "Observability",

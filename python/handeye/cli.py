@@ -13,7 +13,18 @@ from typing import List, Optional
 import numpy as np
 
 from . import __version__
-from .api import METHODS, PAIRS, SETUPS, Calibration, calibrate, method_descriptions, transform_difference
+from .api import (
+    DEFAULT_METHOD,
+    INNER_METHODS,
+    METHODS,
+    PAIRS,
+    ROBUST_KEYS,
+    SETUPS,
+    Calibration,
+    calibrate,
+    method_descriptions,
+    transform_difference,
+)
 from .errors import HandEyeError
 from .io import load_poses, read_moveit_samples
 
@@ -57,6 +68,8 @@ def _format_text(cal: Calibration, seconds: float, source: str) -> str:
     ]
     if cal.scale is not None:
         lines.append(f"camera translation scale: {cal.scale:.6f} (metric = scale x given)")
+    if cal.robust is not None:
+        lines += [""] + _robust_lines(cal)
     if cal.Y is not None:
         p = cal.pose_residuals
         lines += ["", f"Y = {Y_NAMES.get(cal.setup or '', 'Y')} (4x4, translation in metres):"]
@@ -64,6 +77,45 @@ def _format_text(cal: Calibration, seconds: float, source: str) -> str:
         lines.append(f"residuals of A_i X = Y B_i over {len(p)} poses: rotation rms {p.rotation_deg_rms:.4f} deg, "
                      f"translation rms {p.translation_mm_rms:.3f} mm")
     return "\n".join(lines)
+
+
+def _robust_lines(cal: Calibration) -> List[str]:
+    r = cal.robust
+    lines = [
+        f"robust (seed 001), inner solver {r.inner_method}: {r.candidates} of {r.formed} motions rotate the camera "
+        f"{r.angle_range_deg[0]:.0f}-{r.angle_range_deg[1]:.0f} deg; {len(r.selected_pairs)} best pairs "
+        f"({'exhaustive' if r.exhaustive else 'scalable'} search) use {len(r.selected_motions)} motions",
+        f"  condition number sigma1/sigma6: {r.condition_before:.3f} (candidates) -> {r.condition_after:.3f} "
+        "(selected)",
+    ]
+    if r.ransac:
+        bad = [int(k) for k in r.outlier_poses]
+        shown = ", ".join(str(k) for k in bad[:20]) + (" ..." if len(bad) > 20 else "")
+        lines += [
+            f"  RANSAC: {r.samples} samples, thresholds {r.rotation_threshold_deg:.3f} deg / "
+            f"{r.translation_threshold_mm:.2f} mm; {int(np.sum(r.motion_inliers))} of {r.formed} motions agree",
+            f"  outlier poses: {len(bad)} of {len(r.pose_inliers)}" + (f" (indices {shown})" if bad else ""),
+        ]
+    lines.append(f"  final solve on {r.used} motions ({r.refit})")
+    if r.note:
+        lines.append(f"  note: {r.note}")
+    return lines
+
+
+def _robust_settings(items: Optional[List[str]]) -> Optional[dict]:
+    """--robust KEY=VALUE pairs; values are JSON (numbers, true/false, null, "strings")."""
+    if not items:
+        return None
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"handeye: error: --robust takes KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
 
 
 def _calibrate(args: argparse.Namespace) -> int:
@@ -92,7 +144,8 @@ def _calibrate(args: argparse.Namespace) -> int:
         print("handeye: error: give a pose FILE or --example", file=sys.stderr)
         return 2
     start = time.perf_counter()
-    cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, method=args.method, pairs=args.pairs)
+    cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, method=args.method, pairs=args.pairs,
+                    inner_method=args.inner_method, robust=_robust_settings(args.robust))
     seconds = time.perf_counter() - start
     if args.format == "json":
         out = cal.to_dict()
@@ -128,7 +181,11 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("file", nargs="?", help="pose file: .json or .csv (docs/file_formats.md)")
     cal.add_argument("--example", action="store_true", help="run on the bundled MoveIt sample (real data)")
     cal.add_argument("--setup", choices=SETUPS, help="overrides the file's setup")
-    cal.add_argument("--method", choices=METHODS, default="daniilidis")
+    cal.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
+                     help="'robust' (default): seed 001's pair selection and RANSAC around --inner-method")
+    cal.add_argument("--inner-method", choices=INNER_METHODS, default="daniilidis", help="solver inside 'robust'")
+    cal.add_argument("--robust", action="append", metavar="KEY=VALUE",
+                     help="a setting of 'robust' (repeatable): " + ", ".join(ROBUST_KEYS))
     cal.add_argument("--pairs", choices=PAIRS, default="all", help="relative motions: every i<j, or i, i+1")
     cal.add_argument("--units", choices=("m", "mm"), help="translation units when the file does not state them")
     cal.add_argument("--format", choices=("text", "json"), default="text")

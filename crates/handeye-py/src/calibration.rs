@@ -154,7 +154,9 @@ impl PyObservability {
 ///     X: (4, 4) float64: flange_T_camera (eye-in-hand), base_T_camera (eye-to-hand), or the X of
 ///         A X = X B for `solve_axxb` (setup None). Translation in metres.
 ///     setup: "eye_in_hand", "eye_to_hand" or None.
-///     method: the solver's name.
+///     method: the method's name ("robust" or a solver's).
+///     robust: `RobustReport` of what method="robust" selected and rejected, else None;
+///         pose_inliers / motion_inliers: its per-pose and per-motion masks, else None.
 ///     iterations: iterations run (iterative methods), else None.
 ///     n_poses: absolute pose pairs given (None for `solve_axxb`).
 ///     n_motions: relative motions used.

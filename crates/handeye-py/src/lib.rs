@@ -41,7 +41,15 @@ fn options(
                 "use method=\"robust\" (inner_method chooses the solver), or drop robust=",
             ));
         }
-        (Method::from_str(method)?, None)
+        let solver = Method::from_str(method).map_err(|_| {
+            let names: Vec<&str> = Method::ALL.iter().map(|m| m.as_str()).collect();
+            Error::invalid(
+                Location::whole("method"),
+                format!("unknown method {method:?}"),
+                format!("use one of {ROBUST}, {}", names.join(", ")),
+            )
+        })?;
+        (solver, None)
     };
     let mut o =
         CalibrateOptions { method, pairs: PairSelection::from_str(pairs)?, robust, ..CalibrateOptions::default() };
@@ -67,7 +75,7 @@ fn options(
 }
 
 /// The method `calibrate` and `solve_axxb` use when none is named.
-pub const DEFAULT_METHOD: &str = "daniilidis";
+pub const DEFAULT_METHOD: &str = "robust";
 
 /// The method name of the robust pipeline (seed 001), which wraps an inner solver.
 pub const ROBUST: &str = "robust";
@@ -107,7 +115,14 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///         solvePnP: OpenCV's rvec/tvec is camera_T_target).
 ///     setup: "eye_in_hand" (camera on the flange; X = flange_T_camera) or "eye_to_hand" (camera
 ///         fixed, target on the flange; X = base_T_camera). Never invert inputs by hand.
-///     method: one of handeye.METHODS ("daniilidis", "zhang", "zhang_closed_form").
+///     method: one of handeye.METHODS. "robust" (the default) is seed 001's pipeline: movements
+///         pre-selected by camera rotation angle, the best-rated movement pairs selected by their
+///         rotation axes, RANSAC against bad robot poses, and a final solve with `inner_method` on
+///         every movement between good poses (on data without bad poses: the plain solve). Any
+///         other name runs that solver on every motion (e.g. "daniilidis", "zhang", "shah").
+///     inner_method: the solver inside "robust" (one of handeye.INNER_METHODS).
+///     robust: dict of settings of "robust" (keys and defaults in handeye.ROBUST_KEYS), e.g.
+///         {"seed": 1, "ransac": False, "min_angle_deg": 15}; unknown keys raise.
 ///     pairs: "all" (every i < j, N(N-1)/2 motions) or "consecutive" (i, i+1).
 ///     x0: (4, 4) previous X to warm-start iterative methods (re-calibration).
 ///     max_iterations, tolerance: iteration cap (default 100) and stopping rule (change of X's unit dual

@@ -132,6 +132,8 @@ pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions,
 ///     pose_inliers: (N,) bool per pose: not an outlier (most of its movements agree with X).
 ///     outlier_poses: (k,) int64, the poses judged bad.
 ///     refit: "consensus" or "selected"; used: movements in the final solve.
+///     note: what the pipeline had to do differently from its settings (e.g. RANSAC found no
+///         consensus and every movement was used), else None.
 #[pyclass(frozen, module = "handeye", name = "RobustReport")]
 #[derive(Clone)]
 pub struct PyRobustReport {
@@ -167,6 +169,8 @@ pub struct PyRobustReport {
     refit: String,
     #[pyo3(get)]
     used: usize,
+    #[pyo3(get)]
+    note: Option<String>,
 }
 
 impl PyRobustReport {
@@ -191,6 +195,7 @@ impl PyRobustReport {
             pose_inliers: r.pose_inliers.clone(),
             refit: r.refit.as_str().to_owned(),
             used: r.used,
+            note: r.note.clone(),
         }
     }
 
@@ -256,6 +261,7 @@ impl PyRobustReport {
             pose_inliers: get(d, "pose_inliers").ok_or_else(|| bad("pose_inliers"))?,
             refit: get(d, "refit").ok_or_else(|| bad("refit"))?,
             used: get(d, "used").ok_or_else(|| bad("used"))?,
+            note: get(d, "note").unwrap_or(None),
         })
     }
 }
@@ -333,6 +339,7 @@ impl PyRobustReport {
         d.set_item("pose_inliers", PyList::new(py, &self.pose_inliers)?)?;
         d.set_item("refit", &self.refit)?;
         d.set_item("used", self.used)?;
+        d.set_item("note", self.note.as_deref())?;
         Ok(d)
     }
 

@@ -40,6 +40,8 @@ pub const DEFAULT_EXHAUSTIVE_FRAMES: usize = 150;
 /// Camera rotation below which a movement's axis is too ill-defined to rate, radians (1 deg):
 /// the relaxed pre-selection used when the default angle range leaves too few movements.
 const RELAXED_MIN_ANGLE: f64 = std::f64::consts::PI / 180.0;
+/// Fewest candidate movements the requested angle range may leave before it is relaxed.
+const MIN_CANDIDATES: usize = 6;
 /// Passes of (final solve, re-judge the poses) after RANSAC.
 const FINAL_PASSES: usize = 3;
 
@@ -214,6 +216,8 @@ pub struct RobustReport {
     pub pose_inliers: Vec<bool>,
     /// Movements the final solve used.
     pub used: usize,
+    /// What the pipeline had to do differently from its settings, if anything.
+    pub note: Option<String>,
 }
 
 /// The robust pipeline on the movements `motions` (typically all pairs of the poses): returns
@@ -233,10 +237,19 @@ pub fn calibrate_robust(
              translations, e.g. daniilidis, zhang or park_martin",
         ));
     }
+    let relaxed = (RELAXED_MIN_ANGLE, std::f64::consts::PI);
     let mut angle_range = (options.min_angle, options.max_angle);
     let mut candidates = preselect(motions, angle_range.0, angle_range.1);
-    if candidates.len() < SAMPLE_SIZE {
-        angle_range = (RELAXED_MIN_ANGLE, std::f64::consts::PI);
+    let rotating = preselect(motions, relaxed.0, relaxed.1).len();
+    let mut note = None;
+    if candidates.len() < MIN_CANDIDATES.max(rotating / 4) && rotating > candidates.len() {
+        // The range suits a continuous recording; for data whose movements mostly lie outside it
+        // (e.g. half turns) it would discard what determines X.
+        note = Some(format!(
+            "the angle range kept {} of {rotating} rotating movements; widened to 1-180 deg",
+            candidates.len()
+        ));
+        angle_range = relaxed;
         candidates = preselect(motions, angle_range.0, angle_range.1);
     }
     if candidates.len() < SAMPLE_SIZE {
@@ -249,40 +262,55 @@ pub fn calibrate_robust(
             ),
         });
     }
-    let mut count = match options.pair_count {
-        PairCount::Count(c) => c,
-        PairCount::Fraction(f) => count_for_fraction(candidates.len(), f),
+    let (mut selection, mut exhaustive) = select(motions, &candidates, options);
+    let mut selected: Vec<Motion> = selection.motions.iter().map(|&k| motions[k]).collect();
+    let report = |candidates: usize, angle_range, exhaustive, selection, note: Option<String>, used| RobustReport {
+        formed: motions.len(),
+        candidates,
+        angle_range,
+        exhaustive,
+        refit: Refit::Selected,
+        motion_inliers: vec![true; motions.len()],
+        pose_inliers: vec![true; pose_count(motions)],
+        used,
+        selection,
+        ransac: None,
+        note,
     };
-    if options.max_pairs > 0 {
-        count = count.min(options.max_pairs);
-    }
-    let frames = options.exhaustive_frames;
-    let exhaustive = candidates.len() <= frames.saturating_mul(frames.saturating_sub(1)) / 2;
-    let selection = if exhaustive {
-        select_exhaustive(motions, &candidates, count)
-    } else {
-        select_scalable(motions, &candidates, count, options.ransac_options.seed)
-    };
-    let selected: Vec<Motion> = selection.motions.iter().map(|&k| motions[k]).collect();
 
     if !options.ransac {
         let solution = solve(inner, &selected, solve_options)?;
-        let report = RobustReport {
-            formed: motions.len(),
-            candidates: candidates.len(),
-            angle_range,
-            exhaustive,
-            refit: Refit::Selected,
-            motion_inliers: vec![true; motions.len()],
-            pose_inliers: vec![true; pose_count(motions)],
-            used: selected.len(),
-            selection,
-            ransac: None,
-        };
-        return Ok((solution, report));
+        let used = selected.len();
+        return Ok((solution, report(candidates.len(), angle_range, exhaustive, selection, note, used)));
     }
 
-    let found = ransac::ransac(&selected, inner, &options.ransac_options)?;
+    let mut found = ransac::ransac(&selected, inner, &options.ransac_options);
+    if found.is_err() && angle_range != relaxed {
+        // The angle range left movements too alike for RANSAC (e.g. only half turns beyond it):
+        // widen it once.
+        angle_range = relaxed;
+        candidates = preselect(motions, angle_range.0, angle_range.1);
+        (selection, exhaustive) = select(motions, &candidates, options);
+        selected = selection.motions.iter().map(|&k| motions[k]).collect();
+        found = ransac::ransac(&selected, inner, &options.ransac_options);
+    }
+    let found = match found {
+        Ok(found) => found,
+        Err(Error::DegenerateMotion { reason }) => {
+            // No consensus among the selected movements is no evidence of bad poses: solve on
+            // every movement, as the plain method would, and say so.
+            let solution = solve(inner, motions, solve_options)?;
+            let note = format!("RANSAC could not run ({reason}); solved on every movement without rejecting any");
+            let rep = report(candidates.len(), angle_range, exhaustive, selection, Some(note), motions.len());
+            return Ok((solution, rep));
+        }
+        Err(e) => return Err(e),
+    };
+    let plain_fallback = |reason: &str, selection: Selection| -> Result<(Solution, RobustReport)> {
+        let solution = solve(inner, motions, solve_options)?;
+        let note = Some(format!("{reason}; solved on every movement without rejecting any"));
+        Ok((solution, report(candidates.len(), angle_range, exhaustive, selection, note, motions.len())))
+    };
     let (rot, trans) = (found.rotation_threshold, found.translation_threshold);
     // RANSAC's X judges every movement and, through them, every pose; the final solve on the
     // movements between good poses may change that judgement, so the two alternate until the
@@ -291,6 +319,9 @@ pub fn calibrate_robust(
     let mut used = found.inlier_count();
     let mut motion_inliers = agreement(motions, &found.x, rot, trans);
     let mut pose_inliers = ransac::pose_mask(motions, &motion_inliers);
+    if !credible(&pose_inliers) {
+        return plain_fallback("RANSAC judged most poses bad, which its majority rule cannot tell", selection);
+    }
     for _ in 0..FINAL_PASSES {
         let between_good = |k: usize| pose_inliers[motions[k].from] && pose_inliers[motions[k].to];
         let chosen: Vec<Motion> = match options.refit {
@@ -320,7 +351,11 @@ pub fn calibrate_robust(
         }
         pose_inliers = next_poses;
     }
+    if !credible(&pose_inliers) {
+        return plain_fallback("the final solve judged most poses bad, which the majority rule cannot tell", selection);
+    }
     let report = RobustReport {
+        note,
         formed: motions.len(),
         candidates: candidates.len(),
         angle_range,
@@ -333,6 +368,29 @@ pub fn calibrate_robust(
         ransac: Some(found),
     };
     Ok((solution, report))
+}
+
+/// A pose verdict can be believed only while most poses are good: a bad pose is one most of whose
+/// movements disagree, which tells bad from good only while bad partners are a minority.
+fn credible(pose_inliers: &[bool]) -> bool {
+    2 * pose_inliers.iter().filter(|&&ok| ok).count() > pose_inliers.len()
+}
+
+/// The pair selection on `candidates`, and whether it was the exhaustive one.
+fn select(motions: &[Motion], candidates: &[usize], options: &RobustOptions) -> (Selection, bool) {
+    let mut count = match options.pair_count {
+        PairCount::Count(c) => c,
+        PairCount::Fraction(f) => count_for_fraction(candidates.len(), f),
+    };
+    if options.max_pairs > 0 {
+        count = count.min(options.max_pairs);
+    }
+    let frames = options.exhaustive_frames;
+    if candidates.len() <= frames.saturating_mul(frames.saturating_sub(1)) / 2 {
+        (select_exhaustive(motions, candidates, count), true)
+    } else {
+        (select_scalable(motions, candidates, count, options.ransac_options.seed), false)
+    }
 }
 
 fn pose_count(motions: &[Motion]) -> usize {
