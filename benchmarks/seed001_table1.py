@@ -167,7 +167,13 @@ def main() -> int:
     body = "\n\n".join(
         [f"Measured {info['date']} on {info['cpu']} ({info['cores']} cores), handeye {info['handeye']}; "
          f"`python benchmarks/seed001_table1.py{' --quick' if args.quick else ''}`. Mean error per frame as "
-         "in seed 001 Table 1 (Euler angles in degrees, quaternion as the norm of the difference)."]
+         "in seed 001 Table 1 (Euler angles in degrees, quaternion as the norm of the difference). Rows: "
+         "`temporal order` = daniilidis on the consecutive movements (the paper's failing case); `selected pairs` "
+         "= daniilidis on the selected movements, no RANSAC; `selected + RANSAC` = the paper's pipeline "
+         "(refit on the selected movements that agree); `all pairs, no selection` = daniilidis on every movement; "
+         "`handeye default` = method=\"robust\" with its default settings (refit on every movement between the "
+         "poses kept). The per-frame errors average over every frame, the bad ones included, as the paper's "
+         "did; on simulations the X error against the truth shows what rejecting them buys."]
         + blocks
     )
     print(body)

@@ -330,3 +330,28 @@ fn large_scalable_selection_runs() {
     assert_eq!(sc.pairs.len(), 1000);
     assert!(sc.condition_after.is_finite());
 }
+
+#[test]
+fn exhaustive_selection_is_exactly_the_lowest_rated_pairs() {
+    // The fast search (sampled threshold, single-precision screen) against a plain sort of every
+    // rated pair, for counts from one pair to all of them; and the scalable search without
+    // thinning gives the same pairs.
+    for (seed, frames) in [(91, 12), (92, 25), (93, 40)] {
+        let d = random_data(seed, frames, 0.0);
+        let all = motions(&d, PairSelection::All);
+        let cand = preselect(&all, DEFAULT_MIN_ANGLE, DEFAULT_MAX_ANGLE);
+        let mut every: Vec<(f64, usize, usize)> = Vec::new();
+        for (p, &i) in cand.iter().enumerate() {
+            for &j in &cand[p + 1..] {
+                every.push((rating(&all[i], &all[j]).unwrap(), i, j));
+            }
+        }
+        every.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        for count in [1, 7, every.len() / 50 + 1, every.len() / 3, every.len(), every.len() + 5] {
+            let ex = select_exhaustive(&all, &cand, count);
+            let want: Vec<(usize, usize, f64)> = every.iter().take(count).map(|&(s, i, j)| (i, j, s)).collect();
+            assert_eq!(ex.pairs, want, "{frames} frames, {count} pairs");
+            assert_eq!(select_scalable_with(&all, &cand, count, 5, 0).pairs, want);
+        }
+    }
+}
