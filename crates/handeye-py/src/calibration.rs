@@ -7,11 +7,26 @@ use crate::convert;
 use crate::robust::PyRobustReport;
 use handeye::residuals::Summary;
 use handeye::{Calibration, Error, Location};
-use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion};
+use nalgebra::{Matrix3, Matrix4, Matrix6, Rotation3, UnitQuaternion};
 use numpy::{PyArray1, PyArray2, PyArray3};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList};
+
+/// What the refinement reports: the 6 x 6 covariance of X (row-major) and the noise estimates.
+#[derive(Clone, Debug)]
+struct Refined {
+    covariance_x: Vec<f64>,
+    noise_rotation_deg: f64,
+    noise_translation_mm: f64,
+    iterations: usize,
+}
+
+impl Refined {
+    fn sigma(&self, k: usize) -> f64 {
+        self.covariance_x.get(7 * k).copied().unwrap_or(f64::NAN).max(0.0).sqrt()
+    }
+}
 
 /// Format tag written by `to_dict` and required by `from_dict`.
 pub const FORMAT: &str = "handeye.calibration/1";
@@ -180,6 +195,7 @@ pub struct PyCalibration {
     n_poses: Option<usize>,
     n_motions: usize,
     robust: Option<PyRobustReport>,
+    refinement: Option<Refined>,
     live: Option<Calibration>,
     motion_pairs: PyOnceLock<Vec<(usize, usize)>>,
     residuals: PyOnceLock<Py<PyResiduals>>,
@@ -202,6 +218,15 @@ impl PyCalibration {
             n_poses,
             n_motions: cal.motions.len(),
             robust: cal.robust.as_ref().map(|r| PyRobustReport::from_library(r, cal.method.as_str())),
+            refinement: cal.refinement.as_ref().map(|r| {
+                let c = r.covariance_x();
+                Refined {
+                    covariance_x: (0..36).map(|k| c[(k / 6, k % 6)]).collect(),
+                    noise_rotation_deg: r.sigma.0.to_degrees(),
+                    noise_translation_mm: r.sigma.1 * 1e3,
+                    iterations: r.iterations,
+                }
+            }),
             live: Some(cal),
             motion_pairs: PyOnceLock::new(),
             residuals: PyOnceLock::new(),
@@ -273,6 +298,32 @@ impl PyCalibration {
     #[getter]
     fn pose_inliers<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<bool>>> {
         self.robust.as_ref().map(|r| r.pose_inliers_array(py))
+    }
+    /// (6, 6) covariance of X from the refinement (`refine=True`), else None: rotation first, in
+    /// radians, as a perturbation on the right (`R_X exp([w])`, camera frame for eye-in-hand), then
+    /// translation in metres in the frame X maps to (flange or base).
+    #[getter]
+    fn covariance<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.refinement.as_ref().map(|r| {
+            let m = Matrix6::from_row_slice(&r.covariance_x);
+            PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_fn((6, 6), |(i, j)| m[(i, j)]))
+        })
+    }
+    /// (3,) one-sigma uncertainty of X's rotation about its axes, degrees (`refine=True`), else None.
+    #[getter]
+    fn sigma_rotation_deg<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.refinement.as_ref().map(|r| convert::vector_to_py(py, (0..3).map(|k| r.sigma(k).to_degrees()).collect()))
+    }
+    /// (3,) one-sigma uncertainty of X's translation, millimetres (`refine=True`), else None.
+    #[getter]
+    fn sigma_translation_mm<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.refinement.as_ref().map(|r| convert::vector_to_py(py, (3..6).map(|k| r.sigma(k) * 1e3).collect()))
+    }
+    /// The camera pose noise the refinement estimated from its residuals: (rotation deg,
+    /// translation mm) per axis, else None.
+    #[getter]
+    fn noise_estimate(&self) -> Option<(f64, f64)> {
+        self.refinement.as_ref().map(|r| (r.noise_rotation_deg, r.noise_translation_mm))
     }
     /// (M,) bool: motion k agrees with X (`method="robust"`), else None.
     #[getter]
@@ -427,6 +478,17 @@ impl PyCalibration {
             Some(r) => d.set_item("robust", r.to_dict(py)?)?,
             None => d.set_item("robust", py.None())?,
         }
+        match &self.refinement {
+            Some(r) => {
+                let rd = PyDict::new(py);
+                rd.set_item("covariance_x", PyList::new(py, &r.covariance_x)?)?;
+                rd.set_item("noise_rotation_deg", r.noise_rotation_deg)?;
+                rd.set_item("noise_translation_mm", r.noise_translation_mm)?;
+                rd.set_item("iterations", r.iterations)?;
+                d.set_item("refinement", rd)?;
+            }
+            None => d.set_item("refinement", py.None())?,
+        }
         Ok(d)
     }
 
@@ -536,6 +598,26 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
             Some(PyRobustReport::from_dict(r)?)
         }
     };
+    // Older dicts have no "refinement" key: they predate it.
+    let refinement = match d.get_item("refinement").ok().flatten().and_then(optional) {
+        None => None,
+        Some(r) => {
+            let r = r.cast::<PyDict>().map_err(|_| bad("refinement", "is not a dict or null"))?;
+            let (cov, _) = floats(py, &item(r, "covariance_x")?, "refinement.covariance_x")?;
+            if cov.len() != 36 {
+                return Err(bad("refinement", "covariance_x is not 36 numbers"));
+            }
+            let number = |key: &str| -> Result<f64, Error> {
+                item(r, key)?.extract().map_err(|_| bad("refinement", &format!("{key} is not a number")))
+            };
+            Some(Refined {
+                covariance_x: cov,
+                noise_rotation_deg: number("noise_rotation_deg")?,
+                noise_translation_mm: number("noise_translation_mm")?,
+                iterations: item(r, "iterations")?.extract().map_err(|_| bad("refinement", "bad iterations"))?,
+            })
+        }
+    };
     let iterations: Option<usize> =
         item(d, "iterations")?.extract().map_err(|_| bad("iterations", "is not an integer or null"))?;
     let n_poses: Option<usize> =
@@ -604,6 +686,7 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         n_poses,
         n_motions: pairs.len(),
         robust,
+        refinement,
         live: None,
         motion_pairs: PyOnceLock::new(),
         residuals: PyOnceLock::new(),

@@ -29,6 +29,7 @@ fn options(
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
+    refine: bool,
 ) -> Result<CalibrateOptions, Error> {
     let robust_given = robust.is_some_and(|r| !r.is_none());
     let (method, robust) = if method == ROBUST {
@@ -67,6 +68,7 @@ fn options(
     o.solve.max_iterations = check_iterations(max_iterations)?;
     o.solve.tolerance = tolerance;
     o.solve.keep_trace = keep_trace;
+    o.refine = refine.then(handeye::refine::RefineOptions::default);
     if let Some(x0) = x0 {
         let m = convert::matrix(&convert::float_array(py, x0, "x0")?, "x0")?;
         o.solve.initial_rotation = Some(pose_from_matrix(&m, Location::whole("x0"), rotation_tolerance)?.rotation);
@@ -130,6 +132,9 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///     rotation_tolerance: rotation blocks with |R^T R - I|_F up to this are projected onto SO(3);
 ///         larger deviations raise InvalidInputError.
 ///     keep_trace: keep X after every iteration in Calibration.trace.
+///     refine: refine X by maximum likelihood over the absolute poses (those the robust pipeline
+///         kept), jointly with the target's pose, from the closed-form answer; gives
+///         Calibration.covariance and the sigma_* attributes.
 ///
 /// Returns:
 ///     Calibration.
@@ -139,7 +144,7 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///     DegenerateMotionError: the motions cannot determine X (says which part, and what to record).
 ///     ConvergenceError: an iterative method hit max_iterations.
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
+#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=false))]
 #[allow(clippy::too_many_arguments)]
 fn calibrate(
     py: Python<'_>,
@@ -155,6 +160,7 @@ fn calibrate(
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
+    refine: bool,
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
@@ -169,6 +175,7 @@ fn calibrate(
             tolerance,
             rotation_tolerance,
             keep_trace,
+            refine,
         )?;
         Ok((
             setup,
@@ -215,6 +222,7 @@ fn solve_axxb(
             tolerance,
             rotation_tolerance,
             keep_trace,
+            false,
         )?;
         Ok((opts, convert::batch(py, A, "A")?, convert::batch(py, B, "B")?))
     })();

@@ -7,6 +7,7 @@ use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
     motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion, PairSelection, Setup,
 };
+use crate::refine::{mean_y, refine, RefineOptions, Refinement};
 use crate::residuals::{pose_residuals, scaled_motion_residuals, Residuals};
 use crate::robust::{calibrate_robust, RobustOptions, RobustReport};
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
@@ -28,6 +29,9 @@ pub struct CalibrateOptions {
     /// Run the robust pipeline of seed 001 (pre-selection, pair selection, RANSAC) with
     /// `method` as its inner solver; `None` solves on every motion.
     pub robust: Option<RobustOptions>,
+    /// Refine X (and Y) over the absolute poses by maximum likelihood, with covariance
+    /// ([`crate::refine`]); only for [`calibrate`] (absolute poses). `None`: no refinement.
+    pub refine: Option<RefineOptions>,
 }
 
 impl Default for CalibrateOptions {
@@ -39,6 +43,7 @@ impl Default for CalibrateOptions {
             observability: ObservabilityOptions::default(),
             solve: SolveOptions::default(),
             robust: None,
+            refine: None,
         }
     }
 }
@@ -64,6 +69,8 @@ pub struct Calibration {
     pub observability: Observability,
     /// What the robust pipeline selected and rejected, when it ran.
     pub robust: Option<RobustReport>,
+    /// The maximum-likelihood refinement and its covariance, when asked for; `x` is then its X.
+    pub refinement: Option<Refinement>,
 }
 
 impl Calibration {
@@ -111,6 +118,7 @@ fn run(
             poses: Vec::new(),
             observability,
             robust: Some(report),
+            refinement: None,
         });
     }
     let solution = if options.method.is_robot_world() {
@@ -138,6 +146,7 @@ fn run(
         poses,
         observability,
         robust: None,
+        refinement: None,
     })
 }
 
@@ -187,7 +196,25 @@ pub fn calibrate(
     } else {
         Vec::new()
     };
-    run(motions, poses, Some(setup), options)
+    let mut cal = run(motions, poses, Some(setup), options)?;
+    if let Some(refine_options) = &options.refine {
+        // From the closed-form start, over the poses the robust pipeline kept (all otherwise).
+        let keep = |i: usize| cal.robust.as_ref().is_none_or(|r| r.pose_inliers.get(i).copied().unwrap_or(true));
+        let pairs: Vec<_> = robot_world_pairs(&robot, &camera, setup)
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| keep(*i))
+            .map(|(_, p)| p)
+            .collect();
+        let y0 = cal.solution.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
+        let refined = refine(&pairs, &cal.x, &y0, refine_options)?;
+        cal.x = refined.x;
+        if cal.solution.y.is_some() {
+            cal.solution.y = Some(refined.y);
+        }
+        cal.refinement = Some(refined);
+    }
+    Ok(cal)
 }
 
 /// Solves `A X = X B` from relative motions given directly (4x4 row-major, metres).
@@ -200,6 +227,13 @@ pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOpt
             got: format!("{} motions", b.len()),
             remedy: "give one camera motion B[k] per robot motion A[k]".into(),
         });
+    }
+    if options.refine.is_some() {
+        return Err(Error::invalid(
+            Location::whole("refine"),
+            "the refinement works on absolute poses, not on relative motions",
+            "call calibrate with robot and camera poses, or drop refine",
+        ));
     }
     let a = poses_from_matrices(a, "A", options.rotation_tolerance)?;
     let b = poses_from_matrices(b, "B", options.rotation_tolerance)?;

@@ -27,6 +27,7 @@ pub mod diagnostics;
 pub mod error;
 pub mod geometry;
 pub mod motion;
+pub mod refine;
 pub mod residuals;
 pub mod robust;
 pub mod sim;
