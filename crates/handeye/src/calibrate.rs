@@ -190,6 +190,10 @@ pub fn calibrate(
             remedy: "record at least three robot/camera pose pairs (two relative motions)".into(),
         });
     }
+    if options.robust.is_some() {
+        // The default path checks conventions and units first; the plain solvers stay raw.
+        crate::doctor::check_conventions(&robot, &camera, setup)?;
+    }
     let motions = motions_from_poses(&robot, &camera, setup, options.pairs)?;
     let poses = if options.method.is_robot_world() && options.robust.is_none() {
         robot_world_pairs(&robot, &camera, setup)

@@ -24,6 +24,7 @@
 
 pub mod calibrate;
 pub mod diagnostics;
+pub mod doctor;
 pub mod error;
 pub mod geometry;
 pub mod motion;

@@ -1,0 +1,220 @@
+//! Checks that catch wrong conventions and wrong units before any solver runs.
+//!
+//! Screw congruence (Chen 1991; Daniilidis 1999 sec. 3): `A = X B X^-1` makes A and B the same
+//! screw seen from two frames, so their rotation angles and their pitches (the translation along
+//! the rotation axis, `d = t . n`) are equal whatever X is. Rotation angles do not change when the
+//! poses are inverted, but pitches do; so the pitches tell whether robot or camera poses were
+//! given inverted (or the setup swapped, which inverts the robot poses), and their ratio tells
+//! whether one side is in millimetres and the other in metres.
+
+use crate::error::{Error, Location, Result};
+use crate::motion::{motions_from_poses, Motion, PairSelection, Setup};
+use crate::residuals::motion_residuals;
+use crate::solvers::{solve, Method, SolveOptions};
+use nalgebra::Isometry3;
+
+/// Rotation angle and pitch of a rigid motion: `(theta, t . n)`; pitch 0 without an axis.
+pub fn screw(t: &Isometry3<f64>) -> (f64, f64) {
+    let theta = t.rotation.angle();
+    let pitch = t.rotation.axis().map_or(0.0, |n| t.translation.vector.dot(&n.into_inner()));
+    (theta, pitch)
+}
+
+/// Per motion: `|theta_A - theta_B|` (radians) and `|d_A - d_B|` (the data's units), the screw
+/// congruence defects; both are zero for exact data whatever X is. The pitch compares only
+/// rotations between 10 and 170 degrees; for others it is NaN.
+pub fn screw_congruence(motions: &[Motion]) -> Vec<(f64, f64)> {
+    motions
+        .iter()
+        .map(|m| {
+            let (ta, da) = screw(&m.a);
+            let (tb, db) = screw(&m.b);
+            let pitch = if pitch_comparable(ta) && pitch_comparable(tb) { (da - db).abs() } else { f64::NAN };
+            ((ta - tb).abs(), pitch)
+        })
+        .collect()
+}
+
+/// Whether a rotation angle gives a usable axis and pitch sign: between 10 and 170 deg (below,
+/// the axis is ill-defined; near 180 deg its sign, and so the pitch's, is left to noise).
+fn pitch_comparable(theta: f64) -> bool {
+    (MIN_PITCH_ANGLE..=std::f64::consts::PI - MIN_PITCH_ANGLE).contains(&theta)
+}
+
+/// Smallest rotation whose pitch is compared, radians (10 deg).
+const MIN_PITCH_ANGLE: f64 = 10.0 * std::f64::consts::PI / 180.0;
+/// How much better (in rotation misfit) another reading must fit before the stated one is called
+/// wrong.
+const CONVENTION_MARGIN: f64 = 5.0;
+/// A length ratio between the two sides beyond which they are taken to use different units.
+const UNIT_FACTOR: f64 = 30.0;
+/// Fewest motions with comparable pitches that the convention and unit checks need.
+const MIN_PITCH_MOTIONS: usize = 4;
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(v[v.len() / 2])
+}
+
+/// Median of `d_B / d_A` over motions whose robot pitch is a sizeable share of their translation:
+/// near 1 when both sides use the same length unit.
+fn pitch_ratio(motions: &[Motion]) -> Option<(f64, usize)> {
+    let ratios: Vec<f64> = motions
+        .iter()
+        .filter_map(|m| {
+            let (ta, da) = screw(&m.a);
+            let (tb, db) = screw(&m.b);
+            let big = pitch_comparable(ta) && pitch_comparable(tb) && da.abs() > 0.2 * m.a.translation.vector.norm();
+            big.then(|| (db / da).abs())
+        })
+        .collect();
+    let n = ratios.len();
+    median(ratios).map(|m| (m, n))
+}
+
+/// Pose index pairs for the convention check: for each pose, partners a quarter and half of the
+/// recording away (about 1.5 N motions, large ones on a continuous recording, not N^2).
+fn sparse_pairs(n: usize) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    for k in [n / 4, n / 2] {
+        if k == 0 {
+            continue;
+        }
+        for i in 0..n {
+            let j = (i + k) % n;
+            if i != j {
+                out.push((i.min(j), i.max(j)));
+            }
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+/// Median rotation residual (radians) of the Daniilidis fit for one reading of the poses (a
+/// median, so that bad poses do not decide it).
+fn rotation_misfit(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Option<f64> {
+    let flange: Vec<Isometry3<f64>> = match setup {
+        Setup::EyeInHand => robot.to_vec(),
+        Setup::EyeToHand => robot.iter().map(|t| t.inverse()).collect(),
+    };
+    let motions: Vec<Motion> = sparse_pairs(robot.len())
+        .into_iter()
+        .map(|(i, j)| Motion { a: flange[i].inverse() * flange[j], b: camera[i] * camera[j].inverse(), from: i, to: j })
+        .collect();
+    let x = solve(Method::Daniilidis, &motions, &SolveOptions { keep_trace: false, ..SolveOptions::default() }).ok()?.x;
+    let mut r = motion_residuals(&motions, &x).rotation;
+    r.sort_by(f64::total_cmp);
+    r.get(r.len() / 2).copied().filter(|v| v.is_finite())
+}
+
+/// Checks the stated convention and units of absolute poses against the alternatives, and fails
+/// with an error that names the fix when the data clearly fit another reading:
+/// - robot and camera translations in different units (millimetres against metres), from the
+///   ratio of the screw pitches;
+/// - camera poses inverted (target_T_camera given for camera_T_target), robot poses inverted
+///   (flange_T_base) or the setup swapped: inverting every pose of one side keeps each motion's
+///   screw invariants (its motions become conjugate to the inverse motions), so these are told
+///   apart by the rotation misfit of the best fit under each reading, which is at noise level for
+///   the right one only.
+///
+/// Silent when the data cannot tell (too few poses or measurable pitches, every reading fitting
+/// equally, or the stated one fitting at noise level).
+pub fn check_conventions(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<()> {
+    if robot.len() < 4 || robot.len() != camera.len() {
+        return Ok(());
+    }
+    let motions: Vec<Motion> = sparse_pairs(robot.len())
+        .into_iter()
+        .filter_map(|(i, j)| {
+            motions_from_poses(&[robot[i], robot[j]], &[camera[i], camera[j]], setup, PairSelection::All).ok()
+        })
+        .flatten()
+        .collect();
+    // The pitch ratio where enough motions have a clear pitch; else the camera scale that the
+    // linear method with an unknown scale finds (Andreff et al. 2001).
+    let ratio = match pitch_ratio(&motions) {
+        Some((ratio, m)) if m >= MIN_PITCH_MOTIONS => Some(ratio),
+        _ => solve(Method::AndreffScale, &motions, &SolveOptions { keep_trace: false, ..SolveOptions::default() })
+            .ok()
+            .and_then(|s| s.scale)
+            .filter(|s| s.is_finite() && *s > 0.0)
+            .map(|s| 1.0 / s),
+    };
+    if let Some(ratio) = ratio {
+        // Unit mix-ups are factors of 100 (cm) or 1000 (mm); noise and outliers move the
+        // estimates by far less than 30.
+        if !(1.0 / UNIT_FACTOR..=UNIT_FACTOR).contains(&ratio) {
+            let (bigger, factor) = if ratio > 1.0 { ("camera", ratio) } else { ("robot", 1.0 / ratio) };
+            let hint =
+                if (300.0..3000.0).contains(&factor) { " (about 1000: millimetres against metres?)" } else { "" };
+            return Err(Error::invalid(
+                Location::whole("camera_poses"),
+                format!(
+                    "the {bigger} translations are {factor:.1} times the other side's along the same screw \
+                     axes{hint}; robot and camera poses must use one length unit"
+                ),
+                "convert both to metres (e.g. pass units=\"mm\" when reading a file in millimetres, or divide \
+                 the translations by 1000)",
+            ));
+        }
+    }
+    let Some(stated) = rotation_misfit(robot, camera, setup) else { return Ok(()) };
+    if stated < MISFIT_FLOOR {
+        return Ok(());
+    }
+    let inverted = |v: &[Isometry3<f64>]| v.iter().map(|t| t.inverse()).collect::<Vec<_>>();
+    // Inverting one side fits exactly when inverting the other does (the second reading then
+    // finds the target's pose instead of X), so the two are one finding; inverting both sides
+    // cannot be detected at all (it is again consistent, with X and the target's pose swapped).
+    let camera_inverted = rotation_misfit(robot, &inverted(camera), setup);
+    let robot_inverted = rotation_misfit(&inverted(robot), camera, setup);
+    let Some(best) = camera_inverted.into_iter().chain(robot_inverted).reduce(f64::min) else { return Ok(()) };
+    if best * CONVENTION_MARGIN < stated {
+        let other_setup = match setup {
+            Setup::EyeInHand => Setup::EyeToHand,
+            Setup::EyeToHand => Setup::EyeInHand,
+        };
+        return Err(Error::invalid(
+            Location::whole("camera_poses"),
+            format!(
+                "the poses do not fit the stated convention ({}: base_T_flange and camera_T_target): the best X \
+                 leaves {:.3} deg of rotation misfit (median), but with the camera poses or the robot poses \
+                 inverted it is {:.4} deg",
+                setup.as_str(),
+                stated.to_degrees(),
+                best.to_degrees()
+            ),
+            format!(
+                "invert the camera poses if they are target_T_camera (OpenCV's solvePnP rvec/tvec is already \
+                 camera_T_target), or the robot poses if they are flange_T_base, or pass setup=\"{}\" if the camera \
+                 is {}",
+                other_setup.as_str(),
+                if other_setup == Setup::EyeInHand { "on the flange" } else { "fixed in the world" }
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Rotation misfit (median, radians) below which the stated reading is accepted without looking
+/// at others: 0.5 deg, well above the noise of usable calibration data.
+const MISFIT_FLOOR: f64 = 0.5 * std::f64::consts::PI / 180.0;
+
+/// The rotation misfit (median, radians) of the fit under each reading: as given, camera poses
+/// inverted, robot poses inverted, both (for reports and tests).
+pub fn misfits(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> [Option<f64>; 4] {
+    let inverted = |v: &[Isometry3<f64>]| v.iter().map(|t| t.inverse()).collect::<Vec<_>>();
+    let (robot_inv, camera_inv) = (inverted(robot), inverted(camera));
+    [
+        rotation_misfit(robot, camera, setup),
+        rotation_misfit(robot, &camera_inv, setup),
+        rotation_misfit(&robot_inv, camera, setup),
+        rotation_misfit(&robot_inv, &camera_inv, setup),
+    ]
+}

@@ -1,0 +1,55 @@
+//! Screw congruence and the convention / unit checks (crates/handeye/src/doctor.rs).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use handeye::doctor::{check_conventions, screw, screw_congruence};
+use handeye::motion::motions_from_poses;
+use handeye::sim::{continuous_sequence, exact_rig, SequenceOptions};
+use handeye::{Error, PairSelection, Setup};
+use nalgebra::Isometry3;
+
+fn inverted(v: &[Isometry3<f64>]) -> Vec<Isometry3<f64>> {
+    v.iter().map(|t| t.inverse()).collect()
+}
+
+#[test]
+fn exact_motions_are_congruent_screws_and_inverses_keep_the_invariants() {
+    let rig = exact_rig(4, 10, Setup::EyeInHand);
+    let m = motions_from_poses(&rig.base_t_flange, &rig.camera_t_target, Setup::EyeInHand, PairSelection::All).unwrap();
+    for (angle, pitch) in screw_congruence(&m) {
+        assert!(angle < 1e-9);
+        assert!(pitch.is_nan() || pitch < 1e-9);
+    }
+    let t = rig.base_t_flange[1];
+    let (a, d) = screw(&t);
+    let (ai, di) = screw(&t.inverse());
+    assert!((a - ai).abs() < 1e-12 && (d - di).abs() < 1e-12, "an inverse is the same screw run backwards");
+}
+
+#[test]
+fn conventions_pass_on_correct_data_and_fail_on_inverted_or_mixed_units() {
+    for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+        let s =
+            continuous_sequence(6, setup, &SequenceOptions { frames: 50, outlier_fraction: 0.1, ..Default::default() });
+        let (r, c) = (&s.rig.base_t_flange, &s.rig.camera_t_target);
+        check_conventions(r, c, setup).unwrap();
+        for (robot, camera) in [(r.clone(), inverted(c)), (inverted(r), c.clone())] {
+            let err = check_conventions(&robot, &camera, setup).unwrap_err();
+            assert!(
+                matches!(err, Error::InvalidInput { .. }) && err.to_string().contains("stated convention"),
+                "{err}"
+            );
+        }
+        let mut mm = c.clone();
+        for t in &mut mm {
+            t.translation.vector *= 1000.0;
+        }
+        let err = check_conventions(r, &mm, setup).expect_err(&format!("{setup:?}"));
+        assert!(err.to_string().contains("millimetres"), "{err}");
+    }
+}
+
+#[test]
+fn too_little_data_is_not_judged() {
+    let rig = exact_rig(1, 3, Setup::EyeInHand);
+    check_conventions(&rig.base_t_flange, &inverted(&rig.camera_t_target), Setup::EyeInHand).unwrap();
+}

@@ -1,0 +1,70 @@
+"""The convention and unit checks of the default (robust) path (crates/handeye/src/doctor.rs)."""
+
+from __future__ import annotations
+
+import handeye
+import numpy as np
+import pytest
+from rigs import make_rig
+
+inv = np.linalg.inv
+
+
+@pytest.fixture(params=["continuous", "random"])
+def data(request):
+    if request.param == "continuous":
+        s = handeye.sim.continuous_sequence(3, frames=60, outlier_fraction=0.2)
+        return s.robot_poses, s.camera_poses, s.setup
+    rig = make_rig(5, 15, "eye_to_hand", noisy=True)
+    return rig.robot_poses, rig.camera_poses, "eye_to_hand"
+
+
+def test_correct_data_passes(data):
+    robot, camera, setup = data
+    handeye.calibrate(robot, camera, setup=setup)
+
+
+@pytest.mark.parametrize("which", ["camera", "robot", "setup"])
+def test_inverted_poses_or_swapped_setup_name_the_fix(data, which):
+    robot, camera, setup = data
+    other = "eye_to_hand" if setup == "eye_in_hand" else "eye_in_hand"
+    args = {
+        "camera": (robot, inv(camera), setup),
+        "robot": (inv(robot), camera, setup),
+        "setup": (robot, camera, other),
+    }[which]
+    with pytest.raises(handeye.InvalidInputError, match="do not fit the stated convention") as info:
+        handeye.calibrate(args[0], args[1], setup=args[2])
+    msg = str(info.value)
+    assert "target_T_camera" in msg and "flange_T_base" in msg and "setup=" in msg
+
+
+@pytest.mark.parametrize("side", ["camera", "robot"])
+def test_millimetres_against_metres(data, side):
+    robot, camera, setup = data
+    robot, camera = robot.copy(), camera.copy()
+    (camera if side == "camera" else robot)[:, :3, 3] *= 1000.0
+    with pytest.raises(handeye.InvalidInputError, match=f"the {side} translations are .* times.*millimetres"):
+        handeye.calibrate(robot, camera, setup=setup)
+
+
+def test_plain_solvers_do_not_run_the_checks(data):
+    # The checks belong to the default path; a named solver answers as asked (and its residuals
+    # show the misfit).
+    robot, camera, setup = data
+    cal = handeye.calibrate(robot, inv(camera), setup=setup, method="daniilidis")
+    assert cal.residuals.rotation_deg_median > 1.0
+
+
+def test_inverting_both_sides_cannot_be_told_and_gives_the_target_pose():
+    # inv(C_i) inv(X) inv(M_i) = inv(Y): with both sides inverted the data are again consistent,
+    # with Y (base_T_target) in the place of X. No check can see it; the docs say so.
+    rig = make_rig(2, 12, "eye_in_hand", noisy=False)
+    cal = handeye.calibrate(inv(rig.robot_poses), inv(rig.camera_poses))
+    y = rig.robot_poses[0] @ rig.X @ rig.camera_poses[0]
+    assert np.allclose(cal.X, y, atol=1e-8)
+
+
+def test_real_data_with_the_wrong_setup_is_caught(moveit_samples):
+    with pytest.raises(handeye.InvalidInputError, match="setup=\"eye_to_hand\""):
+        handeye.calibrate(moveit_samples.robot_poses, moveit_samples.camera_poses, setup="eye_in_hand")
