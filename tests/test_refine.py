@@ -62,3 +62,9 @@ def test_refine_needs_absolute_poses():
     a = np.tile(np.eye(4), (3, 1, 1))
     with pytest.raises(TypeError):
         handeye.solve_axxb(a, a, refine=True)
+
+
+def test_refine_refuses_an_unknown_camera_scale():
+    rig = make_rig(4, 10, "eye_in_hand", noisy=True)
+    with pytest.raises(handeye.InvalidInputError, match="andreff_scale"):
+        handeye.calibrate(rig.robot_poses, rig.camera_poses, method="andreff_scale", refine=True)

@@ -109,6 +109,8 @@ def test_settings_are_used(bad_sequence):
     assert no_ransac.pose_inliers.all() and no_ransac.robust.refit == "selected"
     counted = handeye.calibrate(*args, robust={"pairs": 25, "max_pairs": 0})
     assert len(counted.robust.selected_pairs) == 25
+    numpy_count = handeye.calibrate(*args, robust={"pairs": np.int64(25), "max_pairs": 0})
+    assert len(numpy_count.robust.selected_pairs) == 25
     narrow = handeye.calibrate(*args, robust={"min_angle_deg": 20, "max_angle_deg": 40})
     assert narrow.robust.angle_range_deg == pytest.approx((20, 40))
     assert narrow.robust.candidates < counted.robust.candidates
@@ -139,6 +141,8 @@ def test_settings_are_used(bad_sequence):
         ({"probability": 1.0}, "probability"),
         ({"outlier_rate": 1.0}, "outlier_rate"),
         ({"max_samples": 0}, "max_samples"),
+        ({"max_samples": 10**7}, "max_samples"),
+        ({"exhaustive_frames": 1000}, "exhaustive_frames"),
         ({"rotation_threshold_deg": -1}, "rotation_threshold_deg"),
         ({"translation_threshold_mm": float("nan")}, "translation_threshold_mm"),
         ({"seed": -3}, "seed"),
@@ -209,6 +213,22 @@ def test_cli_robust_text_and_json(tmp_path, capsys, bad_sequence):
         main(["calibrate", str(path), "--robust", "nonsense"])
     assert main(["calibrate", str(path), "--robust", "bogus=1"]) == 1
     assert "unknown key" in capsys.readouterr().err
+
+
+def test_fallback_reports_what_was_done():
+    # Mostly half turns, beyond the default angle range: RANSAC on the few movements left cannot
+    # judge the poses, so the plain solve on every movement is returned, and the report says so
+    # and agrees with it.
+    import rigs
+
+    rig = rigs.two_cluster_rig(5, 10, "eye_to_hand", lo_deg=179.8, hi_deg=180.0, jitter_rad=0.001)
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_to_hand")
+    r = cal.robust
+    assert r.note and "solved on every movement" in r.note
+    assert r.used == r.formed and r.refit == "consensus"
+    assert r.pose_inliers.all() and r.motion_inliers.all()
+    plain = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_to_hand", method="daniilidis")
+    assert np.allclose(cal.X, plain.X, atol=1e-12)
 
 
 def test_methods_lists_robust_first():

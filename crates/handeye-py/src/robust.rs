@@ -69,8 +69,14 @@ pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions,
             "min_angle_deg" => o.min_angle = number(&key, &value)?.to_radians(),
             "max_angle_deg" => o.max_angle = number(&key, &value)?.to_radians(),
             "pairs" => {
-                o.pair_count = if value.is_instance_of::<pyo3::types::PyInt>() {
-                    PairCount::Count(count(&key, &value)?)
+                // Python and numpy integers (anything with __index__ but not a bool) are counts.
+                let integral =
+                    !value.is_instance_of::<pyo3::types::PyBool>() && value.hasattr("__index__").unwrap_or(false);
+                o.pair_count = if integral {
+                    PairCount::Count(count(
+                        &key,
+                        &value.call_method0("__index__").map_err(|_| bad(&key, "is not an integer", "give one"))?,
+                    )?)
                 } else {
                     PairCount::Fraction(number(&key, &value)?)
                 }
@@ -117,8 +123,8 @@ pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions,
 /// Attributes:
 ///     inner_method: the solver used for the samples and the final solve.
 ///     formed, candidates: movements formed; movements left by the angle pre-selection.
-///     angle_range_deg: the pre-selection range used (relaxed to [1, 180] when the requested one
-///         left fewer than two movements).
+///     angle_range_deg: the pre-selection range used (widened to [1, 180] when the requested one
+///         kept under a quarter of the rotating movements or RANSAC failed on it; see note).
 ///     exhaustive: whether the pairs were found by the exhaustive search (else the scalable one).
 ///     selected_motions: (K,) int64, the movements in the selected pairs.
 ///     selected_pairs: (P, 2) int64, the selected movement pairs, best rated first.

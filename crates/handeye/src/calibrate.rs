@@ -202,6 +202,13 @@ pub fn calibrate(
     };
     let mut cal = run(motions, poses, Some(setup), options)?;
     if let Some(refine_options) = &options.refine {
+        if cal.solution.scale.is_some() {
+            return Err(Error::invalid(
+                Location::whole("refine"),
+                "andreff_scale leaves the camera translations in unknown units, which the refinement cannot use",
+                "refine with a method whose camera poses are metric, or scale the camera translations first",
+            ));
+        }
         // From the closed-form start, over the poses the robust pipeline kept (all otherwise).
         let keep = |i: usize| cal.robust.as_ref().is_none_or(|r| r.pose_inliers.get(i).copied().unwrap_or(true));
         let pairs: Vec<_> = robot_world_pairs(&robot, &camera, setup)
@@ -213,6 +220,7 @@ pub fn calibrate(
         let y0 = cal.solution.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
         let refined = refine(&pairs, &cal.x, &y0, refine_options)?;
         cal.x = refined.x;
+        cal.solution.x = refined.x;
         if cal.solution.y.is_some() {
             cal.solution.y = Some(refined.y);
         }

@@ -2,10 +2,11 @@
 //!
 //! Screw congruence (Chen 1991; Daniilidis 1999 sec. 3): `A = X B X^-1` makes A and B the same
 //! screw seen from two frames, so their rotation angles and their pitches (the translation along
-//! the rotation axis, `d = t . n`) are equal whatever X is. Rotation angles do not change when the
-//! poses are inverted, but pitches do; so the pitches tell whether robot or camera poses were
-//! given inverted (or the setup swapped, which inverts the robot poses), and their ratio tells
-//! whether one side is in millimetres and the other in metres.
+//! the rotation axis, `d = t . n`) are equal whatever X is. Their ratio tells whether one side is
+//! in millimetres and the other in metres. Inverting every pose of one side keeps the invariants
+//! (the motions become conjugate to the inverse motions, which have the same angle and pitch), so
+//! inverted poses and a swapped setup are told apart by the misfit of the best fit under each
+//! reading instead.
 
 use crate::error::{Error, Location, Result};
 use crate::motion::{motions_from_poses, Motion, PairSelection, Setup};
@@ -99,6 +100,9 @@ fn sparse_pairs(n: usize) -> Vec<(usize, usize)> {
 /// Median rotation residual (radians) of the Daniilidis fit for one reading of the poses (a
 /// median, so that bad poses do not decide it).
 fn rotation_misfit(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Option<f64> {
+    if robot.len() != camera.len() {
+        return None;
+    }
     let flange: Vec<Isometry3<f64>> = match setup {
         Setup::EyeInHand => robot.to_vec(),
         Setup::EyeToHand => robot.iter().map(|t| t.inverse()).collect(),
@@ -209,6 +213,9 @@ const MISFIT_FLOOR: f64 = 0.5 * std::f64::consts::PI / 180.0;
 /// The rotation misfit (median, radians) of the fit under each reading: as given, camera poses
 /// inverted, robot poses inverted, both (for reports and tests).
 pub fn misfits(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> [Option<f64>; 4] {
+    if robot.len() != camera.len() {
+        return [None; 4];
+    }
     let inverted = |v: &[Isometry3<f64>]| v.iter().map(|t| t.inverse()).collect::<Vec<_>>();
     let (robot_inv, camera_inv) = (inverted(robot), inverted(camera));
     [

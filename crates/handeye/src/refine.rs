@@ -231,19 +231,24 @@ pub fn refine(
         // Re-estimate the two noise variances from the residuals (3 components each; the 12
         // parameters shared out in proportion).
         let (_, _, ss_rot, ss_trans) = normal_equations(poses, &x, &y, weights);
-        let var_rot = (ss_rot / (dof / 2.0)).max(f64::MIN_POSITIVE);
-        let var_trans = (ss_trans / (dof / 2.0)).max(f64::MIN_POSITIVE);
+        // Floors far below any real noise keep the weights finite on exact data.
+        let var_rot = (ss_rot / (dof / 2.0)).max(1e-24);
+        let var_trans = (ss_trans / (dof / 2.0)).max(1e-24 * length * length);
         weights = (1.0 / var_rot, 1.0 / var_trans);
     }
     let (h, _, _, _) = normal_equations(poses, &x, &y, weights);
-    let eig = h.symmetric_eigen();
+    let singular = || Error::DegenerateMotion {
+        reason: "the poses cannot determine X and Y jointly (the refinement's information matrix is singular); \
+                 record rotations about at least two different axes"
+            .into(),
+    };
+    if !h.iter().all(|v| v.is_finite()) {
+        return Err(singular());
+    }
+    let eig = nalgebra::SymmetricEigen::try_new(h, f64::EPSILON, 1000).ok_or_else(singular)?;
     let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
     if !(lo.is_finite() && lo > hi * 1e-12) {
-        return Err(Error::DegenerateMotion {
-            reason: "the poses cannot determine X and Y jointly (the refinement's information matrix is singular); \
-                     record rotations about at least two different axes"
-                .into(),
-        });
+        return Err(singular());
     }
     let covariance = h.try_inverse().ok_or_else(|| Error::DegenerateMotion {
         reason: "the refinement's information matrix could not be inverted".into(),

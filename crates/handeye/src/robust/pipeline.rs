@@ -40,6 +40,12 @@ pub const DEFAULT_EXHAUSTIVE_FRAMES: usize = 150;
 /// Camera rotation below which a movement's axis is too ill-defined to rate, radians (1 deg):
 /// the relaxed pre-selection used when the default angle range leaves too few movements.
 const RELAXED_MIN_ANGLE: f64 = std::f64::consts::PI / 180.0;
+/// Largest `max_samples` accepted.
+const MAX_SAMPLES: usize = 1_000_000;
+/// Largest `exhaustive_frames` accepted (the exhaustive search is O(n^4)).
+const MAX_EXHAUSTIVE_FRAMES: usize = 400;
+/// Most pairs a selection may keep, whatever `pairs` and `max_pairs` say (about 24 MB).
+const HARD_MAX_PAIRS: usize = 1_000_000;
 /// Fewest candidate movements the requested angle range may leave before it is relaxed.
 const MIN_CANDIDATES: usize = 6;
 /// Passes of (final solve, re-judge the poses) after RANSAC.
@@ -166,11 +172,20 @@ impl RobustOptions {
                 "give the outlier rate assumed before a consensus is found, e.g. 0.5",
             ));
         }
-        if o.max_samples == 0 {
+        if o.max_samples == 0 || o.max_samples > MAX_SAMPLES {
             return Err(Error::invalid(
                 Location::whole("robust[\"max_samples\"]"),
-                "is 0",
-                "allow at least one sample (the default is 2000)",
+                format!("is {}", o.max_samples),
+                format!("allow 1 to {MAX_SAMPLES} samples (the default is 2000)"),
+            ));
+        }
+        if self.exhaustive_frames > MAX_EXHAUSTIVE_FRAMES {
+            return Err(Error::invalid(
+                Location::whole("robust[\"exhaustive_frames\"]"),
+                format!("is {}", self.exhaustive_frames),
+                format!(
+                    "use at most {MAX_EXHAUSTIVE_FRAMES}: the exhaustive search costs the fourth power of the frames"
+                ),
             ));
         }
         for (name, t) in [
@@ -196,8 +211,9 @@ pub struct RobustReport {
     pub formed: usize,
     /// Movements left after the pre-selection.
     pub candidates: usize,
-    /// The angle range of the pre-selection actually used, radians (relaxed to
-    /// `[1 deg, 180 deg]` when the requested one left fewer than two movements).
+    /// The angle range of the pre-selection actually used, radians (widened to
+    /// `[min(1 deg, requested), 180 deg]` when the requested one kept under a quarter of the
+    /// rotating movements, or RANSAC failed on it; `note` says so).
     pub angle_range: (f64, f64),
     /// Whether the exhaustive search (rather than the scalable one) selected the pairs.
     pub exhaustive: bool,
@@ -237,17 +253,19 @@ pub fn calibrate_robust(
              translations, e.g. daniilidis, zhang or park_martin",
         ));
     }
-    let relaxed = (RELAXED_MIN_ANGLE, std::f64::consts::PI);
+    // Widening never drops what the requested range kept.
+    let relaxed = (RELAXED_MIN_ANGLE.min(options.min_angle), std::f64::consts::PI);
     let mut angle_range = (options.min_angle, options.max_angle);
     let mut candidates = preselect(motions, angle_range.0, angle_range.1);
     let rotating = preselect(motions, relaxed.0, relaxed.1).len();
-    let mut note = None;
+    let mut notes: Vec<String> = Vec::new();
     if candidates.len() < MIN_CANDIDATES.max(rotating / 4) && rotating > candidates.len() {
         // The range suits a continuous recording; for data whose movements mostly lie outside it
         // (e.g. half turns) it would discard what determines X.
-        note = Some(format!(
-            "the angle range kept {} of {rotating} rotating movements; widened to 1-180 deg",
-            candidates.len()
+        notes.push(format!(
+            "the angle range kept {} of {rotating} rotating movements; widened to {:.0}-180 deg",
+            candidates.len(),
+            relaxed.0.to_degrees()
         ));
         angle_range = relaxed;
         candidates = preselect(motions, angle_range.0, angle_range.1);
@@ -264,52 +282,70 @@ pub fn calibrate_robust(
     }
     let (mut selection, mut exhaustive) = select(motions, &candidates, options);
     let mut selected: Vec<Motion> = selection.motions.iter().map(|&k| motions[k]).collect();
-    let report = |candidates: usize, angle_range, exhaustive, selection, note: Option<String>, used| RobustReport {
-        formed: motions.len(),
-        candidates,
-        angle_range,
-        exhaustive,
-        refit: Refit::Selected,
-        motion_inliers: vec![true; motions.len()],
-        pose_inliers: vec![true; pose_count(motions)],
-        used,
-        selection,
-        ransac: None,
-        note,
-    };
 
     if !options.ransac {
         let solution = solve(inner, &selected, solve_options)?;
-        let used = selected.len();
-        return Ok((solution, report(candidates.len(), angle_range, exhaustive, selection, note, used)));
+        let report = RobustReport {
+            formed: motions.len(),
+            candidates: candidates.len(),
+            angle_range,
+            exhaustive,
+            refit: Refit::Selected,
+            motion_inliers: vec![true; motions.len()],
+            pose_inliers: vec![true; pose_count(motions)],
+            used: selected.len(),
+            selection,
+            ransac: None,
+            note: join(&notes),
+        };
+        return Ok((solution, report));
     }
 
     let mut found = ransac::ransac(&selected, inner, &options.ransac_options);
     if found.is_err() && angle_range != relaxed {
         // The angle range left movements too alike for RANSAC (e.g. only half turns beyond it):
         // widen it once.
+        notes.push(format!(
+            "RANSAC failed on the requested angle range; widened to {:.0}-180 deg",
+            relaxed.0.to_degrees()
+        ));
         angle_range = relaxed;
         candidates = preselect(motions, angle_range.0, angle_range.1);
         (selection, exhaustive) = select(motions, &candidates, options);
         selected = selection.motions.iter().map(|&k| motions[k]).collect();
         found = ransac::ransac(&selected, inner, &options.ransac_options);
     }
+    // What to return when RANSAC's verdict cannot be used: the plain solve on every movement,
+    // nothing rejected, and why.
+    let fallback =
+        |reason: String, mut notes: Vec<String>, selection: Selection, ransac: Option<ransac::RansacResult>| {
+            let solution = solve(inner, motions, solve_options)?;
+            notes.push(format!("{reason}; solved on every movement without rejecting any"));
+            let report = RobustReport {
+                formed: motions.len(),
+                candidates: candidates.len(),
+                angle_range,
+                exhaustive,
+                refit: Refit::Consensus,
+                motion_inliers: vec![true; motions.len()],
+                pose_inliers: vec![true; pose_count(motions)],
+                used: motions.len(),
+                selection,
+                ransac,
+                note: join(&notes),
+            };
+            Ok((solution, report))
+        };
     let found = match found {
         Ok(found) => found,
+        // No consensus among the selected movements is no evidence of bad poses.
         Err(Error::DegenerateMotion { reason }) => {
-            // No consensus among the selected movements is no evidence of bad poses: solve on
-            // every movement, as the plain method would, and say so.
-            let solution = solve(inner, motions, solve_options)?;
-            let note = format!("RANSAC could not run ({reason}); solved on every movement without rejecting any");
-            let rep = report(candidates.len(), angle_range, exhaustive, selection, Some(note), motions.len());
-            return Ok((solution, rep));
+            return fallback(format!("RANSAC could not run ({reason})"), notes, selection, None)
+        }
+        Err(Error::InsufficientData { got, .. }) => {
+            return fallback(format!("RANSAC had only {got} selected movements"), notes, selection, None)
         }
         Err(e) => return Err(e),
-    };
-    let plain_fallback = |reason: &str, selection: Selection| -> Result<(Solution, RobustReport)> {
-        let solution = solve(inner, motions, solve_options)?;
-        let note = Some(format!("{reason}; solved on every movement without rejecting any"));
-        Ok((solution, report(candidates.len(), angle_range, exhaustive, selection, note, motions.len())))
     };
     let (rot, trans) = (found.rotation_threshold, found.translation_threshold);
     // RANSAC's X judges every movement and, through them, every pose; the final solve on the
@@ -317,13 +353,16 @@ pub fn calibrate_robust(
     // good poses stay the same (a few passes).
     let mut solution = Solution::closed_form(found.x);
     let mut used = found.inlier_count();
+    let mut refit = Refit::Selected; // until a final solve succeeds, RANSAC's own refit stands
     let mut motion_inliers = agreement(motions, &found.x, rot, trans);
     let mut pose_inliers = ransac::pose_mask(motions, &motion_inliers);
     if !credible(&pose_inliers) {
-        return plain_fallback("RANSAC judged most poses bad, which its majority rule cannot tell", selection);
+        let reason = "RANSAC judged most poses bad, which its majority rule cannot tell".to_owned();
+        return fallback(reason, notes, selection, Some(found));
     }
     for _ in 0..FINAL_PASSES {
-        let between_good = |k: usize| pose_inliers[motions[k].from] && pose_inliers[motions[k].to];
+        let good = |p: usize| pose_inliers.get(p).copied().unwrap_or(true);
+        let between_good = |k: usize| good(motions[k].from) && good(motions[k].to);
         let chosen: Vec<Motion> = match options.refit {
             // A pose judged good vouches for all its movements with good partners: rejecting
             // single movements between good poses would only cut the noise's tail (and the
@@ -337,13 +376,22 @@ pub fn calibrate_robust(
                 .map(|&k| motions[k])
                 .collect(),
         };
+        let next = if chosen.len() >= SAMPLE_SIZE {
+            solve(inner, &chosen, solve_options)
+        } else {
+            Err(Error::DegenerateMotion { reason: format!("{} consistent movements", chosen.len()) })
+        };
         // Should the consistent set be too small or degenerate, the last good solve stands.
-        let Some(next) = (chosen.len() >= SAMPLE_SIZE).then(|| solve(inner, &chosen, solve_options).ok()).flatten()
-        else {
-            break;
+        let next = match next {
+            Ok(next) => next,
+            Err(e) => {
+                notes.push(format!("the final solve failed ({e}); the last estimate stands"));
+                break;
+            }
         };
         solution = next;
         used = chosen.len();
+        refit = options.refit;
         motion_inliers = agreement(motions, &solution.x, rot, trans);
         let next_poses = ransac::pose_mask(motions, &motion_inliers);
         if next_poses == pose_inliers {
@@ -352,15 +400,16 @@ pub fn calibrate_robust(
         pose_inliers = next_poses;
     }
     if !credible(&pose_inliers) {
-        return plain_fallback("the final solve judged most poses bad, which the majority rule cannot tell", selection);
+        let reason = "the final solve judged most poses bad, which the majority rule cannot tell".to_owned();
+        return fallback(reason, notes, selection, Some(found));
     }
     let report = RobustReport {
-        note,
+        note: join(&notes),
         formed: motions.len(),
         candidates: candidates.len(),
         angle_range,
         exhaustive,
-        refit: options.refit,
+        refit,
         motion_inliers,
         pose_inliers,
         used,
@@ -368,6 +417,11 @@ pub fn calibrate_robust(
         ransac: Some(found),
     };
     Ok((solution, report))
+}
+
+/// The notes as one sentence list, or `None`.
+fn join(notes: &[String]) -> Option<String> {
+    (!notes.is_empty()).then(|| notes.join("; "))
 }
 
 /// A pose verdict can be believed only while most poses are good: a bad pose is one most of whose
@@ -385,6 +439,7 @@ fn select(motions: &[Motion], candidates: &[usize], options: &RobustOptions) -> 
     if options.max_pairs > 0 {
         count = count.min(options.max_pairs);
     }
+    count = count.min(HARD_MAX_PAIRS);
     let frames = options.exhaustive_frames;
     if candidates.len() <= frames.saturating_mul(frames.saturating_sub(1)) / 2 {
         (select_exhaustive(motions, candidates, count), true)
@@ -394,7 +449,8 @@ fn select(motions: &[Motion], candidates: &[usize], options: &RobustOptions) -> 
 }
 
 fn pose_count(motions: &[Motion]) -> usize {
-    motions.iter().map(|m| m.from.max(m.to) + 1).max().unwrap_or(0)
+    // As `ransac::pose_mask` counts them.
+    ransac::pose_mask(motions, &vec![true; motions.len()]).len()
 }
 
 /// Per movement: whether `x` explains it within the thresholds (radians, the data's units).

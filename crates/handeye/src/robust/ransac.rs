@@ -20,7 +20,7 @@ use nalgebra::{Isometry3, Matrix3, Quaternion};
 pub const SAMPLE_SIZE: usize = 2;
 /// Samples whose camera axes have `|a_1 . a_2|` above this are degenerate and skipped.
 pub const DEGENERATE_AXIS_DOT: f64 = 0.99;
-/// `k` of the automatic thresholds `max(k * 1.4826 * scale, floor)`.
+/// `k` of the automatic thresholds `max(k * q, floor)` (`q` the residual quantile below).
 pub const THRESHOLD_K: f64 = 3.5;
 /// Quantile of the residuals that stands for the inliers' median in the automatic thresholds
 /// (see [`RansacOptions`]): it stays an inlier residual for movement outlier rates up to `1 - 2q`.
@@ -34,6 +34,8 @@ pub const TRANSLATION_FLOOR: f64 = 1e-6;
 /// samples are drawn before any consensus is counted, `m = log(1-P) / log(1 - (1-0.75)^2)` (71
 /// for `P = 0.99`).
 pub const SCALE_OUTLIER_RATE: f64 = 0.75;
+/// Hard cap on the draws (degenerate ones included) of one RANSAC run.
+pub const MAX_DRAWS: usize = 10_000_000;
 /// Consensus refinement passes after the refit (re-threshold with the refit X, refit again).
 const REFINE_PASSES: usize = 3;
 
@@ -58,17 +60,19 @@ pub struct RansacOptions {
     pub initial_outlier_rate: f64,
     /// Cap on the samples solved (2000); degenerate draws count towards a cap of 10x this.
     pub max_samples: usize,
-    /// Rotation threshold (radians) on the angle between `A X` and `X B`. Zero, negative, NaN or
-    /// infinite (the default, 0) means derive it from the data: among the sample solutions, the one with the
+    /// Rotation threshold (radians) on the angle between `A X` and `X B`. Zero (the default)
+    /// means derive it from the data (the pipeline's `validate` rejects negative, NaN or infinite
+    /// values; `ransac` itself treats them as zero): among the sample solutions, the one with the
     /// smallest product of the [`THRESHOLD_QUANTILE`] quantiles of the rotation and translation
     /// residuals (a least-quantile fit, unit-free) is taken as an inlier fit, and the threshold
-    /// is `max(k * 1.4826 * q_rot, ROTATION_FLOOR)` with `k` = [`THRESHOLD_K`], its quantile
-    /// residual standing for the MAD-like robust scale of the inliers. An all-motions fit is not
+    /// is `max(k * q_rot, ROTATION_FLOOR)` with `k` = [`THRESHOLD_K`] (for residual magnitudes of
+    /// 3-D Gaussian noise the 20% quantile is about one sigma per axis, so about 3.5 sigma), and
+    /// it is re-derived from the consensus refit and only tightened. An all-motions fit is not
     /// used for this: with pose outliers most movements can be outliers (40% bad poses spoil 64%
     /// of the movements), which would inflate its residuals.
     pub rotation_threshold: f64,
-    /// Translation threshold (the data's units) on `|t(A X) - t(X B)|`; zero/negative/NaN means
-    /// derive it like the rotation threshold, with floor `TRANSLATION_FLOOR x` the mean robot
+    /// Translation threshold (the data's units) on `|t(A X) - t(X B)|`; zero means derive it like
+    /// the rotation threshold, with floor `TRANSLATION_FLOOR x` the mean robot
     /// translation.
     pub translation_threshold: f64,
     /// Seed of the sampling ([`crate::sim::Rng`]); the same seed gives the same result.
@@ -285,12 +289,15 @@ fn score_angle(score: f64) -> f64 {
 
 /// Pose mask from a movement mask: see [`RansacResult::pose_inliers`].
 pub fn pose_mask(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
-    let n = motions.iter().map(|m| m.from.max(m.to) + 1).max().unwrap_or(0);
+    // Pose indices come from at most twice as many poses as there are movements; larger ones
+    // (motions built by hand) are left out rather than allocated for.
+    let limit = motions.len().saturating_mul(2).saturating_add(2);
+    let n = motions.iter().map(|m| m.from.max(m.to).saturating_add(1)).max().unwrap_or(0).min(limit);
     let mut total = vec![0usize; n];
     let mut bad = vec![0usize; n];
     for (m, &ok) in motions.iter().zip(motion_inliers) {
         let poses: &[usize] = if m.from == m.to { &[m.from][..] } else { &[m.from, m.to][..] };
-        for &p in poses {
+        for &p in poses.iter().filter(|&&p| p < n) {
             total[p] += 1;
             if !ok {
                 bad[p] += 1;
@@ -324,7 +331,8 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let length = length_scale(motions);
 
     let mut rng = Rng::new(options.seed);
-    let max_draws = options.max_samples.saturating_mul(10).max(1);
+    // Degenerate draws cost O(1); the hard cap bounds the time whatever the settings.
+    let max_draws = options.max_samples.saturating_mul(10).clamp(1, MAX_DRAWS);
     let scale_samples =
         if automatic { required_samples(options.probability, SCALE_OUTLIER_RATE, SAMPLE_SIZE) } else { 0 };
     let scorer = Scorer::new(motions);

@@ -170,7 +170,7 @@ pub fn select_exhaustive(motions: &[Motion], candidates: &[usize], count: usize)
     let total = m.saturating_mul(m.saturating_sub(1)) / 2;
     let mut tau = sampled_threshold(&axes, count, total);
     let mut kept = loop {
-        let kept = pairs_rated_below(&axes, tau);
+        let kept = pairs_rated_below(&axes, tau, count);
         if kept.len() >= count.min(total) || tau >= 1.0 {
             break kept;
         }
@@ -205,8 +205,14 @@ fn sampled_threshold(axes: &[(usize, Vector3<f64>)], count: usize, total: usize)
     (*tau).min(1.0)
 }
 
-/// Every pair `(i, j)` of `axes` with `|a_i . a_j| <= tau`.
-fn pairs_rated_below(axes: &[(usize, Vector3<f64>)], tau: f64) -> Vec<Rated> {
+/// Every pair `(i, j)` of `axes` with `|a_i . a_j| <= tau`, except that when more than a few times
+/// `count` have been kept (many equal ratings, say), only the `count` lowest are kept and `tau`
+/// drops to the worst of them: pairs come in increasing (i, j) order, so a later pair with that
+/// rating loses the tie-break, and the result's `count` lowest are still exact.
+fn pairs_rated_below(axes: &[(usize, Vector3<f64>)], tau: f64, count: usize) -> Vec<Rated> {
+    let mut tau = tau;
+    let mut strict = false;
+    let limit = count.saturating_mul(4).max(1 << 16);
     // Components in separate single-precision arrays: the inner loop over partners vectorises
     // and only screens; the pairs it lets through are rated again exactly.
     let xs: Vec<f32> = axes.iter().map(|(_, a)| a.x as f32).collect();
@@ -243,8 +249,14 @@ fn pairs_rated_below(axes: &[(usize, Vector3<f64>)], tau: f64) -> Vec<Rated> {
                     if r <= screen {
                         let (j, aj) = &axes[start + offset];
                         let s = ai.dot(aj).abs().min(1.0);
-                        if s <= tau {
+                        if s < tau || (s == tau && !strict) {
                             kept.push(Rated { s, i: *i, j: *j });
+                            if kept.len() > limit && count > 0 {
+                                kept.select_nth_unstable(count - 1);
+                                kept.truncate(count);
+                                tau = kept.iter().map(|r| r.s).fold(0.0, f64::max);
+                                strict = true;
+                            }
                         }
                     }
                 }
@@ -310,7 +322,8 @@ pub fn select_scalable_with(
         cells[axis_cell(a)].push(*k);
     }
     let mut rng = Rng::new(seed);
-    let mut kept: Vec<usize> = Vec::with_capacity(axes.len().min(SCALABLE_DIRECTIONS * bucket_cap.max(1)));
+    let mut kept: Vec<usize> =
+        Vec::with_capacity(axes.len().min(SCALABLE_DIRECTIONS.saturating_mul(bucket_cap.max(1))));
     for cell in &mut cells {
         if bucket_cap > 0 && cell.len() > bucket_cap {
             // Partial Fisher-Yates: the first `bucket_cap` entries become a uniform sample.
