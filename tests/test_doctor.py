@@ -68,3 +68,35 @@ def test_inverting_both_sides_cannot_be_told_and_gives_the_target_pose():
 def test_real_data_with_the_wrong_setup_is_caught(moveit_samples):
     with pytest.raises(handeye.InvalidInputError, match="setup=\"eye_to_hand\""):
         handeye.calibrate(moveit_samples.robot_poses, moveit_samples.camera_poses, setup="eye_in_hand")
+
+
+def _write(path, robot, camera, setup):
+    import json
+
+    path.write_text(json.dumps({"setup": setup, "units": "m", "robot_poses": np.asarray(robot).tolist(),
+                                "camera_poses": np.asarray(camera).tolist()}))
+
+
+def test_doctor_command_reports_and_catches(tmp_path, capsys, data):
+    from handeye.cli import main
+
+    robot, camera, setup = data
+    good = tmp_path / "good.json"
+    _write(good, robot, camera, setup)
+    assert main(["doctor", str(good)]) == 0
+    out = capsys.readouterr().out
+    assert "conventions and units: consistent" in out and "screw congruence" in out and "rotation axes" in out
+    flipped = tmp_path / "flipped.json"
+    _write(flipped, robot, inv(camera), setup)
+    assert main(["doctor", str(flipped)]) == 1
+    assert "do not fit the stated convention" in capsys.readouterr().err
+
+
+def test_check_poses_gives_screw_defects():
+    rig = make_rig(6, 8, "eye_in_hand", noisy=False)
+    defects, pairs = handeye._core.check_poses(rig.robot_poses, rig.camera_poses)
+    assert len(defects) == len(pairs) == 28
+    assert max(a for a, _ in defects) < 1e-6
+    assert all(np.isnan(p) or p < 1e-6 for _, p in defects)
+    with pytest.raises(handeye.InvalidInputError, match="as many poses"):
+        handeye._core.check_poses(rig.robot_poses, rig.camera_poses[:5])

@@ -187,6 +187,9 @@ def rotation_to_quaternion_wxyz(rotation: npt.NDArray[np.float64], tolerance: fl
 def quaternion_wxyz_to_rotation(
     quaternion: List[float], argument: str = "quaternion", tolerance: float = 1e-3
 ) -> npt.NDArray[np.float64]: ...
+def check_poses(
+    robot_poses: Any, camera_poses: Any, *, setup: str = "eye_in_hand", rotation_tolerance: float = 1e-2
+) -> Tuple[List[Tuple[float, float]], List[Tuple[int, int]]]: ...
 def transform_difference(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> Tuple[float, float]: ...
 def rotation_vector_to_matrix(
     rotation_vector: List[float], argument: str = "rotation_vector"

@@ -166,6 +166,44 @@ def _calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _doctor(args: argparse.Namespace) -> int:
+    """Checks a pose file without calibrating: conventions, units, screw congruence, axis coverage."""
+    from . import _core
+
+    data = load_poses(args.file, units=args.units)
+    setup = args.setup or data.setup
+    if setup is None:
+        print(f"handeye: error: {args.file} does not state the setup; pass --setup eye_in_hand or eye_to_hand",
+              file=sys.stderr)
+        return 2
+    defects, pairs = _core.check_poses(data.robot_poses, data.camera_poses, setup=setup)
+    angle = np.array([d[0] for d in defects])
+    pitch = np.array([d[1] for d in defects])
+    print(f"handeye doctor: {args.file}, {setup}, {len(data.robot_poses)} poses, {len(pairs)} motions")
+    print("  conventions and units: consistent with base_T_flange and camera_T_target in one length unit")
+    finite = pitch[np.isfinite(pitch)]
+    print(f"  screw congruence (|angle A - angle B|): median {np.median(angle):.4f} deg, max {np.max(angle):.4f} deg")
+    if finite.size:
+        print(f"  screw congruence (|pitch A - pitch B|, motions of 10-170 deg): median {np.median(finite):.3f} mm, "
+              f"max {np.max(finite):.3f} mm")
+    # Motions whose screws disagree far beyond the rest cannot be consistent with any X.
+    scale = 1.4826 * np.median(np.abs(angle - np.median(angle))) + 1e-12
+    worst = np.argsort(angle)[::-1][:5]
+    flagged = [int(k) for k in worst if angle[k] > np.median(angle) + 6 * scale and angle[k] > 0.1]
+    if flagged:
+        shown = ", ".join(f"{tuple(int(v) for v in pairs[k])}: {angle[k]:.3f} deg" for k in flagged)
+        print(f"  motions whose rotation angles disagree far beyond the rest (i, j): {shown}")
+    cal = calibrate(data.robot_poses, data.camera_poses, setup=setup)
+    obs = cal.observability
+    print(f"  rotation axes: {obs.rotating_motions} rotating motions, spread {obs.axis_spread_deg:.1f} deg")
+    bad = [int(k) for k in cal.robust.outlier_poses]
+    listed = f" ({', '.join(map(str, bad[:20]))})" if bad else ""
+    print(f"  poses the robust calibration rejects: {len(bad)}{listed}")
+    if cal.robust.note:
+        print(f"  note: {cal.robust.note}")
+    return 0
+
+
 def _methods(_: argparse.Namespace) -> int:
     for name, text in method_descriptions().items():
         print(f"{name:<20} {text}")
@@ -191,6 +229,12 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--format", choices=("text", "json"), default="text")
     cal.add_argument("--compact", action="store_true", help="one-line JSON")
     cal.set_defaults(run=_calibrate)
+
+    doc = sub.add_parser("doctor", help="check a pose file (conventions, units, screw congruence) without calibrating")
+    doc.add_argument("file", help="pose file: .json or .csv (docs/file_formats.md)")
+    doc.add_argument("--setup", choices=SETUPS, help="overrides the file's setup")
+    doc.add_argument("--units", choices=("m", "mm"), help="translation units when the file does not state them")
+    doc.set_defaults(run=_doctor)
 
     met = sub.add_parser("methods", help="list the calibration methods with their references")
     met.set_defaults(run=_methods)

@@ -315,6 +315,43 @@ fn rotation_vector_to_matrix<'py>(
     Ok(numpy::PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_fn((3, 3), |(i, j)| r[(i, j)])))
 }
 
+/// The checks of the default path without calibrating (`handeye doctor`): raises
+/// InvalidInputError naming the fix when the poses look inverted, the setup swapped or the units
+/// mixed; returns per relative motion (all pairs i < j) the screw congruence defects
+/// `(|angle_A - angle_B| deg, |pitch_A - pitch_B| mm or NaN)` and the motions' (i, j).
+#[pyfunction]
+#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", rotation_tolerance=1e-2))]
+#[allow(clippy::type_complexity)]
+fn check_poses(
+    py: Python<'_>,
+    robot_poses: &Bound<'_, PyAny>,
+    camera_poses: &Bound<'_, PyAny>,
+    setup: &str,
+    rotation_tolerance: f64,
+) -> PyResult<(Vec<(f64, f64)>, Vec<(usize, usize)>)> {
+    let run = || -> Result<_, Error> {
+        let setup = Setup::from_str(setup)?;
+        let robot = convert::batch(py, robot_poses, "robot_poses")?;
+        let camera = convert::batch(py, camera_poses, "camera_poses")?;
+        if robot.len() != camera.len() {
+            return Err(Error::ShapeMismatch {
+                location: Location::whole("camera_poses"),
+                expected: format!("as many poses as robot_poses ({})", robot.len()),
+                got: format!("{} poses", camera.len()),
+                remedy: "give one camera pose per robot pose, in the same order".into(),
+            });
+        }
+        let robot = handeye::motion::poses_from_matrices(&robot, "robot_poses", rotation_tolerance)?;
+        let camera = handeye::motion::poses_from_matrices(&camera, "camera_poses", rotation_tolerance)?;
+        handeye::doctor::check_conventions(&robot, &camera, setup)?;
+        let motions = handeye::motion::motions_from_poses(&robot, &camera, setup, PairSelection::All)?;
+        let defects =
+            handeye::doctor::screw_congruence(&motions).into_iter().map(|(a, d)| (a.to_degrees(), d * 1e3)).collect();
+        Ok((defects, motions.iter().map(|m| (m.from, m.to)).collect()))
+    };
+    run().map_err(|e| errors::to_py(py, e))
+}
+
 /// Rotation (deg) and translation (mm) difference between two 4x4 rigid transforms.
 #[pyfunction]
 fn transform_difference(
@@ -403,6 +440,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rotation_to_quaternion_wxyz, m)?)?;
     m.add_function(wrap_pyfunction!(quaternion_wxyz_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(transform_difference, m)?)?;
+    m.add_function(wrap_pyfunction!(check_poses, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_vector_to_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(continuous_sequence, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
