@@ -22,7 +22,14 @@ from _common import machine, replace_section
 ROOT = Path(__file__).resolve().parent.parent
 DATASETS = ROOT.parent / "shared" / "datasets"
 FOLDERS = ["moveit_calibration", "hand_eye_calibration/robot_arm_real", "industrial_calibration/test_set_charuco"]
-METHODS = ["robust", "daniilidis", "park_martin", "tsai_lenz"]
+# (column, calibrate keyword arguments)
+METHODS = [
+    ("robust", {}),
+    ("robust + refine", {"refine": True}),
+    ("daniilidis", {"method": "daniilidis"}),
+    ("park_martin", {"method": "park_martin"}),
+    ("tsai_lenz", {"method": "tsai_lenz"}),
+]
 
 
 def motions(robot, camera, setup, idx):
@@ -44,7 +51,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--write-docs", action="store_true")
     args = parser.parse_args()
-    lines = ["| data | folds | " + " | ".join(METHODS) + " |", "|---|---|" + "---|" * len(METHODS)]
+    lines = ["| data | folds | " + " | ".join(m for m, _ in METHODS) + " |", "|---|---|" + "---|" * len(METHODS)]
     for folder in FOLDERS:
         path = DATASETS / folder / "converted.json"
         if not path.exists():
@@ -55,15 +62,16 @@ def main() -> int:
         n = len(robot)
         k = 5 if n > 20 else 3
         order = np.random.default_rng(0).permutation(n)
-        scores = {m: [] for m in METHODS}
+        scores = {m: [] for m, _ in METHODS}
         for fold in range(k):
             test = np.sort(order[fold::k])
             train = np.setdiff1d(np.arange(n), test)
             a, b = motions(robot, camera, setup, test)
-            for m in METHODS:
-                x = handeye.calibrate(robot[train], camera[train], setup=setup, method=m).X
+            for m, kwargs in METHODS:
+                x = handeye.calibrate(robot[train], camera[train], setup=setup, **kwargs).X
                 scores[m].append(held_out_score(a, b, x))
-        cells = [f"{np.mean(scores[m], axis=0)[0]:.4f} deg / {np.mean(scores[m], axis=0)[1]:.3f} mm" for m in METHODS]
+        means = {m: np.mean(v, axis=0) for m, v in scores.items()}
+        cells = [f"{means[m][0]:.4f} deg / {means[m][1]:.3f} mm" for m, _ in METHODS]
         lines.append(f"| {folder} ({n} poses) | {k} | " + " | ".join(cells) + " |")
     info = machine()
     body = "\n".join([
