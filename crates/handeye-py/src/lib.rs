@@ -333,16 +333,7 @@ fn check_poses(
         let setup = Setup::from_str(setup)?;
         let robot = convert::batch(py, robot_poses, "robot_poses")?;
         let camera = convert::batch(py, camera_poses, "camera_poses")?;
-        if robot.len() != camera.len() {
-            return Err(Error::ShapeMismatch {
-                location: Location::whole("camera_poses"),
-                expected: format!("as many poses as robot_poses ({})", robot.len()),
-                got: format!("{} poses", camera.len()),
-                remedy: "give one camera pose per robot pose, in the same order".into(),
-            });
-        }
-        let robot = handeye::motion::poses_from_matrices(&robot, "robot_poses", rotation_tolerance)?;
-        let camera = handeye::motion::poses_from_matrices(&camera, "camera_poses", rotation_tolerance)?;
+        let (robot, camera) = handeye::calibrate::absolute_poses(&robot, &camera, rotation_tolerance)?;
         handeye::doctor::check_conventions(&robot, &camera, setup)?;
         let motions = handeye::motion::motions_from_poses(&robot, &camera, setup, PairSelection::All)?;
         let defects =

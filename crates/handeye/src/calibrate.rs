@@ -163,6 +163,30 @@ fn check_warm_start(options: &CalibrateOptions) -> Result<()> {
     Ok(())
 }
 
+/// A list of rigid poses.
+pub type PoseList = Vec<Isometry3<f64>>;
+
+/// Robot and camera poses as rigid transforms, checked: one camera pose per robot pose, each a
+/// rigid transform (rotation blocks within `rotation_tolerance` of orthonormal are projected).
+pub fn absolute_poses(
+    base_t_flange: &[Matrix4<f64>],
+    camera_t_target: &[Matrix4<f64>],
+    rotation_tolerance: f64,
+) -> Result<(Vec<Isometry3<f64>>, PoseList)> {
+    if base_t_flange.len() != camera_t_target.len() {
+        return Err(Error::ShapeMismatch {
+            location: Location::whole("camera_poses"),
+            expected: format!("as many poses as robot_poses ({})", base_t_flange.len()),
+            got: format!("{} poses", camera_t_target.len()),
+            remedy: "give one camera pose per robot pose, in the same order".into(),
+        });
+    }
+    Ok((
+        poses_from_matrices(base_t_flange, "robot_poses", rotation_tolerance)?,
+        poses_from_matrices(camera_t_target, "camera_poses", rotation_tolerance)?,
+    ))
+}
+
 /// Calibrates from absolute poses: `base_T_flange[i]` and `camera_T_target[i]`, 4x4 row-major
 /// homogeneous matrices in metres.
 pub fn calibrate(
@@ -172,16 +196,7 @@ pub fn calibrate(
     options: &CalibrateOptions,
 ) -> Result<Calibration> {
     check_warm_start(options)?;
-    if base_t_flange.len() != camera_t_target.len() {
-        return Err(Error::ShapeMismatch {
-            location: Location::whole("camera_poses"),
-            expected: format!("as many poses as robot_poses ({})", base_t_flange.len()),
-            got: format!("{} poses", camera_t_target.len()),
-            remedy: "give one camera pose per robot pose, in the same order".into(),
-        });
-    }
-    let robot = poses_from_matrices(base_t_flange, "robot_poses", options.rotation_tolerance)?;
-    let camera = poses_from_matrices(camera_t_target, "camera_poses", options.rotation_tolerance)?;
+    let (robot, camera) = absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance)?;
     if robot.len() < 3 {
         return Err(Error::InsufficientData {
             need: 3,

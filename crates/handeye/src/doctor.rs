@@ -9,7 +9,7 @@
 //! reading instead.
 
 use crate::error::{Error, Location, Result};
-use crate::motion::{motions_from_poses, Motion, PairSelection, Setup};
+use crate::motion::{motions_for_pairs, Motion, Setup};
 use crate::residuals::motion_residuals;
 use crate::solvers::{solve, Method, SolveOptions};
 use nalgebra::Isometry3;
@@ -133,13 +133,7 @@ pub fn check_conventions(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], se
     if robot.len() < 4 || robot.len() != camera.len() {
         return Ok(());
     }
-    let motions: Vec<Motion> = sparse_pairs(robot.len())
-        .into_iter()
-        .filter_map(|(i, j)| {
-            motions_from_poses(&[robot[i], robot[j]], &[camera[i], camera[j]], setup, PairSelection::All).ok()
-        })
-        .flatten()
-        .collect();
+    let motions = motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len()))?;
     // The pitch ratio where enough motions have a clear pitch; else the camera scale that the
     // linear method with an unknown scale finds (Andreff et al. 2001).
     let ratio = match pitch_ratio(&motions) {
@@ -209,19 +203,3 @@ pub fn check_conventions(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], se
 /// Rotation misfit (median, radians) below which the stated reading is accepted without looking
 /// at others: 0.5 deg, well above the noise of usable calibration data.
 const MISFIT_FLOOR: f64 = 0.5 * std::f64::consts::PI / 180.0;
-
-/// The rotation misfit (median, radians) of the fit under each reading: as given, camera poses
-/// inverted, robot poses inverted, both (for reports and tests).
-pub fn misfits(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> [Option<f64>; 4] {
-    if robot.len() != camera.len() {
-        return [None; 4];
-    }
-    let inverted = |v: &[Isometry3<f64>]| v.iter().map(|t| t.inverse()).collect::<Vec<_>>();
-    let (robot_inv, camera_inv) = (inverted(robot), inverted(camera));
-    [
-        rotation_misfit(robot, camera, setup),
-        rotation_misfit(robot, &camera_inv, setup),
-        rotation_misfit(&robot_inv, camera, setup),
-        rotation_misfit(&robot_inv, &camera_inv, setup),
-    ]
-}

@@ -182,6 +182,17 @@ pub fn motions_from_poses(
     setup: Setup,
     pairs: PairSelection,
 ) -> Result<Vec<Motion>> {
+    motions_for_pairs(base_t_flange, camera_t_target, setup, &pair_indices(base_t_flange.len(), pairs))
+}
+
+/// Relative motions between the given pose index pairs `(i, j)`, `i, j < N` (pairs out of range
+/// are left out).
+pub fn motions_for_pairs(
+    base_t_flange: &[Isometry3<f64>],
+    camera_t_target: &[Isometry3<f64>],
+    setup: Setup,
+    pairs: &[(usize, usize)],
+) -> Result<Vec<Motion>> {
     if base_t_flange.len() != camera_t_target.len() {
         return Err(Error::ShapeMismatch {
             location: Location::whole("camera_poses"),
@@ -197,8 +208,11 @@ pub fn motions_from_poses(
     };
     let camera_inv: Vec<Isometry3<f64>> = camera_t_target.iter().map(|t| t.inverse()).collect();
     let robot_inv: Vec<Isometry3<f64>> = robot.iter().map(|t| t.inverse()).collect();
-    Ok(pair_indices(robot.len(), pairs)
-        .into_iter()
+    let n = robot.len();
+    Ok(pairs
+        .iter()
+        .copied()
+        .filter(|&(i, j)| i < n && j < n)
         .map(|(i, j)| Motion { a: robot_inv[i] * robot[j], b: camera_t_target[i] * camera_inv[j], from: i, to: j })
         .collect())
 }

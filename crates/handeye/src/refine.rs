@@ -79,6 +79,12 @@ fn predicted(m: &Isometry3<f64>, x: &Isometry3<f64>, y: &Isometry3<f64>) -> Isom
     x.inverse() * m.inverse() * y
 }
 
+/// The residual of one pose pair against the camera pose `p` that X and Y predict for it:
+/// `(log(R_C R_P^T), t_C - t_P)`, in the camera frame.
+fn residual(c: &Isometry3<f64>, p: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    (so3_log(&(c.rotation * p.rotation.inverse())), c.translation.vector - p.translation.vector)
+}
+
 /// The 6-vector residual of one pose (rotation first) and its 6 x 12 Jacobian.
 pub fn residual_and_jacobian(
     m: &Isometry3<f64>,
@@ -90,8 +96,7 @@ pub fn residual_and_jacobian(
     let r_p = p.rotation.to_rotation_matrix().into_inner();
     let r_x = x.rotation.to_rotation_matrix().into_inner();
     let r_m = m.rotation.to_rotation_matrix().into_inner();
-    let r = so3_log(&(c.rotation * p.rotation.inverse()));
-    let e = c.translation.vector - p.translation.vector;
+    let (r, e) = residual(c, &p);
     let jr = right_jacobian_inverse(&r);
     let mut jac = Jacobian::zeros();
     // R_C' <- exp(-w_x) R_C', so log(R_C R_C'^T exp(w_x)) = r + J_r^-1 w_x.
@@ -145,9 +150,8 @@ fn cost(poses: &[(Isometry3<f64>, Isometry3<f64>)], x: &Isometry3<f64>, y: &Isom
     poses
         .iter()
         .map(|(m, c)| {
-            let p = predicted(m, x, y);
-            let r = so3_log(&(c.rotation * p.rotation.inverse()));
-            w.0 * r.norm_squared() + w.1 * (c.translation.vector - p.translation.vector).norm_squared()
+            let (r, e) = residual(c, &predicted(m, x, y));
+            w.0 * r.norm_squared() + w.1 * e.norm_squared()
         })
         .sum()
 }
@@ -256,8 +260,8 @@ pub fn refine(
     let residuals = poses
         .iter()
         .map(|(m, c)| {
-            let p = predicted(m, &x, &y);
-            (so3_log(&(c.rotation * p.rotation.inverse())).norm(), (c.translation.vector - p.translation.vector).norm())
+            let (r, e) = residual(c, &predicted(m, &x, &y));
+            (r.norm(), e.norm())
         })
         .collect();
     Ok(Refinement {

@@ -285,18 +285,12 @@ pub fn calibrate_robust(
 
     if !options.ransac {
         let solution = solve(inner, &selected, solve_options)?;
+        let used = selected.len();
         let report = RobustReport {
-            formed: motions.len(),
-            candidates: candidates.len(),
-            angle_range,
-            exhaustive,
             refit: Refit::Selected,
-            motion_inliers: vec![true; motions.len()],
-            pose_inliers: vec![true; pose_count(motions)],
-            used: selected.len(),
-            selection,
-            ransac: None,
+            used,
             note: join(&notes),
+            ..nothing_rejected(motions, candidates.len(), angle_range, exhaustive, selection)
         };
         return Ok((solution, report));
     }
@@ -322,17 +316,9 @@ pub fn calibrate_robust(
             let solution = solve(inner, motions, solve_options)?;
             notes.push(format!("{reason}; solved on every movement without rejecting any"));
             let report = RobustReport {
-                formed: motions.len(),
-                candidates: candidates.len(),
-                angle_range,
-                exhaustive,
-                refit: Refit::Consensus,
-                motion_inliers: vec![true; motions.len()],
-                pose_inliers: vec![true; pose_count(motions)],
-                used: motions.len(),
-                selection,
                 ransac,
                 note: join(&notes),
+                ..nothing_rejected(motions, candidates.len(), angle_range, exhaustive, selection)
             };
             Ok((solution, report))
         };
@@ -419,6 +405,30 @@ pub fn calibrate_robust(
     Ok((solution, report))
 }
 
+/// A report that rejects nothing: every movement and pose an inlier, the final solve on every
+/// movement (`refit` consensus, `used` all), no RANSAC, no note.
+fn nothing_rejected(
+    motions: &[Motion],
+    candidates: usize,
+    angle_range: (f64, f64),
+    exhaustive: bool,
+    selection: Selection,
+) -> RobustReport {
+    RobustReport {
+        formed: motions.len(),
+        candidates,
+        angle_range,
+        exhaustive,
+        refit: Refit::Consensus,
+        motion_inliers: vec![true; motions.len()],
+        pose_inliers: vec![true; pose_count(motions)],
+        used: motions.len(),
+        selection,
+        ransac: None,
+        note: None,
+    }
+}
+
 /// The notes as one sentence list, or `None`.
 fn join(notes: &[String]) -> Option<String> {
     (!notes.is_empty()).then(|| notes.join("; "))
@@ -455,6 +465,5 @@ fn pose_count(motions: &[Motion]) -> usize {
 
 /// Per movement: whether `x` explains it within the thresholds (radians, the data's units).
 fn agreement(motions: &[Motion], x: &nalgebra::Isometry3<f64>, rot: f64, trans: f64) -> Vec<bool> {
-    let r = motion_residuals(motions, x);
-    r.rotation.iter().zip(&r.translation).map(|(&a, &t)| a <= rot && t <= trans).collect()
+    ransac::consensus(&motion_residuals(motions, x), rot, trans)
 }

@@ -164,7 +164,8 @@ fn quantile(values: &[f64], q: f64) -> f64 {
 /// Largest number of residuals the automatic thresholds' quantiles are taken from.
 const QUANTILE_SAMPLE: usize = 1024;
 
-fn consensus(r: &Residuals, rot: f64, trans: f64) -> Vec<bool> {
+/// Per movement: within both thresholds (radians, the data's units).
+pub(crate) fn consensus(r: &Residuals, rot: f64, trans: f64) -> Vec<bool> {
     r.rotation.iter().zip(&r.translation).map(|(a, t)| *a <= rot && *t <= trans).collect()
 }
 
