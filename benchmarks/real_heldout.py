@@ -1,8 +1,14 @@
-"""Held-out check of the default (robust) against plain solvers on the real recordings of
-../shared/datasets, which have no ground truth: the poses are split into k folds; each method
-calibrates on the other folds and is scored on the movements between the held-out poses by the
-median rotation and translation disagreement of A X and X B (a median, so that bad held-out poses
-do not decide the score). Lower is better; the mean over folds is printed.
+"""Held-out checks of the default (robust pipeline with refinement) against plain solvers on the
+real recordings of ../shared/datasets, which have no ground truth. Two scores, lower is better:
+
+- motions: the poses are split into k folds; each method calibrates on the other folds and is
+  scored on the movements between the held-out poses by the median rotation and translation
+  disagreement of A X and X B (a median, so that bad held-out poses do not decide the score),
+  mean over folds;
+- leave-one-out prediction: each pose is left out in turn; X and Y (the target's pose in the base,
+  eye-in-hand; the target on the flange, eye-to-hand) from the rest predict its camera pose from
+  its robot pose, C = X^-1 M^-1 Y, scored against the measured one; median over poses. Methods
+  without a Y get the chordal mean of M_i X C_i over the training poses.
 
     python benchmarks/real_heldout.py [--write-docs]
 """
@@ -24,8 +30,9 @@ DATASETS = ROOT.parent / "shared" / "datasets"
 FOLDERS = ["moveit_calibration", "hand_eye_calibration/robot_arm_real", "industrial_calibration/test_set_charuco"]
 # (column, calibrate keyword arguments)
 METHODS = [
-    ("robust", {}),
-    ("robust + refine", {"refine": True}),
+    ("default (robust + refine)", {}),
+    ("robust, no refine", {"refine": False}),
+    ("robust + Huber refine", {"refine": {"loss": "huber"}}),
     ("daniilidis", {"method": "daniilidis"}),
     ("park_martin", {"method": "park_martin"}),
     ("tsai_lenz", {"method": "tsai_lenz"}),
@@ -47,11 +54,39 @@ def held_out_score(a, b, x):
     return np.median(diffs, axis=0)
 
 
+def pairs_of(robot, setup):
+    """M_i of M_i X C_i = Y: base_T_flange eye-in-hand, flange_T_base eye-to-hand."""
+    return robot if setup == "eye_in_hand" else np.linalg.inv(robot)
+
+
+def chordal_mean(transforms):
+    u, _, vt = np.linalg.svd(np.sum(transforms[:, :3, :3], axis=0))
+    out = np.eye(4)
+    out[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    out[:3, 3] = transforms[:, :3, 3].mean(axis=0)
+    return out
+
+
+def prediction_scores(robot, camera, setup, kwargs):
+    """Leave-one-out: (rotation deg, translation mm) between each pose's measured and predicted camera pose."""
+    m = pairs_of(robot, setup)
+    out = []
+    for i in range(len(robot)):
+        train = np.delete(np.arange(len(robot)), i)
+        cal = handeye.calibrate(robot[train], camera[train], setup=setup, **kwargs)
+        x = cal.X
+        y = cal.Y if cal.Y is not None else chordal_mean(m[train] @ x @ camera[train])
+        predicted = np.linalg.inv(x) @ np.linalg.inv(m[i]) @ y
+        out.append(handeye.transform_difference(predicted, camera[i]))
+    return np.array(out)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--write-docs", action="store_true")
     args = parser.parse_args()
     lines = ["| data | folds | " + " | ".join(m for m, _ in METHODS) + " |", "|---|---|" + "---|" * len(METHODS)]
+    loo = ["| data | " + " | ".join(m for m, _ in METHODS) + " |", "|---|" + "---|" * len(METHODS)]
     for folder in FOLDERS:
         path = DATASETS / folder / "converted.json"
         if not path.exists():
@@ -73,13 +108,23 @@ def main() -> int:
         means = {m: np.mean(v, axis=0) for m, v in scores.items()}
         cells = [f"{means[m][0]:.4f} deg / {means[m][1]:.3f} mm" for m, _ in METHODS]
         lines.append(f"| {folder} ({n} poses) | {k} | " + " | ".join(cells) + " |")
+        print(f"{folder}: leave-one-out prediction ...", file=sys.stderr)
+        medians = {m: np.median(prediction_scores(robot, camera, setup, kw), axis=0) for m, kw in METHODS}
+        cells = [f"{medians[m][0]:.4f} deg / {medians[m][1]:.3f} mm" for m, _ in METHODS]
+        loo.append(f"| {folder} ({n} poses) | " + " | ".join(cells) + " |")
     info = machine()
     body = "\n".join([
-        f"Measured {info['date']}, handeye {info['handeye']}; `python benchmarks/real_heldout.py`. Median "
-        "disagreement of A X and X B on the movements between held-out poses (k-fold over poses, seeded), "
-        "mean over folds; lower is better.",
+        f"Measured {info['date']}, handeye {info['handeye']}; `python benchmarks/real_heldout.py`.",
+        "",
+        "Motions: median disagreement of A X and X B on the movements between held-out poses (k-fold over "
+        "poses, seeded), mean over folds; lower is better.",
         "",
         *lines,
+        "",
+        "Leave-one-out prediction: median over poses of the difference between each left-out camera pose and "
+        "the one X and Y from the other poses predict from its robot pose; lower is better.",
+        "",
+        *loo,
     ])
     print(body)
     if args.write_docs:

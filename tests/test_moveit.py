@@ -51,12 +51,15 @@ def test_default_method_matches_moveit_reference(moveit_samples, moveit_referenc
     assert cal.method == "robust" and cal.robust.inner_method == "daniilidis"
     rot, trans = handeye.transform_difference(cal.X, moveit_reference["X"])
     assert rot < 0.5 and trans < 2.0
-    # This real recording has no bad pose: the robust default rejects none and so gives exactly
-    # the plain solve on every motion.
+    # This real recording has no bad pose: the robust default rejects none, so before its
+    # refinement it is exactly the plain solve on every motion.
     assert cal.pose_inliers.all()
+    assert cal.covariance is not None
+    closed_form = handeye.calibrate(moveit_samples.robot_poses, moveit_samples.camera_poses, setup="eye_to_hand",
+                                    refine=False)
     plain = handeye.calibrate(moveit_samples.robot_poses, moveit_samples.camera_poses, setup="eye_to_hand",
                               method="daniilidis")
-    assert np.allclose(cal.X, plain.X, atol=1e-12)
+    assert np.allclose(closed_form.X, plain.X, atol=1e-12)
 
 
 def test_wrong_setup_is_visibly_wrong(moveit_samples, moveit_reference):

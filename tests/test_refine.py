@@ -47,9 +47,10 @@ def test_refinement_uses_the_poses_robust_kept():
 
 def test_without_refinement_there_is_no_covariance_and_round_trips_keep_it():
     s = handeye.sim.continuous_sequence(6, frames=30)
-    plain = handeye.calibrate(s.robot_poses, s.camera_poses)
+    plain = handeye.calibrate(s.robot_poses, s.camera_poses, refine=False)
     assert plain.covariance is None and plain.sigma_rotation_deg is None and plain.noise_estimate is None
-    cal = handeye.calibrate(s.robot_poses, s.camera_poses, refine=True)
+    assert plain.refinement is None
+    cal = handeye.calibrate(s.robot_poses, s.camera_poses)
     back = handeye.Calibration.from_json(cal.to_json())
     assert np.array_equal(back.covariance, cal.covariance)
     assert back.to_dict() == cal.to_dict()
@@ -58,10 +59,74 @@ def test_without_refinement_there_is_no_covariance_and_round_trips_keep_it():
     assert handeye.Calibration.from_dict(old).covariance is None
 
 
-def test_refine_needs_absolute_poses():
-    a = np.tile(np.eye(4), (3, 1, 1))
-    with pytest.raises(TypeError):
-        handeye.solve_axxb(a, a, refine=True)
+def test_refinement_is_on_by_default_for_the_robust_method_only():
+    s = handeye.sim.continuous_sequence(2, frames=30)
+    assert handeye.calibrate(s.robot_poses, s.camera_poses).covariance is not None
+    assert handeye.calibrate(s.robot_poses, s.camera_poses, method="daniilidis").covariance is None
+    named = handeye.calibrate(s.robot_poses, s.camera_poses, method="tsai_lenz", refine=True)
+    assert named.covariance.shape == (6, 6)
+
+
+def test_solve_axxb_refines_over_the_motions():
+    rig = make_rig(4, 12, "eye_in_hand", noisy=False)
+    a = [np.linalg.inv(rig.robot_poses[i]) @ rig.robot_poses[i + 1] for i in range(11)]
+    b = [rig.camera_poses[i] @ np.linalg.inv(rig.camera_poses[i + 1]) for i in range(11)]
+    cal = handeye.solve_axxb(np.array(a), np.array(b))
+    assert cal.covariance.shape == (6, 6)
+    assert handeye.transform_difference(cal.X, rig.X)[0] < 1e-6
+    assert len(cal.refinement["weights"]) == 11
+    assert handeye.solve_axxb(np.array(a), np.array(b), refine=False).covariance is None
+
+
+def test_refinement_settings_are_checked_key_by_key():
+    s = handeye.sim.continuous_sequence(3, frames=20)
+    bad = [
+        ({"loss": "l1"}, "loss"),
+        ({"loss": 3}, "loss"),
+        ({"loss_scale": -1.0}, "loss_scale"),
+        ({"camera_noise_deg_mm": (0.0, 1.0)}, "camera_noise_deg_mm"),
+        ({"camera_noise_deg_mm": "0.1"}, "camera_noise_deg_mm"),
+        ({"robot_noise_deg_mm": (float("nan"), 0.1)}, "robot_noise_deg_mm"),
+        ({"max_iterations": 0}, "max_iterations"),
+        ({"max_iterations": True}, "max_iterations"),
+        ({"lossy": "huber"}, "unknown key"),
+        ("yes", "refine"),
+    ]
+    for settings, needle in bad:
+        with pytest.raises(handeye.InvalidInputError, match=needle):
+            handeye.calibrate(s.robot_poses, s.camera_poses, refine=settings)
+    assert set(handeye.REFINE_KEYS) == {"loss", "loss_scale", "camera_noise_deg_mm", "robot_noise_deg_mm",
+                                        "max_iterations"}
+
+
+def test_stated_noise_is_used_and_checked():
+    s = handeye.sim.continuous_sequence(5, frames=40, camera_noise=(1e-3, 1e-3), robot_noise=(0.0, 0.0))
+    stated = handeye.calibrate(s.robot_poses, s.camera_poses,
+                               refine={"camera_noise_deg_mm": (np.degrees(1e-3), 1.0), "robot_noise_deg_mm": (0, 0)})
+    r = stated.refinement
+    assert r["noise_estimated"] is False
+    assert 0.6 < r["chi2_per_dof"] < 1.6
+    too_small = handeye.calibrate(s.robot_poses, s.camera_poses,
+                                  refine={"camera_noise_deg_mm": (np.degrees(1e-4), 0.1),
+                                          "robot_noise_deg_mm": (0, 0)})
+    assert too_small.refinement["chi2_per_dof"] > 50
+    # Stating the noise ten times too small shrinks the reported sigma tenfold: it is the caller's
+    # claim, and chi2_per_dof is what shows it is wrong.
+    assert np.all(too_small.sigma_rotation_deg < 0.2 * stated.sigma_rotation_deg)
+
+
+def test_robust_losses_discount_a_bad_pose_the_pipeline_kept():
+    s = handeye.sim.continuous_sequence(7, frames=40)
+    camera = s.camera_poses.copy()
+    # A moderate error on one pose, below what RANSAC is asked to catch here.
+    camera[13][:3, 3] += [0.008, -0.006, 0.004]
+    off = {"ransac": False}
+    cauchy = handeye.calibrate(s.robot_poses, camera, robust=off, refine={"loss": "cauchy"})
+    squared = handeye.calibrate(s.robot_poses, camera, robust=off)
+    assert cauchy.refinement["loss"] == "cauchy"
+    w = np.array(cauchy.refinement["weights"])
+    assert w[13] < 0.1 and np.all(np.delete(w, 13) > 0.3)
+    assert handeye.transform_difference(cauchy.X, s.X)[1] < handeye.transform_difference(squared.X, s.X)[1]
 
 
 def test_refine_refuses_an_unknown_camera_scale():

@@ -58,7 +58,7 @@ def test_report_fields_are_consistent(bad_sequence):
 
 def test_clean_data_gives_the_plain_answer():
     s = handeye.sim.continuous_sequence(4, frames=50)
-    robust = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup)
+    robust = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, refine=False)
     plain = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, method="daniilidis")
     assert robust.pose_inliers.all()
     assert np.allclose(robust.X, plain.X, atol=1e-12)
@@ -222,7 +222,7 @@ def test_fallback_reports_what_was_done():
     import rigs
 
     rig = rigs.two_cluster_rig(5, 10, "eye_to_hand", lo_deg=179.8, hi_deg=180.0, jitter_rad=0.001)
-    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_to_hand")
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_to_hand", refine=False)
     r = cal.robust
     assert r.note and "solved on every movement" in r.note
     assert r.used == r.formed and r.refit == "consensus"

@@ -1,6 +1,6 @@
 """Type stubs for the Rust extension `handeye._core` (crates/handeye-py)."""
 
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -109,6 +109,8 @@ class Calibration:
     @property
     def noise_estimate(self) -> Optional[Tuple[float, float]]: ...
     @property
+    def refinement(self) -> Optional[Dict[str, Any]]: ...
+    @property
     def X(self) -> npt.NDArray[np.float64]: ...
     @property
     def Y(self) -> Optional[npt.NDArray[np.float64]]: ...
@@ -167,7 +169,7 @@ def calibrate(
     tolerance: float = 1e-10,
     rotation_tolerance: float = 1e-2,
     keep_trace: bool = True,
-    refine: bool = False,
+    refine: Union[None, bool, Dict[str, Any]] = None,
 ) -> Calibration: ...
 def solve_axxb(
     A: Any,
@@ -181,6 +183,7 @@ def solve_axxb(
     tolerance: float = 1e-10,
     rotation_tolerance: float = 1e-2,
     keep_trace: bool = True,
+    refine: Union[None, bool, Dict[str, Any]] = None,
 ) -> Calibration: ...
 def methods() -> List[Tuple[str, str, bool]]: ...
 def rotation_to_quaternion_wxyz(rotation: npt.NDArray[np.float64], tolerance: float = 1e-2) -> List[float]: ...

@@ -29,6 +29,8 @@ INNER_METHODS: Tuple[str, ...] = tuple(m for m in SOLVERS if m not in ("andreff_
 METHODS: Tuple[str, ...] = ("robust",) + SOLVERS
 #: The keys of `calibrate(..., robust={...})` and what each means.
 ROBUST_KEYS: Dict[str, str] = dict(_core.ROBUST_KEYS)
+#: The keys of `calibrate(..., refine={...})` and what each means.
+REFINE_KEYS: Dict[str, str] = dict(_core.REFINE_KEYS)
 ROBUST_DESCRIPTION = (
     "Schmidt, Vogt, Niemann 2003 (seed 001): movement pre-selection and pair selection by rotation axes, "
     "RANSAC against bad robot poses, final solve with inner_method (default daniilidis) on the movements "
@@ -59,6 +61,7 @@ __all__ = [
     "INNER_METHODS",
     "DEFAULT_METHOD",
     "ROBUST_KEYS",
+    "REFINE_KEYS",
     "RobustReport",
     "PAIRS",
     "Calibration",

@@ -13,18 +13,56 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList};
 
-/// What the refinement reports: the 6 x 6 covariance of X (row-major) and the noise estimates.
+/// What the refinement reports: the 6 x 6 covariance of X (row-major), the noise model behind
+/// the weights, the loss and each observation's weight.
 #[derive(Clone, Debug)]
 struct Refined {
     covariance_x: Vec<f64>,
     noise_rotation_deg: f64,
     noise_translation_mm: f64,
+    robot_noise_rotation_deg: f64,
+    robot_noise_translation_mm: f64,
+    noise_estimated: bool,
+    chi2_per_dof: Option<f64>,
+    loss: String,
     iterations: usize,
+    weights: Vec<f64>,
 }
 
 impl Refined {
+    fn of(r: &handeye::refine::Refinement) -> Self {
+        let c = r.covariance_x();
+        Refined {
+            covariance_x: (0..36).map(|k| c[(k / 6, k % 6)]).collect(),
+            noise_rotation_deg: r.noise.camera_rotation.to_degrees(),
+            noise_translation_mm: r.noise.camera_translation * 1e3,
+            robot_noise_rotation_deg: r.noise.robot_rotation.to_degrees(),
+            robot_noise_translation_mm: r.noise.robot_translation * 1e3,
+            noise_estimated: r.noise.estimated,
+            chi2_per_dof: Some(r.noise.chi2_per_dof),
+            loss: r.loss.as_str().to_owned(),
+            iterations: r.iterations,
+            weights: r.weights.clone(),
+        }
+    }
+
     fn sigma(&self, k: usize) -> f64 {
         self.covariance_x.get(7 * k).copied().unwrap_or(f64::NAN).max(0.0).sqrt()
+    }
+
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let rd = PyDict::new(py);
+        rd.set_item("covariance_x", PyList::new(py, &self.covariance_x)?)?;
+        rd.set_item("noise_rotation_deg", self.noise_rotation_deg)?;
+        rd.set_item("noise_translation_mm", self.noise_translation_mm)?;
+        rd.set_item("robot_noise_rotation_deg", self.robot_noise_rotation_deg)?;
+        rd.set_item("robot_noise_translation_mm", self.robot_noise_translation_mm)?;
+        rd.set_item("noise_estimated", self.noise_estimated)?;
+        rd.set_item("chi2_per_dof", self.chi2_per_dof)?;
+        rd.set_item("loss", &self.loss)?;
+        rd.set_item("iterations", self.iterations)?;
+        rd.set_item("weights", PyList::new(py, &self.weights)?)?;
+        Ok(rd)
     }
 }
 
@@ -218,15 +256,7 @@ impl PyCalibration {
             n_poses,
             n_motions: cal.motions.len(),
             robust: cal.robust.as_ref().map(|r| PyRobustReport::from_library(r, cal.method.as_str())),
-            refinement: cal.refinement.as_ref().map(|r| {
-                let c = r.covariance_x();
-                Refined {
-                    covariance_x: (0..36).map(|k| c[(k / 6, k % 6)]).collect(),
-                    noise_rotation_deg: r.sigma.0.to_degrees(),
-                    noise_translation_mm: r.sigma.1 * 1e3,
-                    iterations: r.iterations,
-                }
-            }),
+            refinement: cal.refinement.as_ref().map(Refined::of),
             live: Some(cal),
             motion_pairs: PyOnceLock::new(),
             residuals: PyOnceLock::new(),
@@ -319,11 +349,20 @@ impl PyCalibration {
     fn sigma_translation_mm<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
         self.refinement.as_ref().map(|r| convert::vector_to_py(py, (3..6).map(|k| r.sigma(k) * 1e3).collect()))
     }
-    /// The camera pose noise the refinement estimated from its residuals: (rotation deg,
-    /// translation mm) per axis, else None.
+    /// The camera pose noise behind the refinement's weights, estimated from its residuals
+    /// unless stated: (rotation deg, translation mm) per axis, else None.
     #[getter]
     fn noise_estimate(&self) -> Option<(f64, f64)> {
         self.refinement.as_ref().map(|r| (r.noise_rotation_deg, r.noise_translation_mm))
+    }
+    /// What the refinement did, as a dict (None without one): `loss`, `iterations`, the noise
+    /// model (`noise_rotation_deg`, `noise_translation_mm` of the camera, `robot_noise_*`,
+    /// `noise_estimated`), `chi2_per_dof` (near 1 when the noise model fits; far above 1, the
+    /// stated noise is too small), `weights` (each pose's weight: below 1 where a robust loss
+    /// discounted it) and `covariance_x` (36 numbers, row-major).
+    #[getter]
+    fn refinement<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        self.refinement.as_ref().map(|r| r.to_dict(py)).transpose()
     }
     /// (M,) bool: motion k agrees with X (`method="robust"`), else None.
     #[getter]
@@ -479,14 +518,7 @@ impl PyCalibration {
             None => d.set_item("robust", py.None())?,
         }
         match &self.refinement {
-            Some(r) => {
-                let rd = PyDict::new(py);
-                rd.set_item("covariance_x", PyList::new(py, &r.covariance_x)?)?;
-                rd.set_item("noise_rotation_deg", r.noise_rotation_deg)?;
-                rd.set_item("noise_translation_mm", r.noise_translation_mm)?;
-                rd.set_item("iterations", r.iterations)?;
-                d.set_item("refinement", rd)?;
-            }
+            Some(r) => d.set_item("refinement", r.to_dict(py)?)?,
             None => d.set_item("refinement", py.None())?,
         }
         Ok(d)
@@ -610,11 +642,36 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
             let number = |key: &str| -> Result<f64, Error> {
                 item(r, key)?.extract().map_err(|_| bad("refinement", &format!("{key} is not a number")))
             };
+            // Keys added after the first refinement format are optional, with the meaning the
+            // older results had (camera noise only, estimated, least squares).
+            let present = |key: &str| r.get_item(key).ok().flatten().filter(|v| !v.is_none());
+            let optional_number = |key: &str, default: f64| -> Result<f64, Error> {
+                present(key).map_or(Ok(default), |v| {
+                    v.extract().map_err(|_| bad("refinement", &format!("{key} is not a number")))
+                })
+            };
+            let weights = match present("weights") {
+                Some(w) => floats(py, &w, "refinement.weights")?.0,
+                None => Vec::new(),
+            };
             Some(Refined {
                 covariance_x: cov,
                 noise_rotation_deg: number("noise_rotation_deg")?,
                 noise_translation_mm: number("noise_translation_mm")?,
+                robot_noise_rotation_deg: optional_number("robot_noise_rotation_deg", 0.0)?,
+                robot_noise_translation_mm: optional_number("robot_noise_translation_mm", 0.0)?,
+                noise_estimated: present("noise_estimated")
+                    .map_or(Ok(true), |v| v.extract())
+                    .map_err(|_| bad("refinement", "noise_estimated is not a bool"))?,
+                chi2_per_dof: present("chi2_per_dof")
+                    .map(|v| v.extract())
+                    .transpose()
+                    .map_err(|_| bad("refinement", "chi2_per_dof is not a number"))?,
+                loss: present("loss")
+                    .map_or(Ok("squared".to_owned()), |v| v.extract())
+                    .map_err(|_| bad("refinement", "loss is not a string"))?,
                 iterations: item(r, "iterations")?.extract().map_err(|_| bad("refinement", "bad iterations"))?,
+                weights,
             })
         }
     };

@@ -4,6 +4,7 @@
 mod calibration;
 mod convert;
 mod errors;
+mod refine;
 mod robust;
 
 use calibration::{PyCalibration, PyObservability, PyResiduals};
@@ -29,7 +30,7 @@ fn options(
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
-    refine: bool,
+    refine: Option<&Bound<'_, PyAny>>,
 ) -> Result<CalibrateOptions, Error> {
     let robust_given = robust.is_some_and(|r| !r.is_none());
     let (method, robust) = if method == ROBUST {
@@ -68,7 +69,7 @@ fn options(
     o.solve.max_iterations = check_iterations(max_iterations)?;
     o.solve.tolerance = tolerance;
     o.solve.keep_trace = keep_trace;
-    o.refine = refine.then(handeye::refine::RefineOptions::default);
+    o.refine = refine::parse_refine(refine, o.robust.is_some())?;
     if let Some(x0) = x0 {
         let m = convert::matrix(&convert::float_array(py, x0, "x0")?, "x0")?;
         o.solve.initial_rotation = Some(pose_from_matrix(&m, Location::whole("x0"), rotation_tolerance)?.rotation);
@@ -132,10 +133,13 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///     rotation_tolerance: rotation blocks with |R^T R - I|_F up to this are projected onto SO(3);
 ///         larger deviations raise InvalidInputError.
 ///     keep_trace: keep X after every iteration in Calibration.trace.
-///     refine: refine X by maximum likelihood over the absolute poses (those the robust pipeline
-///         kept), jointly with the target's pose, from the closed-form answer; gives
-///         Calibration.covariance and the sigma_* attributes.
-///
+///     refine: None (default: on for method="robust", off for a named solver), True, False, or a
+///         dict of settings (handeye.REFINE_KEYS), e.g. {"loss": "huber"} or
+///         {"camera_noise_deg_mm": (0.05, 0.5), "robot_noise_deg_mm": (0.01, 0.1)}. Refines X by
+///         maximum likelihood over the absolute poses (those the robust pipeline kept), jointly
+///         with the target's pose, from the closed-form answer, weighting each pose by its
+///         camera and robot noise (stated or estimated); gives Calibration.covariance, the
+///         sigma_* attributes and Calibration.refinement.
 /// Returns:
 ///     Calibration.
 ///
@@ -144,7 +148,7 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///     DegenerateMotionError: the motions cannot determine X (says which part, and what to record).
 ///     ConvergenceError: an iterative method hit max_iterations.
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=false))]
+#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None))]
 #[allow(clippy::too_many_arguments)]
 fn calibrate(
     py: Python<'_>,
@@ -160,7 +164,7 @@ fn calibrate(
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
-    refine: bool,
+    refine: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
@@ -195,7 +199,7 @@ fn calibrate(
 ///
 /// Same methods, options and errors as `calibrate`; the result has setup None.
 #[pyfunction]
-#[pyo3(name = "solve_axxb", signature = (A, B, *, method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true))]
+#[pyo3(name = "solve_axxb", signature = (A, B, *, method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None))]
 #[allow(clippy::too_many_arguments, non_snake_case)]
 fn solve_axxb(
     py: Python<'_>,
@@ -209,6 +213,7 @@ fn solve_axxb(
     tolerance: f64,
     rotation_tolerance: f64,
     keep_trace: bool,
+    refine: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let opts = options(
@@ -222,7 +227,7 @@ fn solve_axxb(
             tolerance,
             rotation_tolerance,
             keep_trace,
-            false,
+            refine,
         )?;
         Ok((opts, convert::batch(py, A, "A")?, convert::batch(py, B, "B")?))
     })();
@@ -425,6 +430,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobustReport>()?;
     m.add("DEFAULT_METHOD", DEFAULT_METHOD)?;
     m.add("ROBUST_KEYS", robust::ROBUST_KEYS.to_vec())?;
+    m.add("REFINE_KEYS", refine::REFINE_KEYS.to_vec())?;
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(solve_axxb, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;

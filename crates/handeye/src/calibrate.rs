@@ -7,7 +7,7 @@ use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
     motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion, PairSelection, Setup,
 };
-use crate::refine::{mean_y, refine, RefineOptions, Refinement};
+use crate::refine::{mean_y, refine, refine_motions, RefineOptions, Refinement};
 use crate::residuals::{pose_residuals, scaled_motion_residuals, Residuals};
 use crate::robust::{calibrate_robust, RobustOptions, RobustReport};
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
@@ -217,13 +217,7 @@ pub fn calibrate(
     };
     let mut cal = run(motions, poses, Some(setup), options)?;
     if let Some(refine_options) = &options.refine {
-        if cal.solution.scale.is_some() {
-            return Err(Error::invalid(
-                Location::whole("refine"),
-                "andreff_scale leaves the camera translations in unknown units, which the refinement cannot use",
-                "refine with a method whose camera poses are metric, or scale the camera translations first",
-            ));
-        }
+        refuse_unscaled(&cal)?;
         // From the closed-form start, over the poses the robust pipeline kept (all otherwise).
         let keep = |i: usize| cal.robust.as_ref().is_none_or(|r| r.pose_inliers.get(i).copied().unwrap_or(true));
         let pairs: Vec<_> = robot_world_pairs(&robot, &camera, setup)
@@ -233,11 +227,11 @@ pub fn calibrate(
             .map(|(_, p)| p)
             .collect();
         let y0 = cal.solution.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
-        let refined = refine(&pairs, &cal.x, &y0, refine_options)?;
+        let refined = refine(&pairs, setup, &cal.x, &y0, refine_options)?;
         cal.x = refined.x;
         cal.solution.x = refined.x;
         if cal.solution.y.is_some() {
-            cal.solution.y = Some(refined.y);
+            cal.solution.y = refined.y;
         }
         cal.refinement = Some(refined);
     }
@@ -255,15 +249,32 @@ pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOpt
             remedy: "give one camera motion B[k] per robot motion A[k]".into(),
         });
     }
-    if options.refine.is_some() {
-        return Err(Error::invalid(
-            Location::whole("refine"),
-            "the refinement works on absolute poses, not on relative motions",
-            "call calibrate with robot and camera poses, or drop refine",
-        ));
-    }
     let a = poses_from_matrices(a, "A", options.rotation_tolerance)?;
     let b = poses_from_matrices(b, "B", options.rotation_tolerance)?;
     let motions = motions_from_pairs(&a, &b)?;
-    run(motions, Vec::new(), None, options)
+    let mut cal = run(motions, Vec::new(), None, options)?;
+    if let Some(refine_options) = &options.refine {
+        refuse_unscaled(&cal)?;
+        // Over the motions the robust pipeline kept (all otherwise): given directly, they are
+        // independent, so the covariance holds.
+        let keep = |i: usize| cal.robust.as_ref().is_none_or(|r| r.motion_inliers.get(i).copied().unwrap_or(true));
+        let kept: Vec<Motion> = cal.motions.iter().enumerate().filter(|(i, _)| keep(*i)).map(|(_, m)| *m).collect();
+        let refined = refine_motions(&kept, &cal.x, refine_options)?;
+        cal.x = refined.x;
+        cal.solution.x = refined.x;
+        cal.refinement = Some(refined);
+    }
+    Ok(cal)
+}
+
+/// The refinements need metric camera translations; andreff_scale's are in unknown units.
+fn refuse_unscaled(cal: &Calibration) -> Result<()> {
+    if cal.solution.scale.is_some() {
+        return Err(Error::invalid(
+            Location::whole("refine"),
+            "andreff_scale leaves the camera translations in unknown units, which the refinement cannot use",
+            "refine with a method whose camera poses are metric, or scale the camera translations first",
+        ));
+    }
+    Ok(())
 }

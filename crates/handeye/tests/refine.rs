@@ -4,7 +4,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use handeye::motion::robot_world_pairs;
-use handeye::refine::{apply, mean_y, refine, residual_and_jacobian, right_jacobian_inverse, RefineOptions};
+use handeye::motion::Motion;
+use handeye::refine::{
+    apply, mean_y, motion_residual_and_jacobian, refine, refine_motions, residual_and_jacobian, right_jacobian_inverse,
+    robot_noise_jacobian, Loss, RefineOptions,
+};
 use handeye::sim::{exact_rig, perturb, Rng};
 use handeye::Setup;
 use nalgebra::{Isometry3, SVector, Vector3};
@@ -62,7 +66,7 @@ fn exact_data_is_recovered_from_a_rough_start() {
         let mut rng = Rng::new(1);
         let x0 = perturb(&rig.x, &mut rng, 0.05, 0.02);
         let y0 = mean_y(&p, &x0);
-        let r = refine(&p, &x0, &y0, &RefineOptions::default()).unwrap();
+        let r = refine(&p, setup, &x0, &y0, &RefineOptions::default()).unwrap();
         assert!((r.x.to_homogeneous() - rig.x.to_homogeneous()).norm() < 1e-8, "{setup:?}");
         assert!(r.residuals.iter().all(|&(a, t)| a < 1e-8 && t < 1e-8));
     }
@@ -72,7 +76,7 @@ fn exact_data_is_recovered_from_a_rough_start() {
 fn too_few_or_degenerate_poses_are_refused() {
     let rig = exact_rig(2, 2, Setup::EyeInHand);
     let p = pairs(&rig);
-    assert!(refine(&p, &rig.x, &mean_y(&p, &rig.x), &RefineOptions::default()).is_err());
+    assert!(refine(&p, Setup::EyeInHand, &rig.x, &mean_y(&p, &rig.x), &RefineOptions::default()).is_err());
     // All rotations about one axis: the translation of X along it is undetermined.
     let mut rng = Rng::new(4);
     let axis = Vector3::z();
@@ -88,7 +92,7 @@ fn too_few_or_degenerate_poses_are_refused() {
     let fixed = rng.isometry(0.5);
     let camera: Vec<Isometry3<f64>> = robot.iter().map(|b| x.inverse() * b.inverse() * fixed).collect();
     let p = robot_world_pairs(&robot, &camera, Setup::EyeInHand);
-    let err = refine(&p, &x, &mean_y(&p, &x), &RefineOptions::default()).unwrap_err();
+    let err = refine(&p, Setup::EyeInHand, &x, &mean_y(&p, &x), &RefineOptions::default()).unwrap_err();
     assert!(matches!(err, handeye::Error::DegenerateMotion { .. }), "{err}");
 }
 
@@ -107,7 +111,7 @@ fn covariance_predicts_the_spread_of_repeated_estimates() {
     for _ in 0..trials {
         let noisy: Vec<(Isometry3<f64>, Isometry3<f64>)> =
             truth_pairs.iter().map(|(m, c)| (*m, perturb(c, &mut rng, sr, st))).collect();
-        let r = refine(&noisy, &rig.x, &y_true, &RefineOptions::default()).unwrap();
+        let r = refine(&noisy, Setup::EyeInHand, &rig.x, &y_true, &RefineOptions::default()).unwrap();
         let d = rig.x.inverse() * r.x; // X_true^-1 X_est: rotation in X's frame
         let w = handeye::geometry::rotation::so3_log(&d.rotation);
         let v = r.x.translation.vector - rig.x.translation.vector;
@@ -119,5 +123,209 @@ fn covariance_predicts_the_spread_of_repeated_estimates() {
         let empirical = (errors.iter().map(|e| e[k] * e[k]).sum::<f64>() / trials as f64).sqrt();
         let ratio = predicted[k] / empirical;
         assert!((0.8..=1.25).contains(&ratio), "component {k}: predicted {} empirical {empirical}", predicted[k]);
+    }
+}
+
+/// `T (exp(phi), rho)`: a flange-frame perturbation of a robot pose.
+fn right_perturbed(t: &Isometry3<f64>, phi: Vector3<f64>, rho: Vector3<f64>) -> Isometry3<f64> {
+    t * Isometry3::from_parts(rho.into(), handeye::geometry::rotation::so3_exp(&phi))
+}
+
+#[test]
+fn robot_noise_jacobian_matches_finite_differences() {
+    for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+        let rig = exact_rig(4, 5, setup);
+        let mut rng = Rng::new(9);
+        let x = perturb(&rig.x, &mut rng, 0.1, 0.03);
+        let p = pairs(&rig);
+        let y = perturb(&mean_y(&p, &rig.x), &mut rng, 0.1, 0.03);
+        for (k, base) in rig.base_t_flange.iter().enumerate() {
+            let g = robot_noise_jacobian(&p[k].0, &p[k].1, &x, &y, setup);
+            let h = 1e-7;
+            for col in 0..6 {
+                let moved = |s: f64| {
+                    let mut d = SVector::<f64, 6>::zeros();
+                    d[col] = s;
+                    let robot = right_perturbed(base, d.fixed_rows::<3>(0).into(), d.fixed_rows::<3>(3).into());
+                    let q = robot_world_pairs(&[robot], &[rig.camera_t_target[k]], setup)[0];
+                    residual_and_jacobian(&q.0, &q.1, &x, &y).0
+                };
+                let numeric = (moved(h) - moved(-h)) / (2.0 * h);
+                assert!(
+                    (numeric - g.column(col)).norm() < 1e-6 * (1.0 + numeric.norm()),
+                    "{setup:?} pose {k} column {col}: {numeric} vs {}",
+                    g.column(col)
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn motion_jacobian_matches_finite_differences() {
+    let mut rng = Rng::new(21);
+    let x = rng.isometry(0.2);
+    for _ in 0..5 {
+        let (a, b) = (rng.isometry(0.4), rng.isometry(0.3));
+        let (_, jac) = motion_residual_and_jacobian(&a, &b, &x);
+        let h = 1e-7;
+        for k in 0..6 {
+            let moved = |s: f64| {
+                let mut w = Vector3::zeros();
+                let mut v = Vector3::zeros();
+                if k < 3 {
+                    w[k] = s;
+                } else {
+                    v[k - 3] = s;
+                }
+                let xs = Isometry3::from_parts(
+                    (x.translation.vector + v).into(),
+                    x.rotation * handeye::geometry::rotation::so3_exp(&w),
+                );
+                motion_residual_and_jacobian(&a, &b, &xs).0
+            };
+            let numeric = (moved(h) - moved(-h)) / (2.0 * h);
+            assert!((numeric - jac.column(k)).norm() < 1e-6 * (1.0 + numeric.norm()), "column {k}");
+        }
+    }
+}
+
+fn motions_of(rig: &handeye::sim::Rig) -> Vec<Motion> {
+    handeye::motion::motions_from_poses(
+        &rig.base_t_flange,
+        &rig.camera_t_target,
+        rig.setup,
+        handeye::PairSelection::Consecutive,
+    )
+    .unwrap()
+}
+
+#[test]
+fn motion_refinement_recovers_exact_x_and_has_a_covariance() {
+    let rig = exact_rig(6, 12, Setup::EyeInHand);
+    let motions = motions_of(&rig);
+    let mut rng = Rng::new(2);
+    let x0 = perturb(&rig.x, &mut rng, 0.05, 0.02);
+    let r = refine_motions(&motions, &x0, &RefineOptions::default()).unwrap();
+    assert!((r.x.to_homogeneous() - rig.x.to_homogeneous()).norm() < 1e-8);
+    assert_eq!((r.covariance.nrows(), r.covariance.ncols()), (6, 6));
+    assert!(r.y.is_none());
+}
+
+/// Twenty noisy poses, pose 7 grossly wrong (5 deg, 50 mm).
+type PosePairs = Vec<(Isometry3<f64>, Isometry3<f64>)>;
+
+fn rig_with_one_bad_pose() -> (handeye::sim::Rig, PosePairs) {
+    let rig = exact_rig(31, 20, Setup::EyeInHand);
+    let mut rng = Rng::new(8);
+    let mut p: Vec<_> = pairs(&rig).into_iter().map(|(m, c)| (m, perturb(&c, &mut rng, 1e-3, 1e-3))).collect();
+    p[7].1 = perturb(&p[7].1, &mut rng, 0.09, 0.05);
+    (rig, p)
+}
+
+#[test]
+fn robust_losses_discount_a_gross_error() {
+    let (rig, p) = rig_with_one_bad_pose();
+    let y0 = mean_y(&p, &rig.x);
+    let fit = |poses: &[(Isometry3<f64>, Isometry3<f64>)], loss: Loss| {
+        let o = RefineOptions { loss, ..RefineOptions::default() };
+        refine(poses, Setup::EyeInHand, &rig.x, &y0, &o).unwrap()
+    };
+    // What least squares gives without the bad pose: the answer a robust loss should approach.
+    let mut clean = p.clone();
+    clean.remove(7);
+    let oracle = fit(&clean, Loss::Squared).x;
+    let distance = |x: &Isometry3<f64>| {
+        let d = oracle.inverse() * x;
+        d.rotation.angle() + d.translation.vector.norm() / 0.5
+    };
+    let squared = fit(&p, Loss::Squared);
+    assert_eq!(squared.weights[7], 1.0);
+    for (loss, gain, kept) in [(Loss::Huber, 0.5, 0.2), (Loss::Cauchy, 0.1, 0.01)] {
+        let r = fit(&p, loss);
+        assert!(
+            distance(&r.x) < gain * distance(&squared.x),
+            "{loss:?}: {} from the fit without the bad pose, least squares {}",
+            distance(&r.x),
+            distance(&squared.x)
+        );
+        assert!(r.weights[7] < kept, "{loss:?} kept the bad pose at weight {}", r.weights[7]);
+        assert!(r.weights.iter().enumerate().all(|(i, &w)| i == 7 || w > 0.3), "{:?}", r.weights);
+    }
+}
+
+#[test]
+fn stated_noise_is_checked_against_the_residuals() {
+    let rig = exact_rig(12, 25, Setup::EyeToHand);
+    let mut rng = Rng::new(4);
+    let p: Vec<_> = pairs(&rig).into_iter().map(|(m, c)| (m, perturb(&c, &mut rng, 2e-3, 1e-3))).collect();
+    let y0 = mean_y(&p, &rig.x);
+    let chi2 = |noise: (f64, f64)| {
+        let o = RefineOptions { camera_noise: Some(noise), robot_noise: Some((0.0, 0.0)), ..RefineOptions::default() };
+        let r = refine(&p, Setup::EyeToHand, &rig.x, &y0, &o).unwrap();
+        assert!(!r.noise.estimated);
+        r.noise.chi2_per_dof
+    };
+    let right = chi2((2e-3, 1e-3));
+    assert!((0.6..1.6).contains(&right), "stated = true noise: chi2/dof {right}");
+    let small = chi2((2e-4, 1e-4));
+    assert!(small > 50.0, "noise stated 10x too small: chi2/dof {small}");
+    let est = refine(&p, Setup::EyeToHand, &rig.x, &y0, &RefineOptions::default()).unwrap();
+    assert!(est.noise.estimated);
+    assert!((est.noise.camera_rotation / 2e-3 - 1.0).abs() < 0.3, "{:?}", est.noise);
+    assert!((est.noise.camera_translation / 1e-3 - 1.0).abs() < 0.3, "{:?}", est.noise);
+}
+
+#[test]
+fn robot_rotation_noise_is_estimated_and_covered_by_the_covariance() {
+    // Robot rotation noise dominant (2 mrad on the flange, camera 0.2 mrad / 0.2 mm): its lever
+    // arm makes the translation residuals large and correlated with the rotation ones.
+    let rig = exact_rig(17, 20, Setup::EyeInHand);
+    let y_true = mean_y(&pairs(&rig), &rig.x);
+    let mut rng = Rng::new(99);
+    let trials = 300;
+    let mut errors = Vec::new();
+    let mut predicted = SVector::<f64, 6>::zeros();
+    let mut robot_sigma = 0.0;
+    for _ in 0..trials {
+        let robot: Vec<_> = rig
+            .base_t_flange
+            .iter()
+            .map(|t| right_perturbed(t, rng.normal_vector(2e-3), rng.normal_vector(1e-4)))
+            .collect();
+        let camera: Vec<_> = rig.camera_t_target.iter().map(|c| perturb(c, &mut rng, 2e-4, 2e-4)).collect();
+        let p = robot_world_pairs(&robot, &camera, Setup::EyeInHand);
+        let r = refine(&p, Setup::EyeInHand, &rig.x, &y_true, &RefineOptions::default()).unwrap();
+        let d = rig.x.inverse() * r.x;
+        let w = handeye::geometry::rotation::so3_log(&d.rotation);
+        let v = r.x.translation.vector - rig.x.translation.vector;
+        errors.push(SVector::<f64, 6>::from_iterator(w.iter().chain(v.iter()).copied()));
+        predicted += r.covariance_x().diagonal().map(f64::sqrt);
+        robot_sigma += r.noise.robot_rotation;
+    }
+    predicted /= trials as f64;
+    robot_sigma /= trials as f64;
+    assert!((robot_sigma / 2e-3 - 1.0).abs() < 0.3, "estimated robot rotation noise {robot_sigma}");
+    for k in 0..6 {
+        let empirical = (errors.iter().map(|e| e[k] * e[k]).sum::<f64>() / trials as f64).sqrt();
+        let ratio = predicted[k] / empirical;
+        assert!((0.8..=1.25).contains(&ratio), "component {k}: predicted {} empirical {empirical}", predicted[k]);
+    }
+}
+
+#[test]
+fn bad_settings_are_refused() {
+    let rig = exact_rig(3, 6, Setup::EyeInHand);
+    let p = pairs(&rig);
+    let y = mean_y(&p, &rig.x);
+    for o in [
+        RefineOptions { loss_scale: 0.0, ..RefineOptions::default() },
+        RefineOptions { camera_noise: Some((f64::NAN, 1e-3)), ..RefineOptions::default() },
+        RefineOptions { camera_noise: Some((0.0, 1e-3)), ..RefineOptions::default() },
+        RefineOptions { robot_noise: Some((-1.0, 0.0)), ..RefineOptions::default() },
+        RefineOptions { max_iterations: 0, ..RefineOptions::default() },
+    ] {
+        let err = refine(&p, Setup::EyeInHand, &rig.x, &y, &o).unwrap_err();
+        assert!(matches!(err, handeye::Error::InvalidInput { .. }), "{err}");
     }
 }

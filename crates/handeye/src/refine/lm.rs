@@ -1,0 +1,279 @@
+//! The Levenberg-Marquardt driver shared by the pose and motion refinements: iteratively
+//! reweighted for the robust losses, with the noise model re-estimated between rounds and the
+//! covariance `(J^T W J)^-1` at the end.
+
+use super::{Loss, NoiseModel, RefineOptions};
+use crate::error::{Error, Result};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
+
+/// A least-squares problem with 6-component residuals per observation.
+pub(crate) trait Problem {
+    type State: Clone;
+    /// Number of parameters.
+    fn params(&self) -> usize;
+    /// Number of observations.
+    fn len(&self) -> usize;
+    /// Residual of observation `i` (rotation first).
+    fn residual(&self, s: &Self::State, i: usize) -> Vector6<f64>;
+    /// Residual of observation `i` and its 6 x params Jacobian.
+    fn residual_and_jacobian(&self, s: &Self::State, i: usize) -> (Vector6<f64>, DMatrix<f64>);
+    /// The state after a parameter step.
+    fn apply(&self, s: &Self::State, d: &DVector<f64>) -> Self::State;
+    /// Size of a step for the stopping rule: radians plus translation over [`Problem::length`].
+    fn step_size(&self, d: &DVector<f64>) -> f64;
+    /// `G G^T` of observation `i`, with `G` the residual's Jacobian with respect to the robot
+    /// pose's rotation noise (the lever arm that turns robot rotation noise into translation
+    /// residual).
+    fn robot_rotation_spread(&self, s: &Self::State, i: usize) -> Matrix6<f64>;
+    /// The data's length scale (mean camera distance), for step norms and floors.
+    fn length(&self) -> f64;
+}
+
+/// The variances of the residual model `a P_rot + c P_trans + b F_i`, and which are free.
+#[derive(Debug, Clone, Copy)]
+struct Variances {
+    a: f64,
+    b: f64,
+    c: f64,
+    /// The stated robot translation variance (part of the translation block, never estimated).
+    d: f64,
+    free: [bool; 3],
+}
+
+impl Variances {
+    fn from_options(options: &RefineOptions, length: f64) -> Self {
+        let (a, c, free_cam) = match options.camera_noise {
+            Some((r, t)) => (r * r, t * t, false),
+            None => (1.0, length * length, true),
+        };
+        let (b, d, free_rob) = match options.robot_noise {
+            Some((r, t)) => (r * r, t * t, false),
+            None => (0.0, 0.0, true),
+        };
+        Self { a, b, c, d, free: [free_cam, free_rob, free_cam] }
+    }
+
+    fn estimated(&self) -> bool {
+        self.free.iter().any(|&f| f)
+    }
+
+    fn covariance(&self, f: &Matrix6<f64>) -> Matrix6<f64> {
+        let mut s = f * self.b;
+        for k in 0..3 {
+            s[(k, k)] += self.a;
+            s[(k + 3, k + 3)] += self.c + self.d;
+        }
+        s
+    }
+
+    fn noise(&self, chi2_per_dof: f64) -> NoiseModel {
+        NoiseModel {
+            camera_rotation: self.a.sqrt(),
+            camera_translation: self.c.sqrt(),
+            robot_rotation: self.b.sqrt(),
+            robot_translation: self.d.sqrt(),
+            estimated: self.estimated(),
+            chi2_per_dof,
+        }
+    }
+}
+
+pub(crate) struct Fit<S> {
+    pub state: S,
+    pub covariance: DMatrix<f64>,
+    pub noise: NoiseModel,
+    pub iterations: usize,
+    pub weights: Vec<f64>,
+}
+
+/// Inverse of a symmetric positive definite 6 x 6 matrix, or `None`.
+fn spd_inverse(m: &Matrix6<f64>) -> Option<Matrix6<f64>> {
+    m.cholesky().map(|c| c.inverse())
+}
+
+/// Squared Mahalanobis distances and the losses' weights of every observation.
+fn distances<P: Problem>(p: &P, s: &P::State, info: &[Matrix6<f64>], loss: Loss, k: f64) -> (Vec<f64>, Vec<f64>) {
+    let d2: Vec<f64> = (0..p.len())
+        .map(|i| {
+            let r = p.residual(s, i);
+            (r.transpose() * info[i] * r)[(0, 0)]
+        })
+        .collect();
+    let u = d2.iter().map(|&v| loss.weight(v, k)).collect();
+    (d2, u)
+}
+
+fn cost<P: Problem>(p: &P, s: &P::State, info: &[Matrix6<f64>], loss: Loss, k: f64) -> f64 {
+    (0..p.len())
+        .map(|i| {
+            let r = p.residual(s, i);
+            loss.rho((r.transpose() * info[i] * r)[(0, 0)], k)
+        })
+        .sum()
+}
+
+/// `J^T U W J` and `J^T U W r` at `s`.
+fn normal_equations<P: Problem>(
+    p: &P,
+    s: &P::State,
+    info: &[Matrix6<f64>],
+    weights: &[f64],
+) -> (DMatrix<f64>, DVector<f64>) {
+    let n = p.params();
+    let mut h = DMatrix::zeros(n, n);
+    let mut g = DVector::zeros(n);
+    for i in 0..p.len() {
+        let (r, j) = p.residual_and_jacobian(s, i);
+        let wj = DMatrix::from_column_slice(6, 6, (info[i] * weights[i]).as_slice()) * &j;
+        h += j.transpose() * &wj;
+        g += wj.transpose() * DVector::from_column_slice(r.as_slice());
+    }
+    (h, g)
+}
+
+/// Estimate of the free variances by iterated MINQUE (Rao 1971; its fixed point is the REML
+/// estimate): solve `sum_i tr(W_i B_k W_i B_l) theta_l = sum_i r_i^T W_i B_k W_i r_i` over the
+/// basis `B = (P_rot, F_i, P_trans)`, with `W_i` the current inverse covariance (so that the
+/// small-variance directions count as much as the large ones) and observations weighted by the
+/// loss. Negative or unidentifiable components are held at a floor, and the result is scaled by
+/// `m / (m - params)` for the degrees of freedom the fit used.
+fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>], weights: &[f64]) -> Variances {
+    let mut gram = Matrix3::zeros();
+    let mut rhs = Vector3::zeros();
+    let (mut rot2, mut trans2, mut total) = (0.0, 0.0, 0.0);
+    let p_rot = Matrix6::from_diagonal(&Vector6::new(1.0, 1.0, 1.0, 0.0, 0.0, 0.0));
+    let p_trans = Matrix6::from_diagonal(&Vector6::new(0.0, 0.0, 0.0, 1.0, 1.0, 1.0));
+    for i in 0..p.len() {
+        let r = p.residual(s, i);
+        let w = &info[i];
+        let basis = [w * p_rot * w, w * p.robot_rotation_spread(s, i) * w, w * p_trans * w];
+        let plain = [p_rot, p.robot_rotation_spread(s, i), p_trans];
+        let u = weights[i];
+        for k in 0..3 {
+            for l in 0..3 {
+                gram[(k, l)] += u * (basis[k] * plain[l]).trace();
+            }
+            // The stated robot translation variance is known: take it off the moments.
+            rhs[k] += u * ((r.transpose() * basis[k] * r)[(0, 0)] - v.d * (basis[k] * p_trans).trace());
+        }
+        rot2 += u * r.fixed_rows::<3>(0).norm_squared();
+        trans2 += u * r.fixed_rows::<3>(3).norm_squared();
+        total += u;
+    }
+    // A variance the moments make negative is held at a floor far below the observed level (1%
+    // in sigma) and the others re-solved: an active set over three unknowns.
+    let level = |ss: f64| (ss / (3.0 * total.max(f64::MIN_POSITIVE))).max(0.0);
+    let floors = [(1e-4 * level(rot2)).max(1e-24), 0.0, (1e-4 * level(trans2)).max(1e-24 * p.length() * p.length())];
+    let mut value = [v.a, v.b, v.c];
+    let mut free = v.free;
+    let m = (6 * p.len()) as f64;
+    let dof_scale = m / (m - p.params() as f64).max(1.0);
+    for _ in 0..3 {
+        let idx: Vec<usize> = (0..3).filter(|&k| free[k]).collect();
+        if idx.is_empty() {
+            break;
+        }
+        // Known components move to the right-hand side.
+        let known = (0..3).filter(|k| !free[*k]).fold(rhs, |acc, k| acc - gram.column(k) * value[k]);
+        let sub = DMatrix::from_fn(idx.len(), idx.len(), |i, j| gram[(idx[i], idx[j])]);
+        let sub_rhs = DVector::from_fn(idx.len(), |i, _| known[idx[i]]);
+        let eig = sub.clone().symmetric_eigenvalues();
+        let (lo, hi) = eig.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &e| (l.min(e), h.max(e)));
+        let solved = if lo > 1e-9 * hi { sub.cholesky().map(|c| c.solve(&sub_rhs)) } else { None };
+        let Some(x) = solved else {
+            // Robot rotation indistinguishable from the rest (no distinct lever arm): drop it.
+            if free[1] {
+                free[1] = false;
+                value[1] = 0.0;
+                continue;
+            }
+            break;
+        };
+        match idx.iter().zip(x.iter()).find(|(_, &val)| val < 0.0) {
+            Some((&k, _)) => {
+                free[k] = false;
+                value[k] = floors[k];
+            }
+            None => {
+                for (slot, &k) in idx.iter().enumerate() {
+                    value[k] = (x[slot] * dof_scale).max(floors[k]);
+                }
+                break;
+            }
+        }
+    }
+    Variances { a: value[0], b: value[1], c: value[2], ..*v }
+}
+
+/// Levenberg-Marquardt from `start`. Rounds: fit with the current weights, then re-estimate the
+/// free noise variances (the first round is plain least squares when any are free, so that
+/// distances mean something before a robust loss reads them).
+pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -> Result<Fit<P::State>> {
+    let length = p.length();
+    let mut var = Variances::from_options(options, length);
+    let rounds = if var.estimated() { 6 } else { 2 };
+    let k = options.loss_scale;
+    let mut state = start;
+    let mut iterations = 0;
+    let singular = || Error::DegenerateMotion {
+        reason: "the data cannot determine X (the refinement's information matrix is singular); \
+                 record rotations about at least two different axes"
+            .into(),
+    };
+    let mut info: Vec<Matrix6<f64>> = Vec::new();
+    for round in 0..rounds {
+        let loss = if round == 0 && var.estimated() { Loss::Squared } else { options.loss };
+        info = (0..p.len())
+            .map(|i| spd_inverse(&var.covariance(&p.robot_rotation_spread(&state, i))))
+            .collect::<Option<_>>()
+            .ok_or_else(singular)?;
+        let mut lambda = 1e-6;
+        for _ in 0..options.max_iterations {
+            iterations += 1;
+            let (_, u) = distances(p, &state, &info, loss, k);
+            let (h, g) = normal_equations(p, &state, &info, &u);
+            let current = cost(p, &state, &info, loss, k);
+            let mut step = None;
+            for _ in 0..20 {
+                let mut damped = h.clone();
+                for d in 0..damped.nrows() {
+                    damped[(d, d)] *= 1.0 + lambda;
+                }
+                let Some(chol) = damped.cholesky() else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let d = -chol.solve(&g);
+                let next = p.apply(&state, &d);
+                if cost(p, &next, &info, loss, k) <= current {
+                    state = next;
+                    lambda = (lambda * 0.1).max(1e-12);
+                    step = Some(p.step_size(&d));
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            if step.is_none_or(|s| s < options.tolerance) {
+                break;
+            }
+        }
+        if var.estimated() && round + 1 < rounds {
+            let (_, u) = distances(p, &state, &info, loss, k);
+            var = estimate(p, &state, &var, &info, &u);
+        }
+    }
+    let (d2, u) = distances(p, &state, &info, options.loss, k);
+    let (h, _) = normal_equations(p, &state, &info, &u);
+    if !h.iter().all(|v| v.is_finite()) {
+        return Err(singular());
+    }
+    let eig = nalgebra::SymmetricEigen::try_new(h.clone(), f64::EPSILON, 1000).ok_or_else(singular)?;
+    let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    if !(lo.is_finite() && lo > hi * 1e-12) {
+        return Err(singular());
+    }
+    let covariance = h.try_inverse().ok_or_else(singular)?;
+    let dof = ((6 * p.len()) as f64 - p.params() as f64).max(1.0);
+    let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
+    Ok(Fit { state, covariance, noise: var.noise(chi2), iterations, weights: u })
+}

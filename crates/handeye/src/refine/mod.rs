@@ -1,0 +1,215 @@
+//! Non-linear refinement of X with covariance: Levenberg-Marquardt on SE(3) (Nocedal and Wright
+//! ch. 10), from a closed-form start.
+//!
+//! - [`refine`] works over the absolute poses, X and Y jointly (`M_i X C_i = Y`): the
+//!   maximum-likelihood form when every pose carries independent noise ([`poses`]).
+//! - [`refine_motions`] works over relative motions (`A_k X = X B_k`, weighted rotation and
+//!   translation residuals, [`motions`]); its covariance holds when the motions are independent,
+//!   as when they are given directly (`solve_axxb`), not when formed from shared poses.
+//!
+//! Both take a loss (squared, Huber or Cauchy on each observation's Mahalanobis distance) and
+//! weights from stated pose noise, or from noise estimated from the residuals ([`NoiseModel`]).
+
+mod lm;
+pub mod motions;
+pub mod poses;
+
+pub use motions::{motion_residual_and_jacobian, refine_motions};
+pub use poses::{apply, mean_y, refine, residual_and_jacobian, robot_noise_jacobian};
+
+use crate::error::{Error, Location, Result};
+use crate::geometry::quat::skew;
+use nalgebra::{DMatrix, Isometry3, Matrix3, Matrix6, Vector3};
+
+/// The loss on each observation's squared Mahalanobis distance `s = r^T W r` (6 components per
+/// pose or motion).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Loss {
+    /// `rho(s) = s`: least squares, the maximum-likelihood choice for Gaussian noise.
+    Squared,
+    /// `rho(s) = s` up to `k^2`, then `2 k sqrt(s) - k^2` (Huber 1964): linear growth beyond k.
+    Huber,
+    /// `rho(s) = k^2 ln(1 + s / k^2)` (Cauchy / Lorentzian): gross errors weigh almost nothing.
+    Cauchy,
+}
+
+impl Loss {
+    /// Names as the bindings accept them.
+    pub const NAMES: [&'static str; 3] = ["squared", "huber", "cauchy"];
+
+    /// `rho(s)` for scale `k`.
+    pub(crate) fn rho(self, s: f64, k: f64) -> f64 {
+        match self {
+            Loss::Squared => s,
+            Loss::Huber if s <= k * k => s,
+            Loss::Huber => 2.0 * k * s.sqrt() - k * k,
+            Loss::Cauchy => k * k * (s / (k * k)).ln_1p(),
+        }
+    }
+
+    /// `rho'(s)`: the weight of the observation in iteratively reweighted least squares.
+    pub(crate) fn weight(self, s: f64, k: f64) -> f64 {
+        match self {
+            Loss::Squared => 1.0,
+            Loss::Huber if s <= k * k => 1.0,
+            Loss::Huber => k / s.sqrt(),
+            Loss::Cauchy => 1.0 / (1.0 + s / (k * k)),
+        }
+    }
+
+    /// The loss for a name from [`Loss::NAMES`].
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "squared" => Ok(Loss::Squared),
+            "huber" => Ok(Loss::Huber),
+            "cauchy" => Ok(Loss::Cauchy),
+            _ => Err(Error::invalid(
+                Location::whole("loss"),
+                format!("unknown loss {name:?}"),
+                format!("use one of {}", Loss::NAMES.join(", ")),
+            )),
+        }
+    }
+
+    /// The name, as in [`Loss::NAMES`].
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Loss::Squared => "squared",
+            Loss::Huber => "huber",
+            Loss::Cauchy => "cauchy",
+        }
+    }
+}
+
+/// `sqrt(chi2_6(0.95))`: 95% of inlying observations (6 Gaussian components) have a Mahalanobis
+/// distance below this, the default scale of the robust losses.
+pub const DEFAULT_LOSS_SCALE: f64 = 3.548;
+
+/// Settings of [`refine`] and [`refine_motions`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefineOptions {
+    /// Iteration cap of Levenberg-Marquardt (per re-weighting round).
+    pub max_iterations: usize,
+    /// Stop when the step's norm (radians plus translation over the data's length scale) is
+    /// below this.
+    pub tolerance: f64,
+    /// Loss on each observation's Mahalanobis distance.
+    pub loss: Loss,
+    /// Scale `k` of the robust losses, in units of the Mahalanobis distance.
+    pub loss_scale: f64,
+    /// Stated noise of the camera poses (or of B): rotation (rad) and translation (m), one sigma
+    /// per component; `None` estimates it from the residuals.
+    pub camera_noise: Option<(f64, f64)>,
+    /// Stated noise of the robot poses (or of A), as a perturbation in the flange frame;
+    /// `None` estimates the rotation part from the residuals (the translation part cannot be told
+    /// from the camera's and is counted in the camera translation noise).
+    pub robot_noise: Option<(f64, f64)>,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 50,
+            tolerance: 1e-12,
+            loss: Loss::Squared,
+            loss_scale: DEFAULT_LOSS_SCALE,
+            camera_noise: None,
+            robot_noise: None,
+        }
+    }
+}
+
+impl RefineOptions {
+    /// Checks every setting; the error names the bad one.
+    pub fn validate(&self) -> Result<()> {
+        if self.max_iterations == 0 {
+            return Err(Error::invalid(Location::whole("max_iterations"), "must be at least 1", "use e.g. 50"));
+        }
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return Err(Error::invalid(Location::whole("tolerance"), "must be a non-negative number", "use 1e-12"));
+        }
+        if !(self.loss_scale.is_finite() && self.loss_scale > 0.0) {
+            return Err(Error::invalid(
+                Location::whole("loss_scale"),
+                "must be a positive number (a Mahalanobis distance)",
+                "use e.g. 3.548 (95% of Gaussian inliers below it)",
+            ));
+        }
+        for (name, noise) in [("camera_noise", self.camera_noise), ("robot_noise", self.robot_noise)] {
+            if let Some((r, t)) = noise {
+                let ok = |v: f64| v.is_finite() && v >= 0.0;
+                if !(ok(r) && ok(t)) || (name == "camera_noise" && !(r > 0.0 && t > 0.0)) {
+                    return Err(Error::invalid(
+                        Location::whole(name),
+                        format!("must be (rotation rad, translation m), finite and non-negative, got ({r}, {t})"),
+                        "give one standard deviation per component, e.g. (1e-3, 1e-3); camera noise must be positive",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The noise model the weights came from: variances of the residual model
+/// `Sigma_i = a P_rot + c P_trans + b G_i G_i^T` (camera rotation a, translation c, robot
+/// rotation b propagated through each observation's lever arm `G_i`), as standard deviations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseModel {
+    /// Camera rotation noise (radians).
+    pub camera_rotation: f64,
+    /// Camera translation noise (the data's units); when estimated it includes the robot's
+    /// translation noise, which the data cannot tell apart from it.
+    pub camera_translation: f64,
+    /// Robot rotation noise (radians), 0 when not modelled.
+    pub robot_rotation: f64,
+    /// Robot translation noise as stated (0 when estimated: counted in `camera_translation`).
+    pub robot_translation: f64,
+    /// Whether any part was estimated from the residuals.
+    pub estimated: bool,
+    /// Weighted sum of squared Mahalanobis distances over its degrees of freedom: near 1 when the
+    /// model fits the residuals (always, when estimated); far above 1, the stated noise is too small.
+    pub chi2_per_dof: f64,
+}
+
+/// The refined X (and Y, over absolute poses) with its uncertainty.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Refinement {
+    /// Refined X.
+    pub x: Isometry3<f64>,
+    /// Refined Y (absolute poses only).
+    pub y: Option<Isometry3<f64>>,
+    /// Covariance of the parameters `(w_x, v_x[, w_y, v_y])`: rotations in radians as right
+    /// perturbations (`R <- R exp([w])`, in the frame X or Y maps from), translations in the
+    /// data's units in the frame X or Y maps to. 12 x 12 over poses, 6 x 6 over motions.
+    pub covariance: DMatrix<f64>,
+    /// The noise model behind the weights.
+    pub noise: NoiseModel,
+    /// The loss used.
+    pub loss: Loss,
+    /// Iterations run (all rounds).
+    pub iterations: usize,
+    /// Residuals per observation: rotation angle (radians) and translation distance.
+    pub residuals: Vec<(f64, f64)>,
+    /// Each observation's weight in the final fit (1 for least squares; below 1 where a robust
+    /// loss discounted it).
+    pub weights: Vec<f64>,
+}
+
+impl Refinement {
+    /// The 6 x 6 covariance of X alone, `(w_x, v_x)`.
+    pub fn covariance_x(&self) -> Matrix6<f64> {
+        Matrix6::from_fn(|i, j| self.covariance[(i, j)])
+    }
+}
+
+/// `J_r^-1(phi)`, the inverse right Jacobian of SO(3): `log(exp(phi) exp(d)) = phi + J_r^-1 d`.
+pub fn right_jacobian_inverse(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let theta = phi.norm();
+    let k = skew(phi);
+    if theta < 1e-6 {
+        return Matrix3::identity() + 0.5 * k + k * k / 12.0;
+    }
+    let coef = 1.0 / (theta * theta) - (1.0 + theta.cos()) / (2.0 * theta * theta.sin());
+    Matrix3::identity() + 0.5 * k + coef * k * k
+}
