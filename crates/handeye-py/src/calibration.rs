@@ -20,6 +20,8 @@ struct Refined {
     covariance_x: Vec<f64>,
     noise_rotation_deg: f64,
     noise_translation_mm: f64,
+    /// Per axis: rotation about x, y, z (deg), translation along x, y, z (mm).
+    noise_axes: Vec<f64>,
     robot_noise_rotation_deg: f64,
     robot_noise_translation_mm: f64,
     noise_estimated: bool,
@@ -36,6 +38,13 @@ impl Refined {
             covariance_x: (0..36).map(|k| c[(k / 6, k % 6)]).collect(),
             noise_rotation_deg: r.noise.camera_rotation.to_degrees(),
             noise_translation_mm: r.noise.camera_translation * 1e3,
+            noise_axes: r
+                .noise
+                .camera_axes
+                .iter()
+                .enumerate()
+                .map(|(k, v)| if k < 3 { v.to_degrees() } else { v * 1e3 })
+                .collect(),
             robot_noise_rotation_deg: r.noise.robot_rotation.to_degrees(),
             robot_noise_translation_mm: r.noise.robot_translation * 1e3,
             noise_estimated: r.noise.estimated,
@@ -55,6 +64,7 @@ impl Refined {
         rd.set_item("covariance_x", PyList::new(py, &self.covariance_x)?)?;
         rd.set_item("noise_rotation_deg", self.noise_rotation_deg)?;
         rd.set_item("noise_translation_mm", self.noise_translation_mm)?;
+        rd.set_item("noise_axes_deg_mm", PyList::new(py, &self.noise_axes)?)?;
         rd.set_item("robot_noise_rotation_deg", self.robot_noise_rotation_deg)?;
         rd.set_item("robot_noise_translation_mm", self.robot_noise_translation_mm)?;
         rd.set_item("noise_estimated", self.noise_estimated)?;
@@ -356,8 +366,9 @@ impl PyCalibration {
         self.refinement.as_ref().map(|r| (r.noise_rotation_deg, r.noise_translation_mm))
     }
     /// What the refinement did, as a dict (None without one): `loss`, `iterations`, the noise
-    /// model (`noise_rotation_deg`, `noise_translation_mm` of the camera, `robot_noise_*`,
-    /// `noise_estimated`), `chi2_per_dof` (near 1 when the noise model fits; far above 1, the
+    /// model (`noise_rotation_deg`, `noise_translation_mm` of the camera, RMS over axes, and
+    /// `noise_axes_deg_mm` per axis of the camera frame: about x, y, z, then along x, y, z;
+    /// `robot_noise_*`, `noise_estimated`), `chi2_per_dof` (near 1 when the noise model fits; far above 1, the
     /// stated noise is too small), `weights` (each pose's weight: below 1 where a robust loss
     /// discounted it) and `covariance_x` (36 numbers, row-major).
     #[getter]
@@ -650,6 +661,10 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
                     v.extract().map_err(|_| bad("refinement", &format!("{key} is not a number")))
                 })
             };
+            let noise_axes = match present("noise_axes_deg_mm") {
+                Some(w) => floats(py, &w, "refinement.noise_axes_deg_mm")?.0,
+                None => Vec::new(),
+            };
             let weights = match present("weights") {
                 Some(w) => floats(py, &w, "refinement.weights")?.0,
                 None => Vec::new(),
@@ -658,6 +673,7 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
                 covariance_x: cov,
                 noise_rotation_deg: number("noise_rotation_deg")?,
                 noise_translation_mm: number("noise_translation_mm")?,
+                noise_axes,
                 robot_noise_rotation_deg: optional_number("robot_noise_rotation_deg", 0.0)?,
                 robot_noise_translation_mm: optional_number("robot_noise_translation_mm", 0.0)?,
                 noise_estimated: present("noise_estimated")

@@ -1,7 +1,7 @@
 //! The calibration pipeline: check the inputs, form motions, check that they can determine X,
 //! solve, and measure the residuals.
 
-use crate::diagnostics::{check_observability, Observability, ObservabilityOptions};
+use crate::diagnostics::{check_determined, check_observability, Observability, ObservabilityOptions};
 use crate::error::{Error, Location, Result};
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
@@ -228,6 +228,12 @@ pub fn calibrate(
             .collect();
         let y0 = cal.solution.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
         let refined = refine(&pairs, setup, &cal.x, &y0, refine_options)?;
+        let frame = match setup {
+            Setup::EyeInHand => "flange",
+            Setup::EyeToHand => "base",
+        };
+        let yardstick = "the camera's mean distance to the target";
+        check_determined(&refined, &refined.x.rotation, frame, yardstick, &options.observability)?;
         cal.x = refined.x;
         cal.solution.x = refined.x;
         if cal.solution.y.is_some() {
@@ -260,6 +266,7 @@ pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOpt
         let keep = |i: usize| cal.robust.as_ref().is_none_or(|r| r.motion_inliers.get(i).copied().unwrap_or(true));
         let kept: Vec<Motion> = cal.motions.iter().enumerate().filter(|(i, _)| keep(*i)).map(|(_, m)| *m).collect();
         let refined = refine_motions(&kept, &cal.x, refine_options)?;
+        check_determined(&refined, &refined.x.rotation, "A's", "the mean robot translation", &options.observability)?;
         cal.x = refined.x;
         cal.solution.x = refined.x;
         cal.refinement = Some(refined);

@@ -6,18 +6,29 @@ use crate::error::{Error, Result};
 use crate::motion::Motion;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-/// Thresholds for [`check_observability`].
+/// Thresholds for [`check_observability`] and [`check_determined`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObservabilityOptions {
     /// A motion counts as rotating when its camera rotation exceeds this angle (radians).
     pub min_rotation: f64,
     /// The rotation axes must spread by at least this angle (radians).
     pub min_axis_spread: f64,
+    /// After refinement: X counts as undetermined when one sigma of its rotation exceeds this
+    /// (radians)...
+    pub max_sigma_rotation: f64,
+    /// ... or one sigma of its translation exceeds this fraction of the data's length scale
+    /// (the camera's mean distance to the target).
+    pub max_sigma_translation: f64,
 }
 
 impl Default for ObservabilityOptions {
     fn default() -> Self {
-        Self { min_rotation: 1f64.to_radians(), min_axis_spread: 1f64.to_radians() }
+        Self {
+            min_rotation: 1f64.to_radians(),
+            min_axis_spread: 1f64.to_radians(),
+            max_sigma_rotation: 5f64.to_radians(),
+            max_sigma_translation: 0.05,
+        }
     }
 }
 
@@ -124,4 +135,49 @@ pub fn check_observability(motions: &[Motion], options: &ObservabilityOptions) -
         });
     }
     Ok(obs)
+}
+
+/// Fails with [`Error::DegenerateMotion`] when the refinement's covariance says the data leave
+/// part of X undetermined in practice: noise on nearly degenerate motions (axes within a few
+/// degrees, as noise scatters exactly parallel ones) gives an answer whose error bar is larger
+/// than any use of it. `robot_side` turns the camera-frame rotation axis into the frame X maps
+/// to (flange or base), the one the robot is commanded in.
+pub fn check_determined(
+    refinement: &crate::refine::Refinement,
+    robot_side: &nalgebra::UnitQuaternion<f64>,
+    frame: &str,
+    yardstick: &str,
+    options: &ObservabilityOptions,
+) -> Result<()> {
+    let (sigma_r, axis_r) = refinement.worst_rotation();
+    let (sigma_t, dir_t) = refinement.worst_translation();
+    let limit_t = options.max_sigma_translation * refinement.length;
+    let fmt = |v: &Vector3<f64>| format!("({:.2}, {:.2}, {:.2})", v.x, v.y, v.z);
+    if sigma_r > options.max_sigma_rotation {
+        let axis = robot_side * axis_r;
+        return Err(Error::DegenerateMotion {
+            reason: format!(
+                "the data cannot determine X: its rotation about {} ({frame} frame) is uncertain by {:.2} deg \
+                 (1 sigma, limit {:.1} deg); record motions that rotate about axes perpendicular to it, by 20 deg \
+                 or more",
+                fmt(&axis),
+                sigma_r.to_degrees(),
+                options.max_sigma_rotation.to_degrees()
+            ),
+        });
+    }
+    if sigma_t > limit_t {
+        return Err(Error::DegenerateMotion {
+            reason: format!(
+                "the data cannot determine X: its translation along {} ({frame} frame) is uncertain by {:.1} mm \
+                 (1 sigma), over {:.0}% of {yardstick} ({:.0} mm); record motions that rotate about axes \
+                 perpendicular to it, by 20 deg or more",
+                fmt(&dir_t),
+                sigma_t * 1e3,
+                options.max_sigma_translation * 100.0,
+                refinement.length * 1e3
+            ),
+        });
+    }
+    Ok(())
 }

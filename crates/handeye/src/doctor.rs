@@ -61,21 +61,73 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     Some(v[v.len() / 2])
 }
 
-/// Median of `d_B / d_A` over motions whose robot pitch is a sizeable share of their translation:
-/// near 1 when both sides use the same length unit.
-fn pitch_ratio(motions: &[Motion]) -> Option<(f64, usize)> {
-    let ratios: Vec<f64> = motions
+/// The ratio `d_B / d_A` of the screw pitches over motions whose robot pitch is a sizeable share
+/// of their translation and above 1% of the median robot translation (so that pitches that are
+/// zero but for noise, as for a spherical wrist turning about its centre, do not compare noise
+/// with noise): near 1 when both sides use the same length unit and scale. Returns the median,
+/// the number of motions and the standard error of the median's logarithm (1.25 MAD / sqrt(m)).
+fn pitch_ratio(motions: &[Motion]) -> Option<(f64, usize, f64)> {
+    let typical = median(motions.iter().map(|m| m.a.translation.vector.norm()).collect())?;
+    let logs: Vec<f64> = motions
         .iter()
         .filter_map(|m| {
             let (ta, da) = screw(&m.a);
             let (tb, db) = screw(&m.b);
-            let big = pitch_comparable(ta) && pitch_comparable(tb) && da.abs() > 0.2 * m.a.translation.vector.norm();
-            big.then(|| (db / da).abs())
+            let big = pitch_comparable(ta)
+                && pitch_comparable(tb)
+                && da.abs() > 0.2 * m.a.translation.vector.norm()
+                && da.abs() > 0.01 * typical;
+            big.then(|| (db / da).abs().ln())
         })
+        .filter(|v| v.is_finite())
         .collect();
-    let n = ratios.len();
-    median(ratios).map(|m| (m, n))
+    let n = logs.len();
+    let mid = median(logs.clone())?;
+    let mad = median(logs.iter().map(|v| (v - mid).abs()).collect()).unwrap_or(0.0) * 1.4826;
+    Some((mid.exp(), n, 1.25 * mad / (n as f64).sqrt()))
 }
+
+/// The camera scale that the linear method with an unknown scale finds (Andreff et al. 2001),
+/// unless the robot turns about one common point: then `t_X + s R_X q = p` (robot centre p,
+/// camera centre q) holds for any scale s, so the fitted one is no evidence (a spherical wrist).
+fn fitted_scale(motions: &[Motion]) -> Option<f64> {
+    if about_one_point(motions) {
+        return None;
+    }
+    let quiet = SolveOptions { keep_trace: false, ..SolveOptions::default() };
+    solve(Method::AndreffScale, motions, &quiet).ok()?.scale.filter(|s| s.is_finite() && *s > 0.0)
+}
+
+/// Whether every robot motion is (nearly) a rotation about one common point p:
+/// `t_A = (I - R_A) p`, solved for p by least squares; residuals under 3% of the translations
+/// (noise; a recording that orbits a point by hand stays well above).
+fn about_one_point(motions: &[Motion]) -> bool {
+    let mut h = nalgebra::Matrix3::zeros();
+    let mut g = nalgebra::Vector3::zeros();
+    for m in motions {
+        let k = nalgebra::Matrix3::identity() - m.a.rotation.to_rotation_matrix().into_inner();
+        h += k.transpose() * k;
+        g += k.transpose() * m.a.translation.vector;
+    }
+    let Some(p) = h.cholesky().map(|c| c.solve(&g)) else { return false };
+    let misfit = median(
+        motions
+            .iter()
+            .map(|m| {
+                (m.a.translation.vector
+                    - (nalgebra::Matrix3::identity() - m.a.rotation.to_rotation_matrix().into_inner()) * p)
+                    .norm()
+            })
+            .collect(),
+    );
+    let size = median(motions.iter().map(|m| m.a.translation.vector.norm()).collect());
+    matches!((misfit, size), (Some(e), Some(t)) if e < 0.03 * t)
+}
+
+/// A scale between the two sides beyond this (20%) is reported when the pitches pin it down.
+const SCALE_TOLERANCE: f64 = 1.2;
+/// ... to this many standard errors.
+const SCALE_CONFIDENCE: f64 = 5.0;
 
 /// Pose index pairs for the convention check: for each pose, partners a quarter and half of the
 /// recording away (about 1.5 N motions, large ones on a continuous recording, not N^2).
@@ -136,13 +188,10 @@ pub fn check_conventions(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], se
     let motions = motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len()))?;
     // The pitch ratio where enough motions have a clear pitch; else the camera scale that the
     // linear method with an unknown scale finds (Andreff et al. 2001).
-    let ratio = match pitch_ratio(&motions) {
-        Some((ratio, m)) if m >= MIN_PITCH_MOTIONS => Some(ratio),
-        _ => solve(Method::AndreffScale, &motions, &SolveOptions { keep_trace: false, ..SolveOptions::default() })
-            .ok()
-            .and_then(|s| s.scale)
-            .filter(|s| s.is_finite() && *s > 0.0)
-            .map(|s| 1.0 / s),
+    let measured = pitch_ratio(&motions).filter(|&(_, m, _)| m >= MIN_PITCH_MOTIONS);
+    let ratio = match measured {
+        Some((ratio, _, _)) => Some(ratio),
+        None => fitted_scale(&motions).map(|s| 1.0 / s),
     };
     if let Some(ratio) = ratio {
         // Unit mix-ups are factors of 100 (cm) or 1000 (mm); noise and outliers move the
@@ -159,6 +208,23 @@ pub fn check_conventions(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], se
                 ),
                 "convert both to metres (e.g. pass units=\"mm\" when reading a file in millimetres, or divide \
                  the translations by 1000)",
+            ));
+        }
+    }
+    // A scale that is not a unit factor: a wrong target size (square size), or camera poses from
+    // monocular vision or structure from motion, known only up to scale.
+    if let Some((ratio, m, se)) = measured {
+        let off = ratio.ln().abs();
+        if off > SCALE_TOLERANCE.ln() && off > SCALE_CONFIDENCE * se {
+            return Err(Error::invalid(
+                Location::whole("camera_poses"),
+                format!(
+                    "the camera translations are {ratio:.3} times the robot's along the same screw axes (median of \
+                     {m} motions, +-{:.1}%), so no rigid X fits both",
+                    100.0 * se
+                ),
+                "check the calibration target's size (e.g. the square size given to the pose estimation); camera \
+                 poses known only up to scale (monocular, structure from motion) need method=\"andreff_scale\"",
             ));
         }
     }

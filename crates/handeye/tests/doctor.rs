@@ -53,3 +53,39 @@ fn too_little_data_is_not_judged() {
     let rig = exact_rig(1, 3, Setup::EyeInHand);
     check_conventions(&rig.base_t_flange, &inverted(&rig.camera_t_target), Setup::EyeInHand).unwrap();
 }
+
+#[test]
+fn a_wrong_target_size_is_caught_and_a_right_one_is_not() {
+    for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+        let s = continuous_sequence(9, setup, &SequenceOptions { frames: 60, ..Default::default() });
+        let (r, c) = (&s.rig.base_t_flange, &s.rig.camera_t_target);
+        check_conventions(r, c, setup).unwrap();
+        for scale in [0.5, 1.5, 2.0] {
+            let scaled: Vec<_> =
+                c.iter().map(|t| Isometry3::from_parts((t.translation.vector * scale).into(), t.rotation)).collect();
+            let err = check_conventions(r, &scaled, setup).expect_err(&format!("{setup:?} scale {scale}"));
+            assert!(err.to_string().contains("target's size"), "{err}");
+        }
+    }
+}
+
+#[test]
+fn a_spherical_wrist_whose_screws_have_no_pitch_is_not_called_a_unit_mix() {
+    // Rotations about axes through one point (the wrist centre) have zero pitch: noise alone
+    // must not be read as a unit factor between the two sides.
+    use handeye::geometry::rotation::so3_exp;
+    use handeye::sim::{perturb, Rng};
+    let mut rng = Rng::new(2);
+    let x = rng.isometry(0.1);
+    let wrist = Isometry3::translation(0.5, 0.1, 0.4);
+    let flange = Isometry3::translation(0.0, 0.0, 0.08);
+    let target = wrist * Isometry3::translation(0.0, 0.0, 0.7);
+    let mut robot = Vec::new();
+    let mut camera = Vec::new();
+    for _ in 0..60 {
+        let m = wrist * Isometry3::from_parts(Default::default(), so3_exp(&rng.normal_vector(0.4))) * flange;
+        robot.push(perturb(&m, &mut rng, 5e-4, 3e-4));
+        camera.push(perturb(&(x.inverse() * m.inverse() * target), &mut rng, 2e-3, 2e-3));
+    }
+    check_conventions(&robot, &camera, Setup::EyeInHand).unwrap();
+}

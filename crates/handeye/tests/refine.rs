@@ -329,3 +329,41 @@ fn bad_settings_are_refused() {
         assert!(matches!(err, handeye::Error::InvalidInput { .. }), "{err}");
     }
 }
+
+#[test]
+fn depth_noise_of_the_camera_is_estimated_per_axis_and_covered() {
+    // Image-based poses: translation three times noisier along the optical axis (z).
+    let rig = exact_rig(23, 20, Setup::EyeInHand);
+    let y_true = mean_y(&pairs(&rig), &rig.x);
+    let mut rng = Rng::new(5);
+    let trials = 300;
+    let (mut errors, mut predicted, mut axes) = (Vec::new(), SVector::<f64, 6>::zeros(), [0.0; 6]);
+    for _ in 0..trials {
+        let camera: Vec<_> = rig
+            .camera_t_target
+            .iter()
+            .map(|c| {
+                let d = rng.normal_vector(1.0).component_mul(&Vector3::new(1e-3, 1e-3, 3e-3));
+                let noisy = perturb(c, &mut rng, 1e-3, 0.0);
+                Isometry3::from_parts((noisy.translation.vector + d).into(), noisy.rotation)
+            })
+            .collect();
+        let p = robot_world_pairs(&rig.base_t_flange, &camera, Setup::EyeInHand);
+        let r = refine(&p, Setup::EyeInHand, &rig.x, &y_true, &RefineOptions::default()).unwrap();
+        let d = rig.x.inverse() * r.x;
+        let w = handeye::geometry::rotation::so3_log(&d.rotation);
+        let v = r.x.translation.vector - rig.x.translation.vector;
+        errors.push(SVector::<f64, 6>::from_iterator(w.iter().chain(v.iter()).copied()));
+        predicted += r.covariance_x().diagonal().map(f64::sqrt);
+        for (a, b) in axes.iter_mut().zip(r.noise.camera_axes) {
+            *a += b / trials as f64;
+        }
+    }
+    predicted /= trials as f64;
+    assert!((axes[5] / 3e-3 - 1.0).abs() < 0.2 && (axes[3] / 1e-3 - 1.0).abs() < 0.2, "{axes:?}");
+    for k in 0..6 {
+        let empirical = (errors.iter().map(|e| e[k] * e[k]).sum::<f64>() / trials as f64).sqrt();
+        let ratio = predicted[k] / empirical;
+        assert!((0.8..=1.25).contains(&ratio), "component {k}: predicted {} empirical {empirical}", predicted[k]);
+    }
+}

@@ -1,5 +1,7 @@
 """Readers and writers of pose files. Units and quaternion orders are always explicit."""
 
+from .kinhec import KinhecSequence, kinhec_sequence_ids, read_kinhec_sequence
 from .poses import PoseData, load_poses, read_csv_poses, read_json_poses, read_moveit_samples
 
-__all__ = ["PoseData", "load_poses", "read_json_poses", "read_csv_poses", "read_moveit_samples"]
+__all__ = ["PoseData", "load_poses", "read_json_poses", "read_csv_poses", "read_moveit_samples",
+           "KinhecSequence", "read_kinhec_sequence", "kinhec_sequence_ids"]

@@ -4,7 +4,7 @@
 
 use super::{Loss, NoiseModel, RefineOptions};
 use crate::error::{Error, Result};
-use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
 
 /// A least-squares problem with 6-component residuals per observation.
 pub(crate) trait Problem {
@@ -27,49 +27,98 @@ pub(crate) trait Problem {
     fn robot_rotation_spread(&self, s: &Self::State, i: usize) -> Matrix6<f64>;
     /// The data's length scale (mean camera distance), for step norms and floors.
     fn length(&self) -> f64;
+    /// The camera side's noise groups ([`POSE_GROUPS`] or [`MOTION_GROUPS`]).
+    fn camera_groups(&self) -> &'static [[bool; 6]];
 }
 
-/// The variances of the residual model `a P_rot + c P_trans + b F_i`, and which are free.
-#[derive(Debug, Clone, Copy)]
+/// The camera side's independent noise groups: which of the 6 residual components each covers
+/// (a diagonal mask). Pose residuals live in the camera frame, where image-based poses are
+/// noisier along and about the optical axis (z) than across it; motion residuals mix frames and
+/// take one rotation and one translation group.
+pub(crate) const POSE_GROUPS: [[bool; 6]; 4] = [
+    [true, true, false, false, false, false],
+    [false, false, true, false, false, false],
+    [false, false, false, true, true, false],
+    [false, false, false, false, false, true],
+];
+pub(crate) const MOTION_GROUPS: [[bool; 6]; 2] =
+    [[true, true, true, false, false, false], [false, false, false, true, true, true]];
+
+fn mask(group: &[bool; 6]) -> Matrix6<f64> {
+    Matrix6::from_diagonal(&Vector6::from_fn(|i, _| if group[i] { 1.0 } else { 0.0 }))
+}
+
+/// Whether a group covers rotation components (else translation).
+fn is_rotation(group: &[bool; 6]) -> bool {
+    group[..3].iter().any(|&g| g)
+}
+
+/// The variances of the residual model `sum_k v_k D_k + b F_i + d P_trans`: one per camera group
+/// `D_k`, the robot's rotation `b` through each observation's lever arm `F_i`, and its stated
+/// translation `d`; and which are free.
+#[derive(Debug, Clone)]
 struct Variances {
-    a: f64,
+    groups: Vec<[bool; 6]>,
+    camera: Vec<f64>,
     b: f64,
-    c: f64,
-    /// The stated robot translation variance (part of the translation block, never estimated).
     d: f64,
-    free: [bool; 3],
+    free_camera: bool,
+    free_robot: bool,
 }
 
 impl Variances {
-    fn from_options(options: &RefineOptions, length: f64) -> Self {
-        let (a, c, free_cam) = match options.camera_noise {
+    fn from_options(options: &RefineOptions, groups: &[[bool; 6]], length: f64) -> Self {
+        let (rot, trans, free_camera) = match options.camera_noise {
             Some((r, t)) => (r * r, t * t, false),
             None => (1.0, length * length, true),
         };
-        let (b, d, free_rob) = match options.robot_noise {
+        let (b, d, free_robot) = match options.robot_noise {
             Some((r, t)) => (r * r, t * t, false),
             None => (0.0, 0.0, true),
         };
-        Self { a, b, c, d, free: [free_cam, free_rob, free_cam] }
+        let camera = groups.iter().map(|g| if is_rotation(g) { rot } else { trans }).collect();
+        Self { groups: groups.to_vec(), camera, b, d, free_camera, free_robot }
     }
 
     fn estimated(&self) -> bool {
-        self.free.iter().any(|&f| f)
+        self.free_camera || self.free_robot
     }
 
     fn covariance(&self, f: &Matrix6<f64>) -> Matrix6<f64> {
         let mut s = f * self.b;
-        for k in 0..3 {
-            s[(k, k)] += self.a;
-            s[(k + 3, k + 3)] += self.c + self.d;
+        for (g, v) in self.groups.iter().zip(&self.camera) {
+            for k in 0..6 {
+                if g[k] {
+                    s[(k, k)] += v;
+                }
+            }
+        }
+        for k in 3..6 {
+            s[(k, k)] += self.d;
         }
         s
     }
 
+    /// Per-axis camera standard deviations, rotation then translation.
+    fn camera_axes(&self) -> [f64; 6] {
+        let mut out = [0.0; 6];
+        for (g, v) in self.groups.iter().zip(&self.camera) {
+            for k in 0..6 {
+                if g[k] {
+                    out[k] = v.sqrt();
+                }
+            }
+        }
+        out
+    }
+
     fn noise(&self, chi2_per_dof: f64) -> NoiseModel {
+        let axes = self.camera_axes();
+        let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
         NoiseModel {
-            camera_rotation: self.a.sqrt(),
-            camera_translation: self.c.sqrt(),
+            camera_rotation: rms(&axes[..3]),
+            camera_translation: rms(&axes[3..]),
+            camera_axes: axes,
             robot_rotation: self.b.sqrt(),
             robot_translation: self.d.sqrt(),
             estimated: self.estimated(),
@@ -133,48 +182,64 @@ fn normal_equations<P: Problem>(
 
 /// Estimate of the free variances by iterated MINQUE (Rao 1971; its fixed point is the REML
 /// estimate): solve `sum_i tr(W_i B_k W_i B_l) theta_l = sum_i r_i^T W_i B_k W_i r_i` over the
-/// basis `B = (P_rot, F_i, P_trans)`, with `W_i` the current inverse covariance (so that the
+/// basis `B = (D_1 .. D_K, F_i)`, with `W_i` the current inverse covariance (so that the
 /// small-variance directions count as much as the large ones) and observations weighted by the
-/// loss. Negative or unidentifiable components are held at a floor, and the result is scaled by
+/// loss. A component the moments make negative, or that cannot be told from the others, is held
+/// at a floor (1% of the observed level in sigma; the robot's at 0), and the result is scaled by
 /// `m / (m - params)` for the degrees of freedom the fit used.
 fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>], weights: &[f64]) -> Variances {
-    let mut gram = Matrix3::zeros();
-    let mut rhs = Vector3::zeros();
-    let (mut rot2, mut trans2, mut total) = (0.0, 0.0, 0.0);
-    let p_rot = Matrix6::from_diagonal(&Vector6::new(1.0, 1.0, 1.0, 0.0, 0.0, 0.0));
-    let p_trans = Matrix6::from_diagonal(&Vector6::new(0.0, 0.0, 0.0, 1.0, 1.0, 1.0));
+    let groups = v.groups.len();
+    let n = groups + 1; // camera groups, then the robot's rotation
+    let masks: Vec<Matrix6<f64>> = v.groups.iter().map(mask).collect();
+    let p_trans = mask(&[false, false, false, true, true, true]);
+    let mut gram = DMatrix::<f64>::zeros(n, n);
+    let mut rhs = DVector::<f64>::zeros(n);
+    let mut level = vec![0.0; groups];
+    let mut total = 0.0;
     for i in 0..p.len() {
         let r = p.residual(s, i);
         let w = &info[i];
-        let basis = [w * p_rot * w, w * p.robot_rotation_spread(s, i) * w, w * p_trans * w];
-        let plain = [p_rot, p.robot_rotation_spread(s, i), p_trans];
+        let f = p.robot_rotation_spread(s, i);
+        let plain: Vec<Matrix6<f64>> = masks.iter().copied().chain(std::iter::once(f)).collect();
         let u = weights[i];
-        for k in 0..3 {
-            for l in 0..3 {
-                gram[(k, l)] += u * (basis[k] * plain[l]).trace();
+        for k in 0..n {
+            let wbw = w * plain[k] * w;
+            for l in 0..n {
+                gram[(k, l)] += u * (wbw * plain[l]).trace();
             }
             // The stated robot translation variance is known: take it off the moments.
-            rhs[k] += u * ((r.transpose() * basis[k] * r)[(0, 0)] - v.d * (basis[k] * p_trans).trace());
+            rhs[k] += u * ((r.transpose() * wbw * r)[(0, 0)] - v.d * (wbw * p_trans).trace());
         }
-        rot2 += u * r.fixed_rows::<3>(0).norm_squared();
-        trans2 += u * r.fixed_rows::<3>(3).norm_squared();
+        for (k, m) in masks.iter().enumerate() {
+            level[k] += u * (r.transpose() * m * r)[(0, 0)] / m.trace();
+        }
         total += u;
     }
-    // A variance the moments make negative is held at a floor far below the observed level (1%
-    // in sigma) and the others re-solved: an active set over three unknowns.
-    let level = |ss: f64| (ss / (3.0 * total.max(f64::MIN_POSITIVE))).max(0.0);
-    let floors = [(1e-4 * level(rot2)).max(1e-24), 0.0, (1e-4 * level(trans2)).max(1e-24 * p.length() * p.length())];
-    let mut value = [v.a, v.b, v.c];
-    let mut free = v.free;
+    let length2 = p.length() * p.length();
+    let floors: Vec<f64> = (0..n)
+        .map(|k| {
+            if k == groups {
+                return 0.0;
+            }
+            let observed = (level[k] / total.max(f64::MIN_POSITIVE)).max(0.0);
+            let absolute = if is_rotation(&v.groups[k]) { 1e-24 } else { 1e-24 * length2 };
+            (1e-4 * observed).max(absolute)
+        })
+        .collect();
+    let mut value: Vec<f64> = v.camera.iter().copied().chain(std::iter::once(v.b)).collect();
+    let mut free: Vec<bool> = (0..n).map(|k| if k < groups { v.free_camera } else { v.free_robot }).collect();
     let m = (6 * p.len()) as f64;
     let dof_scale = m / (m - p.params() as f64).max(1.0);
-    for _ in 0..3 {
-        let idx: Vec<usize> = (0..3).filter(|&k| free[k]).collect();
+    for _ in 0..=n {
+        let idx: Vec<usize> = (0..n).filter(|&k| free[k]).collect();
         if idx.is_empty() {
             break;
         }
         // Known components move to the right-hand side.
-        let known = (0..3).filter(|k| !free[*k]).fold(rhs, |acc, k| acc - gram.column(k) * value[k]);
+        let mut known = rhs.clone();
+        for k in (0..n).filter(|k| !free[*k]) {
+            known -= gram.column(k) * value[k];
+        }
         let sub = DMatrix::from_fn(idx.len(), idx.len(), |i, j| gram[(idx[i], idx[j])]);
         let sub_rhs = DVector::from_fn(idx.len(), |i, _| known[idx[i]]);
         let eig = sub.clone().symmetric_eigenvalues();
@@ -182,9 +247,9 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
         let solved = if lo > 1e-9 * hi { sub.cholesky().map(|c| c.solve(&sub_rhs)) } else { None };
         let Some(x) = solved else {
             // Robot rotation indistinguishable from the rest (no distinct lever arm): drop it.
-            if free[1] {
-                free[1] = false;
-                value[1] = 0.0;
+            if free[groups] {
+                free[groups] = false;
+                value[groups] = 0.0;
                 continue;
             }
             break;
@@ -202,7 +267,8 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
             }
         }
     }
-    Variances { a: value[0], b: value[1], c: value[2], ..*v }
+    let b = value.pop().unwrap_or(0.0);
+    Variances { camera: value, b, ..v.clone() }
 }
 
 /// Levenberg-Marquardt from `start`. Rounds: fit with the current weights, then re-estimate the
@@ -210,7 +276,7 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
 /// distances mean something before a robust loss reads them).
 pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -> Result<Fit<P::State>> {
     let length = p.length();
-    let mut var = Variances::from_options(options, length);
+    let mut var = Variances::from_options(options, p.camera_groups(), length);
     let rounds = if var.estimated() { 6 } else { 2 };
     let k = options.loss_scale;
     let mut state = start;

@@ -151,16 +151,20 @@ impl RefineOptions {
     }
 }
 
-/// The noise model the weights came from: variances of the residual model
-/// `Sigma_i = a P_rot + c P_trans + b G_i G_i^T` (camera rotation a, translation c, robot
-/// rotation b propagated through each observation's lever arm `G_i`), as standard deviations.
+/// The noise model the weights came from, as standard deviations: each residual's covariance is
+/// the camera's (per axis, see `camera_axes`) plus the robot's rotation noise propagated through
+/// the observation's lever arm `G_i` and its translation noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NoiseModel {
-    /// Camera rotation noise (radians).
+    /// Camera rotation noise (radians), RMS over the three axes.
     pub camera_rotation: f64,
-    /// Camera translation noise (the data's units); when estimated it includes the robot's
-    /// translation noise, which the data cannot tell apart from it.
+    /// Camera translation noise (the data's units), RMS over the three axes; when estimated it
+    /// includes the robot's translation noise, which the data cannot tell apart from it.
     pub camera_translation: f64,
+    /// Per axis of the residual: rotation about x, y, z, then translation along x, y, z. Over
+    /// poses these are the camera frame's axes (z the optical axis), estimated as across (x, y)
+    /// and along (z); over motions one value for rotation and one for translation.
+    pub camera_axes: [f64; 6],
     /// Robot rotation noise (radians), 0 when not modelled.
     pub robot_rotation: f64,
     /// Robot translation noise as stated (0 when estimated: counted in `camera_translation`).
@@ -194,6 +198,9 @@ pub struct Refinement {
     /// Each observation's weight in the final fit (1 for least squares; below 1 where a robust
     /// loss discounted it).
     pub weights: Vec<f64>,
+    /// The data's length scale (mean camera-to-target distance over poses, mean robot
+    /// translation over motions), the yardstick of "undetermined".
+    pub length: f64,
 }
 
 impl Refinement {
@@ -201,6 +208,25 @@ impl Refinement {
     pub fn covariance_x(&self) -> Matrix6<f64> {
         Matrix6::from_fn(|i, j| self.covariance[(i, j)])
     }
+
+    /// The least determined rotation of X: one sigma (radians) and its axis (the frame X maps
+    /// from, i.e. the camera's).
+    pub fn worst_rotation(&self) -> (f64, Vector3<f64>) {
+        worst_direction(&self.covariance_x().fixed_view::<3, 3>(0, 0).into_owned())
+    }
+
+    /// The least determined translation of X: one sigma (the data's units) and its direction
+    /// (the frame X maps to: flange eye-in-hand, base eye-to-hand).
+    pub fn worst_translation(&self) -> (f64, Vector3<f64>) {
+        worst_direction(&self.covariance_x().fixed_view::<3, 3>(3, 3).into_owned())
+    }
+}
+
+/// Square root of the largest eigenvalue of a 3 x 3 covariance and its unit eigenvector.
+fn worst_direction(c: &Matrix3<f64>) -> (f64, Vector3<f64>) {
+    let eig = nalgebra::SymmetricEigen::new(*c);
+    let k = (0..3).max_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).unwrap_or(0);
+    (eig.eigenvalues[k].max(0.0).sqrt(), eig.eigenvectors.column(k).into_owned())
 }
 
 /// `J_r^-1(phi)`, the inverse right Jacobian of SO(3): `log(exp(phi) exp(d)) = phi + J_r^-1 d`.

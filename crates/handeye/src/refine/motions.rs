@@ -96,6 +96,9 @@ impl Problem for MotionProblem<'_> {
     fn length(&self) -> f64 {
         self.length
     }
+    fn camera_groups(&self) -> &'static [[bool; 6]] {
+        &super::lm::MOTION_GROUPS
+    }
 }
 
 /// Levenberg-Marquardt on X over the motions from `x0`. The covariance assumes independent
@@ -133,6 +136,7 @@ pub fn refine_motions(motions: &[Motion], x0: &Isometry3<f64>, options: &RefineO
         iterations: fit.iterations,
         residuals,
         weights: fit.weights,
+        length,
     })
 }
 

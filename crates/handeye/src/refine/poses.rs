@@ -163,6 +163,9 @@ impl Problem for PoseProblem<'_> {
     fn length(&self) -> f64 {
         self.length
     }
+    fn camera_groups(&self) -> &'static [[bool; 6]] {
+        &super::lm::POSE_GROUPS
+    }
 }
 
 /// Levenberg-Marquardt on X and Y from `(x0, y0)` over the pose pairs of `setup`, with the loss
@@ -209,5 +212,6 @@ pub fn refine(
         iterations: fit.iterations,
         residuals,
         weights: fit.weights,
+        length,
     })
 }

@@ -342,9 +342,8 @@ pub fn calibrate_robust(
     let mut refit = Refit::Selected; // until a final solve succeeds, RANSAC's own refit stands
     let mut motion_inliers = agreement(motions, &found.x, rot, trans);
     let mut pose_inliers = ransac::pose_mask(motions, &motion_inliers);
-    if !credible(&pose_inliers) {
-        let reason = "RANSAC judged most poses bad, which its majority rule cannot tell".to_owned();
-        return fallback(reason, notes, selection, Some(found));
+    if let Some(reason) = incredible(&pose_inliers) {
+        return fallback(format!("RANSAC's verdict {reason}"), notes, selection, Some(found));
     }
     for _ in 0..FINAL_PASSES {
         let good = |p: usize| pose_inliers.get(p).copied().unwrap_or(true);
@@ -385,9 +384,8 @@ pub fn calibrate_robust(
         }
         pose_inliers = next_poses;
     }
-    if !credible(&pose_inliers) {
-        let reason = "the final solve judged most poses bad, which the majority rule cannot tell".to_owned();
-        return fallback(reason, notes, selection, Some(found));
+    if let Some(reason) = incredible(&pose_inliers) {
+        return fallback(format!("the final solve's verdict {reason}"), notes, selection, Some(found));
     }
     let report = RobustReport {
         note: join(&notes),
@@ -434,10 +432,25 @@ fn join(notes: &[String]) -> Option<String> {
     (!notes.is_empty()).then(|| notes.join("; "))
 }
 
-/// A pose verdict can be believed only while most poses are good: a bad pose is one most of whose
-/// movements disagree, which tells bad from good only while bad partners are a minority.
-fn credible(pose_inliers: &[bool]) -> bool {
-    2 * pose_inliers.iter().filter(|&&ok| ok).count() > pose_inliers.len()
+/// Fewest poses a verdict may keep when it rejects any: below, the noise cannot be told from
+/// bad poses (the refinement would have under 24 degrees of freedom to estimate it from, and
+/// small clean recordings lost poses to the tail of their noise).
+pub const MIN_KEPT_POSES: usize = 6;
+
+/// Why a pose verdict cannot be believed, if it cannot: a bad pose is one most of whose
+/// movements disagree, which tells bad from good only while bad partners are a minority, and
+/// only with enough poses left to know what agreement looks like.
+fn incredible(pose_inliers: &[bool]) -> Option<String> {
+    let (kept, n) = (pose_inliers.iter().filter(|&&ok| ok).count(), pose_inliers.len());
+    if kept == n {
+        None
+    } else if 2 * kept <= n {
+        Some(format!("rejects {} of {n} poses, which its majority rule cannot tell", n - kept))
+    } else if kept < MIN_KEPT_POSES {
+        Some(format!("would keep {kept} of {n} poses, too few (under {MIN_KEPT_POSES}) to tell bad poses from noise"))
+    } else {
+        None
+    }
 }
 
 /// The pair selection on `candidates`, and whether it was the exhaustive one.
