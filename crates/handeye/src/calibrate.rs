@@ -205,11 +205,13 @@ pub fn calibrate(
             remedy: "record at least three robot/camera pose pairs (two relative motions)".into(),
         });
     }
+    let motions = motions_from_poses(&robot, &camera, setup, options.pairs)?;
     if options.robust.is_some() {
-        // The default path checks conventions and units first; the plain solvers stay raw.
+        // The default path checks conventions and units first (the plain solvers stay raw),
+        // after degeneracy, which is the more basic finding and would mislead the unit check.
+        check_observability(&motions, &options.observability)?;
         crate::doctor::check_conventions(&robot, &camera, setup)?;
     }
-    let motions = motions_from_poses(&robot, &camera, setup, options.pairs)?;
     let poses = if options.method.is_robot_world() && options.robust.is_none() {
         robot_world_pairs(&robot, &camera, setup)
     } else {

@@ -62,13 +62,15 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 }
 
 /// The ratio `d_B / d_A` of the screw pitches over motions whose robot pitch is a sizeable share
-/// of their translation and above 1% of the median robot translation (so that pitches that are
-/// zero but for noise, as for a spherical wrist turning about its centre, do not compare noise
-/// with noise): near 1 when both sides use the same length unit and scale. Returns the median,
-/// the number of motions and the standard error of the median's logarithm (1.25 MAD / sqrt(m)).
+/// of its translation and above 1% of the median robot translation: near 1 when both sides use
+/// the same length unit and scale. A pitch keeps its sign under `A = X B X^-1`, so real pitches
+/// give positive ratios; pitches that are zero but for noise (a single joint, or a spherical wrist
+/// turning about its centre) give ratios of either sign, and then nothing is returned, as the
+/// data say nothing about units. Returns the median, the number of motions and the standard
+/// error of the median's logarithm (1.25 MAD / sqrt(m)).
 fn pitch_ratio(motions: &[Motion]) -> Option<(f64, usize, f64)> {
     let typical = median(motions.iter().map(|m| m.a.translation.vector.norm()).collect())?;
-    let logs: Vec<f64> = motions
+    let ratios: Vec<f64> = motions
         .iter()
         .filter_map(|m| {
             let (ta, da) = screw(&m.a);
@@ -77,28 +79,41 @@ fn pitch_ratio(motions: &[Motion]) -> Option<(f64, usize, f64)> {
                 && pitch_comparable(tb)
                 && da.abs() > 0.2 * m.a.translation.vector.norm()
                 && da.abs() > 0.01 * typical;
-            big.then(|| (db / da).abs().ln())
+            big.then_some(db / da)
         })
-        .filter(|v| v.is_finite())
+        .filter(|v| v.is_finite() && *v != 0.0)
         .collect();
+    let positive = ratios.iter().filter(|&&r| r > 0.0).count();
+    if (positive as f64) < SAME_SIGN * ratios.len() as f64 {
+        return None;
+    }
+    let logs: Vec<f64> = ratios.iter().map(|r| r.abs().ln()).collect();
     let n = logs.len();
     let mid = median(logs.clone())?;
     let mad = median(logs.iter().map(|v| (v - mid).abs()).collect()).unwrap_or(0.0) * 1.4826;
     Some((mid.exp(), n, 1.25 * mad / (n as f64).sqrt()))
 }
 
+/// Axis spread (radians, 10 deg) below which the fitted scale is not read as a unit factor.
+const MIN_SCALE_SPREAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
+
+/// Share of pitch ratios that must be positive before they are read as a scale.
+const SAME_SIGN: f64 = 0.9;
+
 /// The camera scale that the linear method with an unknown scale finds (Andreff et al. 2001),
 /// unless the robot turns about one common point: then `t_X + s R_X q = p` (robot centre p,
 /// camera centre q) holds for any scale s, so the fitted one is no evidence (a spherical wrist).
 fn fitted_scale(motions: &[Motion]) -> Option<f64> {
-    if about_one_point(motions) {
+    // Nearly parallel axes (a single joint, say) leave the scale as loose as the rest of X.
+    let spread = crate::diagnostics::assess_observability(motions, &Default::default()).axis_spread;
+    if about_one_point(motions) || spread < MIN_SCALE_SPREAD {
         return None;
     }
     let quiet = SolveOptions { keep_trace: false, ..SolveOptions::default() };
     solve(Method::AndreffScale, motions, &quiet).ok()?.scale.filter(|s| s.is_finite() && *s > 0.0)
 }
 
-/// Whether every robot motion is (nearly) a rotation about one common point p:
+/// Whether every robot motion is (nearly) a rotation about one common point p (or line):
 /// `t_A = (I - R_A) p`, solved for p by least squares; residuals under 3% of the translations
 /// (noise; a recording that orbits a point by hand stays well above).
 fn about_one_point(motions: &[Motion]) -> bool {
@@ -109,7 +124,8 @@ fn about_one_point(motions: &[Motion]) -> bool {
         h += k.transpose() * k;
         g += k.transpose() * m.a.translation.vector;
     }
-    let Some(p) = h.cholesky().map(|c| c.solve(&g)) else { return false };
+    // A pseudo-inverse: turning about one fixed axis (a single joint) leaves p free along it.
+    let Ok(p) = h.svd(true, true).solve(&g, 1e-9 * h.norm()) else { return false };
     let misfit = median(
         motions
             .iter()

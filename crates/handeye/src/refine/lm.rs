@@ -67,14 +67,15 @@ struct Variances {
 }
 
 impl Variances {
-    fn from_options(options: &RefineOptions, groups: &[[bool; 6]], length: f64) -> Self {
+    fn from_options(options: &RefineOptions, groups: &[[bool; 6]], observations: usize, length: f64) -> Self {
+        let groups = if observations >= MIN_DETAILED { groups } else { &MOTION_GROUPS[..] };
         let (rot, trans, free_camera) = match options.camera_noise {
             Some((r, t)) => (r * r, t * t, false),
             None => (1.0, length * length, true),
         };
         let (b, d, free_robot) = match options.robot_noise {
             Some((r, t)) => (r * r, t * t, false),
-            None => (0.0, 0.0, true),
+            None => (0.0, 0.0, observations >= MIN_DETAILED),
         };
         let camera = groups.iter().map(|g| if is_rotation(g) { rot } else { trans }).collect();
         Self { groups: groups.to_vec(), camera, b, d, free_camera, free_robot }
@@ -82,6 +83,11 @@ impl Variances {
 
     fn estimated(&self) -> bool {
         self.free_camera || self.free_robot
+    }
+
+    /// How many variances are estimated.
+    fn free_count(&self) -> usize {
+        (if self.free_camera { self.groups.len() } else { 0 }) + usize::from(self.free_robot)
     }
 
     fn covariance(&self, f: &Matrix6<f64>) -> Matrix6<f64> {
@@ -133,7 +139,13 @@ pub(crate) struct Fit<S> {
     pub noise: NoiseModel,
     pub iterations: usize,
     pub weights: Vec<f64>,
+    pub noise_dof: f64,
+    pub small_sample_factor: f64,
 }
+
+/// Fewest observations for the detailed noise model (per-axis camera groups, the robot's rotation
+/// noise): with fewer, each extra variance would rest on a handful of residuals.
+pub(crate) const MIN_DETAILED: usize = 12;
 
 /// Inverse of a symmetric positive definite 6 x 6 matrix, or `None`.
 fn spd_inverse(m: &Matrix6<f64>) -> Option<Matrix6<f64>> {
@@ -276,7 +288,7 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
 /// distances mean something before a robust loss reads them).
 pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -> Result<Fit<P::State>> {
     let length = p.length();
-    let mut var = Variances::from_options(options, p.camera_groups(), length);
+    let mut var = Variances::from_options(options, p.camera_groups(), p.len(), length);
     let rounds = if var.estimated() { 6 } else { 2 };
     let k = options.loss_scale;
     let mut state = start;
@@ -338,8 +350,16 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     if !(lo.is_finite() && lo > hi * 1e-12) {
         return Err(singular());
     }
-    let covariance = h.try_inverse().ok_or_else(singular)?;
     let dof = ((6 * p.len()) as f64 - p.params() as f64).max(1.0);
+    // Estimated noise is itself uncertain: widen so that 3 sigma keeps its coverage (the error
+    // over its estimated sigma is Student-t, not Gaussian, distributed).
+    let (noise_dof, small_sample_factor) = if var.estimated() {
+        let nu = dof / var.free_count().max(1) as f64;
+        (nu, (super::quantile::t_three_sigma(nu) / 3.0).powi(2))
+    } else {
+        (f64::INFINITY, 1.0)
+    };
+    let covariance = h.try_inverse().ok_or_else(singular)? * small_sample_factor;
     let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
-    Ok(Fit { state, covariance, noise: var.noise(chi2), iterations, weights: u })
+    Ok(Fit { state, covariance, noise: var.noise(chi2), iterations, weights: u, noise_dof, small_sample_factor })
 }

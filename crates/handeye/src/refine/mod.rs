@@ -13,6 +13,7 @@
 mod lm;
 pub mod motions;
 pub mod poses;
+pub mod quantile;
 
 pub use motions::{motion_residual_and_jacobian, refine_motions};
 pub use poses::{apply, mean_y, refine, residual_and_jacobian, robot_noise_jacobian};
@@ -201,6 +202,13 @@ pub struct Refinement {
     /// The data's length scale (mean camera-to-target distance over poses, mean robot
     /// translation over motions), the yardstick of "undetermined".
     pub length: f64,
+    /// Degrees of freedom behind each estimated noise variance (residual components less
+    /// parameters, shared among the estimated variances); infinite when the noise was stated.
+    pub noise_dof: f64,
+    /// The factor the covariance was widened by because the noise was estimated from
+    /// `noise_dof` degrees of freedom: `(t_nu(Phi(3)) / 3)^2`, so that 3 sigma keeps the
+    /// coverage of a Gaussian 3 sigma (1 when stated, about 1.15 at 20 poses, 1.9 at 5).
+    pub small_sample_factor: f64,
 }
 
 impl Refinement {

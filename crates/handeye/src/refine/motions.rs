@@ -137,6 +137,8 @@ pub fn refine_motions(motions: &[Motion], x0: &Isometry3<f64>, options: &RefineO
         residuals,
         weights: fit.weights,
         length,
+        noise_dof: fit.noise_dof,
+        small_sample_factor: fit.small_sample_factor,
     })
 }
 

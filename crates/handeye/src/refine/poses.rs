@@ -213,5 +213,7 @@ pub fn refine(
         residuals,
         weights: fit.weights,
         length,
+        noise_dof: fit.noise_dof,
+        small_sample_factor: fit.small_sample_factor,
     })
 }
