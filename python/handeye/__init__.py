@@ -19,6 +19,7 @@ from .api import (
     SETUPS,
     SOLVERS,
     Calibration,
+    Diagnostics,
     Observability,
     Residuals,
     RobustReport,
@@ -27,7 +28,14 @@ from .api import (
     solve_axxb,
     transform_difference,
 )
-from .errors import ConvergenceError, DegenerateMotionError, HandEyeError, InvalidInputError, PoseFileError
+from .errors import (
+    ConvergenceError,
+    DegenerateMotionError,
+    HandEyeError,
+    InvalidInputError,
+    PoseFileError,
+    WeakDataWarning,
+)
 
 __all__ = [
     "__version__",
@@ -53,4 +61,6 @@ __all__ = [
     "DegenerateMotionError",
     "ConvergenceError",
     "PoseFileError",
+    "WeakDataWarning",
+    "Diagnostics",
 ]

@@ -17,7 +17,16 @@ from typing import Any, Dict, Tuple
 import numpy as np
 
 from . import _core
-from ._core import DEFAULT_METHOD, Calibration, Observability, Residuals, RobustReport, calibrate, solve_axxb
+from ._core import (
+    DEFAULT_METHOD,
+    Calibration,
+    Diagnostics,
+    Observability,
+    Residuals,
+    RobustReport,
+    calibrate,
+    solve_axxb,
+)
 from .errors import InvalidInputError
 
 SETUPS: Tuple[str, ...] = ("eye_in_hand", "eye_to_hand")
@@ -65,6 +74,7 @@ __all__ = [
     "RobustReport",
     "PAIRS",
     "Calibration",
+    "Diagnostics",
     "Observability",
     "Residuals",
     "calibrate",

@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from importlib import resources
 from pathlib import Path
 from typing import List, Optional
@@ -18,6 +19,7 @@ from .api import (
     INNER_METHODS,
     METHODS,
     PAIRS,
+    REFINE_KEYS,
     ROBUST_KEYS,
     SETUPS,
     Calibration,
@@ -25,7 +27,7 @@ from .api import (
     method_descriptions,
     transform_difference,
 )
-from .errors import HandEyeError
+from .errors import HandEyeError, WeakDataWarning
 from .io import load_poses, read_moveit_samples
 
 X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
@@ -66,10 +68,17 @@ def _format_text(cal: Calibration, seconds: float, source: str) -> str:
         f"rotation axes: {cal.observability.rotating_motions} rotating motions, spread "
         f"{cal.observability.axis_spread_deg:.1f} deg",
     ]
+    if cal.sigma_rotation_deg is not None:
+        sr, st = cal.sigma_rotation_deg, cal.sigma_translation_mm
+        lines.append(f"uncertainty (1 sigma): rotation {sr[0]:.4f} {sr[1]:.4f} {sr[2]:.4f} deg (about X's camera axes), "
+                     f"translation {st[0]:.3f} {st[1]:.3f} {st[2]:.3f} mm")
     if cal.scale is not None:
         lines.append(f"camera translation scale: {cal.scale:.6f} (metric = scale x given)")
     if cal.robust is not None:
         lines += [""] + _robust_lines(cal)
+    lines += ["", "diagnostics:"] + [f"  {f['severity']}: {f['message']}" for f in cal.diagnostics.findings]
+    if not cal.diagnostics.findings:
+        lines.append("  none")
     if cal.Y is not None:
         p = cal.pose_residuals
         lines += ["", f"Y = {Y_NAMES.get(cal.setup or '', 'Y')} (4x4, translation in metres):"]
@@ -102,15 +111,15 @@ def _robust_lines(cal: Calibration) -> List[str]:
     return lines
 
 
-def _robust_settings(items: Optional[List[str]]) -> Optional[dict]:
-    """--robust KEY=VALUE pairs; values are JSON (numbers, true/false, null, "strings")."""
+def _settings(items: Optional[List[str]], flag: str) -> Optional[dict]:
+    """--robust / --refine KEY=VALUE pairs; values are JSON (numbers, true/false, null, "strings", [lists])."""
     if not items:
         return None
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
-            raise SystemExit(f"handeye: error: --robust takes KEY=VALUE, got {item!r}")
+            raise SystemExit(f"handeye: error: {flag} takes KEY=VALUE, got {item!r}")
         try:
             out[key] = json.loads(value)
         except json.JSONDecodeError:
@@ -143,14 +152,19 @@ def _calibrate(args: argparse.Namespace) -> int:
     else:
         print("handeye: error: give a pose FILE or --example", file=sys.stderr)
         return 2
+    refine = False if args.no_refine else _settings(args.refine, "--refine")
     start = time.perf_counter()
-    cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, method=args.method, pairs=args.pairs,
-                    inner_method=args.inner_method, robust=_robust_settings(args.robust))
+    with warnings.catch_warnings():
+        # The findings are printed below, with the rest of the diagnostics.
+        warnings.simplefilter("ignore", WeakDataWarning)
+        cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, method=args.method, pairs=args.pairs,
+                        inner_method=args.inner_method, robust=_settings(args.robust, "--robust"), refine=refine)
     seconds = time.perf_counter() - start
     if args.format == "json":
         out = cal.to_dict()
         out["source"] = str(source)
         out["seconds"] = seconds
+        out["diagnostics"] = cal.diagnostics.to_dict()
         if reference is not None:
             rot, trans = transform_difference(cal.X, np.array(reference["X"]))
             out["reference"] = {"X": reference["X"], "rotation_deg": rot, "translation_mm": trans}
@@ -186,21 +200,23 @@ def _doctor(args: argparse.Namespace) -> int:
     if finite.size:
         print(f"  screw congruence (|pitch A - pitch B|, motions of 10-170 deg): median {np.median(finite):.3f} mm, "
               f"max {np.max(finite):.3f} mm")
-    # Motions whose screws disagree far beyond the rest cannot be consistent with any X.
-    scale = 1.4826 * np.median(np.abs(angle - np.median(angle))) + 1e-12
-    worst = np.argsort(angle)[::-1][:5]
-    flagged = [int(k) for k in worst if angle[k] > np.median(angle) + 6 * scale and angle[k] > 0.1]
-    if flagged:
-        shown = ", ".join(f"{tuple(int(v) for v in pairs[k])}: {angle[k]:.3f} deg" for k in flagged)
-        print(f"  motions whose rotation angles disagree far beyond the rest (i, j): {shown}")
-    cal = calibrate(data.robot_poses, data.camera_poses, setup=setup)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", WeakDataWarning)
+        cal = calibrate(data.robot_poses, data.camera_poses, setup=setup)
+    diag = cal.diagnostics
+    if len(diag.flagged_motions):
+        shown = ", ".join(f"({int(i)}, {int(j)})" for i, j in diag.flagged_motions[:10])
+        print(f"  motions whose screws disagree far beyond the rest (i, j): {shown}"
+              + (" ..." if len(diag.flagged_motions) > 10 else ""))
     obs = cal.observability
-    print(f"  rotation axes: {obs.rotating_motions} rotating motions, spread {obs.axis_spread_deg:.1f} deg")
+    print(f"  rotation axes: {obs.rotating_motions} rotating motions, spread {obs.axis_spread_deg:.1f} deg, "
+          f"largest rotation {diag.largest_rotation_deg:.1f} deg")
     bad = [int(k) for k in cal.robust.outlier_poses]
     listed = f" ({', '.join(map(str, bad[:20]))})" if bad else ""
     print(f"  poses the robust calibration rejects: {len(bad)}{listed}")
-    if cal.robust.note:
-        print(f"  note: {cal.robust.note}")
+    print("  findings:")
+    for f in diag.findings:
+        print(f"    {f['severity']}: {f['message']}")
     return 0
 
 
@@ -222,6 +238,10 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
                      help="'robust' (default): seed 001's pair selection and RANSAC around --inner-method")
     cal.add_argument("--inner-method", choices=INNER_METHODS, default="daniilidis", help="solver inside 'robust'")
+    cal.add_argument("--refine", action="append", metavar="KEY=VALUE",
+                     help="a setting of the refinement (repeatable): " + ", ".join(REFINE_KEYS)
+                     + ', e.g. loss="huber" or camera_noise_deg_mm=[0.05,0.5]')
+    cal.add_argument("--no-refine", action="store_true", help="skip the maximum-likelihood refinement")
     cal.add_argument("--robust", action="append", metavar="KEY=VALUE",
                      help="a setting of 'robust' (repeatable): " + ", ".join(ROBUST_KEYS))
     cal.add_argument("--pairs", choices=PAIRS, default="all", help="relative motions: every i<j, or i, i+1")

@@ -24,6 +24,12 @@ class ConvergenceError(HandEyeError):
     """An iterative method hit its iteration cap without meeting its stopping rule."""
 
 
+class WeakDataWarning(UserWarning):
+    """The data determine X, but weakly or suspiciously (narrow rotation axes, small rotations,
+    rejected poses, residuals beyond the stated noise); the message says what to record next.
+    `Calibration.diagnostics` lists every finding."""
+
+
 class PoseFileError(InvalidInputError):
     """A pose file is malformed; the message names the file and, where it can, the line or key."""
 
@@ -42,4 +48,5 @@ __all__ = [
     "DegenerateMotionError",
     "ConvergenceError",
     "PoseFileError",
+    "WeakDataWarning",
 ]

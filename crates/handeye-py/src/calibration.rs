@@ -4,6 +4,7 @@
 //! wants only X pays for nothing else. One restored by `from_dict` holds the stored values.
 
 use crate::convert;
+use crate::diagnostics::{FindingRow, PyDiagnostics};
 use crate::robust::PyRobustReport;
 use handeye::residuals::Summary;
 use handeye::{Calibration, Error, Location};
@@ -244,6 +245,7 @@ pub struct PyCalibration {
     n_motions: usize,
     robust: Option<PyRobustReport>,
     refinement: Option<Refined>,
+    findings: Vec<FindingRow>,
     live: Option<Calibration>,
     motion_pairs: PyOnceLock<Vec<(usize, usize)>>,
     residuals: PyOnceLock<Py<PyResiduals>>,
@@ -251,6 +253,7 @@ pub struct PyCalibration {
     trace: PyOnceLock<Option<Vec<Matrix4<f64>>>>,
     singular_values: PyOnceLock<Option<Vec<f64>>>,
     observability: PyOnceLock<Py<PyObservability>>,
+    diagnostics: PyOnceLock<Py<PyDiagnostics>>,
 }
 
 impl PyCalibration {
@@ -267,6 +270,7 @@ impl PyCalibration {
             n_motions: cal.motions.len(),
             robust: cal.robust.as_ref().map(|r| PyRobustReport::from_library(r, cal.method.as_str())),
             refinement: cal.refinement.as_ref().map(Refined::of),
+            findings: crate::diagnostics::quick_findings(&cal),
             live: Some(cal),
             motion_pairs: PyOnceLock::new(),
             residuals: PyOnceLock::new(),
@@ -274,7 +278,13 @@ impl PyCalibration {
             trace: PyOnceLock::new(),
             singular_values: PyOnceLock::new(),
             observability: PyOnceLock::new(),
+            diagnostics: PyOnceLock::new(),
         }
+    }
+
+    /// The warnings among the quick findings (what `calibrate` warns about).
+    pub fn warnings(&self) -> impl Iterator<Item = &str> {
+        self.findings.iter().filter(|f| f.severity == "warning").map(|f| f.message.as_str())
     }
 
     fn rotation_quaternion(&self) -> UnitQuaternion<f64> {
@@ -429,6 +439,27 @@ impl PyCalibration {
             .lazy(py, &self.singular_values, |c| Ok(Some(handeye::solvers::daniilidis::singular_values(&c.motions))))?;
         Ok(s.as_ref().map(|v| convert::vector_to_py(py, v.clone())))
     }
+    /// What the data say about X, in words (`Diagnostics`): observability, uncertainty, weak
+    /// directions and what to record next, rejected or discounted poses, and the motions whose
+    /// robot and camera screws cannot be consistent.
+    #[getter]
+    fn diagnostics(&self, py: Python<'_>) -> PyResult<Py<PyDiagnostics>> {
+        let singular = self
+            .lazy(py, &self.singular_values, |c| Ok(Some(handeye::solvers::daniilidis::singular_values(&c.motions))))?
+            .clone();
+        let made = self.diagnostics.get_or_try_init(py, || {
+            let d = match &self.live {
+                Some(cal) => PyDiagnostics::live(cal, &self.findings, singular),
+                None => {
+                    let o = self.observability(py)?;
+                    let o = o.bind(py).get();
+                    PyDiagnostics::restored(&self.findings, singular, o.axis_spread_deg, o.rotating_motions)
+                }
+            };
+            Py::new(py, d)
+        })?;
+        Ok(made.clone_ref(py))
+    }
     /// Rotation-axis coverage of the motions.
     #[getter]
     fn observability(&self, py: Python<'_>) -> PyResult<Py<PyObservability>> {
@@ -532,6 +563,8 @@ impl PyCalibration {
             Some(r) => d.set_item("refinement", r.to_dict(py)?)?,
             None => d.set_item("refinement", py.None())?,
         }
+        let findings: Vec<_> = self.findings.iter().map(|f| f.to_dict(py)).collect::<PyResult<_>>()?;
+        d.set_item("findings", PyList::new(py, findings)?)?;
         Ok(d)
     }
 
@@ -748,6 +781,16 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         axis_spread_deg: item(obs, "axis_spread_deg")?.extract().map_err(|_| bad("observability", "bad spread"))?,
         dominant_axis: (axis[0], axis[1], axis[2]),
     };
+    // Older dicts have no findings.
+    let findings = match d.get_item("findings").ok().flatten().and_then(optional) {
+        None => Vec::new(),
+        Some(list) => list
+            .try_iter()
+            .map_err(|_| bad("findings", "is not a list"))?
+            .map(|f| f.ok().as_ref().and_then(FindingRow::from_dict))
+            .collect::<Option<Vec<_>>>()
+            .ok_or_else(|| bad("findings", "has an entry without severity, code and message strings"))?,
+    };
     let to_py_err = |_| bad("observability", "could not be stored");
     let cal = PyCalibration {
         x,
@@ -760,6 +803,7 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         n_motions: pairs.len(),
         robust,
         refinement,
+        findings,
         live: None,
         motion_pairs: PyOnceLock::new(),
         residuals: PyOnceLock::new(),
@@ -767,6 +811,7 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
         trace: PyOnceLock::new(),
         singular_values: PyOnceLock::new(),
         observability: PyOnceLock::new(),
+        diagnostics: PyOnceLock::new(),
     };
     // Fresh cells: `set` cannot find them full.
     let _ = cal.motion_pairs.set(py, pairs);

@@ -3,11 +3,13 @@
 
 mod calibration;
 mod convert;
+mod diagnostics;
 mod errors;
 mod refine;
 mod robust;
 
 use calibration::{PyCalibration, PyObservability, PyResiduals};
+use diagnostics::PyDiagnostics;
 use robust::PyRobustReport;
 
 use handeye::motion::pose_from_matrix;
@@ -95,6 +97,17 @@ fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
         )?;
     }
     Ok(())
+}
+
+/// Issues a `handeye.WeakDataWarning` for each warning among the result's findings (weak but
+/// usable data), then hands the result on.
+fn warned(py: Python<'_>, cal: PyCalibration) -> PyResult<PyCalibration> {
+    let category = py.import("handeye.errors")?.getattr("WeakDataWarning")?;
+    for message in cal.warnings() {
+        let text = std::ffi::CString::new(message.replace('\0', " ")).unwrap_or_default();
+        PyErr::warn(py, &category, &text, 1)?;
+    }
+    Ok(cal)
 }
 
 /// `max_iterations` as given from Python (None means the default, 100), checked.
@@ -192,7 +205,7 @@ fn calibrate(
     warn_if_x0_unused(py, &opts)?;
     let n_poses = robot.len();
     let result = py.detach(|| handeye::calibrate(&robot, &camera, setup, &opts));
-    Ok(PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, Some(n_poses)))
+    warned(py, PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, Some(n_poses)))
 }
 
 /// Solve A[k] @ X = X @ B[k] for relative motions A, B of shape (M, 4, 4), metres.
@@ -234,7 +247,7 @@ fn solve_axxb(
     let (opts, a, b) = prepared.map_err(|e| errors::to_py(py, e))?;
     warn_if_x0_unused(py, &opts)?;
     let result = py.detach(|| handeye::solve_axxb(&a, &b, &opts));
-    Ok(PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, None))
+    warned(py, PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, None))
 }
 
 /// `(name, description, iterative)` for every method.
@@ -428,6 +441,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyResiduals>()?;
     m.add_class::<PyObservability>()?;
     m.add_class::<PyRobustReport>()?;
+    m.add_class::<PyDiagnostics>()?;
     m.add("DEFAULT_METHOD", DEFAULT_METHOD)?;
     m.add("ROBUST_KEYS", robust::ROBUST_KEYS.to_vec())?;
     m.add("REFINE_KEYS", refine::REFINE_KEYS.to_vec())?;

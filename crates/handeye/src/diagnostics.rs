@@ -42,6 +42,8 @@ pub struct Observability {
     pub axis_spread: f64,
     /// The axis scatter matrix `sum v v^T` over rotating motions (camera frame).
     pub scatter: Matrix3<f64>,
+    /// The largest camera rotation among the motions (radians).
+    pub largest_rotation: f64,
 }
 
 impl Observability {
@@ -59,8 +61,10 @@ pub fn assess_observability(motions: &[Motion], options: &ObservabilityOptions) 
     let min_half_sin = (options.min_rotation * 0.5).sin();
     let mut scatter = Matrix3::zeros();
     let mut rotating = 0;
+    let mut largest_half_sin = 0.0f64;
     for m in motions {
         let v = m.b.rotation.quaternion().imag();
+        largest_half_sin = largest_half_sin.max(v.norm());
         if v.norm() > min_half_sin {
             rotating += 1;
             scatter += v * v.transpose();
@@ -68,7 +72,8 @@ pub fn assess_observability(motions: &[Motion], options: &ObservabilityOptions) 
     }
     let [e1, e2, _] = symmetric3_eigenvalues(&scatter);
     let axis_spread = if e1 > 0.0 { 2.0 * (e2.max(0.0) / e1).sqrt().atan() } else { 0.0 };
-    Observability { rotating_motions: rotating, axis_spread, scatter }
+    let largest_rotation = 2.0 * largest_half_sin.min(1.0).asin();
+    Observability { rotating_motions: rotating, axis_spread, scatter, largest_rotation }
 }
 
 /// Eigenvalues of a symmetric 3x3 matrix, largest first, in closed form (Smith 1961,

@@ -26,6 +26,7 @@ pub mod calibrate;
 pub mod diagnostics;
 pub mod doctor;
 pub mod error;
+pub mod findings;
 pub mod geometry;
 pub mod motion;
 pub mod refine;

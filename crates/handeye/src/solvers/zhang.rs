@@ -15,11 +15,26 @@
 //! `H_r` is rank-deficient by construction: `M_i x_r = 0` for the true `x_r` in every block, so
 //! on exact data its rank is 3 and `H_r^+` returns the minimum-norm `x_d`, the one orthogonal to
 //! `x_r`, which is exactly the unit constraint `x_r . x_d = 0`. With noise the fourth singular
-//! value is small but not zero, and the Moore-Penrose inverse (used here, as the paper says)
-//! divides the noise by it: `x_d` gains a component along `x_r`. That component is harmless: the
-//! corrected rescaling (34) removes it, and in step (33) it is multiplied back by the same small
-//! singular value. Truncating `H_r^+` to rank 3 instead was measured to change X by about 0.001
-//! deg on 2 mrad data, so the faithful form is kept.
+//! value `s_4` is small (of the order of the rotation noise) but not zero, and the Moore-Penrose
+//! inverse (used here, as the paper says) gives `x_d` a component along the fourth right singular
+//! vector `v_4` (close to `x_r`). That component is harmless: the corrected rescaling (34) removes
+//! it, and in step (33) it is multiplied back by the same small singular value. Truncating `H_r^+`
+//! to rank 3 instead was measured to change X by about 0.001 deg on 2 mrad data, so the faithful
+//! form is kept; only singular values at rounding level (`s_4^2 <= 1e-14 s_1^2`, where the Gram
+//! matrix cannot resolve them) are dropped.
+//!
+//! How `H_r^+` is applied matters, though. With `G_r = V diag(s_k^2) V^T` and `H_r = W diag(s_k)
+//! V^T`, eq. (32) is `x_d = V diag(1/s_k) (W^T H_l) x_r`, and `W^T H_l = diag(1/s_k) V^T C^T =: U^T`
+//! is well scaled (its rows are `H_l^T w_k`, unit `w_k`). So `x_d = sum_k v_k (u_k . x_r) / s_k`,
+//! where `u_4 . x_r` is itself of order `s_4` near the solution: nothing large is ever formed.
+//! The explicit matrix `G_r^+ = sum_k v_k v_k^T / s_k^2` (what this file used to multiply by) has
+//! entries of order `1/s_4^2`, and each product `G_r^+ (C^T x_r)` then rounds to
+//! `eps |C^T x_r| / s_4^2` in *every* direction, not only along `v_4`; (34) does not remove that
+//! and (33) does not damp it. The change between iterates then stalls at that floor (about
+//! `1e-16 / s_4^2`: 1e-9 at 1% of seed 000's noise, 1e-7 at 0.1%) and a tolerance of 1e-10 was never
+//! met on precise data. In the factored form the floor is rounding (about 1e-16) at any noise
+//! level. The same holds for `C G_r^+ C^T = U U^T` of the closed form. `G_r^+` is still kept as a
+//! matrix for inspection, but no iterate is computed through it.
 
 use super::{solve_with_signs, Solution, SolveOptions, Solver};
 use crate::error::{Error, Result};
@@ -53,13 +68,25 @@ pub fn h_blocks(a: &DualQuat, b: &DualQuat) -> (SMatrix<f64, 8, 4>, SMatrix<f64,
 pub struct Normal {
     /// `(H_l^T H_l)^-1`.
     pub g_l_inv: Matrix4<f64>,
-    /// `(H_r^T H_r)^+`, the Moore-Penrose inverse (see the module docs).
+    /// `(H_r^T H_r)^+`, the Moore-Penrose inverse (see the module docs), for inspection: the
+    /// iteration applies it through its factors, never as this matrix.
     pub g_r_pinv: Matrix4<f64>,
     /// `H_l^T H_r`.
     pub c: Matrix4<f64>,
     /// `G_l = H_l^T H_l`.
     pub g_l: Matrix4<f64>,
+    /// Columns `v_k / s_k`: the right singular vectors of `H_r` over its singular values (zero
+    /// columns for the dropped ones), so that `G_r^+ = scaled_v scaled_v^T`.
+    scaled_v: Matrix4<f64>,
+    /// Columns `u_k = C v_k / s_k = H_l^T w_k` (`w_k` the left singular vectors of `H_r`), so that
+    /// `H_r^+ H_l = scaled_v u^T` (eq. 32) and `C G_r^+ C^T = u u^T`.
+    u: Matrix4<f64>,
 }
+
+/// Eigenvalues of `G_r` (squared singular values of `H_r`) at or below this fraction of the
+/// largest are rounding, not data: the Gram matrix is accumulated and diagonalised with absolute
+/// errors of a few `eps` times its norm, so such a `s_k^2` is not even known to one digit.
+const RESOLVABLE: f64 = 1e-14;
 
 impl Normal {
     /// Accumulates `G_l`, `G_r`, `C` over the sign-aligned pairs and inverts what is needed.
@@ -86,22 +113,29 @@ impl Normal {
         order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
         let largest = eig.eigenvalues[order[0]];
         let third = eig.eigenvalues[order[2]];
-        if third.is_nan() || third <= largest * 1e-14 {
+        if third.is_nan() || third <= largest * RESOLVABLE {
             return Err(degenerate());
         }
         // Moore-Penrose: invert every eigenvalue above rounding (the fourth is rounding on exact
-        // data, about the noise squared otherwise).
-        let mut g_r_pinv = Matrix4::zeros();
-        for &i in order.iter().filter(|&&i| eig.eigenvalues[i] > largest * 1e-14) {
-            let v = eig.eigenvectors.column(i);
-            g_r_pinv += v * v.transpose() / eig.eigenvalues[i];
+        // data, about the noise squared otherwise), in factored form (see the module docs).
+        let mut scaled_v = Matrix4::zeros();
+        let mut u = Matrix4::zeros();
+        for (k, &i) in order.iter().enumerate().filter(|(_, &i)| eig.eigenvalues[i] > largest * RESOLVABLE) {
+            let s = eig.eigenvalues[i].sqrt();
+            let v = eig.eigenvectors.column(i) / s;
+            u.set_column(k, &(c * v));
+            scaled_v.set_column(k, &v);
         }
-        Ok(Self { g_l_inv, g_r_pinv, c, g_l })
+        let g_r_pinv = scaled_v * scaled_v.transpose();
+        Ok(Self { g_l_inv, g_r_pinv, c, g_l, scaled_v, u })
     }
 
     /// Seed 000 eq. (32): `x_d = H_r^+ H_l x_r`.
+    ///
+    /// Applied as `sum_k (v_k / s_k) (u_k . q_r)`: the products `u_k . q_r` are small where `s_k`
+    /// is, so no term is large and rounding stays at `eps` (module docs).
     pub fn dual_from_real(&self, q_r: &Vector4<f64>) -> Vector4<f64> {
-        self.g_r_pinv * (self.c.transpose() * q_r)
+        self.scaled_v * self.u.tr_mul(q_r)
     }
 
     /// Seed 000 eq. (33): `x_r = H_l^+ H_r x_d`.
@@ -117,9 +151,14 @@ impl Normal {
         DualQuat { real: from_vec4_wxyz(q_r), dual: from_vec4_wxyz(&self.dual_from_real(q_r)) }.normalized()
     }
 
+    /// `C G_r^+ C^T = H_l^T H_r H_r^+ H_l`, formed as `U U^T` (module docs).
+    fn projected_gram(&self) -> Matrix4<f64> {
+        self.u * self.u.transpose()
+    }
+
     /// `K = H_l^+ H_r H_r^+ H_l`, the iteration matrix.
     pub fn iteration_matrix(&self) -> Matrix4<f64> {
-        self.g_l_inv * self.c * self.g_r_pinv * self.c.transpose()
+        self.g_l_inv * self.projected_gram()
     }
 
     /// The closed-form limit: the eigenvector of the largest eigenvalue of
@@ -128,7 +167,7 @@ impl Normal {
         let chol = self.g_l.cholesky()?;
         let l = chol.l();
         let l_inv = l.try_inverse()?;
-        let s = l_inv * (self.c * self.g_r_pinv * self.c.transpose()) * l_inv.transpose();
+        let s = l_inv * self.projected_gram() * l_inv.transpose();
         let s = (s + s.transpose()) * 0.5;
         let eig = SymmetricEigen::new(s);
         let top = (0..4).max_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))?;

@@ -1,0 +1,132 @@
+"""Calibration.diagnostics and WeakDataWarning: each finding on a constructed case, none on good data,
+the noise-aware refusal of nearly degenerate data, and the CLI's report of them."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import warnings
+
+import handeye
+import numpy as np
+import pytest
+from rigs import cameras_from_closure, perturb, transform
+from scipy.spatial.transform import Rotation
+
+
+def cone_rig(seed: int, n: int, cone_deg: float, angles=(20.0, 40.0), noise: float = 2e-4):
+    """Eye-in-hand poses turning about axes within cone_deg of z, with camera noise (rad, m)."""
+    rng = np.random.default_rng(seed)
+    x = transform(Rotation.random(random_state=seed).as_matrix(), rng.normal(0, 0.1, 3))
+    target = transform(np.eye(3), [0.4, 0.0, -0.6])
+    robot = []
+    for _ in range(n):
+        tilt = np.cross(rng.normal(size=3), [0, 0, 1])
+        tilt *= np.radians(cone_deg) * rng.uniform() / np.linalg.norm(tilt)
+        axis = Rotation.from_rotvec(tilt).apply([0, 0, 1])
+        angle = np.radians(rng.uniform(*angles)) * rng.choice([-1, 1])
+        robot.append(transform(Rotation.from_rotvec(axis * angle).as_matrix(), [0.4, 0, 0] + rng.normal(0, 0.05, 3)))
+    robot = np.array(robot)
+    camera = cameras_from_closure("eye_in_hand", x, target, robot)
+    return robot, perturb(camera, rng, noise, noise), x
+
+
+def calibrate_quietly(*args, **kwargs):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cal = handeye.calibrate(*args, **kwargs)
+    return cal, [w for w in caught if issubclass(w.category, handeye.WeakDataWarning)]
+
+
+def test_good_data_give_no_warning_and_state_the_uncertainty():
+    robot, camera, _ = cone_rig(1, 20, 90.0)
+    cal, caught = calibrate_quietly(robot, camera)
+    assert caught == []
+    d = cal.diagnostics
+    assert d.warnings == []
+    assert "uncertainty" in d.codes
+    assert d.condition is not None and d.condition > 1
+    assert d.flagged_motions.shape == (0, 2) and d.suspect_poses == []
+    assert d.screw_angle_defect_deg.shape == (cal.n_motions,)
+
+
+def test_weak_data_warn_and_say_what_to_record():
+    robot, camera, _ = cone_rig(2, 30, 6.0)
+    cal, caught = calibrate_quietly(robot, camera)
+    assert caught, "no WeakDataWarning on axes within 6 deg"
+    text = " ".join(str(w.message) for w in caught)
+    assert "perpendicular" in text and "flange frame" in text
+    assert {"narrow_axes", "weak_data"} <= set(cal.diagnostics.codes)
+
+
+def test_nearly_parallel_axes_with_noise_raise_naming_the_direction():
+    robot, camera, _ = cone_rig(3, 12, 2.0, noise=2e-3)
+    with pytest.raises(handeye.DegenerateMotionError, match=r"cannot determine X.*perpendicular"):
+        handeye.calibrate(robot, camera)
+
+
+def test_a_bad_pose_is_pointed_at_by_the_screw_check():
+    robot, camera, _ = cone_rig(4, 15, 90.0)
+    camera[9] = transform(Rotation.from_rotvec([0.05, 0, 0]).as_matrix(), [0, 0, 0]) @ camera[9]
+    cal, _ = calibrate_quietly(robot, camera, robust={"ransac": False}, refine=False)
+    d = cal.diagnostics
+    assert d.suspect_poses == [9]
+    assert np.all(np.any(d.flagged_motions == 9, axis=1))
+    assert "inconsistent_motions" in d.codes
+    # With RANSAC the pose is left out, and the finding becomes a note that says so.
+    cal, _ = calibrate_quietly(robot, camera)
+    assert not cal.pose_inliers[9]
+    found = [f for f in cal.diagnostics.findings if f["code"] == "inconsistent_motions"]
+    assert found and found[0]["severity"] == "note" and "already left out" in found[0]["message"]
+
+
+def test_findings_survive_a_round_trip_without_the_per_motion_arrays():
+    robot, camera, _ = cone_rig(5, 30, 6.0)
+    cal, _ = calibrate_quietly(robot, camera)
+    back = handeye.Calibration.from_json(cal.to_json())
+    quick = [f for f in cal.diagnostics.findings if f["code"] != "inconsistent_motions"]
+    assert back.diagnostics.findings == quick
+    assert back.diagnostics.screw_angle_defect_deg is None and back.diagnostics.suspect_poses is None
+    old = cal.to_dict()
+    del old["findings"]
+    assert handeye.Calibration.from_dict(old).diagnostics.findings == []
+    bad = cal.to_dict()
+    bad["findings"] = [{"severity": "note"}]
+    with pytest.raises(handeye.InvalidInputError, match="findings"):
+        handeye.Calibration.from_dict(bad)
+
+
+def test_rejected_poses_are_a_finding():
+    s = handeye.sim.continuous_sequence(3, frames=60, outlier_fraction=0.1)
+    cal, _ = calibrate_quietly(s.robot_poses, s.camera_poses)
+    found = [f for f in cal.diagnostics.findings if f["code"] == "rejected_poses"]
+    assert found
+    for i in np.flatnonzero(~cal.pose_inliers):
+        assert f" {i}" in found[0]["message"]
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "handeye", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_prints_uncertainty_and_diagnostics(tmp_path):
+    robot, camera, _ = cone_rig(6, 30, 6.0)
+    path = tmp_path / "poses.json"
+    path.write_text(json.dumps({"setup": "eye_in_hand", "units": "m", "robot_poses": robot.tolist(),
+                                "camera_poses": camera.tolist()}))
+    out = run_cli("calibrate", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "uncertainty (1 sigma)" in out.stdout and "diagnostics:" in out.stdout
+    assert "warning: " in out.stdout and "WeakDataWarning" not in out.stderr
+    plain = run_cli("calibrate", str(path), "--no-refine")
+    assert plain.returncode == 0 and "uncertainty (1 sigma)" not in plain.stdout
+    huber = run_cli("calibrate", str(path), "--refine", "loss=huber", "--format", "json")
+    assert huber.returncode == 0, huber.stderr
+    result = json.loads(huber.stdout)
+    assert result["refinement"]["loss"] == "huber" and result["diagnostics"]["findings"]
+    bad = run_cli("calibrate", str(path), "--refine", "loss=l7")
+    assert bad.returncode != 0 and "loss" in bad.stderr
+    doctor = run_cli("doctor", str(path))
+    assert doctor.returncode == 0, doctor.stderr
+    assert "findings:" in doctor.stdout and "spread over only" in doctor.stdout
