@@ -70,8 +70,8 @@ def _format_text(cal: Calibration, seconds: float, source: str) -> str:
     ]
     if cal.sigma_rotation_deg is not None:
         sr, st = cal.sigma_rotation_deg, cal.sigma_translation_mm
-        lines.append(f"uncertainty (1 sigma): rotation {sr[0]:.4f} {sr[1]:.4f} {sr[2]:.4f} deg (about X's camera axes), "
-                     f"translation {st[0]:.3f} {st[1]:.3f} {st[2]:.3f} mm")
+        lines.append(f"uncertainty (1 sigma): rotation {sr[0]:.4f} {sr[1]:.4f} {sr[2]:.4f} deg (about X's camera "
+                     f"axes), translation {st[0]:.3f} {st[1]:.3f} {st[2]:.3f} mm")
     if cal.scale is not None:
         lines.append(f"camera translation scale: {cal.scale:.6f} (metric = scale x given)")
     if cal.robust is not None:
