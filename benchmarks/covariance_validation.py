@@ -1,12 +1,14 @@
-"""Monte-Carlo check of the refinement's uncertainty (`calibrate(..., refine=True)`): for several
+"""Monte-Carlo check of the refinement's uncertainty (the default `calibrate`): for several
 rig geometries and noise levels, one fixed rig is measured many times with fresh noise; the sigma
 the refinement reports for each of X's six components (rotation about x, y, z in X's frame;
 translation x, y, z) is compared with the empirical spread of its estimates around the true X.
 A ratio of 1 means the reported error bar is right; the target is 0.8 to 1.25.
 
 Noise: camera poses get a rotation perturbation on the left (camera frame) and a translation
-perturbation, N(0, sigma^2) per axis; "robot noise" adds a fifth of that to the robot poses, which
-the refinement's model does not include (it shows how much that matters).
+perturbation, N(0, sigma^2) per axis; "robot noise" adds a fifth of that to the robot poses (the
+refinement models it through each pose's lever arm). The reported sigma includes the small-sample
+widening for noise estimated from the residuals (docs/methods.md), so ratios slightly above 1 are
+expected with few poses.
 
     python benchmarks/covariance_validation.py [--quick] [--write-docs]
 """

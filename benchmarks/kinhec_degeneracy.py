@@ -51,8 +51,8 @@ from scipy.stats import chi2
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
 
-#: handeye's call under test; change it here when refinement becomes the default.
-DEFAULT_CALL = {"refine": True}
+#: handeye's call under test: the default (robust pipeline, then the refinement).
+DEFAULT_CALL: dict = {}
 RAISED = tuple(getattr(handeye, name) for name in ("DegenerateMotionError", "InsufficientDataError")
                if hasattr(handeye, name))  # InsufficientDataError is not in every handeye yet
 CHI2_3SIGMA = float(chi2.ppf(chi2.cdf(9.0, 1), 6))  # 6-dof region with the probability of |z| <= 3
@@ -63,7 +63,7 @@ ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- kinhec_degeneracy:start -->", "<!-- kinhec_degeneracy:end -->"
 HEADING = "KinHEC motion track: degeneracy and reported uncertainty"
 OUTCOMES = ("raised", "within 3 sigma", "confident wrong", "other error")
-HANDEYE = "handeye " + ", ".join(f"{k}={v}" for k, v in DEFAULT_CALL.items())
+HANDEYE = "handeye " + (", ".join(f"{k}={v}" for k, v in DEFAULT_CALL.items()) or "default")
 OPENCV = {"OpenCV TSAI": cv2.CALIB_HAND_EYE_TSAI, "OpenCV PARK": cv2.CALIB_HAND_EYE_PARK,
           "OpenCV DANIILIDIS": cv2.CALIB_HAND_EYE_DANIILIDIS}
 KINHEC_AXXB = {"KinHEC tsai_lenz": solvers.tsai_lenz, "KinHEC park_martin": solvers.park_martin,
@@ -382,8 +382,9 @@ def main(argv=None) -> int:
         f"`python benchmarks/kinhec_degeneracy.py --tier {args.tier}`: {len(rows)} sequences of KinHEC's motion "
         f"track ({', '.join(setups)}), {seconds:.0f} s ({t_gen:.0f} s generating or checking the cache). Noise: "
         f"{'; '.join(noises)}. Every method gets the same KinHEC keyframes (at least {KEYFRAME_DEG:g} deg or "
-        f"{KEYFRAME_M * 100:g} cm apart, at most {MAX_KEYFRAMES}). handeye = `calibrate(robot, camera, setup=..., "
-        f"{', '.join(f'{k}={v}' for k, v in DEFAULT_CALL.items())})`. \"within 3 sigma\" / \"confident wrong\": the "
+        f"{KEYFRAME_M * 100:g} cm apart, at most {MAX_KEYFRAMES}). handeye = `calibrate(robot, camera, setup=..."
+        f"{''.join(f', {k}={v}' for k, v in DEFAULT_CALL.items())})` (the default: robust pipeline, then the "
+        "refinement). \"within 3 sigma\" / \"confident wrong\": the "
         f"true error e = (log(R_est^T R_true), t_true - t_est) against the reported covariance C, decided by "
         f"e^T C^-1 e <= {CHI2_3SIGMA:.2f} (chi-square, 6 dof, probability of 3 sigma); the per-component test "
         "(every |e_k| <= 3 sigma_k) is counted beside it. Peers: cv2.calibrateHandEye on all pairs; "

@@ -30,6 +30,7 @@ struct Refined {
     loss: String,
     iterations: usize,
     weights: Vec<f64>,
+    small_sample_factor: f64,
 }
 
 impl Refined {
@@ -53,6 +54,7 @@ impl Refined {
             loss: r.loss.as_str().to_owned(),
             iterations: r.iterations,
             weights: r.weights.clone(),
+            small_sample_factor: r.small_sample_factor,
         }
     }
 
@@ -73,6 +75,7 @@ impl Refined {
         rd.set_item("loss", &self.loss)?;
         rd.set_item("iterations", self.iterations)?;
         rd.set_item("weights", PyList::new(py, &self.weights)?)?;
+        rd.set_item("small_sample_factor", self.small_sample_factor)?;
         Ok(rd)
     }
 }
@@ -380,7 +383,8 @@ impl PyCalibration {
     /// `noise_axes_deg_mm` per axis of the camera frame: about x, y, z, then along x, y, z;
     /// `robot_noise_*`, `noise_estimated`), `chi2_per_dof` (near 1 when the noise model fits; far above 1, the
     /// stated noise is too small), `weights` (each pose's weight: below 1 where a robust loss
-    /// discounted it) and `covariance_x` (36 numbers, row-major).
+    /// discounted it), `small_sample_factor` (how much the covariance was widened because the
+    /// noise was estimated from few residuals) and `covariance_x` (36 numbers, row-major).
     #[getter]
     fn refinement<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         self.refinement.as_ref().map(|r| r.to_dict(py)).transpose()
@@ -721,6 +725,7 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
                     .map_err(|_| bad("refinement", "loss is not a string"))?,
                 iterations: item(r, "iterations")?.extract().map_err(|_| bad("refinement", "bad iterations"))?,
                 weights,
+                small_sample_factor: optional_number("small_sample_factor", 1.0)?,
             })
         }
     };

@@ -120,8 +120,12 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
             ),
         });
         let noise = &r.noise;
-        let dilution_t = st / noise.camera_translation.max(f64::MIN_POSITIVE);
-        let dilution_r = sr / noise.camera_rotation.max(f64::MIN_POSITIVE);
+        // Against one pose's whole noise: the camera's and the robot's (which the estimate may
+        // share out between them either way).
+        let pose_t = noise.camera_translation.hypot(noise.robot_translation);
+        let pose_r = noise.camera_rotation.hypot(noise.robot_rotation);
+        let dilution_t = st / pose_t.max(f64::MIN_POSITIVE);
+        let dilution_r = sr / pose_r.max(f64::MIN_POSITIVE);
         if dilution_t > WEAK_DILUTION || dilution_r > WEAK_DILUTION {
             let (what, along, factor) = if dilution_t >= dilution_r {
                 ("translation", dir, dilution_t)
@@ -133,21 +137,21 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
                 code: "weak_data",
                 message: format!(
                     "weak data: the {what} of X along {} ({frame}) is {factor:.1} times less certain than a single \
-                     camera pose; record motions that rotate about axes perpendicular to {} by 20 deg or more",
+                     pose; record motions that rotate about axes perpendicular to {} by 20 deg or more",
                     fmt(&along),
                     fmt(&along)
                 ),
             });
         }
-        if noise.camera_rotation > LARGE_NOISE {
+        if pose_r > LARGE_NOISE {
             out.push(Finding {
                 severity: Severity::Warning,
                 code: "large_residuals",
                 message: format!(
                     "the poses fit X only to {:.2} deg and {:.1} mm per pose: check the time synchronisation of \
                      robot and camera poses, the camera intrinsics and the target detection",
-                    noise.camera_rotation.to_degrees(),
-                    noise.camera_translation * 1e3
+                    pose_r.to_degrees(),
+                    pose_t * 1e3
                 ),
             });
         }

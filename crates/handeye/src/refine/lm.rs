@@ -85,11 +85,6 @@ impl Variances {
         self.free_camera || self.free_robot
     }
 
-    /// How many variances are estimated.
-    fn free_count(&self) -> usize {
-        (if self.free_camera { self.groups.len() } else { 0 }) + usize::from(self.free_robot)
-    }
-
     fn covariance(&self, f: &Matrix6<f64>) -> Matrix6<f64> {
         let mut s = f * self.b;
         for (g, v) in self.groups.iter().zip(&self.camera) {
@@ -283,6 +278,76 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
     Variances { camera: value, b, ..v.clone() }
 }
 
+/// Estimated noise is itself uncertain, so the error of each parameter over its estimated sigma
+/// follows Student's t rather than a Gaussian. Its degrees of freedom come from Satterthwaite's
+/// formula (1946): the parameter's variance is `sum_j s_j theta_j` over the noise components, with
+/// `s_j = (H^-1 M_j H^-1)_aa` and `M_j = sum_i J_i^T W_i B_ij W_i J_i`; its estimate has variance
+/// `2 s^T G^-1 s` with `G` the REML information of the free components (stated ones are exact),
+/// and `nu = 2 var^2 / var(var estimate)`. Each parameter's variance is widened by `(t_nu(Phi(3)) / 3)^2` so that 3 sigma keeps its Gaussian
+/// coverage. Returns the widened covariance, the smallest `nu` and the largest factor over X's
+/// six parameters.
+fn widen<P: Problem>(
+    p: &P,
+    s: &P::State,
+    v: &Variances,
+    info: &[Matrix6<f64>],
+    weights: &[f64],
+    plain: &DMatrix<f64>,
+) -> (DMatrix<f64>, f64, f64) {
+    if !v.estimated() {
+        return (plain.clone(), f64::INFINITY, 1.0);
+    }
+    let groups = v.groups.len();
+    let n = groups + 1;
+    let masks: Vec<Matrix6<f64>> = v.groups.iter().map(mask).collect();
+    let theta: Vec<f64> = v.camera.iter().copied().chain(std::iter::once(v.b)).collect();
+    let free: Vec<bool> = (0..n).map(|k| if k < groups { v.free_camera } else { v.free_robot && v.b > 0.0 }).collect();
+    let params = p.params();
+    let mut shares = vec![DMatrix::<f64>::zeros(params, params); n];
+    let mut gram = DMatrix::<f64>::zeros(n, n);
+    for i in 0..p.len() {
+        let (_, j) = p.residual_and_jacobian(s, i);
+        let w = &info[i];
+        let basis: Vec<Matrix6<f64>> =
+            masks.iter().copied().chain(std::iter::once(p.robot_rotation_spread(s, i))).collect();
+        let wj = DMatrix::from_column_slice(6, 6, w.as_slice()) * &j;
+        for k in 0..n {
+            let b = DMatrix::from_column_slice(6, 6, basis[k].as_slice());
+            shares[k] += weights[i] * wj.transpose() * &b * &wj;
+            let wbw = w * basis[k] * w;
+            for l in 0..n {
+                gram[(k, l)] += weights[i] * (wbw * basis[l]).trace();
+            }
+        }
+    }
+    // Variances of the free components' estimates: the inverse of their REML information.
+    let idx: Vec<usize> = (0..n).filter(|&k| free[k]).collect();
+    let sub = DMatrix::from_fn(idx.len(), idx.len(), |a, b| gram[(idx[a], idx[b])]);
+    let Some(sub_inv) = sub.try_inverse() else { return (plain.clone(), f64::INFINITY, 1.0) };
+    // Per parameter: its variance's share per unit of each component, s_j = (H^-1 M_j H^-1)_aa;
+    // the estimate of the variance, sum_j s_j theta_j, has variance 2 s^T G^-1 s over the free
+    // components (their estimates are correlated: camera and robot rotation trade off), so
+    // nu = 2 (sum s_j theta_j)^2 / (2 s^T G^-1 s).
+    let unit: Vec<DMatrix<f64>> = (0..n).map(|k| plain * &shares[k] * plain).collect();
+    let mut scale = vec![1.0; params];
+    let (mut nu_min, mut factor_max) = (f64::INFINITY, 1.0f64);
+    for a in 0..params {
+        let share: Vec<f64> = unit.iter().map(|m| m[(a, a)].max(0.0)).collect();
+        let total: f64 = share.iter().zip(&theta).map(|(s, t)| s * t).sum();
+        let sf = DVector::from_fn(idx.len(), |i, _| share[idx[i]]);
+        let spread = (sf.transpose() * &sub_inv * &sf)[(0, 0)];
+        let nu = if spread > 0.0 { (total * total / spread).max(1.0) } else { f64::INFINITY };
+        let factor = if nu.is_finite() { (super::quantile::t_three_sigma(nu) / 3.0).powi(2) } else { 1.0 };
+        scale[a] = factor.sqrt();
+        if a < 6 {
+            nu_min = nu_min.min(nu);
+            factor_max = factor_max.max(factor);
+        }
+    }
+    let widened = DMatrix::from_fn(params, params, |a, b| plain[(a, b)] * scale[a] * scale[b]);
+    (widened, nu_min, factor_max)
+}
+
 /// Levenberg-Marquardt from `start`. Rounds: fit with the current weights, then re-estimate the
 /// free noise variances (the first round is plain least squares when any are free, so that
 /// distances mean something before a robust loss reads them).
@@ -351,15 +416,8 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
         return Err(singular());
     }
     let dof = ((6 * p.len()) as f64 - p.params() as f64).max(1.0);
-    // Estimated noise is itself uncertain: widen so that 3 sigma keeps its coverage (the error
-    // over its estimated sigma is Student-t, not Gaussian, distributed).
-    let (noise_dof, small_sample_factor) = if var.estimated() {
-        let nu = dof / var.free_count().max(1) as f64;
-        (nu, (super::quantile::t_three_sigma(nu) / 3.0).powi(2))
-    } else {
-        (f64::INFINITY, 1.0)
-    };
-    let covariance = h.try_inverse().ok_or_else(singular)? * small_sample_factor;
+    let plain = h.clone().try_inverse().ok_or_else(singular)?;
+    let (covariance, noise_dof, small_sample_factor) = widen(p, &state, &var, &info, &u, &plain);
     let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
     Ok(Fit { state, covariance, noise: var.noise(chi2), iterations, weights: u, noise_dof, small_sample_factor })
 }

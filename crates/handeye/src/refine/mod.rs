@@ -207,7 +207,7 @@ pub struct Refinement {
     pub noise_dof: f64,
     /// The factor the covariance was widened by because the noise was estimated from
     /// `noise_dof` degrees of freedom: `(t_nu(Phi(3)) / 3)^2`, so that 3 sigma keeps the
-    /// coverage of a Gaussian 3 sigma (1 when stated, about 1.15 at 20 poses, 1.9 at 5).
+    /// coverage of a Gaussian 3 sigma (1 when stated, near 1 for many poses).
     pub small_sample_factor: f64,
 }
 

@@ -23,18 +23,19 @@
 //! form is kept; only singular values at rounding level (`s_4^2 <= 1e-14 s_1^2`, where the Gram
 //! matrix cannot resolve them) are dropped.
 //!
-//! How `H_r^+` is applied matters, though. With `G_r = V diag(s_k^2) V^T` and `H_r = W diag(s_k)
-//! V^T`, eq. (32) is `x_d = V diag(1/s_k) (W^T H_l) x_r`, and `W^T H_l = diag(1/s_k) V^T C^T =: U^T`
-//! is well scaled (its rows are `H_l^T w_k`, unit `w_k`). So `x_d = sum_k v_k (u_k . x_r) / s_k`,
-//! where `u_4 . x_r` is itself of order `s_4` near the solution: nothing large is ever formed.
-//! The explicit matrix `G_r^+ = sum_k v_k v_k^T / s_k^2` (what this file used to multiply by) has
-//! entries of order `1/s_4^2`, and each product `G_r^+ (C^T x_r)` then rounds to
-//! `eps |C^T x_r| / s_4^2` in *every* direction, not only along `v_4`; (34) does not remove that
-//! and (33) does not damp it. The change between iterates then stalls at that floor (about
-//! `1e-16 / s_4^2`: 1e-9 at 1% of seed 000's noise, 1e-7 at 0.1%) and a tolerance of 1e-10 was never
-//! met on precise data. In the factored form the floor is rounding (about 1e-16) at any noise
-//! level. The same holds for `C G_r^+ C^T = U U^T` of the closed form. `G_r^+` is still kept as a
-//! matrix for inspection, but no iterate is computed through it.
+//! How `H_r^+` is applied matters, though. With `G_r = V diag(s_k^2) V^T` and
+//! `H_r = W diag(s_k) V^T`, eq. (32) is `x_d = V diag(1/s_k) (W^T H_l) x_r`, and
+//! `W^T H_l = diag(1/s_k) V^T C^T =: U^T` is well scaled (its rows are `H_l^T w_k`, unit `w_k`).
+//! So `x_d = sum_k v_k (u_k . x_r) / s_k`, where `u_4 . x_r` is itself of order `s_4` near the
+//! solution: nothing large is ever formed. The explicit matrix `G_r^+ = sum_k v_k v_k^T / s_k^2`
+//! (what this file used to multiply by) has entries of order `1/s_4^2`, and each product
+//! `G_r^+ (C^T x_r)` then rounds to `eps |C^T x_r| / s_4^2` in *every* direction, not only along
+//! `v_4`; (34) does not remove that and (33) does not damp it. The change between iterates then
+//! stalled at that floor (about `1e-16 s_1^2 / s_4^2`: 1e-9 at 1% of seed 000's noise, 1e-7 at
+//! 0.1%), so the default tolerance 1e-10 was never met on precise data. In the factored form the
+//! floor is rounding (about 1e-16) at any noise level. The same holds for the closed form's
+//! `C G_r^+ C^T`, formed as `U U^T`. `G_r^+` is still kept as a matrix for inspection, but
+//! nothing is computed through it.
 
 use super::{solve_with_signs, Solution, SolveOptions, Solver};
 use crate::error::{Error, Result};
@@ -85,7 +86,7 @@ pub struct Normal {
 
 /// Eigenvalues of `G_r` (squared singular values of `H_r`) at or below this fraction of the
 /// largest are rounding, not data: the Gram matrix is accumulated and diagonalised with absolute
-/// errors of a few `eps` times its norm, so such a `s_k^2` is not even known to one digit.
+/// errors of a few `eps` times its norm, so such an `s_k^2` is mostly rounding error.
 const RESOLVABLE: f64 = 1e-14;
 
 impl Normal {
@@ -175,7 +176,6 @@ impl Normal {
     }
 }
 
-/// Distance between two unit dual quaternions up to their common sign.
 /// Distance between two unit dual quaternions up to their common sign, with the dual part (half
 /// the translation) in units of the data's length scale, so that the stopping rule means the
 /// same in metres and in millimetres.
