@@ -77,6 +77,8 @@ START, END = "<!-- robust_vs_peers:start -->", "<!-- robust_vs_peers:end -->"
 HEADING = "Robust calibration against OpenCV and KinHEC"
 
 ROBUST, PLAIN = "handeye robust", "handeye daniilidis"
+#: handeye's default given only the poses that are truly good: what perfect outlier handling achieves.
+ORACLE = "handeye robust on the good poses only (oracle)"
 OPENCV = {"OpenCV TSAI": cv2.CALIB_HAND_EYE_TSAI, "OpenCV DANIILIDIS": cv2.CALIB_HAND_EYE_DANIILIDIS}
 KINHEC = "KinHEC ransac_axxb ({} random pairs)"  # .format(pairs)
 KINHEC_ALL = "KinHEC ransac_axxb (all pairs)"
@@ -84,7 +86,7 @@ KINHEC_ALL = "KinHEC ransac_axxb (all pairs)"
 
 def methods(pairs: int) -> tuple:
     """The accuracy rows."""
-    return (ROBUST, PLAIN, *OPENCV, KINHEC.format(pairs))
+    return (ROBUST, ORACLE, PLAIN, *OPENCV, KINHEC.format(pairs))
 
 
 # ---------------------------------------------------------------- inputs of each library
@@ -227,6 +229,12 @@ def measure_accuracy(args):
                         flagged = ~np.asarray(result.pose_inliers, dtype=bool)
                         counts += [np.sum(flagged & seq.outliers), np.sum(seq.outliers),
                                    np.sum(flagged & ~seq.outliers), np.sum(~seq.outliers)]
+                good = ~np.asarray(seq.outliers, dtype=bool)
+                try:
+                    oracle = handeye.calibrate(seq.robot_poses[good], seq.camera_poses[good], setup="eye_in_hand")
+                    per_label[ORACLE][trial] = error(oracle.X, seq.X)
+                except Exception:  # noqa: BLE001 -- a failure is counted, whatever it is
+                    pass
             for label, samples in per_label.items():
                 errors[(n, fraction, label)] = samples
             flags[(n, fraction)] = counts
@@ -313,9 +321,14 @@ def accuracy_lines(errors, flags, args) -> list:
         zero, worst = stats(errors[(n, 0.0, ROBUST)]), stats(errors[(n, max(FRACTIONS), ROBUST)])
         r_ratio, t_ratio = worst[1] / zero[1], worst[3] / zero[3]
         good = r_ratio <= TARGET_OUTLIER_RATIO and t_ratio <= TARGET_OUTLIER_RATIO
+        oracle = stats(errors[(n, max(FRACTIONS), ORACLE)])
         lines += ["", f"handeye robust, median at {max(FRACTIONS):.0%} outliers over its median at 0%: "
                   f"rotation {r_ratio:.2f}x, translation {t_ratio:.2f}x (target at most "
-                  f"{TARGET_OUTLIER_RATIO}x: {'MET' if good else 'NOT MET'})."]
+                  f"{TARGET_OUTLIER_RATIO}x: {'MET' if good else 'NOT MET'}). The outliers are the poses at the "
+                  "sharpest turns, the most informative ones, so losing them costs accuracy whatever finds them: "
+                  f"at {max(FRACTIONS):.0%} the robust median over the oracle's (the same default on the truly "
+                  f"good poses only) is rotation {worst[1] / oracle[1]:.2f}x, translation "
+                  f"{worst[3] / oracle[3]:.2f}x."]
         parts = []
         for fraction in FRACTIONS:
             hit, bad, wrong, good_poses = flags[(n, fraction)]

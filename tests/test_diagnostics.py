@@ -102,8 +102,12 @@ def test_rejected_poses_are_a_finding():
     cal, _ = calibrate_quietly(s.robot_poses, s.camera_poses)
     found = [f for f in cal.diagnostics.findings if f["code"] == "rejected_poses"]
     assert found
-    for i in np.flatnonzero(~cal.pose_inliers):
-        assert f" {i}" in found[0]["message"]
+    listed = found[0]["message"].split(": ", 1)[1].split(" (")[0]
+    assert [int(v) for v in listed.split(", ")] == list(np.flatnonzero(~cal.pose_inliers))
+    # The refinement's weights are per pose as given, None for the poses left out.
+    weights = cal.refinement["weights"]
+    assert len(weights) == len(s.robot_poses)
+    assert [w is None for w in weights] == list(~cal.pose_inliers)
 
 
 def run_cli(*args):
@@ -130,3 +134,27 @@ def test_cli_prints_uncertainty_and_diagnostics(tmp_path):
     doctor = run_cli("doctor", str(path))
     assert doctor.returncode == 0, doctor.stderr
     assert "findings:" in doctor.stdout and "spread over only" in doctor.stdout
+    stated = run_cli("calibrate", str(path), "--refine", "camera_noise_deg_mm=[0.0115,0.2]", "--format", "json")
+    assert stated.returncode == 0, stated.stderr
+    assert json.loads(stated.stdout)["refinement"]["noise_estimated"] is False
+
+
+def test_doctor_reports_a_refusal_as_its_finding(tmp_path):
+    robot, camera, _ = cone_rig(3, 12, 2.0, noise=2e-3)
+    path = tmp_path / "poses.json"
+    path.write_text(json.dumps({"setup": "eye_in_hand", "units": "m", "robot_poses": robot.tolist(),
+                                "camera_poses": camera.tolist()}))
+    doctor = run_cli("doctor", str(path))
+    assert doctor.returncode == 1
+    assert "calibration refused" in doctor.stdout and "findings:" in doctor.stdout
+
+
+def test_noise_can_be_stated_as_any_pair():
+    robot, camera, _ = cone_rig(7, 20, 90.0)
+    for pair in [(0.0115, 0.2), [0.0115, 0.2], np.array([0.0115, 0.2])]:
+        cal, _ = calibrate_quietly(robot, camera, refine={"camera_noise_deg_mm": pair})
+        assert cal.refinement["noise_estimated"] is False
+        assert cal.refinement["robot_noise_rotation_deg"] == 0.0
+    for bad in ["0.1,0.2", (0.1,), (0.1, 0.2, 0.3)]:
+        with pytest.raises(handeye.InvalidInputError, match="camera_noise_deg_mm"):
+            handeye.calibrate(robot, camera, refine={"camera_noise_deg_mm": bad})

@@ -27,7 +27,7 @@ from .api import (
     method_descriptions,
     transform_difference,
 )
-from .errors import HandEyeError, WeakDataWarning
+from .errors import DegenerateMotionError, HandEyeError, WeakDataWarning
 from .io import load_poses, read_moveit_samples
 
 X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
@@ -200,10 +200,18 @@ def _doctor(args: argparse.Namespace) -> int:
     if finite.size:
         print(f"  screw congruence (|pitch A - pitch B|, motions of 10-170 deg): median {np.median(finite):.3f} mm, "
               f"max {np.max(finite):.3f} mm")
+    refused = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", WeakDataWarning)
-        cal = calibrate(data.robot_poses, data.camera_poses, setup=setup)
+        try:
+            cal = calibrate(data.robot_poses, data.camera_poses, setup=setup)
+        except DegenerateMotionError as exc:
+            # The refusal is the finding; the closed form still shows the rest of the picture.
+            refused = str(exc)
+            cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, refine=False)
     diag = cal.diagnostics
+    if refused:
+        print(f"  calibration refused: {refused}")
     if len(diag.flagged_motions):
         shown = ", ".join(f"({int(i)}, {int(j)})" for i, j in diag.flagged_motions[:10])
         print(f"  motions whose screws disagree far beyond the rest (i, j): {shown}"
@@ -217,7 +225,7 @@ def _doctor(args: argparse.Namespace) -> int:
     print("  findings:")
     for f in diag.findings:
         print(f"    {f['severity']}: {f['message']}")
-    return 0
+    return 1 if refused else 0
 
 
 def _methods(_: argparse.Namespace) -> int:

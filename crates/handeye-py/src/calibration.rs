@@ -29,12 +29,20 @@ struct Refined {
     chi2_per_dof: Option<f64>,
     loss: String,
     iterations: usize,
-    weights: Vec<f64>,
+    /// Per pose (or motion) of the caller: its weight in the refinement, None if left out.
+    weights: Vec<Option<f64>>,
     small_sample_factor: f64,
 }
 
 impl Refined {
-    fn of(r: &handeye::refine::Refinement) -> Self {
+    /// `total`: how many poses (or motions) the caller gave.
+    fn of(r: &handeye::refine::Refinement, total: usize) -> Self {
+        let mut weights = vec![None; total];
+        for (&i, &w) in r.indices.iter().zip(&r.weights) {
+            if let Some(slot) = weights.get_mut(i) {
+                *slot = Some(w);
+            }
+        }
         let c = r.covariance_x();
         Refined {
             covariance_x: (0..36).map(|k| c[(k / 6, k % 6)]).collect(),
@@ -53,7 +61,7 @@ impl Refined {
             chi2_per_dof: Some(r.noise.chi2_per_dof),
             loss: r.loss.as_str().to_owned(),
             iterations: r.iterations,
-            weights: r.weights.clone(),
+            weights,
             small_sample_factor: r.small_sample_factor,
         }
     }
@@ -272,7 +280,7 @@ impl PyCalibration {
             n_poses,
             n_motions: cal.motions.len(),
             robust: cal.robust.as_ref().map(|r| PyRobustReport::from_library(r, cal.method.as_str())),
-            refinement: cal.refinement.as_ref().map(Refined::of),
+            refinement: cal.refinement.as_ref().map(|r| Refined::of(r, n_poses.unwrap_or(cal.motions.len()))),
             findings: crate::diagnostics::quick_findings(&cal),
             live: Some(cal),
             motion_pairs: PyOnceLock::new(),
@@ -373,7 +381,8 @@ impl PyCalibration {
         self.refinement.as_ref().map(|r| convert::vector_to_py(py, (3..6).map(|k| r.sigma(k) * 1e3).collect()))
     }
     /// The camera pose noise behind the refinement's weights, estimated from its residuals
-    /// unless stated: (rotation deg, translation mm) per axis, else None.
+    /// unless stated: (rotation deg, translation mm), each the RMS over the three axes (per axis
+    /// in `refinement["noise_axes_deg_mm"]`), else None.
     #[getter]
     fn noise_estimate(&self) -> Option<(f64, f64)> {
         self.refinement.as_ref().map(|r| (r.noise_rotation_deg, r.noise_translation_mm))
@@ -382,8 +391,9 @@ impl PyCalibration {
     /// model (`noise_rotation_deg`, `noise_translation_mm` of the camera, RMS over axes, and
     /// `noise_axes_deg_mm` per axis of the camera frame: about x, y, z, then along x, y, z;
     /// `robot_noise_*`, `noise_estimated`), `chi2_per_dof` (near 1 when the noise model fits; far above 1, the
-    /// stated noise is too small), `weights` (each pose's weight: below 1 where a robust loss
-    /// discounted it), `small_sample_factor` (how much the covariance was widened because the
+    /// stated noise is too small), `weights` (per pose, or motion for `solve_axxb`, in the order
+    /// given: its weight, below 1 where a robust loss discounted it, None where the robust
+    /// pipeline left it out), `small_sample_factor` (how much the covariance was widened because the
     /// noise was estimated from few residuals) and `covariance_x` (36 numbers, row-major).
     #[getter]
     fn refinement<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
@@ -702,8 +712,8 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
                 Some(w) => floats(py, &w, "refinement.noise_axes_deg_mm")?.0,
                 None => Vec::new(),
             };
-            let weights = match present("weights") {
-                Some(w) => floats(py, &w, "refinement.weights")?.0,
+            let weights: Vec<Option<f64>> = match present("weights") {
+                Some(w) => w.extract().map_err(|_| bad("refinement", "weights is not a list of numbers or nulls"))?,
                 None => Vec::new(),
             };
             Some(Refined {

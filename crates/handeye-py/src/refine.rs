@@ -32,10 +32,16 @@ fn noise(key: &str, value: &Bound<'_, PyAny>, positive: bool) -> Result<Option<(
     if value.is_none() {
         return Ok(None);
     }
-    let pair: (Bound<'_, PyAny>, Bound<'_, PyAny>) = value.extract().map_err(|_| {
-        bad(key, &format!("is {value}, not a pair"), "give (rotation in degrees, translation in mm), or None")
-    })?;
-    let (deg, mm) = (number(key, &pair.0)?, number(key, &pair.1)?);
+    // Any two-element sequence: a tuple, a list (as JSON and the command line give), an array.
+    let not_pair =
+        || bad(key, &format!("is {value}, not a pair"), "give (rotation in degrees, translation in mm), or None");
+    if value.is_instance_of::<pyo3::types::PyString>() {
+        return Err(not_pair());
+    }
+    let items: Vec<Bound<'_, PyAny>> =
+        value.try_iter().map_err(|_| not_pair())?.collect::<PyResult<_>>().map_err(|_| not_pair())?;
+    let [rot, trans] = items.as_slice() else { return Err(not_pair()) };
+    let (deg, mm) = (number(key, rot)?, number(key, trans)?);
     let ok = |v: f64| v.is_finite() && if positive { v > 0.0 } else { v >= 0.0 };
     if !(ok(deg) && ok(mm)) {
         let kind = if positive { "positive" } else { "non-negative" };

@@ -222,14 +222,12 @@ pub fn calibrate(
         refuse_unscaled(&cal)?;
         // From the closed-form start, over the poses the robust pipeline kept (all otherwise).
         let keep = |i: usize| cal.robust.as_ref().is_none_or(|r| r.pose_inliers.get(i).copied().unwrap_or(true));
-        let pairs: Vec<_> = robot_world_pairs(&robot, &camera, setup)
-            .into_iter()
-            .enumerate()
-            .filter(|(i, _)| keep(*i))
-            .map(|(_, p)| p)
-            .collect();
+        let kept: Vec<usize> = (0..robot.len()).filter(|&i| keep(i)).collect();
+        let all = robot_world_pairs(&robot, &camera, setup);
+        let pairs: Vec<_> = kept.iter().map(|&i| all[i]).collect();
         let y0 = cal.solution.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
-        let refined = refine(&pairs, setup, &cal.x, &y0, refine_options)?;
+        let mut refined = refine(&pairs, setup, &cal.x, &y0, refine_options)?;
+        refined.indices = kept;
         let frame = match setup {
             Setup::EyeInHand => "flange",
             Setup::EyeToHand => "base",
@@ -266,8 +264,10 @@ pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOpt
         // Over the motions the robust pipeline kept (all otherwise): given directly, they are
         // independent, so the covariance holds.
         let keep = |i: usize| cal.robust.as_ref().is_none_or(|r| r.motion_inliers.get(i).copied().unwrap_or(true));
-        let kept: Vec<Motion> = cal.motions.iter().enumerate().filter(|(i, _)| keep(*i)).map(|(_, m)| *m).collect();
-        let refined = refine_motions(&kept, &cal.x, refine_options)?;
+        let indices: Vec<usize> = (0..cal.motions.len()).filter(|&i| keep(i)).collect();
+        let kept: Vec<Motion> = indices.iter().map(|&i| cal.motions[i]).collect();
+        let mut refined = refine_motions(&kept, &cal.x, refine_options)?;
+        refined.indices = indices;
         check_determined(&refined, &refined.x.rotation, "A's", "the mean robot translation", &options.observability)?;
         cal.x = refined.x;
         cal.solution.x = refined.x;

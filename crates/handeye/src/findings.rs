@@ -46,7 +46,7 @@ const SMALL_ROTATION: f64 = 10.0 * std::f64::consts::PI / 180.0;
 const NARROW_SPREAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 /// X's uncertainty over the noise of a single pose beyond which the data are called weak.
 const WEAK_DILUTION: f64 = 3.0;
-/// Pose-fit rotation noise beyond which the poses are suspicious (radians, 1 deg).
+/// Per-axis RMS rotation residual beyond which the poses are suspicious (radians, 1 deg).
 const LARGE_NOISE: f64 = std::f64::consts::PI / 180.0;
 /// Stated noise is doubted when the residuals' chi-square per degree of freedom exceeds this.
 const CHI2_DOUBT: f64 = 4.0;
@@ -143,15 +143,22 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
                 ),
             });
         }
-        if pose_r > LARGE_NOISE {
+        // From the residuals themselves (the noise model may be a statement): per-axis RMS.
+        let per_axis = |rotation: bool| {
+            let n = r.residuals.len().max(1) as f64;
+            let ss: f64 = r.residuals.iter().map(|v| if rotation { v.0 * v.0 } else { v.1 * v.1 }).sum();
+            (ss / (3.0 * n)).sqrt()
+        };
+        let (fit_r, fit_t) = (per_axis(true), per_axis(false));
+        if fit_r > LARGE_NOISE {
             out.push(Finding {
                 severity: Severity::Warning,
                 code: "large_residuals",
                 message: format!(
-                    "the poses fit X only to {:.2} deg and {:.1} mm per pose: check the time synchronisation of \
-                     robot and camera poses, the camera intrinsics and the target detection",
-                    pose_r.to_degrees(),
-                    pose_t * 1e3
+                    "the poses fit X only to {:.2} deg and {:.1} mm per axis (RMS): check the time \
+                     synchronisation of robot and camera poses, the camera intrinsics and the target detection",
+                    fit_r.to_degrees(),
+                    fit_t * 1e3
                 ),
             });
         }
@@ -168,16 +175,18 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
                 ),
             });
         }
+        // Numbered as the caller's poses (or motions), not as the kept ones.
         let discounted: Vec<usize> =
-            r.weights.iter().enumerate().filter(|(_, &w)| w < DISCOUNTED).map(|(i, _)| i).collect();
+            r.weights.iter().zip(&r.indices).filter(|(&w, _)| w < DISCOUNTED).map(|(_, &i)| i).collect();
         if !discounted.is_empty() {
             out.push(Finding {
                 severity: Severity::Note,
                 code: "discounted",
                 message: format!(
-                    "the {} loss gave {} observations (of those refined) under {DISCOUNTED} of the weight: {}",
+                    "the {} loss gave {} {} under {DISCOUNTED} of the weight: {}",
                     r.loss.as_str(),
                     discounted.len(),
+                    if r.y.is_some() { "poses" } else { "motions" },
                     list(&discounted)
                 ),
             });

@@ -92,9 +92,9 @@ fn rejected_poses_are_listed() {
     let f = findings(&cal).into_iter().find(|f| f.code == "rejected_poses").expect("rejected_poses");
     let bad: Vec<usize> = s.outliers.iter().enumerate().filter(|(_, &o)| o).map(|(i, _)| i).collect();
     assert!(!bad.is_empty());
-    for i in bad {
-        assert!(f.message.contains(&format!(" {i}")), "pose {i} missing from {}", f.message);
-    }
+    let listed = f.message.split(": ").nth(1).unwrap().split(" (").next().unwrap();
+    let listed: Vec<usize> = listed.split(", ").map(|v| v.parse().unwrap()).collect();
+    assert_eq!(listed, bad, "{}", f.message);
 }
 
 #[test]

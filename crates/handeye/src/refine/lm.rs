@@ -73,9 +73,11 @@ impl Variances {
             Some((r, t)) => (r * r, t * t, false),
             None => (1.0, length * length, true),
         };
+        // Stating the camera's noise states the model: an unstated robot noise is then zero,
+        // so that the weights are fixed and chi2 tests the statement.
         let (b, d, free_robot) = match options.robot_noise {
             Some((r, t)) => (r * r, t * t, false),
-            None => (0.0, 0.0, observations >= MIN_DETAILED),
+            None => (0.0, 0.0, options.camera_noise.is_none() && observations >= MIN_DETAILED),
         };
         let camera = groups.iter().map(|g| if is_rotation(g) { rot } else { trans }).collect();
         Self { groups: groups.to_vec(), camera, b, d, free_camera, free_robot }
@@ -187,6 +189,20 @@ fn normal_equations<P: Problem>(
     (h, g)
 }
 
+/// Whether a symmetric information matrix can be solved: finite, and its correlation form (scaled
+/// by its diagonal, so that rotation and translation variances of any units compare) has no
+/// eigenvalue below 1e-9 of the largest. Bounded iterations: non-finite input cannot hang it.
+fn well_conditioned(m: &DMatrix<f64>) -> bool {
+    if !m.iter().all(|v| v.is_finite()) || m.diagonal().iter().any(|&d| d <= 0.0) {
+        return false;
+    }
+    let d = m.diagonal().map(|v| v.sqrt().recip());
+    let c = DMatrix::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)] * d[i] * d[j]);
+    let Some(eig) = nalgebra::SymmetricEigen::try_new(c, f64::EPSILON, 1000) else { return false };
+    let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &e| (l.min(e), h.max(e)));
+    lo > 1e-9 * hi
+}
+
 /// Estimate of the free variances by iterated MINQUE (Rao 1971; its fixed point is the REML
 /// estimate): solve `sum_i tr(W_i B_k W_i B_l) theta_l = sum_i r_i^T W_i B_k W_i r_i` over the
 /// basis `B = (D_1 .. D_K, F_i)`, with `W_i` the current inverse covariance (so that the
@@ -249,9 +265,7 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
         }
         let sub = DMatrix::from_fn(idx.len(), idx.len(), |i, j| gram[(idx[i], idx[j])]);
         let sub_rhs = DVector::from_fn(idx.len(), |i, _| known[idx[i]]);
-        let eig = sub.clone().symmetric_eigenvalues();
-        let (lo, hi) = eig.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &e| (l.min(e), h.max(e)));
-        let solved = if lo > 1e-9 * hi { sub.cholesky().map(|c| c.solve(&sub_rhs)) } else { None };
+        let solved = if well_conditioned(&sub) { sub.cholesky().map(|c| c.solve(&sub_rhs)) } else { None };
         let Some(x) = solved else {
             // Robot rotation indistinguishable from the rest (no distinct lever arm): drop it.
             if free[groups] {
@@ -283,7 +297,8 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
 /// formula (1946): the parameter's variance is `sum_j s_j theta_j` over the noise components, with
 /// `s_j = (H^-1 M_j H^-1)_aa` and `M_j = sum_i J_i^T W_i B_ij W_i J_i`; its estimate has variance
 /// `2 s^T G^-1 s` with `G` the REML information of the free components (stated ones are exact),
-/// and `nu = 2 var^2 / var(var estimate)`. Each parameter's variance is widened by `(t_nu(Phi(3)) / 3)^2` so that 3 sigma keeps its Gaussian
+/// and `nu = 2 var^2 / var(var estimate)`, the latter scaled by `m / (m - p)` for the degrees of
+/// freedom the fit took (m residual components, p parameters). Each parameter's variance is widened by `(t_nu(Phi(3)) / 3)^2` so that 3 sigma keeps its Gaussian
 /// coverage. Returns the widened covariance, the smallest `nu` and the largest factor over X's
 /// six parameters.
 fn widen<P: Problem>(
@@ -323,7 +338,18 @@ fn widen<P: Problem>(
     // Variances of the free components' estimates: the inverse of their REML information.
     let idx: Vec<usize> = (0..n).filter(|&k| free[k]).collect();
     let sub = DMatrix::from_fn(idx.len(), idx.len(), |a, b| gram[(idx[a], idx[b])]);
-    let Some(sub_inv) = sub.try_inverse() else { return (plain.clone(), f64::INFINITY, 1.0) };
+    // The information above ignores the degrees of freedom the fit took (REML's projection);
+    // to first order that scales each estimate's variance by m / (m - p).
+    let m = (6 * p.len()) as f64;
+    let lost = m / (m - params as f64).max(1.0);
+    // Where the noise estimate's own uncertainty cannot be computed, assume the worst: one
+    // degree of freedom per estimated variance's share of the residuals.
+    let fallback = || {
+        let nu = ((m - params as f64) / idx.len().max(1) as f64).max(1.0);
+        let f = (super::quantile::t_three_sigma(nu) / 3.0).powi(2);
+        (plain * f, nu, f)
+    };
+    let Some(sub_inv) = sub.clone().cholesky().map(|c| c.inverse()) else { return fallback() };
     // Per parameter: its variance's share per unit of each component, s_j = (H^-1 M_j H^-1)_aa;
     // the estimate of the variance, sum_j s_j theta_j, has variance 2 s^T G^-1 s over the free
     // components (their estimates are correlated: camera and robot rotation trade off), so
@@ -335,7 +361,11 @@ fn widen<P: Problem>(
         let share: Vec<f64> = unit.iter().map(|m| m[(a, a)].max(0.0)).collect();
         let total: f64 = share.iter().zip(&theta).map(|(s, t)| s * t).sum();
         let sf = DVector::from_fn(idx.len(), |i, _| share[idx[i]]);
-        let spread = (sf.transpose() * &sub_inv * &sf)[(0, 0)];
+        let spread = (sf.transpose() * &sub_inv * &sf)[(0, 0)] * lost;
+        if !(spread.is_finite() && total.is_finite()) {
+            return fallback();
+        }
+        // No share in any estimated variance (a stated component alone): exact.
         let nu = if spread > 0.0 { (total * total / spread).max(1.0) } else { f64::INFINITY };
         let factor = if nu.is_finite() { (super::quantile::t_three_sigma(nu) / 3.0).powi(2) } else { 1.0 };
         scale[a] = factor.sqrt();

@@ -102,8 +102,9 @@ pub struct RefineOptions {
     /// per component; `None` estimates it from the residuals.
     pub camera_noise: Option<(f64, f64)>,
     /// Stated noise of the robot poses (or of A), as a perturbation in the flange frame;
-    /// `None` estimates the rotation part from the residuals (the translation part cannot be told
-    /// from the camera's and is counted in the camera translation noise).
+    /// `None` estimates the rotation part from the residuals when the camera noise is estimated
+    /// too (the translation part cannot be told from the camera's and is counted in the camera
+    /// translation noise), and means zero when the camera noise is stated.
     pub robot_noise: Option<(f64, f64)>,
 }
 
@@ -129,10 +130,10 @@ impl RefineOptions {
         if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
             return Err(Error::invalid(Location::whole("tolerance"), "must be a non-negative number", "use 1e-12"));
         }
-        if !(self.loss_scale.is_finite() && self.loss_scale > 0.0) {
+        if !(0.1..=1e3).contains(&self.loss_scale) {
             return Err(Error::invalid(
                 Location::whole("loss_scale"),
-                "must be a positive number (a Mahalanobis distance)",
+                "must be a Mahalanobis distance from 0.1 to 1000",
                 "use e.g. 3.548 (95% of Gaussian inliers below it)",
             ));
         }
@@ -197,13 +198,16 @@ pub struct Refinement {
     /// Residuals per observation: rotation angle (radians) and translation distance.
     pub residuals: Vec<(f64, f64)>,
     /// Each observation's weight in the final fit (1 for least squares; below 1 where a robust
-    /// loss discounted it).
+    /// loss discounted it), in the order of the observations refined.
     pub weights: Vec<f64>,
+    /// The index, among the caller's poses or motions, of each observation refined (the robust
+    /// pipeline may have left some out).
+    pub indices: Vec<usize>,
     /// The data's length scale (mean camera-to-target distance over poses, mean robot
     /// translation over motions), the yardstick of "undetermined".
     pub length: f64,
-    /// Degrees of freedom behind each estimated noise variance (residual components less
-    /// parameters, shared among the estimated variances); infinite when the noise was stated.
+    /// Satterthwaite's degrees of freedom of the least certain of X's six variances (how much the
+    /// residuals say about the noise behind it); infinite when the noise was stated.
     pub noise_dof: f64,
     /// The factor the covariance was widened by because the noise was estimated from
     /// `noise_dof` degrees of freedom: `(t_nu(Phi(3)) / 3)^2`, so that 3 sigma keeps the
@@ -232,7 +236,9 @@ impl Refinement {
 
 /// Square root of the largest eigenvalue of a 3 x 3 covariance and its unit eigenvector.
 fn worst_direction(c: &Matrix3<f64>) -> (f64, Vector3<f64>) {
-    let eig = nalgebra::SymmetricEigen::new(*c);
+    let Some(eig) = nalgebra::SymmetricEigen::try_new(*c, f64::EPSILON, 1000) else {
+        return (f64::INFINITY, Vector3::x());
+    };
     let k = (0..3).max_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).unwrap_or(0);
     (eig.eigenvalues[k].max(0.0).sqrt(), eig.eigenvectors.column(k).into_owned())
 }

@@ -120,13 +120,14 @@ pub fn refine_motions(motions: &[Motion], x0: &Isometry3<f64>, options: &RefineO
     let length = if length.is_finite() && length > 0.0 { length } else { 1.0 };
     let fit = fit(&MotionProblem { motions, length }, *x0, options)?;
     let x = fit.state;
-    let residuals = motions
+    let residuals: Vec<(f64, f64)> = motions
         .iter()
         .map(|m| {
             let r = residual(&m.a, &m.b, &x);
             (r.fixed_rows::<3>(0).norm(), r.fixed_rows::<3>(3).norm())
         })
         .collect();
+    let n_obs = residuals.len();
     Ok(Refinement {
         x,
         y: None,
@@ -136,6 +137,7 @@ pub fn refine_motions(motions: &[Motion], x0: &Isometry3<f64>, options: &RefineO
         iterations: fit.iterations,
         residuals,
         weights: fit.weights,
+        indices: (0..n_obs).collect(),
         length,
         noise_dof: fit.noise_dof,
         small_sample_factor: fit.small_sample_factor,

@@ -196,13 +196,14 @@ pub fn refine(
     let problem = PoseProblem { poses, setup, length };
     let fit = fit(&problem, (*x0, *y0), options)?;
     let (x, y) = fit.state;
-    let residuals = poses
+    let residuals: Vec<(f64, f64)> = poses
         .iter()
         .map(|(m, c)| {
             let r = residual(c, &predicted(m, &x, &y));
             (r.fixed_rows::<3>(0).norm(), r.fixed_rows::<3>(3).norm())
         })
         .collect();
+    let n_obs = residuals.len();
     Ok(Refinement {
         x,
         y: Some(y),
@@ -212,6 +213,7 @@ pub fn refine(
         iterations: fit.iterations,
         residuals,
         weights: fit.weights,
+        indices: (0..n_obs).collect(),
         length,
         noise_dof: fit.noise_dof,
         small_sample_factor: fit.small_sample_factor,
