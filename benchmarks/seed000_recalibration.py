@@ -203,7 +203,9 @@ def simulate(trials: int, seed: int, label: str, reps: int, keys=None, **kw) -> 
 
 def med(v: np.ndarray, digits: int = 0) -> str:
     v = v[np.isfinite(v)]
-    return f"{np.median(v):.{digits}f}" if len(v) else "—"
+    if not len(v):
+        return "—"
+    return f"{np.median(v):g}" if digits == 0 else f"{np.median(v):.{digits}f}"  # counts: 3.5 stays 3.5
 
 
 def main_table(rec: dict) -> str:
@@ -216,10 +218,10 @@ def main_table(rec: dict) -> str:
         ok = np.isfinite(r["err"])
         fail = int((~ok).sum())
         bad = int((ok & ~r["ok"]).sum())
-        p90 = {f: np.percentile(r[f][ok], 90) if ok.any() else np.nan for f in ("settled", "own")}
+        p90 = {f: np.percentile(r[f][ok], 90, method="higher") if ok.any() else np.nan for f in ("settled", "own")}
         lines.append(
-            f"| {label} | {START_WORDS[start]} | {med(r['settled'])} ({p90['settled']:.0f}) | "
-            f"{PAPER_STEPS[solver] if start == 'warm' else '—'} | {med(r['own'])} ({p90['own']:.0f}) | "
+            f"| {label} | {START_WORDS[start]} | {med(r['settled'])} ({p90['settled']:g}) | "
+            f"{PAPER_STEPS[solver] if start == 'warm' else '—'} | {med(r['own'])} ({p90['own']:g}) | "
             f"{duration(np.nanmedian(r['seconds']))} | {med(r['err'], 4)} ({np.nanmean(r['err']):.4f}) | "
             f"{med(r['deg'], 3)} deg / {med(r['mm'], 2)} mm | "
             f"{fail} / {t}" + (f" (+{bad} SLSQP failure flags)" if bad else "") + " |")
@@ -276,16 +278,16 @@ def summary(rec: dict, rows: list) -> str:
         f"*Steps.* Warm-started, handeye zhang settles (within {SETTLED:g} of its final X) after a median "
         f"{med(zw['settled'])} iterations, against the paper's \"two to three\"; from its default start it takes "
         f"{med(zd['settled'])} and from the identity {med(zi['settled'])}. Its own stopping rule (change <= 1e-10) "
-        f"stops it after {med(zw['own'])} iterations warm and {med(zd['own'])} cold (median), a saving of "
-        f"{np.nanmedian(zd['own'] - zw['own']):.0f}: the iteration is a power iteration (eqs. 32-33) whose rate "
-        "is set by the data, not by the start, so a close start saves only the first iterations. The "
+        f"stops it after {med(zw['own'])} iterations warm and {med(zd['own'])} cold (median), a median saving "
+        f"per trial of {np.nanmedian(zd['own'] - zw['own']):g}: the iteration is a power iteration (eqs. 32-33) "
+        "whose rate is set by the data, not by the start, so a close start saves only the first iterations. The "
         f"warm-started SQP on (5)-(7) settles after {med(mw['settled'])} (SLSQP's own count {med(mw['own'])}), "
         f"against the paper's \"almost 15\", and from the identity after {med(mi['settled'])} ({med(mi['own'])}); "
         f"the dual-quaternion SQP after {med(dw['settled'])} warm and {med(di['settled'])} cold. The paper's "
         "ordering (the two-step method converges in fewer steps than the optimisation) "
         + ("holds" if np.nanmedian(zw["settled"]) < np.nanmedian(mw["settled"]) else "does not hold")
-        + f"; the counts differ from the paper's by {np.nanmedian(zw['settled']) - 3:+.0f} (handeye zhang against "
-        f"the upper end of \"two to three\") and {np.nanmedian(mw['settled']) - 15:+.0f} (SQP against 15).",
+        + f"; the counts differ from the paper's by {np.nanmedian(zw['settled']) - 3:+g} (handeye zhang against "
+        f"the upper end of \"two to three\") and {np.nanmedian(mw['settled']) - 15:+g} (SQP against 15).",
         f"*Time.* A warm re-calibration takes {duration(np.nanmedian(zw['seconds']))} with handeye zhang and "
         f"{duration(np.nanmedian(mw['seconds']))} with the warm SQP on (5)-(7) ({t_ratio:.0f}x). A call of "
         f"zhang_closed_form, which does not iterate, takes {duration(np.nanmedian(rec['closed_form_seconds']))} "

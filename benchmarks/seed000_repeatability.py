@@ -55,7 +55,7 @@ from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
-from sqp_baseline import solve_sqp  # noqa: E402
+from sqp_baseline import cost, solve_sqp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 DATASETS = ROOT.parent / "shared" / "datasets"
@@ -97,12 +97,25 @@ def opencv_x(robot, camera, setup, method) -> np.ndarray:
     return x
 
 
-def sqp_x(robot, camera, setup) -> np.ndarray:
+class SlsqpFailure(RuntimeError):
+    """SLSQP reported failure (its message is the text)."""
+
+
+def sqp_x(robot, camera, setup, start: str = "identity") -> np.ndarray:
+    """SQP on eq. (8) in the (5)-(7) parametrisation, from the identity or from handeye daniilidis's X."""
     a, b = all_pair_motions(robot, camera, setup)
-    res = solve_sqp(a, b, parametrisation="matrix")
+    x0 = None if start == "identity" else handeye.solve_axxb(a, b, method="daniilidis").X
+    res = solve_sqp(a, b, x0=x0, parametrisation="matrix")
     if not res.success:
-        raise RuntimeError(f"SLSQP: {res.message}")
+        raise SlsqpFailure(f"SLSQP {res.message.lower()}")
     return res.x
+
+
+def local_minimum(robot, camera, setup, x) -> bool:
+    """True when eq. (8) at x exceeds its value at handeye daniilidis's X by more than 1%: x is then
+    not eq. (8)'s global minimum."""
+    a, b = all_pair_motions(robot, camera, setup)
+    return cost(a, b, x) > 1.01 * cost(a, b, handeye.solve_axxb(a, b, method="daniilidis").X) + 1e-12
 
 
 # (key, label, function of (robot_poses, camera_poses, setup) returning X)
@@ -113,10 +126,11 @@ METHODS = [
     ("cv_tsai", "OpenCV TSAI", lambda r, c, s: opencv_x(r, c, s, cv2.CALIB_HAND_EYE_TSAI)),
     ("cv_park", "OpenCV PARK", lambda r, c, s: opencv_x(r, c, s, cv2.CALIB_HAND_EYE_PARK)),
     ("cv_daniilidis", "OpenCV DANIILIDIS", lambda r, c, s: opencv_x(r, c, s, cv2.CALIB_HAND_EYE_DANIILIDIS)),
-    ("sqp", "SQP (5)-(7) on eq. (8)", sqp_x),
+    ("sqp", "SQP (5)-(7) on eq. (8), from the identity", sqp_x),
+    ("sqp_warm", "SQP (5)-(7) on eq. (8), from handeye daniilidis", lambda r, c, s: sqp_x(r, c, s, "daniilidis")),
 ]
 LABELS = {k: label for k, label, _ in METHODS}
-REFUSALS = (handeye.HandEyeError, cv2.error, ValueError, RuntimeError)
+REFUSALS = (handeye.HandEyeError, cv2.error, ValueError, SlsqpFailure)
 
 
 def load(folder: str):
@@ -131,14 +145,15 @@ def subsets(n: int, seed: int, size: int = SUBSET_SIZE, count: int = SUBSETS) ->
 
 
 def solve(fn, robot, camera, setup):
-    """(X or None, what refused or None, number of warnings)."""
+    """(X or None, what refused or None, the categories of the warnings raised)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             x = fn(robot, camera, setup)
         except REFUSALS as exc:
-            return None, type(exc).__name__, len(caught)
-    return x, None, len(caught)
+            why = str(exc) if isinstance(exc, SlsqpFailure) else type(exc).__name__
+            return None, why, [w.category.__name__ for w in caught]
+    return x, None, [w.category.__name__ for w in caught]
 
 
 def chordal_mean_rotation(rotations: np.ndarray) -> np.ndarray:
@@ -159,18 +174,21 @@ def spread(xs: np.ndarray) -> dict:
 
 
 def repeatability(robot, camera, setup, sets: list, methods=METHODS) -> dict:
-    """Per method: the X of each subset that it solved, refusals by kind, warnings, and the spread."""
+    """Per method: the X of each subset that it solved, refusals and warnings by kind, the number of
+    SQP answers at a local minimum of eq. (8) (kept in the spread), and the spread."""
     out = {}
     for key, _, fn in methods:
-        xs, refused, warned = [], {}, 0
+        xs, refused, warned, minima = [], {}, {}, 0
         for idx in sets:
-            x, why, w = solve(fn, robot[idx], camera[idx], setup)
-            warned += w
+            x, why, caught = solve(fn, robot[idx], camera[idx], setup)
+            for w in caught:
+                warned[w] = warned.get(w, 0) + 1
             if x is None:
                 refused[why] = refused.get(why, 0) + 1
             else:
                 xs.append(x)
-        out[key] = {"xs": np.array(xs), "refused": refused, "warned": warned,
+                minima += key.startswith("sqp") and local_minimum(robot[idx], camera[idx], setup, x)
+        out[key] = {"xs": np.array(xs), "refused": refused, "warned": warned, "minima": int(minima),
                     "spread": spread(np.array(xs)) if len(xs) >= 2 else None}
     return out
 
@@ -200,9 +218,13 @@ def wrap(a):
 
 
 def projection(robot, camera, setup, x) -> dict:
+    """compare() of the measured camera poses with those X and Y (from the same poses) predict."""
+    return compare(camera, predicted_camera_poses(robot, setup, x, target_pose(robot, camera, setup, x)))
+
+
+def compare(measured_poses: np.ndarray, predicted_poses: np.ndarray) -> dict:
     """Per component: RMS, mean, SD of measured - predicted, and the correlation of the two series."""
-    measured = components(camera)
-    predicted = components(predicted_camera_poses(robot, setup, x, target_pose(robot, camera, setup, x)))
+    measured, predicted = components(measured_poses), components(predicted_poses)
     out = {}
     for k, name in enumerate(COMPONENTS):
         m, p = measured[:, k], predicted[:, k]
@@ -237,9 +259,12 @@ def fmt_spread(rec: dict, n_sets: int) -> str:
     s = rec["spread"]
     solved = len(rec["xs"])
     refused = ", ".join(f"{v} {k}" for k, v in sorted(rec["refused"].items())) or "none"
+    if rec["minima"]:
+        refused += f"; {rec['minima']} of the solved at a local minimum of eq. (8)"
+    warned = ", ".join(f"{v} {k}" for k, v in sorted(rec["warned"].items())) or "none"
     cells = (f"{s['deg']:.3f} ({s['max_deg']:.3f}) | {s['mm']:.2f} ({s['max_mm']:.2f})" if s is not None
              else "— | —")
-    return f"{solved} / {n_sets} | {refused} | {rec['warned']} | {cells}"
+    return f"{solved} / {n_sets} | {refused} | {warned} | {cells}"
 
 
 def spread_table(rep: dict, n_sets: int, full: dict) -> str:
@@ -255,8 +280,8 @@ def spread_table(rep: dict, n_sets: int, full: dict) -> str:
     return "\n".join(lines)
 
 
-def cell(v, angle: bool) -> str:
-    d = 4 if angle else 2
+def cell(v, angle: bool, d_mm: int = 2) -> str:
+    d = 4 if angle else d_mm
     return f"{v[0]:.{d}f} ({v[1]:+.{d}f} ± {v[2]:.{d}f}) r={v[3]:.4f}"
 
 
@@ -266,7 +291,7 @@ def projection_table(proj: dict) -> str:
     for key, label, _ in METHODS:
         p = proj.get(key)
         if p is None:
-            lines.append(f"| {label} | " + " | ".join("refused" for _ in COMPONENTS) + " |")
+            lines.append(f"| {label} | " + " | ".join("—" for _ in COMPONENTS) + " |")
             continue
         lines.append(f"| {label} | " + " | ".join(cell(p[c], k < 3) for k, c in enumerate(COMPONENTS)) + " |")
     return "\n".join(lines)
@@ -276,13 +301,47 @@ def paper_table() -> str:
     lines = ["| paper (DVRK) | " + " | ".join(f"{c} ({'rad' if k < 3 else 'mm'})" for k, c in enumerate(COMPONENTS))
              + " |", "|---|" + "---|" * len(COMPONENTS)]
     for j, label in enumerate(("paper: optimization calibration", "paper: our (two-step) calibration")):
-        lines.append(f"| {label} | " + " | ".join(cell(PAPER_TABLE2[c][j], k < 3) for k, c in enumerate(COMPONENTS))
+        lines.append(f"| {label} | " + " | ".join(cell(PAPER_TABLE2[c][j], k < 3, 4) for k, c in enumerate(COMPONENTS))
                      + " |")
     for j, label in enumerate(("sqrt(mean^2 + SD^2), optimization", "sqrt(mean^2 + SD^2), two-step")):
         lines.append(f"| {label} | " + " | ".join(
-            f"{np.hypot(PAPER_TABLE2[c][j][1], PAPER_TABLE2[c][j][2]):.{4 if k < 3 else 2}f}"
+            f"{np.hypot(PAPER_TABLE2[c][j][1], PAPER_TABLE2[c][j][2]):.4f}"
             for k, c in enumerate(COMPONENTS)) + " |")
     return "\n".join(lines)
+
+
+def paper_inconsistency() -> tuple:
+    """(cells of Table 2 whose RMS is below |mean|, cells below sqrt(mean^2 + SD^2), all cells)."""
+    cells = [v for pair in PAPER_TABLE2.values() for v in pair]
+    return (sum(v[0] < abs(v[1]) for v in cells), sum(v[0] < np.hypot(v[1], v[2]) for v in cells), len(cells))
+
+
+def reading(results: list) -> str:
+    """A few sentences from the measured numbers: who spreads least, refusals, zhang against daniilidis."""
+    out = []
+    for r in results:
+        rep, full, folder = r["rep"], r["full"], r["folder"]
+        ok = {k: v["spread"] for k, v in rep.items() if v["spread"] is not None}
+        best = {u: min(v[u] for v in ok.values()) for u in ("deg", "mm")}
+        # every method within 0.5% of the smallest spread (handeye's and OpenCV's Daniilidis tie)
+        names = {u: ", ".join(LABELS[k] for k, v in ok.items() if v[u] <= best[u] * 1.005) for u in best}
+        refused = sum(sum(v["refused"].values()) for k, v in rep.items() if not k.startswith(("sqp", "cv")))
+        d = handeye.transform_difference(full["zhang"], full["daniilidis"])
+        ratio = ok["zhang"]["deg"] / ok["daniilidis"]["deg"] if "zhang" in ok and "daniilidis" in ok else np.nan
+        out.append(
+            f"`{folder}`: the smallest spread in rotation is {best['deg']:.3f} deg ({names['deg']}), in "
+            f"translation {best['mm']:.2f} mm ({names['mm']}); the handeye methods refused "
+            f"{refused} of {3 * r['n_sets']} subset calibrations; handeye zhang's spread in rotation is "
+            f"{ratio:.2f}x daniilidis's and its X from all poses is {d[0]:.3f} deg / {d[1]:.2f} mm from "
+            f"daniilidis's (motion residual RMS {r['residuals']['zhang'][0]:.3f} deg / "
+            f"{r['residuals']['zhang'][1]:.2f} mm against {r['residuals']['daniilidis'][0]:.3f} deg / "
+            f"{r['residuals']['daniilidis'][1]:.2f} mm).")
+    below_mean, below_hypot, cells = paper_inconsistency()
+    out.append(f"Means of measured - predicted are near 0 here because Y is fitted to the same poses. In the "
+               f"paper's Table 2, {below_mean} of its {cells} RMS values are below |mean| and {below_hypot} below "
+               "sqrt(mean^2 + SD^2), so its RMS is not the root mean square of the differences its mean and SD "
+               "describe (perhaps of other data, or normalised); only the form of the table is reproduced.")
+    return "\n\n".join(out)
 
 
 def main() -> int:
@@ -293,7 +352,7 @@ def main() -> int:
     args = parser.parse_args()
     started = time.perf_counter()
     folders = FOLDERS[:1] if args.quick else FOLDERS
-    sections, notes, checks = [], [], []
+    sections, notes, checks, results = [], [], [], []
     for folder in folders:
         if not (DATASETS / folder / "converted.json").exists():
             print(f"seed000_repeatability: {folder} not found, skipped", file=sys.stderr)
@@ -318,6 +377,11 @@ def main() -> int:
                 full_refused.append(f"{label} ({why})")
             else:
                 proj[key] = projection(robot, camera, setup, x)
+                if key.startswith("sqp") and local_minimum(robot, camera, setup, x):
+                    full_refused.append(f"{label} ended at a local minimum of eq. (8)")
+        residuals = {k: (c.residuals.rotation_deg_rms, c.residuals.translation_mm_rms) for k, c in
+                     ((m, handeye.calibrate(robot, camera, setup=setup, method=m)) for m in ("zhang", "daniilidis"))}
+        results.append({"folder": folder, "rep": rep, "full": full, "n_sets": len(sets), "residuals": residuals})
         fewer = "" if len(sets) == SUBSETS else (
             f" Only {len(sets)} disjoint subsets of {SUBSET_SIZE} fit in {n} poses"
             + (" (--quick: 4)." if args.quick else ", not the paper's 8."))
@@ -330,7 +394,7 @@ def main() -> int:
             + f"\n\n(b) Projection of all {n} robot poses through X and Y from all poses onto the measured camera "
             "poses; per component RMS (mean ± SD) of measured - predicted and r = correlation of measured and "
             "predicted"
-            + (f"; refused on all poses: {', '.join(full_refused)}" if full_refused else "")
+            + (f"; on all poses: {'; '.join(full_refused)}" if full_refused else "")
             + ":\n\n" + projection_table(proj))
     info = machine()
     command = "python benchmarks/seed000_repeatability.py" + (" --quick" if args.quick else "")
@@ -343,12 +407,14 @@ def main() -> int:
         "`benchmarks/seed000_repeatability.py`. In short: spread = sample SD over the subsets of the angle from "
         "the chordal mean rotation and of the distance from the mean translation; Y = the mean of M_i X C_i "
         "given X, the same rule for every method; roll, pitch, yaw of camera_T_target with "
-        "R = Rz(yaw) Ry(pitch) Rx(roll); SQP from the identity.",
+        "R = Rz(yaw) Ry(pitch) Rx(roll); SQP from the identity (the paper's unstated start, as in Table 1) and "
+        "from handeye daniilidis's X.",
         "OpenCV conventions checked on all poses of every recording (largest rotation / translation "
         "difference; DANIILIDIS against handeye daniilidis, TSAI and PARK against `handeye.opencv`'s port): "
         + "; ".join(checks) + ".",
         *notes,
         *sections,
+        "**Reading** (numbers from this run):\n\n" + reading(results),
         "The paper's Table 2 (DVRK, a different robot and camera: for the form only), typed from the paper, with "
         "sqrt(mean^2 + SD^2), which the RMS of the same differences would have to equal:\n\n" + paper_table(),
     ])
