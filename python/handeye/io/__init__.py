@@ -1,7 +1,23 @@
-"""Readers and writers of pose files. Units and quaternion orders are always explicit."""
+"""Readers and writers of pose files, and exports of the answer. Units and quaternion orders are
+always explicit."""
 
+from .export import FORMATS as EXPORT_FORMATS
+from .export import export, export_text, rpy_from_matrix, transform_record
 from .kinhec import KinhecSequence, kinhec_sequence_ids, read_kinhec_sequence
 from .poses import PoseData, load_poses, read_csv_poses, read_json_poses, read_moveit_samples
 
-__all__ = ["PoseData", "load_poses", "read_json_poses", "read_csv_poses", "read_moveit_samples",
-           "KinhecSequence", "read_kinhec_sequence", "kinhec_sequence_ids"]
+__all__ = [
+    "PoseData",
+    "load_poses",
+    "read_json_poses",
+    "read_csv_poses",
+    "read_moveit_samples",
+    "KinhecSequence",
+    "read_kinhec_sequence",
+    "kinhec_sequence_ids",
+    "EXPORT_FORMATS",
+    "export",
+    "export_text",
+    "rpy_from_matrix",
+    "transform_record",
+]
