@@ -5,6 +5,7 @@ from .export import FORMATS as EXPORT_FORMATS
 from .export import export, export_text, rpy_from_matrix, transform_record
 from .kinhec import KinhecSequence, kinhec_sequence_ids, read_kinhec_sequence
 from .poses import PoseData, load_poses, read_csv_poses, read_json_poses, read_moveit_samples
+from .timesync import StampedPoses, estimate_time_offset, interpolate, pair_by_time, read_stamped_poses
 
 __all__ = [
     "PoseData",
@@ -20,4 +21,9 @@ __all__ = [
     "export_text",
     "rpy_from_matrix",
     "transform_record",
+    "StampedPoses",
+    "read_stamped_poses",
+    "interpolate",
+    "pair_by_time",
+    "estimate_time_offset",
 ]
