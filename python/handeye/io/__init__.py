@@ -5,6 +5,7 @@ from .export import FORMATS as EXPORT_FORMATS
 from .export import export, export_text, rpy_from_matrix, transform_record
 from .kinhec import KinhecSequence, kinhec_sequence_ids, read_kinhec_sequence
 from .poses import PoseData, load_poses, read_csv_poses, read_json_poses, read_moveit_samples
+from .rosbag import read_bag_poses
 from .timesync import StampedPoses, estimate_time_offset, interpolate, pair_by_time, read_stamped_poses
 
 __all__ = [
@@ -26,4 +27,5 @@ __all__ = [
     "interpolate",
     "pair_by_time",
     "estimate_time_offset",
+    "read_bag_poses",
 ]
