@@ -1,0 +1,160 @@
+"""`handeye report`: one self-contained HTML file (inline SVG, no scripts, no downloads) with the
+answer, its uncertainty, the diagnostics, and plots: the residual of every pose with the rejected
+ones marked, the coverage of the rotation axes, and the convergence of iterative methods.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+from typing import Any, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from . import __version__
+from .api import Calibration, transform_difference
+from .io.export import transform_record, write_atomic
+
+X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
+WIDTH, HEIGHT, PAD = 640, 220, 40
+
+
+def _chordal_mean(transforms: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(np.sum(transforms[:, :3, :3], axis=0))
+    out = np.eye(4)
+    out[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    out[:3, 3] = transforms[:, :3, 3].mean(axis=0)
+    return out
+
+
+def pose_residuals(cal: Calibration, robot_poses: np.ndarray, camera_poses: np.ndarray) -> np.ndarray:
+    """(N, 2): per pose, how far its M_i X C_i lies from the fixed transform the good poses
+    agree on (rotation deg, translation mm); M_i is base_T_flange eye-in-hand, its inverse
+    eye-to-hand."""
+    robot = np.asarray(robot_poses, dtype=float)
+    camera = np.asarray(camera_poses, dtype=float)
+    m = robot if cal.setup != "eye_to_hand" else np.linalg.inv(robot)
+    chain = m @ cal.X @ camera
+    good = cal.pose_inliers if cal.pose_inliers is not None else np.ones(len(chain), dtype=bool)
+    fixed = cal.Y if cal.Y is not None else _chordal_mean(chain[good])
+    return np.array([transform_difference(c, fixed) for c in chain])
+
+
+def _svg(body: List[str], width: int = WIDTH, height: int = HEIGHT) -> str:
+    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+            f'viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="11">' + "".join(body) + "</svg>")
+
+
+def _bars(values: np.ndarray, flagged: np.ndarray, label: str) -> str:
+    """Bar per pose; rejected poses in red."""
+    n = len(values)
+    top = float(np.max(values)) if n and np.max(values) > 0 else 1.0
+    w = (WIDTH - 2 * PAD) / max(n, 1)
+    body = [f'<text x="{PAD}" y="14">{html.escape(label)} (max {top:.3g})</text>',
+            f'<line x1="{PAD}" y1="{HEIGHT - PAD}" x2="{WIDTH - PAD}" y2="{HEIGHT - PAD}" stroke="#888"/>']
+    for i, (v, bad) in enumerate(zip(values, flagged)):
+        h = (HEIGHT - 2 * PAD) * v / top
+        colour = "#c0392b" if bad else "#2e86c1"
+        body.append(f'<rect x="{PAD + i * w:.1f}" y="{HEIGHT - PAD - h:.1f}" width="{max(w - 1, 1):.1f}" '
+                    f'height="{h:.1f}" fill="{colour}"><title>pose {i}: {v:.4g}</title></rect>')
+    body.append(f'<text x="{PAD}" y="{HEIGHT - 12}">pose index 0 to {n - 1}; red: left out by the robust '
+                "pipeline</text>")
+    return _svg(body)
+
+
+def _axes_plot(axes: np.ndarray) -> str:
+    """Rotation axes (camera frame, sign folded to z >= 0) in a Lambert equal-area projection of
+    the hemisphere: a good recording spreads them over the disc."""
+    size = 260
+    r0, c = size / 2 - 20, size / 2
+    body = [f'<circle cx="{c}" cy="{c}" r="{r0}" fill="none" stroke="#888"/>',
+            f'<text x="6" y="14">rotation axes of camera motions ({len(axes)})</text>']
+    for a in axes:
+        a = a if a[2] >= 0 else -a
+        k = math.sqrt(2 / (1 + a[2])) / math.sqrt(2)  # equal-area radius, 1 at the equator
+        body.append(f'<circle cx="{c + r0 * k * a[0]:.1f}" cy="{c - r0 * k * a[1]:.1f}" r="2" fill="#2e86c1"/>')
+    body.append(f'<text x="6" y="{size - 6}">centre: camera z axis; rim: axes in the image plane</text>')
+    return _svg(body, size, size)
+
+
+def _convergence(trace: np.ndarray) -> str:
+    """Change of X per iteration, log scale."""
+    steps = [max(np.linalg.norm(trace[i + 1] - trace[i]), 1e-16) for i in range(len(trace) - 1)]
+    if not steps:
+        return ""
+    logs = np.log10(steps)
+    lo, hi = float(np.min(logs)), float(np.max(logs))
+    span = max(hi - lo, 1e-9)
+    pts = " ".join(f"{PAD + (WIDTH - 2 * PAD) * i / max(len(logs) - 1, 1):.1f},"
+                   f"{HEIGHT - PAD - (HEIGHT - 2 * PAD) * (v - lo) / span:.1f}" for i, v in enumerate(logs))
+    body = [f'<text x="{PAD}" y="14">change of X per iteration (log10, {lo:.1f} to {hi:.1f})</text>',
+            f'<polyline points="{pts}" fill="none" stroke="#2e86c1" stroke-width="2"/>']
+    return _svg(body)
+
+
+def _motion_axes(camera_poses: np.ndarray, limit: int = 400) -> np.ndarray:
+    n = len(camera_poses)
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    if len(pairs) > limit:
+        pairs = [pairs[k] for k in np.linspace(0, len(pairs) - 1, limit).astype(int)]
+    out = []
+    for i, j in pairs:
+        r = camera_poses[i][:3, :3] @ camera_poses[j][:3, :3].T
+        v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+        angle = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1) / 2)))
+        if angle > math.radians(5) and np.linalg.norm(v) > 1e-9:
+            out.append(v / np.linalg.norm(v))
+    return np.array(out).reshape(-1, 3)
+
+
+def _table(rows: Sequence[Tuple[str, str]]) -> str:
+    return "<table>" + "".join(f"<tr><th>{html.escape(a)}</th><td>{b}</td></tr>" for a, b in rows) + "</table>"
+
+
+def html_report(cal: Calibration, robot_poses: Optional[Any] = None, camera_poses: Optional[Any] = None,
+                title: str = "Hand-eye calibration", source: str = "") -> str:
+    """The report as one HTML document (the plots of poses need the poses)."""
+    rec = transform_record(cal)
+    t, q, rpy = rec["translation_m"], rec["quaternion_xyzw"], rec["rpy_deg"]
+    rows = [
+        ("X", f"{X_NAMES.get(cal.setup or '', 'X')} ({cal.setup or 'A X = X B'}), method {html.escape(cal.method)}"),
+        ("translation (mm)", " ".join(f"{1e3 * v:+.3f}" for v in t)),
+        ("quaternion (x, y, z, w)", " ".join(f"{v:+.8f}" for v in q)),
+        ("roll, pitch, yaw (deg)", " ".join(f"{v:+.4f}" for v in rpy)),
+        ("poses / motions", f"{cal.n_poses} / {cal.n_motions}"),
+    ]
+    if cal.sigma_rotation_deg is not None:
+        rows.append(("1 sigma rotation (deg)", " ".join(f"{v:.4f}" for v in cal.sigma_rotation_deg)))
+        rows.append(("1 sigma translation (mm)", " ".join(f"{v:.3f}" for v in cal.sigma_translation_mm)))
+    r = cal.residuals
+    rows.append(("A X = X B residuals", f"rotation rms {r.rotation_deg_rms:.4f} deg, translation rms "
+                                         f"{r.translation_mm_rms:.3f} mm"))
+    matrix = "<pre>" + "\n".join("  ".join(f"{v:+.6f}" for v in row) for row in cal.X) + "</pre>"
+    findings = "".join(f'<li class="{f["severity"]}"><b>{f["severity"]}</b>: {html.escape(f["message"])}</li>'
+                       for f in cal.diagnostics.findings) or "<li>none</li>"
+    plots = []
+    if robot_poses is not None and camera_poses is not None:
+        res = pose_residuals(cal, robot_poses, camera_poses)
+        flagged = ~cal.pose_inliers if cal.pose_inliers is not None else np.zeros(len(res), dtype=bool)
+        plots += [_bars(res[:, 0], flagged, "rotation residual per pose (deg)"),
+                  _bars(res[:, 1], flagged, "translation residual per pose (mm)"),
+                  _axes_plot(_motion_axes(np.asarray(camera_poses, dtype=float)))]
+    if cal.trace is not None and len(cal.trace) > 1:
+        plots.append(_convergence(np.asarray(cal.trace)))
+    style = ("body{font-family:sans-serif;max-width:720px;margin:2em auto}th{text-align:left;padding-right:1em}"
+             "li.warning{color:#a04000}svg{display:block;margin:1em 0}")
+    return (
+        f"<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>"
+        f"<style>{style}</style></head><body><h1>{html.escape(title)}</h1>"
+        f"<p>handeye {__version__}{' &mdash; ' + html.escape(source) if source else ''}</p>"
+        f"{_table(rows)}<h2>X (4x4, metres)</h2>{matrix}<h2>Diagnostics</h2><ul>{findings}</ul>"
+        + ("<h2>Plots</h2>" + "".join(plots) if plots else "")
+        + "</body></html>\n"
+    )
+
+
+def write_report(path: Union[str, Path], cal: Calibration, robot_poses: Optional[Any] = None,
+                 camera_poses: Optional[Any] = None, **kwargs: Any) -> None:
+    """Writes html_report(...) to path atomically."""
+    write_atomic(path, html_report(cal, robot_poses, camera_poses, **kwargs))
