@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from posefiles import shuffled_columns, write_csv, write_json
 from rigs import frobenius, make_rig
+from scipy.spatial.transform import Rotation
 
 
 def console_script() -> str:
@@ -213,3 +214,111 @@ def test_version(tmp_path):
     proc = run(["--version"], cwd=tmp_path)
     assert proc.returncode == 0
     assert handeye.__version__ in proc.stdout
+
+
+# ---------------------------------------------------------------- handeye bench
+
+REPO = Path(__file__).resolve().parent.parent
+BENCHMARKS = REPO / "benchmarks"
+#: A benchmark whose --quick run takes about 2 s and writes nothing (synthetic data only).
+QUICK_BENCHMARK = "accuracy_vs_opencv"
+
+
+@pytest.fixture
+def checkout():
+    if not (BENCHMARKS / "_common.py").is_file():
+        pytest.skip("not a source checkout: no benchmarks/ next to tests/")
+    return REPO
+
+
+def expected_benchmarks():
+    return sorted(p.stem for p in BENCHMARKS.glob("*.py") if p.name != "_common.py")
+
+
+def test_bench_lists_the_benchmarks(entry, checkout):
+    proc = run(["bench"], entry, cwd=checkout)
+    assert proc.returncode == 0, proc.stderr
+    listed = [line.split()[0] for line in proc.stdout.splitlines()[1:] if line.strip()]
+    assert listed == expected_benchmarks()
+    assert "_common" not in proc.stdout
+    from handeye.cli import benchmark_scripts
+    for name, first_line in benchmark_scripts(BENCHMARKS).items():
+        assert first_line, f"benchmarks/{name}.py has no docstring"
+        assert any(line.split()[0] == name and line.rstrip().endswith(first_line.rstrip())
+                   for line in proc.stdout.splitlines()[1:] if line.strip())
+
+
+def test_bench_unknown_name(checkout):
+    proc = run(["bench", "no_such_benchmark", "--quick"], cwd=checkout)
+    assert_clean_failure(proc, 2)
+    assert proc.stderr.startswith("handeye: error: unknown benchmark 'no_such_benchmark'")
+    for name in expected_benchmarks():
+        assert name in proc.stderr
+    assert proc.stdout == ""
+    proc = run(["bench", "_common"], cwd=checkout)  # the shared helpers are not a benchmark
+    assert_clean_failure(proc, 2)
+
+
+def test_bench_runs_a_quick_benchmark(checkout):
+    proc = run(["bench", QUICK_BENCHMARK, "--quick"], cwd=checkout)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "(--quick)" in proc.stdout  # the flag reached the script
+    assert "Traceback" not in proc.stderr
+
+
+def test_bench_passes_arguments_and_exit_code_through(tmp_path, monkeypatch, capfd):
+    from handeye import cli
+
+    folder = tmp_path / "benchmarks"
+    folder.mkdir()
+    (folder / "_common.py").write_text('"""Shared helpers."""\n')
+    (folder / "echo.py").write_text('"""Prints its arguments.\n\nMore text."""\nimport json, sys\n'
+                                    'print(json.dumps(sys.argv[1:]))\nsys.exit(3)\n')
+    monkeypatch.setattr(cli, "benchmark_folders", lambda: [tmp_path / "elsewhere", folder])
+    assert cli.main(["bench"]) == 0
+    out = capfd.readouterr().out
+    assert "echo" in out and "Prints its arguments." in out and "More text" not in out and "_common" not in out
+    assert cli.main(["bench", "echo", "--quick", "-n", "3", "--help", "x y"]) == 3
+    assert json.loads(capfd.readouterr().out) == ["--quick", "-n", "3", "--help", "x y"]
+    assert cli.main(["bench", "echo.py"]) == 3
+
+
+def test_bench_without_a_checkout_is_a_clear_error(tmp_path, monkeypatch, capsys):
+    from handeye import cli
+
+    monkeypatch.setattr(cli, "benchmark_folders", lambda: [tmp_path / "benchmarks"])
+    assert cli.main(["bench", QUICK_BENCHMARK]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("handeye: error: no benchmarks folder found")
+    assert "source checkout" in err and str(tmp_path / "benchmarks") in err
+
+
+def test_streams_in_exports_and_report_out(tmp_path):
+    """Unsynchronised streams paired by time, then X exported in every format and a report."""
+    from test_timesync import streams
+
+    robot, camera, _ = streams(0.02, seed=5)
+
+    def write(path, s):
+        rows = []
+        for t, m in zip(s.times, s.poses):
+            q = Rotation.from_matrix(m[:3, :3]).as_quat()
+            rows.append(" ".join(f"{v:.12g}" for v in [t, *m[:3, 3], *q]))
+        path.write_text("\n".join(rows) + "\n")
+    write(tmp_path / "robot.txt", robot)
+    write(tmp_path / "camera.txt", camera)
+    out = subprocess.run(
+        [sys.executable, "-m", "handeye", "calibrate", "--robot-stream", str(tmp_path / "robot.txt"),
+         "--camera-stream", str(tmp_path / "camera.txt"), "--stream-units", "m", "--setup", "eye_in_hand",
+         "--every", "5", "--export", str(tmp_path / "x.urdf"), "--export", str(tmp_path / "x.yaml"),
+         "--export", str(tmp_path / "cmd.txt:ros2"), "--parent-frame", "flange", "--report",
+         str(tmp_path / "r.html"), "--format", "json"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "time offset +0.02" in json.loads(out.stdout)["source"]
+    assert '<parent link="flange"/>' in (tmp_path / "x.urdf").read_text()
+    assert (tmp_path / "cmd.txt").read_text().startswith("ros2 run tf2_ros static_transform_publisher")
+    assert "<svg" in (tmp_path / "r.html").read_text()
+    missing = subprocess.run([sys.executable, "-m", "handeye", "calibrate", "--robot-stream", "r.txt",
+                              "--camera-stream", "c.txt", "--setup", "eye_in_hand"],
+                             capture_output=True, text=True, timeout=60)
+    assert missing.returncode != 0 and "--stream-units" in missing.stderr

@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import ast
 import json
+import subprocess
 import sys
 import time
 import warnings
 from importlib import resources
 from pathlib import Path
-from typing import List, Optional
+from typing import Dict, List, Optional
 
 import numpy as np
 
-from . import __version__
+from . import __version__, cli_io
 from .api import (
     DEFAULT_METHOD,
     INNER_METHODS,
@@ -28,7 +30,7 @@ from .api import (
     transform_difference,
 )
 from .errors import DegenerateMotionError, HandEyeError, WeakDataWarning
-from .io import load_poses, read_moveit_samples
+from .io import PoseData, load_poses, read_moveit_samples
 
 X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
 Y_NAMES = {"eye_in_hand": "base_T_target", "eye_to_hand": "flange_T_target"}
@@ -149,8 +151,20 @@ def _calibrate(args: argparse.Namespace) -> int:
             return 2
         if args.setup and data.setup and args.setup != data.setup:
             print(f"handeye: note: --setup {args.setup} overrides the file's {data.setup}", file=sys.stderr)
+    elif args.robot_stream or args.camera_stream:
+        if args.setup is None:
+            print("handeye: error: streams do not state the setup; pass --setup eye_in_hand or eye_to_hand",
+                  file=sys.stderr)
+            return 2
+        setup = args.setup
+        robot, camera, offset = cli_io.paired_streams(args, setup)
+        data = PoseData(robot_poses=robot, camera_poses=camera, setup=setup, source=args.robot_stream)
+        source = f"{args.robot_stream} and {args.camera_stream} ({len(robot)} pairs, time offset {offset:+.4f} s)"
     else:
-        print("handeye: error: give a pose FILE or --example", file=sys.stderr)
+        print("handeye: error: give a pose FILE, --example, or --robot-stream and --camera-stream", file=sys.stderr)
+        return 2
+    if args.file and (args.robot_stream or args.camera_stream):
+        print("handeye: error: give either a pose FILE or streams, not both", file=sys.stderr)
         return 2
     refine = False if args.no_refine else _settings(args.refine, "--refine")
     start = time.perf_counter()
@@ -160,6 +174,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, method=args.method, pairs=args.pairs,
                         inner_method=args.inner_method, robust=_settings(args.robust, "--robust"), refine=refine)
     seconds = time.perf_counter() - start
+    cli_io.write_outputs(args, cal, data.robot_poses, data.camera_poses, str(source))
     if args.format == "json":
         out = cal.to_dict()
         out["source"] = str(source)
@@ -234,6 +249,70 @@ def _methods(_: argparse.Namespace) -> int:
     return 0
 
 
+#: A folder is a checkout's benchmarks folder if it holds this file (the scripts' shared helpers).
+BENCHMARK_MARKER = "_common.py"
+
+
+def benchmark_folders() -> List[Path]:
+    """Where `handeye bench` looks for benchmarks/: the source checkout this package was imported
+    from (python/handeye/ -> benchmarks/), then the current directory and its parents."""
+    package = Path(__file__).resolve().parent
+    starts = [*package.parents][:3] + [Path.cwd(), *Path.cwd().parents]
+    return list(dict.fromkeys(start / "benchmarks" for start in starts))
+
+
+def find_benchmarks() -> Optional[Path]:
+    for folder in benchmark_folders():
+        if (folder / BENCHMARK_MARKER).is_file():
+            return folder
+    return None
+
+
+def benchmark_scripts(folder: Path) -> Dict[str, str]:
+    """{name: first line of its docstring} of every benchmarks/*.py but the shared helpers."""
+    out = {}
+    for path in sorted(folder.glob("*.py")):
+        if path.name == BENCHMARK_MARKER:
+            continue
+        try:
+            doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+        except (OSError, SyntaxError, UnicodeDecodeError, ValueError):
+            doc = ""
+        out[path.stem] = doc.strip().splitlines()[0] if doc.strip() else ""
+    return out
+
+
+def _bench_list(scripts: Dict[str, str], stream) -> None:
+    width = max(map(len, scripts), default=0)
+    print("available benchmarks (handeye bench NAME [args...], e.g. --quick or --write-docs where the script "
+          "has them; NAME --help shows its options):", file=stream)
+    for name, line in scripts.items():
+        print(f"  {name:<{width}}  {line}", file=stream)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    folder = find_benchmarks()
+    if folder is None:
+        looked = ", ".join(str(f) for f in benchmark_folders()[:4])
+        print("handeye: error: no benchmarks folder found: `handeye bench` runs the scripts in benchmarks/ of a "
+              "source checkout, which an installed package does not include; clone the repository and run it "
+              f"from the checkout (looked in {looked}, ...)", file=sys.stderr)
+        return 1
+    scripts = benchmark_scripts(folder)
+    if args.name is None:
+        _bench_list(scripts, sys.stdout)
+        return 0
+    name = args.name[:-3] if args.name.endswith(".py") else args.name
+    if name not in scripts:
+        print(f"handeye: error: unknown benchmark {args.name!r} (in {folder})", file=sys.stderr)
+        _bench_list(scripts, sys.stderr)
+        return 2
+    try:
+        return subprocess.call([sys.executable, str(folder / f"{name}.py"), *args.args])
+    except KeyboardInterrupt:
+        return 130
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="handeye", description="Robot hand-eye calibration (AX = XB).")
     parser.add_argument("--version", action="version", version=f"handeye {__version__}")
@@ -256,6 +335,8 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--units", choices=("m", "mm"), help="translation units when the file does not state them")
     cal.add_argument("--format", choices=("text", "json"), default="text")
     cal.add_argument("--compact", action="store_true", help="one-line JSON")
+    cli_io.add_stream_arguments(cal)
+    cli_io.add_output_arguments(cal)
     cal.set_defaults(run=_calibrate)
 
     doc = sub.add_parser("doctor", help="check a pose file (conventions, units, screw congruence) without calibrating")
@@ -266,6 +347,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     met = sub.add_parser("methods", help="list the calibration methods with their references")
     met.set_defaults(run=_methods)
+
+    bench = sub.add_parser("bench", help="run benchmarks/NAME.py of a source checkout (lists them without NAME)",
+                           description="Runs benchmarks/NAME.py of the source checkout with this interpreter, "
+                           "passing the remaining arguments through; without NAME, lists the benchmarks.")
+    bench.add_argument("name", nargs="?", help="benchmark script name, without .py")
+    bench.add_argument("args", nargs=argparse.REMAINDER, help="arguments for the script (e.g. --quick)")
+    bench.set_defaults(run=_bench)
     return parser
 
 

@@ -101,7 +101,8 @@ const MIN_SCALE_SPREAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 const SAME_SIGN: f64 = 0.9;
 
 /// The camera scale that the linear method with an unknown scale finds (Andreff et al. 2001),
-/// unless the robot turns about one common point: then `t_X + s R_X q = p` (robot centre p,
+/// read as a unit factor only when the median translation sizes agree with it, and unless the
+/// robot turns about one common point: then `t_X + s R_X q = p` (robot centre p,
 /// camera centre q) holds for any scale s, so the fitted one is no evidence (a spherical wrist).
 fn fitted_scale(motions: &[Motion]) -> Option<f64> {
     // Nearly parallel axes (a single joint, say) leave the scale as loose as the rest of X.
@@ -110,7 +111,17 @@ fn fitted_scale(motions: &[Motion]) -> Option<f64> {
         return None;
     }
     let quiet = SolveOptions { keep_trace: false, ..SolveOptions::default() };
-    solve(Method::AndreffScale, motions, &quiet).ok()?.scale.filter(|s| s.is_finite() && *s > 0.0)
+    let scale = solve(Method::AndreffScale, motions, &quiet).ok()?.scale.filter(|s| s.is_finite() && *s > 0.0)?;
+    // Bad poses bend a least-squares scale; a unit mix-up also shows in the plain size of the
+    // translations (medians, which bad poses do not move): only when both tell the same factor
+    // is it read as one.
+    let size = |f: fn(&Motion) -> f64| median(motions.iter().map(f).collect());
+    let (a, b) = (size(|m| m.a.translation.vector.norm())?, size(|m| m.b.translation.vector.norm())?);
+    let sizes = b / a;
+    let agree = (1.0 / scale > UNIT_FACTOR && sizes > UNIT_FACTOR)
+        || (1.0 / scale < 1.0 / UNIT_FACTOR && sizes < 1.0 / UNIT_FACTOR);
+    let within = (1.0 / UNIT_FACTOR..=UNIT_FACTOR).contains(&(1.0 / scale));
+    (agree || within).then_some(scale)
 }
 
 /// Whether every robot motion is (nearly) a rotation about one common point p (or line):

@@ -89,3 +89,22 @@ fn a_spherical_wrist_whose_screws_have_no_pitch_is_not_called_a_unit_mix() {
     }
     check_conventions(&robot, &camera, Setup::EyeInHand).unwrap();
 }
+
+#[test]
+fn random_bad_poses_are_not_read_as_a_unit_mix() {
+    // A quarter of the camera poses replaced by random ones (wrong detections): they bend the
+    // least-squares scale of the fallback (a factor over 30 on these seeds before the size check),
+    // but the translation sizes stay those of one unit.
+    use handeye::sim::Rng;
+    for seed in 0..6 {
+        let s = continuous_sequence(seed, Setup::EyeInHand, &SequenceOptions { frames: 40, ..Default::default() });
+        let mut camera = s.rig.camera_t_target.clone();
+        let mut rng = Rng::new(seed + 100);
+        for k in (0..camera.len()).step_by(4) {
+            camera[k] = rng.isometry(1.0);
+        }
+        if let Err(e) = check_conventions(&s.rig.base_t_flange, &camera, Setup::EyeInHand) {
+            assert!(!e.to_string().contains("one length unit"), "seed {seed}: {e}");
+        }
+    }
+}

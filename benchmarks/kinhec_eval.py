@@ -1,0 +1,566 @@
+"""KinHEC's benchmark protocol on every track: handeye's methods, OpenCV and KinHEC's own baselines.
+
+KinHEC (pip install kinhec) generates a tier locally (default `smoke`: 46 sequences over its eight
+tracks noise, motion, temporal, outliers, monocular, robot_error, pnp, mixed, generated in under a
+minute; `--tier small|medium|full|tier.yaml` for bigger ones) into --data (default
+~/.cache/handeye/kinhec/<tier>; a re-run reuses it). Every sequence is read with
+handeye.io.read_kinhec_sequence and evaluated under KinHEC's benchmark protocol
+(kinhec/benchmark.py), step by step:
+
+1. Pairing: synchronous sequences row by row. Asynchronous ones (the temporal track, some mixed
+   sequences) by interpolating the measured robot stream at camera time minus the clock offset,
+   evaluated twice as KinHEC's benchmark does: with the true offset ("oracle") and with the offset
+   KinHEC's benchmark estimates from the streams (angular-speed cross-correlation,
+   kinhec.solvers.estimate_time_offset; the value is taken from KinHEC's own evaluate_sequence).
+   One difference: the reader drops the few camera frames whose instant falls outside the robot
+   stream, where KinHEC clamps them to the first or last robot pose.
+2. Frames without a measurement are dropped; with fewer than 3 pairs every method fails.
+3. Keyframes: a frame at least 5 deg or 2 cm from the previous keyframe, at most 200 (evenly
+   thinned); all frames if fewer than 3 survive.
+4. Every method gets the same keyframe poses and forms its motions as it does by design:
+   * handeye: `handeye.calibrate(robot, camera, setup=..., method=m)` for every m in
+     handeye.METHODS (the default "robust", the AX = XB solvers, andreff_scale, and the
+     robot-world solvers shah and li), each with its defaults (all pairs i < j, the refinement
+     where it applies); WeakDataWarning is silenced and counted;
+   * OpenCV: cv2.calibrateHandEye, all five methods (OpenCV forms all pairs itself), with
+     gripper2base = base_T_flange (eye_in_hand) or its inverse (eye_to_hand), target2cam =
+     camera_T_target;
+   * KinHEC: the eleven solver wrappers of kinhec.benchmark.SOLVERS, called as its benchmark calls
+     them: AX = XB solvers on consecutive keyframe motions, AX = YB solvers (shah, li_kronecker,
+     shah+lm) on the absolute keyframe poses, ransac_park_martin with the generator seed KinHEC's
+     benchmark gives the sequence (its index in the run).
+   Every method estimates handeye's X: flange_T_camera (eye_in_hand) or base_T_camera
+   (eye_to_hand). KinHEC's own X is the marker (flange_T_marker) for eye_to_hand, so its solvers get
+   the poses written in handeye's convention (A_i = flange[i], B_i = inv(camera_T_target[i]) with
+   flange = base_T_flange or its inverse); for eye_in_hand this is exactly KinHEC's own input.
+5. Error of X: geodesic rotation angle (deg) and translation distance (mm) to the ground truth;
+   medians over the sequences a method answered (KinHEC's leaderboard rule). Failures: any
+   exception (by type; handeye's DegenerateMotionError refusals apart from other errors), a
+   non-finite or non-rigid X, too few frames.
+
+KinHEC's benchmark also runs verbatim (kinhec.benchmark.evaluate_sequence on KinHEC's own Sequence):
+its leaderboard numbers, errors of KinHEC's X, are reported beside. The report also compares the
+reader's pose pairs with KinHEC's own pairing (Sequence.axyb_poses), and, on eye-in-hand sequences
+(where the input is the same), the KinHEC rows computed here with the verbatim ones.
+
+Before measuring, every method must recover X (and Y, where it returns one) on noise-free KinHEC
+sequences of both setups, and andreff_scale X and the scale on a noise-free monocular one; else
+the script aborts. This settles KinHEC's X/Y naming per setup (handeye/io/kinhec.py).
+
+    python benchmarks/kinhec_eval.py [--tier smoke|small|medium|full|tier.yaml] [--tracks T ...]
+                                     [--data DIR] [--workers N] [--write-docs]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import tempfile
+import time
+import warnings
+from collections import Counter
+from pathlib import Path
+
+import cv2
+import handeye
+import handeye.io
+import kinhec
+import numpy as np
+from kinhec import benchmark as kb
+from kinhec import se3
+from kinhec.config import SequenceConfig, default_camera_noise, default_robot_noise, default_sampling, default_scale
+from kinhec.io import load_manifest, load_sequence
+from kinhec.motions import motion_pairs, select_keyframes
+from kinhec.plans import TRACKS
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import machine, replace_section  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+START, END = "<!-- kinhec_eval:start -->", "<!-- kinhec_eval:end -->"
+HEADING = "KinHEC benchmark: every track, every method"
+KEYFRAME_DEG, KEYFRAME_M, MAX_KEYFRAMES = kb.KEYFRAME_MIN_ROT_DEG, kb.KEYFRAME_MIN_TRANS_M, kb.MAX_KEYFRAMES
+EXACT_DEG, EXACT_MM = 1e-6, 1e-6  # noise-free recovery; a wrong frame mapping is off by degrees and centimetres
+EXACT_SCALE = 1e-9
+AGREE_DEG, AGREE_MM = 1e-6, 1e-6  # KinHEC verbatim vs KinHEC here on eye-in-hand sequences
+AGREE_REL = 1e-4  # ... or this share of the error
+DEFAULT_LABEL = f"handeye {handeye.DEFAULT_METHOD} (default)"
+HANDEYE = {(DEFAULT_LABEL if m == handeye.DEFAULT_METHOD else f"handeye {m}"): m for m in handeye.METHODS}
+OPENCV = {"OpenCV TSAI": cv2.CALIB_HAND_EYE_TSAI, "OpenCV PARK": cv2.CALIB_HAND_EYE_PARK,
+          "OpenCV HORAUD": cv2.CALIB_HAND_EYE_HORAUD, "OpenCV ANDREFF": cv2.CALIB_HAND_EYE_ANDREFF,
+          "OpenCV DANIILIDIS": cv2.CALIB_HAND_EYE_DANIILIDIS}
+KINHEC = {f"KinHEC {name}": name for name in kb.SOLVERS}
+LABELS = (*HANDEYE, *OPENCV, *KINHEC)
+REFUSED = "DegenerateMotionError"
+TOO_FEW = "too few frames"
+SCALE_METHODS = {"handeye andreff_scale", "KinHEC andreff_scale"}
+
+
+def log(*parts) -> None:
+    print(*parts, file=sys.stderr, flush=True)
+
+
+class Progress:
+    """A text progress bar on stderr (redrawn in place on a terminal, a line per 10% otherwise)."""
+
+    def __init__(self, total: int, width: int = 30):
+        self.total, self.width, self.t0, self.shown = total, width, time.perf_counter(), -1
+        self.tty = sys.stderr.isatty()
+
+    def update(self, done: int, note: str = "") -> None:
+        elapsed = time.perf_counter() - self.t0
+        eta = elapsed / done * (self.total - done) if done else float("nan")
+        frac = done / max(self.total, 1)
+        bar = "#" * int(round(frac * self.width))
+        text = (f"[{bar:<{self.width}}] {done}/{self.total} sequences, {elapsed:.0f} s elapsed"
+                + (f", ETA {eta:.0f} s" if done else "") + (f"  {note}" if note else ""))
+        if self.tty:
+            sys.stderr.write("\r" + text.ljust(110)[:110] + ("\n" if done == self.total else ""))
+            sys.stderr.flush()
+        elif int(frac * 10) > self.shown or done == self.total:
+            self.shown = int(frac * 10)
+            log(text)
+
+
+# ---------------------------------------------------------------- data
+
+def generate(tier: str, data: Path, workers: int, tracks) -> None:
+    """KinHEC's tracks of the tier into data (resumes; complete shards are only re-indexed)."""
+    from kinhec.pipeline import generate_dataset
+
+    with contextlib.redirect_stdout(sys.stderr):  # KinHEC prints its progress on stdout
+        generate_dataset(tier, data, workers=workers, tracks=list(tracks), work_dir=data / "_work",
+                         write_card=False)
+
+
+def keyframes(robot: np.ndarray) -> np.ndarray:
+    idx = select_keyframes(robot, KEYFRAME_DEG, KEYFRAME_M, MAX_KEYFRAMES)
+    return idx if len(idx) >= 3 else np.arange(len(robot))
+
+
+# ---------------------------------------------------------------- methods
+
+def split(poses):
+    return ([np.ascontiguousarray(T[:3, :3]) for T in poses], [np.ascontiguousarray(T[:3, 3:4]) for T in poses])
+
+
+def as_pose(R, t) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, np.ravel(t)
+    return T
+
+
+def rigid(X) -> bool:
+    X = np.asarray(X, dtype=float)
+    if X.shape != (4, 4) or not np.all(np.isfinite(X)):
+        return False
+    R = X[:3, :3]
+    return bool(np.linalg.det(R) > 0 and np.allclose(R.T @ R, np.eye(3), atol=1e-6))
+
+
+def outcome(call) -> dict:
+    """{"X", "Y", "scale", "weak"} of a successful call, or {"fail": type name, "message"}."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            out = call()
+        except Exception as exc:  # a method failing is a result, not a crash
+            out = {"fail": type(exc).__name__, "message": str(exc)}
+    weak = sum(issubclass(w.category, handeye.WeakDataWarning) for w in caught)
+    out["weak"] = weak
+    if "fail" not in out and not rigid(out["X"]):
+        out = {"fail": "non-rigid X", "message": "non-finite X or not a rotation", "weak": weak}
+    return out
+
+
+def run_methods(robot: np.ndarray, camera: np.ndarray, setup: str, rng_seed: int) -> dict:
+    """{label: outcome} for every method on the same keyframe poses; every X is handeye's X."""
+    flange = robot if setup == "eye_in_hand" else np.linalg.inv(robot)
+    results = {}
+    for label, method in HANDEYE.items():
+        def call(method=method):
+            cal = handeye.calibrate(robot, camera, setup=setup, method=method)
+            return {"X": cal.X, "Y": cal.Y, "scale": cal.scale}
+        results[label] = outcome(call)
+    for label, flag in OPENCV.items():
+        results[label] = outcome(lambda flag=flag: {
+            "X": as_pose(*cv2.calibrateHandEye(*split(flange), *split(camera), method=flag))})
+    # KinHEC's benchmark input (its _keyframe_data) in handeye's convention: A_i X = Y B_i
+    A_abs, B_abs = flange, se3.inverse(camera)
+    pairs = motion_pairs(len(A_abs), "consecutive")
+    data = (A_abs, B_abs, se3.relative_motions(A_abs, pairs), se3.relative_motions(B_abs, pairs))
+    for label, name in KINHEC.items():
+        rng = np.random.default_rng(rng_seed)  # KinHEC's benchmark: one generator per sequence and mode
+
+        def call(name=name, rng=rng):
+            out = kb.SOLVERS[name](data, rng)
+            lam = out.get("scale_est")  # KinHEC's scale: t_measured = scale t_metric
+            return {"X": out["X"], "Y": out.get("Y"), "scale": None if lam is None else 1.0 / lam}
+        results[label] = outcome(call)
+    return results
+
+
+def check_sequence(cfg: SequenceConfig):
+    with tempfile.TemporaryDirectory() as tmp:
+        writer = kinhec.DatasetWriter(Path(tmp))
+        writer.add(kinhec.generate_sequence(cfg))
+        writer.close()
+        return handeye.io.read_kinhec_sequence(tmp), load_sequence(Path(tmp), cfg.sequence_id,
+                                                                   load_manifest(Path(tmp)))
+
+
+def check_exact() -> list:
+    """Every method recovers X (and Y) noise-free in both setups, andreff_scale also the scale of a
+    monocular sequence; KinHEC's verbatim benchmark its own X. Aborts otherwise; returns notes."""
+    base = dict(robot="ur5e", family="joint_waypoints", family_params={"n_waypoints": 12},
+                sampling={**default_sampling(), "mode": "stations", "n_stations": 12},
+                robot_noise={**default_robot_noise(), "models": ["none"]},
+                camera_noise={**default_camera_noise(), "model": "none"})
+    cases = [(setup, SequenceConfig(f"check-{k:06d}", "check", "exact", seed=100 + k, configuration=setup,
+                                    target="checker_9x6_25mm" if setup == "eye_in_hand" else "marker_3x3_30mm",
+                                    **base))
+             for k, setup in enumerate(handeye.SETUPS)]
+    cases.append(("monocular", SequenceConfig(
+        "check-000002", "check", "exact", seed=102, configuration="eye_in_hand", world_frame="vo_origin",
+        scale={**default_scale(), "enabled": True, "value": 2.0}, target="checker_9x6_25mm", **base)))
+    worst = {}
+    for case, cfg in cases:
+        seq, kseq = check_sequence(cfg)
+        labels = LABELS if case != "monocular" else sorted(SCALE_METHODS)
+        results = run_methods(seq.robot_poses, seq.camera_poses, seq.setup, 0)
+        for label in labels:
+            r = results[label]
+            if "fail" in r:
+                raise SystemExit(f"{label} failed on a noise-free {case} sequence: {r['fail']}: {r['message']}")
+            errs = [handeye.transform_difference(r["X"], seq.X)]
+            if r.get("Y") is not None:
+                errs.append(handeye.transform_difference(r["Y"], seq.Y))
+            for what, (rot, trans) in zip("XY", errs):
+                if rot > EXACT_DEG or trans > EXACT_MM:
+                    raise SystemExit(f"{label} misses {what} on a noise-free {case} sequence: {rot:.3g} deg, "
+                                     f"{trans:.3g} mm (wrong frame mapping?)")
+                worst[what] = max(worst.get(what, (0, 0)), (rot, trans))
+            if label in SCALE_METHODS and abs(1.0 / r["scale"] - seq.scale) > EXACT_SCALE * seq.scale:
+                raise SystemExit(f"{label} misses the camera scale on a noise-free {case} sequence: "
+                                 f"{1.0 / r['scale']:.9g} instead of {seq.scale:g}")
+        verbatim = kb.evaluate_sequence(kseq, ["andreff_scale"] if case == "monocular" else list(kb.SOLVERS))
+        for row in verbatim:
+            if not row["ok"] or row["X_rot_err_deg"] > EXACT_DEG or row["X_trans_err_mm"] > EXACT_MM:
+                raise SystemExit(f"KinHEC's benchmark verbatim, {row['solver']}, misses its own X on a noise-free "
+                                 f"{case} sequence: {row['error'] or (row['X_rot_err_deg'], row['X_trans_err_mm'])}")
+    return [f"X within {worst['X'][0]:.1e} deg / {worst['X'][1]:.1e} mm and Y within {worst['Y'][0]:.1e} deg / "
+            f"{worst['Y'][1]:.1e} mm at worst"]
+
+
+# ---------------------------------------------------------------- evaluation
+
+def pairing_difference(seq, kseq, offset):
+    """(reader's pairs, KinHEC's pairs, largest entry difference or None) against KinHEC's own pairing."""
+    A_abs, B_abs = kseq.axyb_poses(time_offset=offset if not kseq.synchronous else None)
+    camera = se3.inverse(B_abs) if kseq.eye_in_hand else B_abs
+    if len(A_abs) != len(seq.robot_poses):
+        return len(seq.robot_poses), len(A_abs), None
+    diff = max(float(np.max(np.abs(A_abs - seq.robot_poses), initial=0.0)),
+               float(np.max(np.abs(camera - seq.camera_poses), initial=0.0)))
+    return len(seq.robot_poses), len(A_abs), diff
+
+
+def evaluate(data: Path, tracks) -> list:
+    """One row per (sequence, synchronisation mode): every method's error of X or its failure."""
+    manifest = load_manifest(data, tracks).sort_values("sequence_id").reset_index(drop=True)
+    ids = list(manifest["sequence_id"])
+    rows = []
+    bar = Progress(len(ids))
+    bar.update(0)
+    for k, sid in enumerate(ids):
+        kseq = load_sequence(data, sid, manifest)
+        modes = ["oracle"] if kseq.synchronous else ["oracle", "estimated"]
+        for mode in modes:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # KinHEC's solvers on degenerate data (RuntimeWarning)
+                verbatim = kb.evaluate_sequence(kseq, list(kb.SOLVERS), sync=mode, rng=np.random.default_rng(k))
+            offset = verbatim[0].get("time_offset_est_s") if mode == "estimated" else None
+            seq = handeye.io.read_kinhec_sequence(data, sid, time_offset=offset)
+            row = {"seq": seq, "track": seq.track, "mode": mode, "offset": offset,
+                   "verbatim": {f"KinHEC {v['solver']}": v for v in verbatim},
+                   "pairing": pairing_difference(seq, kseq, offset if mode == "estimated" else None)}
+            if len(seq.robot_poses) < 3:
+                row["n_keyframes"] = len(seq.robot_poses)
+                row["results"] = {label: {"fail": TOO_FEW, "message": TOO_FEW, "weak": 0} for label in LABELS}
+            else:
+                idx = keyframes(seq.robot_poses)
+                row["n_keyframes"] = len(idx)
+                row["results"] = run_methods(seq.robot_poses[idx], seq.camera_poses[idx], seq.setup, k)
+            for r in row["results"].values():
+                if "X" in r:
+                    r["err"] = handeye.transform_difference(r["X"], seq.X)
+            rows.append(row)
+        bar.update(k + 1, sid)
+    return rows
+
+
+# ---------------------------------------------------------------- report
+
+def fmt(v) -> str:
+    return "-" if v is None or not np.isfinite(v) else f"{v:.3g}"
+
+
+def columns(rows) -> list:
+    """(title, rows) per track in KinHEC's order; asynchronous sequences also with the estimated offset."""
+    out = []
+    for track in TRACKS:
+        sub = [r for r in rows if r["track"] == track and r["mode"] == "oracle"]
+        if sub:
+            out.append((track, sub))
+        est = [r for r in rows if r["track"] == track and r["mode"] == "estimated"]
+        if est:
+            out.append((f"{track}, est. offset", est))
+    return out
+
+
+def median_cell(sub, label) -> str:
+    errs = [r["results"][label]["err"] for r in sub if "err" in r["results"][label]]
+    if not errs:
+        return "-"
+    rot, trans = np.median(np.array(errs), axis=0)
+    return f"{fmt(rot)} / {fmt(trans)}"
+
+
+def failure_cell(sub, label) -> str:
+    fails = Counter(r["results"][label].get("fail") for r in sub)
+    fails.pop(None, None)
+    refused = fails.pop(REFUSED, 0)
+    other = sum(fails.values())
+    if not refused and not other:
+        return "."
+    return (f"{refused} R" if refused else "") + (" + " if refused and other else "") + (f"{other}" if other else "")
+
+
+def verbatim_cell(sub, label) -> str:
+    ok = [r["verbatim"][label] for r in sub if r["verbatim"][label]["ok"]]
+    fails = len(sub) - len(ok)
+    if not ok:
+        return f"- ({fails} failed)"
+    rot = np.median([v["X_rot_err_deg"] for v in ok])
+    trans = np.median([v["X_trans_err_mm"] for v in ok])
+    return f"{fmt(rot)} / {fmt(trans)}" + (f" ({fails} failed)" if fails else "")
+
+
+def matrix(cols, labels, cell) -> list:
+    lines = ["| method | " + " | ".join(title for title, _ in cols) + " |", "|---|" + "---:|" * len(cols),
+             "| sequences | " + " | ".join(str(len(sub)) for _, sub in cols) + " |"]
+    for label in labels:
+        lines.append(f"| {label} | " + " | ".join(cell(sub, label) for _, sub in cols) + " |")
+    return lines
+
+
+def failure_types(rows) -> list:
+    """Every failure that is not a DegenerateMotionError refusal, by method, track and type."""
+    lines = []
+    for label in LABELS:
+        found = Counter()
+        example = {}
+        for r in rows:
+            res = r["results"][label]
+            if res.get("fail") and res["fail"] != REFUSED:
+                key = (r["track"] + (", est. offset" if r["mode"] == "estimated" else ""), res["fail"])
+                found[key] += 1
+                first = res["message"].splitlines()[0] if res["message"] else ""
+                example.setdefault(key, (r["seq"].sequence_id, first))
+        if found:
+            parts = [f"{track}: {kind} x{n} (e.g. {example[(track, kind)][0]}: {example[(track, kind)][1][:200]})"
+                     for (track, kind), n in found.items()]
+            lines.append(f"- {label}: " + "; ".join(parts))
+    return lines or ["None."]
+
+
+def weak_cell(sub, label) -> str:
+    n = sum(r["results"][label]["weak"] > 0 for r in sub)
+    return str(n) if n else "."
+
+
+def default_failures(rows) -> list:
+    lines = []
+    for r in rows:
+        res = r["results"][DEFAULT_LABEL]
+        if "fail" in res:
+            seq = r["seq"]
+            msg = res["message"].splitlines()[0] if res["message"] else ""
+            lines.append(f"- {seq.sequence_id} ({seq.track}{', est. offset' if r['mode'] == 'estimated' else ''}, "
+                         f"{seq.setup}, {seq.manifest['robot']} {seq.manifest['family']}, level `{seq.level}`, "
+                         f"{r['n_keyframes']} keyframes): {res['fail']}: {msg[:300]}{'...' if len(msg) > 300 else ''}")
+    return lines or ["None."]
+
+
+def agreement(rows) -> list:
+    """The reader's pairs against KinHEC's own pairing, and KinHEC's solvers here against KinHEC's
+    benchmark verbatim on eye-in-hand sequences (where both get the same input)."""
+    pairs = [r["pairing"] for r in rows]
+    same = [p for p in pairs if p[2] is not None]
+    fewer = [(r["seq"].sequence_id, r["mode"], p) for r, p in zip(rows, pairs) if p[2] is None]
+    text = (f"Pairing: the reader's pose pairs equal KinHEC's own (`Sequence.axyb_poses`) on {len(same)} of "
+            f"{len(pairs)} (sequence, mode) cases, to {max((p[2] for p in same), default=0.0):.1e} per matrix entry")
+    if fewer:
+        text += ("; frame counts differ on " + ", ".join(f"{sid} {mode} ({p[0]} against {p[1]})"
+                                                        for sid, mode, p in fewer)
+                 + " (the reader drops camera frames outside the robot stream, KinHEC clamps them)")
+    lines = [text + "."]
+    n = exact = close = mismatch = 0
+    worst = (0.0, "")
+    for r in rows:
+        if r["seq"].setup != "eye_in_hand":
+            continue
+        for label in KINHEC:
+            n += 1
+            here, there = r["results"][label], r["verbatim"][label]
+            if "err" not in here or not there["ok"]:
+                same_fate = ("err" not in here) == (not there["ok"])
+                exact += same_fate
+                mismatch += not same_fate
+                continue
+            d = np.abs(np.subtract(here["err"], (there["X_rot_err_deg"], there["X_trans_err_mm"])))
+            if np.all(d <= (AGREE_DEG, AGREE_MM)):
+                exact += 1
+                continue
+            rel = float(np.max(d / np.maximum(np.abs(here["err"]), 1e-12)))
+            close += rel <= AGREE_REL
+            worst = max(worst, (rel, f"{r['seq'].sequence_id} {r['mode']} {label}"))
+    text = (f"KinHEC's solvers as run here against KinHEC's benchmark verbatim, on the eye-in-hand (sequence, mode, "
+            f"solver) cases: {exact} of {n} agree within {AGREE_DEG:g} deg / {AGREE_MM:g} mm (or fail alike)")
+    if n - exact - mismatch:
+        beyond = n - exact - close - mismatch
+        text += (f", {close} more within {AGREE_REL:g} of the error" + (f", {beyond} by more" if beyond else "")
+                 + f" (largest relative difference {worst[0]:.2g}, {worst[1]}): the reader's and KinHEC's pose "
+                 "conversions differ in rounding, which the iterative refinements' stopping rules and "
+                 "ill-conditioned (degenerate) motions amplify")
+    if mismatch:
+        text += f"; {mismatch} succeed on one side only"
+    return lines + ["", text + "."]
+
+
+def offset_lines(rows) -> list:
+    est = [r for r in rows if r["mode"] == "estimated"]
+    if not est:
+        return []
+    err = [1e3 * abs(r["offset"] - r["seq"].time_offset) for r in est]
+    return [f"Clock offset estimated by KinHEC's benchmark (angular-speed cross-correlation) on the {len(est)} "
+            f"asynchronous sequences: error median {np.median(err):.3g} ms, largest {np.max(err):.3g} ms.", ""]
+
+
+def scale_lines(rows) -> list:
+    """andreff_scale's relative scale error, as KinHEC's leaderboard states it, per track with scale."""
+    lines = []
+    for title, sub in columns(rows):
+        sub = [r for r in sub if not r["seq"].metric]
+        if not sub:
+            continue
+        parts = []
+        for label in sorted(SCALE_METHODS):
+            rel = [abs(1.0 / r["results"][label]["scale"] - r["seq"].scale) / r["seq"].scale for r in sub
+                   if "scale" in r["results"][label] and r["results"][label]["scale"]]
+            parts.append(f"{label} median {fmt(np.median(rel)) if rel else '-'} over {len(rel)}")
+        lines.append(f"- {title} ({len(sub)} sequences with camera translations not in metres): " + "; ".join(parts))
+    return lines or ["No sequence with a camera scale."]
+
+
+def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
+    info = machine()
+    cols = columns(rows)
+    n_seq = len({r["seq"].sequence_id for r in rows})
+    setups = Counter(r["seq"].setup for r in rows if r["mode"] == "oracle")
+    eth = [t for t in TRACKS if any(r["track"] == t and r["seq"].setup == "eye_to_hand" for r in rows)]
+    lines = [
+        f"Machine: {info['cpu']}, {info['cores']} cores, {info['os']}  ",
+        f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}, handeye {info['handeye']}, "
+        f"KinHEC {kinhec.__version__}; {info['date']}  ",
+        f"`python benchmarks/kinhec_eval.py --tier {args.tier}"
+        + (f" --tracks {' '.join(args.tracks)}" if args.tracks else "") + f"`: {n_seq} sequences of KinHEC's tier "
+        f"`{args.tier}` ({', '.join(f'{n} {s}' for s, n in sorted(setups.items()))}), {seconds:.0f} s in one process "
+        f"({t_gen:.0f} s generating or re-indexing the cache). Protocol: KinHEC's benchmark (kinhec/benchmark.py): "
+        "synchronous streams paired row by row, asynchronous ones by interpolating the robot stream at camera time "
+        "minus the true offset (columns without a note) and minus the offset KinHEC's benchmark estimates "
+        "(\"est. offset\"); frames without a measurement dropped; keyframes at least "
+        f"{KEYFRAME_DEG:g} deg or {KEYFRAME_M * 100:g} cm apart, at most {MAX_KEYFRAMES}. Every method gets the same "
+        "keyframe poses and estimates handeye's X (flange_T_camera, or base_T_camera for eye_to_hand): handeye "
+        "`calibrate(robot, camera, setup=..., method=m)` with its defaults (all pairs i < j; the refinement where it "
+        "applies); OpenCV `calibrateHandEye` (all pairs, formed by OpenCV); KinHEC's solver wrappers "
+        "(`kinhec.benchmark.SOLVERS`) as its benchmark calls them, on consecutive keyframe motions (absolute poses "
+        "for shah, li_kronecker, shah+lm), in handeye's convention. Before the run every method recovered X and Y "
+        f"on noise-free KinHEC sequences of both setups ({'; '.join(check_notes)}) and andreff_scale X and the "
+        "scale on a noise-free monocular one. The monocular track (and some mixed sequences) has camera "
+        "translations in unknown units (KinHEC's `scale`, drifting in some): only andreff_scale is meant for it; "
+        "handeye's andreff solves the same joint system and projects its block to a rotation, so it returns "
+        "andreff_scale's X wherever andreff_scale answers (also on the monocular track).",
+        "",
+        "Median error of X over the sequences each method answered, rotation (deg) / translation (mm):",
+        "",
+        *matrix(cols, LABELS, median_cell),
+        "",
+        "Failures out of the sequences above: \"R\" = refused with handeye's DegenerateMotionError, the other "
+        "number = any other exception, a non-finite or non-rigid X, or too few frames (\".\" = none). Medians "
+        "above are over different subsets where methods fail differently:",
+        "",
+        *matrix(cols, LABELS, failure_cell),
+        "",
+        "The failures that are not DegenerateMotionError, by type (first line of one message):",
+        "",
+        *failure_types(rows),
+        "",
+        "handeye calls that raised a WeakDataWarning (silenced in the loop, counted here; sequences):",
+        "",
+        *matrix(cols, list(HANDEYE), weak_cell),
+        "",
+        f"Every refusal or error of {DEFAULT_LABEL}:",
+        "",
+        *default_failures(rows),
+        "",
+        "Camera scale (andreff_scale), relative error |scale_est - scale| / scale with KinHEC's scale "
+        "(t_measured = scale t_metric; for drifting scale the nominal value):",
+        "",
+        *scale_lines(rows),
+        "",
+        *offset_lines(rows),
+        "KinHEC's own leaderboard, computed here (`kinhec.benchmark.evaluate_sequence`, verbatim): median error of "
+        "KinHEC's X over the sequences each solver answered, rotation (deg) / translation (mm). KinHEC's X is "
+        "handeye's X for eye_in_hand and the marker pose flange_T_marker (handeye's Y) for eye_to_hand, so on the "
+        f"tracks with eye-to-hand sequences ({', '.join(eth) or 'none here'}) the numbers differ from the KinHEC "
+        "rows above:",
+        "",
+        *matrix(cols, list(KINHEC), verbatim_cell),
+        "",
+        *agreement(rows),
+    ]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--tier", default="smoke", help="KinHEC tier: smoke (46 sequences, default), small (about "
+                        "500), medium, full, or a tier YAML")
+    parser.add_argument("--tracks", nargs="+", choices=TRACKS, default=None, help="only these tracks (default all)")
+    parser.add_argument("--data", type=Path, default=None, help="cache of generated data "
+                        "(default ~/.cache/handeye/kinhec/<tier>)")
+    parser.add_argument("--workers", type=int, default=1, help="KinHEC generation processes")
+    parser.add_argument("--write-docs", action="store_true", help="replace the marked section of docs/results.md")
+    args = parser.parse_args(argv)
+    data = args.data or Path.home() / ".cache" / "handeye" / "kinhec" / Path(args.tier).stem
+    tracks = args.tracks or list(TRACKS)
+    t0 = time.perf_counter()
+    log(f"generating / reusing KinHEC tier {args.tier!r} ({', '.join(tracks)}) in {data}")
+    generate(args.tier, data, args.workers, tracks)
+    t_gen = time.perf_counter() - t0
+    log("checking every method on noise-free KinHEC sequences (both setups, monocular)")
+    notes = check_exact()
+    rows = evaluate(data, tracks)
+    seconds = time.perf_counter() - t0
+    body = report(rows, args, seconds, t_gen, notes)
+    print(body)
+    if args.write_docs:
+        replace_section(ROOT / "docs" / "results.md", START, END, body, HEADING, create=True)
+        log("docs/results.md updated")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
