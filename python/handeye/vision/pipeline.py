@@ -1,0 +1,175 @@
+"""From board images and robot poses to X: `calibrate_from_images`.
+
+Images pair with robot poses in the given order (image i was taken at robot pose i). Each image
+gives camera_T_target (poses.py); images rejected there are dropped together with their robot
+poses, and the report says which and why. Without intrinsics they are first calibrated from the
+same images (cv2.calibrateCamera) and the report carries the RMS reprojection error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from ..errors import InvalidInputError
+from .board import Board
+from .detect import Detection
+from .intrinsics import Intrinsics, as_intrinsics, calibrate_intrinsics
+from .poses import (
+    AMBIGUITY_MIN_ANGLE_DEG,
+    AMBIGUITY_THRESHOLD,
+    MAX_REPROJECTION_PX,
+    MIN_POINTS,
+    ImagePose,
+    detect_images,
+    estimate_poses,
+    resolve_ambiguities,
+)
+
+SETUPS = ("eye_in_hand", "eye_to_hand")
+
+
+@dataclass
+class VisionReport:
+    """What happened to every image on the way to X."""
+
+    images: List[ImagePose]  #: one per image, in the order given
+    board: Board
+    intrinsics: Intrinsics  #: as given, or calibrated from the images (then `.rms_px` is set)
+    setup: str
+    used: List[int] = field(default_factory=list)  #: indices of the images (and robot poses) calibrated on
+    robust_outliers: List[int] = field(default_factory=list)  #: image indices the robust solver set aside
+
+    @property
+    def rejected(self) -> List[Tuple[int, str, str]]:
+        """(index, image, reason) of every image dropped with its robot pose."""
+        return [(p.index, p.image, p.rejected or "") for p in self.images if not p.usable]
+
+    @property
+    def ambiguous(self) -> List[ImagePose]:
+        return [p for p in self.images if p.ambiguous]
+
+    @property
+    def camera_poses(self) -> np.ndarray:
+        """(M, 4, 4) camera_T_target of the images used, in order."""
+        return np.stack([self.images[i].camera_T_target for i in self.used]) if self.used else np.zeros((0, 4, 4))
+
+    def to_dict(self) -> Dict[str, Any]:
+        return {"board": str(self.board), "setup": self.setup, "intrinsics": self.intrinsics.to_dict(),
+                "used": list(self.used),
+                "rejected": [{"index": i, "image": im, "reason": r} for i, im, r in self.rejected],
+                "robust_outliers": list(self.robust_outliers), "images": [p.to_dict() for p in self.images]}
+
+    def summary(self) -> str:
+        lines = [f"board: {self.board.describe()}", f"intrinsics: {self.intrinsics.summary()}",
+                 f"images: {len(self.images)} given, {len(self.used)} used, {len(self.rejected)} rejected"]
+        lines += ["  " + p.summary() for p in self.images]
+        if self.robust_outliers:
+            lines.append(f"robust solver set aside images {self.robust_outliers}")
+        return "\n".join(lines)
+
+
+def _robot_poses(robot_poses: Any, n_images: int) -> np.ndarray:
+    try:
+        robot = np.asarray(robot_poses, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidInputError("robot_poses: expected an (N, 4, 4) array of base_T_flange in metres") from None
+    if robot.ndim != 3 or robot.shape[1:] != (4, 4):
+        raise InvalidInputError(f"robot_poses: shape {robot.shape}, expected (N, 4, 4) base_T_flange in metres")
+    if len(robot) != n_images:
+        raise InvalidInputError(f"robot_poses: {len(robot)} poses for {n_images} images; image i must be taken at "
+                                "robot pose i (pass them in the same order)")
+    return robot
+
+
+def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: Any, board: Any,
+                          intrinsics: Any = None, setup: str = "eye_in_hand", *,
+                          max_reprojection_px: float = MAX_REPROJECTION_PX, min_points: int = MIN_POINTS,
+                          ambiguity_threshold: float = AMBIGUITY_THRESHOLD,
+                          ambiguity_min_angle_deg: float = AMBIGUITY_MIN_ANGLE_DEG,
+                          resolve_ambiguous: bool = True, reject_ambiguous: bool = False,
+                          refine_markers: bool = True, intrinsics_flags: int = 0, strict: bool = False,
+                          **calibrate_kwargs: Any) -> Tuple[Any, VisionReport]:
+    """Hand-eye calibration from board images: (Calibration, VisionReport).
+
+    image_paths[i] pairs with robot_poses[i] (base_T_flange, (N, 4, 4), metres). `board` is a spec
+    such as "charuco:5x7:0.036195:0.018256:DICT_6X6_250" (see board.py) or a Board. `intrinsics`
+    is a YAML/JSON file (OpenCV or ROS camera_info), an Intrinsics, a dict or (K, dist); None
+    calibrates them from the same images. Images that fail (missing, unreadable, no board, too few
+    points, reprojection RMS above `max_reprojection_px`, wrong size) are dropped with their robot
+    poses; `strict=True` raises on the first instead. Ambiguous planar poses (see poses.py) are
+    checked against the other images' robot poses when `resolve_ambiguous`; `reject_ambiguous`
+    drops the ambiguous images this could not settle. Everything else (`method`, `robust`,
+    `refine`, ...) goes to handeye.calibrate."""
+    from .. import calibrate
+
+    if setup not in SETUPS:
+        raise InvalidInputError(f"setup: {setup!r} is not known; use \"eye_in_hand\" or \"eye_to_hand\"")
+    if isinstance(image_paths, (str, Path)):
+        raise InvalidInputError("image_paths: expected a list of image files (one per robot pose), got one path")
+    paths = [str(p) for p in image_paths]
+    robot = _robot_poses(robot_poses, len(paths))
+    board = Board.parse(board)
+    intr = None if intrinsics is None else as_intrinsics(intrinsics)
+    detections: List[Union[Detection, InvalidInputError]] = detect_images(paths, board, refine_markers=refine_markers,
+                                                           min_points=min_points)
+    if strict:
+        _raise_first(detections)
+    if intr is None:
+        intr = calibrate_intrinsics(paths, board, flags=intrinsics_flags, detections=detections)
+    poses = estimate_poses(paths, board, intr, max_reprojection_px=max_reprojection_px, min_points=min_points,
+                           ambiguity_threshold=ambiguity_threshold, ambiguity_min_angle_deg=ambiguity_min_angle_deg,
+                           detections=detections)
+    if strict:
+        for p in poses:
+            if not p.usable:
+                raise InvalidInputError(p.rejected)
+    if resolve_ambiguous:
+        resolve_ambiguities(poses, robot, setup, **{k: v for k, v in calibrate_kwargs.items()
+                                                    if k in ("method", "inner_method", "pairs")})
+    if reject_ambiguous:
+        for p in poses:
+            if p.usable and p.ambiguous and p.resolution not in ("switched", "confirmed"):
+                p.rejected = (f"{p.image}: ambiguous pose (ratio {p.ambiguity_ratio:.2f}) that the robot poses did "
+                              "not settle, and reject_ambiguous=True")
+    report = VisionReport(poses, board, intr, setup)
+    report.used = [p.index for p in poses if p.usable]
+    if len(report.used) < 3:
+        reasons = "; ".join(r for _, _, r in report.rejected) or "none"
+        raise InvalidInputError(f"calibrate_from_images: {len(report.used)} of {len(paths)} images gave a usable "
+                                f"camera pose, at least 3 are needed. Rejected: {reasons}")
+    cal = calibrate(robot[report.used], report.camera_poses, setup=setup, **calibrate_kwargs)
+    inliers = getattr(cal, "pose_inliers", None)
+    if inliers is not None:
+        report.robust_outliers = [report.used[k] for k, ok in enumerate(np.asarray(inliers)) if not ok]
+    return cal, report
+
+
+def _raise_first(detections: Sequence[Union[Detection, InvalidInputError]]) -> None:
+    for d in detections:
+        if not isinstance(d, Detection):
+            raise d
+
+
+def camera_poses_from_images(image_paths: Sequence[Union[str, Path]], board: Any, intrinsics: Any = None, *,
+                             robot_poses: Optional[Any] = None, setup: str = "eye_in_hand",
+                             **options: Any) -> Tuple[List[ImagePose], Intrinsics]:
+    """camera_T_target per image without calibrating X: (ImagePoses, the intrinsics used). With
+    `robot_poses`, ambiguous poses are checked against them as in calibrate_from_images."""
+    paths = [str(p) for p in image_paths]
+    board = Board.parse(board)
+    keys = ("max_reprojection_px", "min_points", "ambiguity_threshold", "ambiguity_min_angle_deg")
+    unknown = set(options) - set(keys) - {"refine_markers", "intrinsics_flags"}
+    if unknown:
+        raise InvalidInputError(f"camera_poses_from_images: unknown options {sorted(unknown)}")
+    detections = detect_images(paths, board, refine_markers=options.get("refine_markers", True),
+                               min_points=options.get("min_points", MIN_POINTS))
+    intr = calibrate_intrinsics(paths, board, flags=options.get("intrinsics_flags", 0), detections=detections) \
+        if intrinsics is None else as_intrinsics(intrinsics)
+    poses = estimate_poses(paths, board, intr, detections=detections, **{k: options[k] for k in keys if k in options})
+    if robot_poses is not None:
+        resolve_ambiguities(poses, _robot_poses(robot_poses, len(paths)), setup)
+    return poses, intr

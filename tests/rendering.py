@@ -1,0 +1,100 @@
+"""Synthetic board images with a known pose: the board is drawn flat (OpenCV's generateImage for
+ChArUco and ArUco boards, drawn here for chessboards and circle grids), then warped into a virtual
+pinhole camera with the homography K [r1 r2 t] (cv2.warpPerspective), rendered at twice the size
+and averaged down (anti-aliasing), with a little blur and noise.
+
+Pixel convention: OpenCV's, pixel (u, v) has its centre at (u, v). A flat texture maps target
+coordinates (X, Y) in metres to texture pixels (u0 + X * ppm, v0 + Y * ppm).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Tuple
+
+import cv2
+import numpy as np
+from handeye.vision import Board
+from scipy.spatial.transform import Rotation
+
+IMAGE_SIZE = (800, 600)
+K = np.array([[900.0, 0.0, 401.5], [0.0, 905.0, 297.25], [0.0, 0.0, 1.0]])
+
+
+@dataclass
+class Texture:
+    image: np.ndarray  #: uint8 grey
+    ppm: float  #: texture pixels per metre
+    origin: Tuple[float, float]  #: texture pixel coordinates of the target frame's origin
+
+
+def texture(board: Board, px_per_unit: int = 60) -> Texture:
+    """The flat board; `px_per_unit` pixels per square (chessboard, charuco), spacing (circles) or
+    marker side (aruco)."""
+    ppm = px_per_unit / board.size
+    if board.kind in ("charuco", "aruco"):
+        margin = px_per_unit // 2
+        width, height = board.extent()
+        w, h = int(round(width * ppm)), int(round(height * ppm))
+        if board.kind == "aruco":
+            gap = board.separation * ppm
+            assert abs(gap - round(gap)) < 1e-9, "choose px_per_unit so the gap is a whole number of pixels"
+        image = board.opencv_board().generateImage((w + 2 * margin, h + 2 * margin), marginSize=margin, borderBits=1)
+        return Texture(image, ppm, (margin - 0.5, margin - 0.5))
+    if board.kind == "chessboard":
+        s = px_per_unit
+        margin = s
+        w, h = (board.cols + 1) * s + 2 * margin, (board.rows + 1) * s + 2 * margin
+        image = np.full((h, w), 255, np.uint8)
+        for j in range(-1, board.rows):
+            for i in range(-1, board.cols):
+                if (i + j) % 2 == 0:
+                    x0, y0 = margin + (i + 1) * s, margin + (j + 1) * s
+                    image[y0:y0 + s, x0:x0 + s] = 0
+        return Texture(image, ppm, (margin + s - 0.5, margin + s - 0.5))
+    # circle grid: dark discs on white
+    pts = board.object_points()[:, :2] * ppm
+    radius = 0.3 * px_per_unit if board.asymmetric else 0.25 * px_per_unit
+    margin = 1.5 * px_per_unit
+    w = int(np.ceil(pts[:, 0].max() + 2 * margin))
+    h = int(np.ceil(pts[:, 1].max() + 2 * margin))
+    image = np.full((h, w), 255, np.uint8)
+    shift = 4
+    for x, y in pts:
+        centre = (int(round((x + margin) * 2 ** shift)), int(round((y + margin) * 2 ** shift)))
+        cv2.circle(image, centre, int(round(radius * 2 ** shift)), 0, -1, cv2.LINE_AA, shift)
+    return Texture(image, ppm, (margin, margin))
+
+
+def pose(tilt_deg: float, tilt_axis_deg: float, spin_deg: float, centre, board: Board) -> np.ndarray:
+    """camera_T_target: the board's centre at `centre` (camera frame, metres), its normal tilted by
+    `tilt_deg` from the optical axis about an in-plane axis at `tilt_axis_deg`, turned `spin_deg`
+    about its normal."""
+    axis = np.array([np.cos(np.radians(tilt_axis_deg)), np.sin(np.radians(tilt_axis_deg)), 0.0])
+    spin = Rotation.from_euler("z", spin_deg, degrees=True)
+    R = (Rotation.from_rotvec(np.radians(tilt_deg) * axis) * spin).as_matrix()
+    width, height = board.extent()
+    if board.kind == "chessboard":
+        c = np.array([(board.cols - 1) * board.size / 2, (board.rows - 1) * board.size / 2, 0.0])
+    else:
+        c = np.array([width / 2, height / 2, 0.0])
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = np.asarray(centre, float) - R @ c
+    return T
+
+
+def render(board: Board, camera_T_target: np.ndarray, *, K: np.ndarray = K, size=IMAGE_SIZE, seed: int = 0,
+           noise: float = 2.0, background: int = 150, px_per_unit: int = 60) -> np.ndarray:
+    tex = texture(board, px_per_unit)
+    S = np.array([[1 / tex.ppm, 0, -tex.origin[0] / tex.ppm], [0, 1 / tex.ppm, -tex.origin[1] / tex.ppm], [0, 0, 1]])
+    up = np.array([[2.0, 0, 0.5], [0, 2.0, 0.5], [0, 0, 1]])  # small-image pixel -> doubled-image pixel
+    Rt = camera_T_target[:3, [0, 1, 3]]
+    H = up @ K @ Rt @ S
+    big = cv2.warpPerspective(tex.image, H, (2 * size[0], 2 * size[1]), flags=cv2.INTER_LINEAR,
+                              borderMode=cv2.BORDER_CONSTANT, borderValue=background)
+    image = cv2.resize(big, size, interpolation=cv2.INTER_AREA).astype(np.float64)
+    image = cv2.GaussianBlur(image, (0, 0), 0.6)
+    rng = np.random.default_rng(seed)
+    image += rng.normal(0.0, noise, image.shape)
+    return np.clip(np.round(image), 0, 255).astype(np.uint8)

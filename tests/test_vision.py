@@ -1,0 +1,483 @@
+"""handeye.vision: board specs, intrinsics files, detection and PnP on rendered images with known
+poses (every board type), the planar-pose ambiguity and its resolution by the robot poses, the
+real ChArUco recording end to end (tests/data/test_set_charuco), and clear errors for bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import handeye
+import numpy as np
+import pytest
+import yaml
+from rigs import inverse, rotation_error_deg, transform, translation_error_mm
+from scipy.spatial.transform import Rotation
+
+cv2 = pytest.importorskip("cv2")
+if not hasattr(getattr(cv2, "aruco", None), "CharucoDetector"):
+    pytest.skip(f"handeye.vision needs OpenCV >= 4.7 (installed: {cv2.__version__})", allow_module_level=True)
+
+from handeye import vision  # noqa: E402
+from handeye.vision import Board, Intrinsics  # noqa: E402
+from rendering import IMAGE_SIZE, K, pose, render  # noqa: E402
+
+DATA = Path(__file__).resolve().parent / "data" / "test_set_charuco"
+CHARUCO = "charuco:5x7:0.036195:0.018256:DICT_6X6_250"
+INTRINSICS = Intrinsics(K, np.zeros(5), IMAGE_SIZE, "rendering.K")
+
+#: One spec per board type, and the distance (m) it is rendered at.
+SYNTHETIC = [
+    ("chessboard:9x6:0.025", 0.45),
+    (CHARUCO, 0.5),
+    ("circles:4x11:0.02:asymmetric", 0.45),
+    ("circles:4x5:0.03:symmetric", 0.45),
+    ("aruco:5x7:0.04:0.01:DICT_4X4_50", 0.75),
+]
+#: (tilt, tilt axis, spin about the normal) in degrees; the symmetric circle grid cannot tell a spin
+#: beyond 90 degrees from its half-turn (see detect.py), so it gets the first two only.
+VIEWS = [(25.0, 30.0, 10.0), (15.0, 100.0, -60.0), (35.0, 200.0, 170.0), (0.0, 0.0, 5.0)]
+
+
+# --- board specs ----------------------------------------------------------------------------------
+
+def test_board_specs_parse():
+    b = Board.parse("chessboard:9x6:0.025")
+    assert (b.kind, b.cols, b.rows, b.size) == ("chessboard", 9, 6, 0.025)
+    pts = b.object_points()
+    assert pts.shape == (54, 3) and np.allclose(pts[1], [0.025, 0, 0]) and np.allclose(pts[9], [0, 0.025, 0])
+    c = Board.parse(CHARUCO)
+    assert (c.cols, c.rows, c.marker, c.dictionary) == (5, 7, 0.018256, "DICT_6X6_250")
+    np.testing.assert_allclose(c.object_points(), c.opencv_board().getChessboardCorners(), atol=1e-7)
+    assert Board.parse("charuco:5x7:0.036195:0.018256:10").dictionary == "DICT_6X6_250"  # cal_data.yaml's number
+    assert Board.parse("charuco:5x7:0.036195:0.018256:6x6_250").dictionary == "DICT_6X6_250"
+    assert Board.parse("charuco:5x6:0.04:0.02:DICT_5X5_100:legacy").opencv_board().getLegacyPattern()
+    a = Board.parse("circles:4x11:0.02:asymmetric")
+    pts = a.object_points()
+    assert a.asymmetric and pts.shape == (44, 3)
+    assert np.allclose(pts[1], [0.04, 0, 0]) and np.allclose(pts[4], [0.02, 0.02, 0])  # OpenCV's sample layout
+    assert not a.symmetric_under_half_turn and Board.parse("circles:4x5:0.03:symmetric").symmetric_under_half_turn
+    g = Board.parse("aruco:5x7:0.04:0.01:DICT_4X4_50")
+    cv_points = np.asarray(g.opencv_board().getObjPoints(), float).reshape(-1, 3)
+    np.testing.assert_allclose(g.object_points(), cv_points, atol=1e-7)
+    ids = Board.parse("aruco:2x2:0.04:0.01:DICT_4X4_50:first=8").opencv_board().getIds()
+    assert ids.ravel().tolist() == [8, 9, 10, 11]
+    assert Board.parse(b) is b
+
+
+@pytest.mark.parametrize("spec, part", [
+    ("hexagon:9x6:0.025", "board type 'hexagon'"),
+    ("chessboard:9x6", "fields"),
+    ("chessboard:9by6:0.025", "size '9by6'"),
+    ("chessboard:9x0:0.025", "size '9x0'"),
+    ("chessboard:9x6:abc", "square side 'abc'"),
+    ("chessboard:9x6:25", "did you give millimetres"),
+    ("chessboard:9x6:-0.025", "square side '-0.025'"),
+    ("charuco:5x7:0.036:0.04:DICT_6X6_250", "marker side '0.04'"),
+    ("charuco:5x7:0.036:0.018:DICT_6X6_999", "dictionary 'DICT_6X6_999'"),
+    ("charuco:5x7:0.036:0.018:99", "dictionary '99'"),
+    ("charuco:5x7:0.036:0.018:DICT_6X6_250:old", "option 'old'"),
+    ("charuco:20x20:0.036:0.018:DICT_4X4_50", "has 50 markers"),
+    ("circles:4x11:0.02:diagonal", "grid type 'diagonal'"),
+    ("aruco:5x7:0.04:0.01", "fields"),
+    ("aruco:10x10:0.04:0.01:DICT_4X4_50", "has 50 markers"),
+    ("aruco:5x7:0.04:0.01:DICT_4X4_50:first=x", "option 'first=x'"),
+])
+def test_bad_board_specs_name_the_part(spec, part):
+    with pytest.raises(handeye.InvalidInputError) as err:
+        Board.parse(spec)
+    text = str(err.value)
+    assert repr(spec) in text and part in text and "expected" in text
+
+
+def test_board_must_be_a_spec():
+    with pytest.raises(handeye.InvalidInputError, match="spec string"):
+        Board.parse(42)
+
+
+# --- intrinsics files -----------------------------------------------------------------------------
+
+K_REAL = [[1352.02747, 0.0, 789.67065], [0.0, 1356.14287, 627.2995], [0.0, 0.0, 1.0]]
+
+
+def test_intrinsics_opencv_filestorage(tmp_path):
+    path = str(tmp_path / "camera.yaml")
+    fs = cv2.FileStorage(path, cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", 1600)
+    fs.write("image_height", 1200)
+    fs.write("camera_matrix", np.array(K_REAL))
+    fs.write("distortion_coefficients", np.array([[0.1, -0.2, 0.001, 0.002, 0.03]]))
+    fs.release()
+    assert Path(path).read_text().startswith("%YAML") and "!!opencv-matrix" in Path(path).read_text()
+    intr = vision.read_intrinsics(path)
+    np.testing.assert_allclose(intr.K, K_REAL)
+    np.testing.assert_allclose(intr.dist, [0.1, -0.2, 0.001, 0.002, 0.03])
+    assert intr.image_size == (1600, 1200) and intr.source == path
+    # OpenCV <= 4 writes "%YAML:1.0" (OpenCV 5: "%YAML 1.2"), e.g. OpenCV's calibration sample output
+    old = tmp_path / "out_camera_data.yml"
+    old.write_text("%YAML:1.0\n---\ncalibration_time: \"Mon Jan  1 00:00:00 2024\"\nimage_width: 1600\n"
+                   "image_height: 1200\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                   "   data: [ 1.3520274700000000e+03, 0., 7.8967065000000000e+02, 0.,\n"
+                   "       1.3561428700000000e+03, 6.2729950000000000e+02, 0., 0., 1. ]\n"
+                   "distortion_coefficients: !!opencv-matrix\n   rows: 5\n   cols: 1\n   dt: d\n"
+                   "   data: [ -1.0e-01, 2.0e-02, 0., 0., 0. ]\navg_reprojection_error: 3.1e-01\n")
+    intr = vision.read_intrinsics(old)
+    np.testing.assert_allclose(intr.K, K_REAL)
+    np.testing.assert_allclose(intr.dist, [-0.1, 0.02, 0, 0, 0])
+
+
+def test_intrinsics_ros_camera_info(tmp_path):
+    path = tmp_path / "camera_info.yaml"
+    path.write_text(
+        "image_width: 1600\nimage_height: 1200\ncamera_name: mako\n"
+        "camera_matrix:\n  rows: 3\n  cols: 3\n  data: [1352.02747, 0, 789.67065, 0, 1356.14287, 627.2995, 0, 0, 1]\n"
+        "distortion_model: plumb_bob\n"
+        "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0.1, -0.2, 0.0, 0.0, 0.0]\n"
+        "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n")
+    intr = vision.read_intrinsics(path)
+    np.testing.assert_allclose(intr.K, K_REAL)
+    np.testing.assert_allclose(intr.dist, [0.1, -0.2, 0, 0, 0])
+    assert intr.image_size == (1600, 1200)
+    ros2 = tmp_path / "ros2.yaml"
+    ros2.write_text("width: 1600\nheight: 1200\ndistortion_model: plumb_bob\nd: [0, 0, 0, 0, 0]\n"
+                    "k: [1352.02747, 0, 789.67065, 0, 1356.14287, 627.2995, 0, 0, 1]\n")
+    np.testing.assert_allclose(vision.read_intrinsics(ros2).K, K_REAL)
+
+
+def test_intrinsics_json_and_plain_values(tmp_path):
+    path = tmp_path / "camera.json"
+    path.write_text(json.dumps({"K": K_REAL, "dist_coeffs": [0.0, 0.0, 0.0, 0.0]}))
+    intr = vision.read_intrinsics(path)
+    np.testing.assert_allclose(intr.K, K_REAL)
+    assert intr.dist.shape == (4,) and intr.image_size is None
+    # ROS-Industrial's cal_data.yaml: fx, fy, cx, cy under "intrinsics", no distortion.
+    intr = vision.read_intrinsics(DATA / "cal_data.yaml")
+    np.testing.assert_allclose(intr.K, K_REAL)
+    np.testing.assert_array_equal(intr.dist, np.zeros(5))
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("camera_matrix: [[1, 0], [0, 1]]\n", "camera matrix has shape (2, 2)"),
+    ("camera_matrix: {rows: 3, cols: 3, data: [1, 2, 3]}\n", "says 3x3 but data has 3 numbers"),
+    ("camera_matrix: [[-5, 0, 1], [0, 5, 1], [0, 0, 1]]\n", "fx, fy > 0"),
+    ("K: [1, 0, 1, 0, 1, 1, 0, 0, 1]\ndistortion_model: equidistant\nD: [0, 0, 0, 0]\n", "equidistant"),
+    ("K: [1, 0, 1, 0, 1, 1, 0, 0, 1]\nD: [0, 0, 0]\n", "3 distortion coefficients"),
+    ("fx: 1000\nfy: 1000\ncx: 500\n", 'no "cy"'),
+    ("width: 3\n", "has no camera matrix"),
+    ("camera_matrix: [[1, 0, 1], [0, 1, 1]\n", "not valid YAML"),
+])
+def test_bad_intrinsics_files_name_the_file(tmp_path, text, fragment):
+    path = tmp_path / "camera.yaml"
+    path.write_text(text)
+    with pytest.raises(handeye.PoseFileError) as err:
+        vision.read_intrinsics(path)
+    assert str(path) in str(err.value) and fragment in str(err.value)
+
+
+def test_missing_intrinsics_file(tmp_path):
+    with pytest.raises(handeye.PoseFileError, match="intrinsics file not found"):
+        vision.read_intrinsics(tmp_path / "nope.yaml")
+
+
+# --- synthetic images: every board type -----------------------------------------------------------
+
+def _views(spec):
+    return VIEWS[:2] if spec.endswith(":symmetric") else VIEWS
+
+
+@pytest.mark.parametrize("spec, distance", SYNTHETIC,
+                         ids=["chessboard", "charuco", "circles-asym", "circles-sym", "aruco"])
+def test_rendered_board_pose_is_recovered(spec, distance):
+    board = Board.parse(spec)
+    for k, (tilt, axis, spin) in enumerate(_views(spec)):
+        truth = pose(tilt, axis, spin, (0.01, -0.005, distance), board)
+        image = render(board, truth, seed=k)
+        det = vision.detect_board(image, board, name=f"view {k}")
+        est = vision.estimate_pose(det.object_points, det.image_points, INTRINSICS)
+        rot, trans = rotation_error_deg(est.camera_T_target, truth), translation_error_mm(est.camera_T_target, truth)
+        assert rot < 0.5 and trans < 3.0, f"{spec} view {k}: {rot:.3f} deg, {trans:.2f} mm ({det.note})"
+        assert est.rms_px < 0.6 and not est.ambiguous
+        # the measured errors, for the report: chessboard, ChArUco and circles ~0.01 deg / <0.1 mm,
+        # ArUco ~0.04 deg / ~0.5 mm (marker corners are less precise than chessboard corners)
+        assert rot < 0.1 and trans < 1.0
+
+
+def test_chessboard_turned_upside_down_keeps_its_frame():
+    # OpenCV may list the corners from the other end; the black outer square fixes the order.
+    board = Board.parse("chessboard:9x6:0.025")
+    for spin in (178.0, -175.0, 90.0):
+        truth = pose(20.0, 60.0, spin, (0.0, 0.0, 0.45), board)
+        det = vision.detect_board(render(board, truth), board)
+        est = vision.estimate_pose(det.object_points, det.image_points, INTRINSICS)
+        assert rotation_error_deg(est.camera_T_target, truth) < 0.1
+
+
+# The robust default's thresholds follow the (tiny) noise of rendered images, so it may set aside
+# a pose or two with a WeakDataWarning; that is not what these tests are about.
+@pytest.mark.filterwarnings("ignore::handeye.WeakDataWarning")
+def test_rendered_images_to_x(tmp_path):
+    """calibrate_from_images on rendered ChArUco images of a known eye-in-hand rig."""
+    board = Board.parse(CHARUCO)
+    rng = np.random.default_rng(3)
+    X = transform(Rotation.from_euler("xyz", [3.0, -2.0, 91.0], degrees=True).as_matrix(), [0.05, -0.03, 0.08])
+    base_T_target = transform(Rotation.from_euler("x", 180, degrees=True).as_matrix(), [0.6, 0.1, 0.0])
+    paths, robot = [], []
+    for k in range(8):
+        cam = pose(rng.uniform(15, 35), rng.uniform(0, 360), rng.uniform(-40, 40),
+                   (rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), rng.uniform(0.45, 0.6)), board)
+        robot.append(base_T_target @ inverse(cam) @ inverse(X))  # base_T_flange X camera_T_target = base_T_target
+        path = tmp_path / f"view{k}.png"
+        cv2.imwrite(str(path), render(board, cam, seed=k))
+        paths.append(path)
+    cal, report = vision.calibrate_from_images(paths, np.array(robot), CHARUCO, INTRINSICS, setup="eye_in_hand")
+    assert report.used == list(range(8)) and not report.rejected
+    assert rotation_error_deg(cal.X, X) < 0.05 and translation_error_mm(cal.X, X) < 0.5
+    # without intrinsics they are calibrated from the same images
+    cal2, report2 = vision.calibrate_from_images(paths, np.array(robot), CHARUCO, None, setup="eye_in_hand",
+                                                 intrinsics_flags=cv2.CALIB_FIX_K3)
+    intr = report2.intrinsics
+    assert intr.rms_px is not None and intr.rms_px < 0.2 and len(intr.images_used) == 8
+    assert abs(intr.fx / K[0, 0] - 1) < 0.01 and abs(intr.fy / K[1, 1] - 1) < 0.01
+    assert rotation_error_deg(cal2.X, X) < 0.3 and translation_error_mm(cal2.X, X) < 3.0
+    assert "used" in report.summary() and json.dumps(report.to_dict())
+    # camera poses alone, without X
+    poses, used_intrinsics = vision.camera_poses_from_images(paths, CHARUCO, INTRINSICS)
+    assert used_intrinsics is INTRINSICS and all(p.usable for p in poses)
+    np.testing.assert_allclose(np.stack([p.camera_T_target for p in poses]), report.camera_poses)
+
+
+# --- the planar-pose ambiguity --------------------------------------------------------------------
+
+def _project(obj, T, seed, noise=0.5):
+    rvec = cv2.Rodrigues(T[:3, :3])[0]
+    img, _ = cv2.projectPoints(obj, rvec, T[:3, 3], K, None)
+    return img.reshape(-1, 2) + np.random.default_rng(seed).normal(0, noise, (len(obj), 2))
+
+
+def _fooling_seed(obj, truth, noise):
+    """A noise seed for which IPPE's better-fitting pose is clearly the wrong one."""
+    for seed in range(200):
+        est = vision.estimate_pose(obj, _project(obj, truth, seed, noise), INTRINSICS)
+        wrong, other = rotation_error_deg(est.camera_T_target, truth), rotation_error_deg(est.alternative, truth)
+        if est.ambiguous and wrong > other + 5.0:
+            return seed
+    raise AssertionError("no seed makes the far board's pose flip")
+
+
+def test_far_face_on_board_is_flagged_ambiguous():
+    obj = Board.parse(CHARUCO).object_points()
+    near = vision.estimate_pose(obj, _project(obj, pose(30, 45, 0, (0, 0, 0.5), Board.parse(CHARUCO)), 0), INTRINSICS)
+    assert not near.ambiguous and near.ambiguity_ratio < 0.2
+    far_truth = pose(4, 45, 0, (0.0, 0.0, 2.5), Board.parse(CHARUCO))  # 0.18 x 0.25 m board, 2.5 m away
+    far = vision.estimate_pose(obj, _project(obj, far_truth, 1), INTRINSICS)
+    assert far.ambiguous and far.ambiguity_ratio > 0.8 and far.alternative is not None
+    assert far.solution_angle_deg > 1.0
+
+
+def test_ambiguous_pose_resolved_by_the_robot_poses():
+    board = Board.parse(CHARUCO)
+    obj = board.object_points()
+    rng = np.random.default_rng(11)
+    # eye-to-hand: X = base_T_camera, W = flange_T_target
+    X = transform(Rotation.from_euler("xyz", [100, -5, 30], degrees=True).as_matrix(), [0.4, -0.9, 1.1])
+    W = transform(Rotation.from_euler("y", 90, degrees=True).as_matrix(), [0.0, 0.0, 0.12])
+    truths = [pose(rng.uniform(20, 40), rng.uniform(0, 360), rng.uniform(-30, 30),
+                   (rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(0.4, 0.7)), board)
+              for _ in range(8)]
+    truths.append(pose(6, 45, 0, (0.0, 0.0, 2.0), board))  # far and face-on: ambiguous
+    robot = np.array([X @ c @ inverse(W) for c in truths])  # inv(base_T_flange) X camera_T_target = W
+    seeds = list(range(8)) + [_fooling_seed(obj, truths[-1], 0.3)]
+    poses = []
+    for k, (truth, seed) in enumerate(zip(truths, seeds)):
+        det = vision.Detection(f"view {k}", _project(obj, truth, seed, 0.3), obj, None, IMAGE_SIZE)
+        poses.append(vision.poses.pose_from_detection(det, INTRINSICS, index=k))
+    flipped = poses[-1]
+    before = rotation_error_deg(flipped.camera_T_target, truths[-1])
+    assert flipped.ambiguous and before > 5.0
+    vision.resolve_ambiguities(poses, robot, "eye_to_hand")
+    assert flipped.resolution == "switched" and "robot consistency" in flipped.note
+    # the other IPPE pose, nearer the truth (a far board's rotation stays uncertain by a few degrees)
+    assert rotation_error_deg(flipped.camera_T_target, truths[-1]) < before - 5.0
+    assert all(p.resolution is None for p in poses[:-1])
+    # too few unambiguous images: nothing is changed, and the note says so
+    few = [vision.poses.pose_from_detection(vision.Detection(f"v{k}", _project(obj, truths[k], seeds[k], 0.3), obj,
+                                                             None, IMAGE_SIZE), INTRINSICS, index=k) for k in (0, 1, 8)]
+    before = few[-1].camera_T_target.copy()
+    vision.resolve_ambiguities(few, robot[[0, 1, 8]], "eye_to_hand")
+    assert few[-1].resolution == "unresolved" and "only 2 unambiguous" in few[-1].note
+    np.testing.assert_array_equal(few[-1].camera_T_target, before)
+
+
+# --- the real recording, from images to X -------------------------------------------------------
+
+def _pose_from_yaml(path: Path) -> np.ndarray:
+    p = yaml.safe_load(path.read_text())
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_quat([p["qx"], p["qy"], p["qz"], p["qw"]]).as_matrix()  # x, y, z, w
+    T[:3, 3] = [p["x"], p["y"], p["z"]]
+    return T
+
+
+@pytest.fixture(scope="module")
+def charuco_set():
+    cal_data = yaml.safe_load((DATA / "cal_data.yaml").read_text())
+    # cal_data.yaml names images/N.png; the copy stores them as lossless grey WebP (see its README)
+    images = [DATA / Path(e["image"]).with_suffix(".webp") for e in cal_data["data"]]
+    robot = np.array([_pose_from_yaml(DATA / e["pose"]) for e in cal_data["data"]])
+    converted = json.loads((DATA / "converted.json").read_text())
+    reference = handeye.calibrate(np.array(converted["robot_poses"]), np.array(converted["camera_poses"]),
+                                  setup="eye_to_hand")
+    return images, robot, converted, reference
+
+
+def test_real_charuco_reproduces_the_pre_extracted_poses(charuco_set):
+    """With OpenCV's default marker detection (as converted.json was made) image 2 shows 4 corners
+    and is dropped; the other 15 camera poses and X match converted.json's."""
+    images, robot, converted, reference = charuco_set
+    intr = vision.read_intrinsics(DATA / "cal_data.yaml")
+    cal, report = vision.calibrate_from_images(images, robot, CHARUCO, intr, setup="eye_to_hand",
+                                               refine_markers=False)
+    assert [i for i, _, _ in report.rejected] == [2]
+    assert "2.webp" in report.rejected[0][1] and "only 4 board points" in report.rejected[0][2]
+    used = [f"images/{i}.png" for i in report.used]
+    assert used == converted["image_files_used"]
+    assert [report.images[i].points for i in report.used] == [24, 20, 22, 14, 19, 24, 16, 24, 13, 24, 24, 14, 24, 20, 8]
+    for mine, theirs in zip(report.camera_poses, np.array(converted["camera_poses"])):
+        assert rotation_error_deg(mine, theirs) < 0.01 and translation_error_mm(mine, theirs) < 0.01
+    np.testing.assert_array_equal(robot[report.used], np.array(converted["robot_poses"]))
+    rot, trans = handeye.transform_difference(cal.X, reference.X)
+    assert rot < 1e-3 and trans < 0.01, (rot, trans)
+    assert all(not p.ambiguous for p in report.images)
+    assert max(p.rms_px for p in report.images if p.usable) < 1.1
+
+
+def test_real_charuco_end_to_end(charuco_set):
+    """The default (markers the first pass missed recovered from the board layout) uses all 16
+    images, image 2 included; X stays within 0.05 deg / 0.5 mm of converted.json's answer."""
+    images, robot, converted, reference = charuco_set
+    cal, report = vision.calibrate_from_images(images, robot, CHARUCO, DATA / "cal_data.yaml", setup="eye_to_hand")
+    assert report.used == list(range(16)) and not report.rejected
+    assert report.images[2].points >= 20 and report.images[2].rms_px < 1.0
+    rot, trans = handeye.transform_difference(cal.X, reference.X)
+    assert rot < 0.05 and trans < 0.5, (rot, trans)
+    # X = base_T_camera: the camera is about 1.3 m from the base, as cal_data.yaml's guess says
+    guess = np.array([-0.019646, 1.27843, 0.283965])
+    assert np.linalg.norm(cal.X[:3, 3] - guess) < 0.03
+
+
+def test_real_charuco_self_calibrated_intrinsics(charuco_set):
+    """Intrinsics calibrated from the 16 images (no robot poses involved) find lens distortion that
+    cal_data.yaml does not give; with them the A X = X B residuals drop from about 1.8 deg RMS (the
+    given intrinsics) to about 0.4 deg, an independent sign that they fit these images better."""
+    images, robot, _, reference = charuco_set
+    cal, report = vision.calibrate_from_images(images, robot, CHARUCO, None, setup="eye_to_hand")
+    intr = report.intrinsics
+    assert intr.rms_px < 1.0 and len(intr.images_used) == 16
+    assert abs(intr.fx / K_REAL[0][0] - 1) < 0.015 and abs(intr.fy / K_REAL[1][1] - 1) < 0.015
+    rot, trans = handeye.transform_difference(cal.X, reference.X)
+    assert rot < 1.5 and trans < 10.0, (rot, trans)
+    assert cal.residuals.rotation_deg_rms < 1.0 < reference.residuals.rotation_deg_rms
+
+
+# --- bad input: clear errors naming the file or image ---------------------------------------------
+
+def test_missing_and_unreadable_images(tmp_path):
+    missing = tmp_path / "missing.png"
+    with pytest.raises(handeye.PoseFileError) as err:
+        vision.read_image(missing)
+    assert str(missing) in str(err.value) and "image not found" in str(err.value)
+    garbage = tmp_path / "garbage.png"
+    garbage.write_bytes(b"this is not a PNG at all" * 10)
+    with pytest.raises(handeye.PoseFileError) as err:
+        vision.detect_board(garbage, CHARUCO)
+    assert str(garbage) in str(err.value) and "not a readable image" in str(err.value)
+    empty = tmp_path / "empty.png"
+    empty.write_bytes(b"")
+    with pytest.raises(handeye.PoseFileError, match="not a readable image"):
+        vision.read_image(empty)
+    with pytest.raises(handeye.PoseFileError, match="directory"):
+        vision.read_image(tmp_path)
+
+
+@pytest.mark.parametrize("spec", [s for s, _ in SYNTHETIC])
+def test_board_less_image(tmp_path, spec):
+    path = tmp_path / "wall.png"
+    noise = np.random.default_rng(0).normal(128, 20, (480, 640)).clip(0, 255).astype(np.uint8)
+    cv2.imwrite(str(path), cv2.GaussianBlur(noise, (0, 0), 3))
+    with pytest.raises(vision.BoardNotFoundError) as err:
+        vision.detect_board(path, spec)
+    assert str(path) in str(err.value) and "board not found" in str(err.value)
+
+
+@pytest.mark.filterwarnings("ignore::handeye.WeakDataWarning")
+def test_pipeline_drops_bad_images_with_their_robot_poses(tmp_path):
+    board = Board.parse(CHARUCO)
+    rng = np.random.default_rng(5)
+    X = transform(Rotation.from_euler("xyz", [10, 20, 95], degrees=True).as_matrix(), [0.04, 0.02, 0.1])
+    base_T_target = transform(np.eye(3), [0.7, 0.0, -0.2])
+    paths, robot = [], []
+    for k in range(7):
+        cam = pose(rng.uniform(15, 35), rng.uniform(0, 360), rng.uniform(-30, 30), (0.0, 0.0, 0.5), board)
+        robot.append(base_T_target @ inverse(cam) @ inverse(X))
+        path = tmp_path / f"v{k}.png"
+        cv2.imwrite(str(path), render(board, cam, seed=k))
+        paths.append(path)
+    paths[1] = tmp_path / "lost.png"  # missing
+    (tmp_path / "junk.png").write_bytes(b"junk")
+    paths[3] = tmp_path / "junk.png"  # unreadable
+    cv2.imwrite(str(tmp_path / "blank.png"), np.full((600, 800), 200, np.uint8))
+    paths[5] = tmp_path / "blank.png"  # no board
+    cal, report = vision.calibrate_from_images(paths, np.array(robot), CHARUCO, INTRINSICS, setup="eye_in_hand")
+    assert report.used == [0, 2, 4, 6]
+    reasons = {i: r for i, _, r in report.rejected}
+    assert "lost.png" in reasons[1] and "image not found" in reasons[1]
+    assert "junk.png" in reasons[3] and "not a readable image" in reasons[3]
+    assert "blank.png" in reasons[5] and "board not found" in reasons[5]
+    assert rotation_error_deg(cal.X, X) < 0.1
+    summary = report.summary()
+    assert "3 rejected" in summary and "lost.png" in summary
+    # strict: the first bad image is an error naming it
+    with pytest.raises(handeye.PoseFileError, match="lost.png"):
+        vision.calibrate_from_images(paths, np.array(robot), CHARUCO, INTRINSICS, setup="eye_in_hand", strict=True)
+    # a tight reprojection limit rejects everything: the error lists every image and why
+    with pytest.raises(handeye.InvalidInputError) as err:
+        vision.calibrate_from_images(paths, np.array(robot), CHARUCO, INTRINSICS, setup="eye_in_hand",
+                                     max_reprojection_px=1e-4)
+    assert "0 of 7 images" in str(err.value) and "exceeds" in str(err.value) and "v0.png" in str(err.value)
+    # wrong image size for the intrinsics
+    small = Intrinsics(K, np.zeros(5), (640, 480))
+    with pytest.raises(handeye.InvalidInputError, match="800x600 px but the intrinsics are for 640x480"):
+        vision.calibrate_from_images(paths, np.array(robot), CHARUCO, small, setup="eye_in_hand")
+
+
+def test_pipeline_argument_errors(tmp_path):
+    images = [tmp_path / "a.png", tmp_path / "b.png"]
+    with pytest.raises(handeye.InvalidInputError, match="2 poses for 3 images"):
+        vision.calibrate_from_images(images + images[:1], np.stack([np.eye(4)] * 2), CHARUCO, INTRINSICS)
+    with pytest.raises(handeye.InvalidInputError, match=r"shape \(2, 3, 3\)"):
+        vision.calibrate_from_images(images, np.zeros((2, 3, 3)), CHARUCO, INTRINSICS)
+    with pytest.raises(handeye.InvalidInputError, match="setup"):
+        vision.calibrate_from_images(images, np.stack([np.eye(4)] * 2), CHARUCO, INTRINSICS, setup="eye_on_hand")
+    with pytest.raises(handeye.InvalidInputError, match="board spec"):
+        vision.calibrate_from_images(images, np.stack([np.eye(4)] * 2), "charuco:5x7", INTRINSICS)
+    with pytest.raises(handeye.InvalidInputError, match="one path"):
+        vision.calibrate_from_images(str(images[0]), np.stack([np.eye(4)]), CHARUCO, INTRINSICS)
+    with pytest.raises(handeye.InvalidInputError, match="found in 0 image"):
+        vision.calibrate_from_images(images, np.stack([np.eye(4)] * 2), CHARUCO, None)
+
+
+def test_import_handeye_needs_no_opencv():
+    code = ("import sys; import handeye, handeye.vision; "
+            "handeye.vision.Board.parse('chessboard:9x6:0.025').object_points(); "
+            "assert 'cv2' not in sys.modules, 'cv2 was imported'")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parent)
+
+
+def test_missing_opencv_says_how_to_install(monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "cv2", None)  # makes `import cv2` raise ImportError
+    with pytest.raises(handeye.InvalidInputError, match=r"pip install \"handeye\[vision\]\""):
+        vision.read_image(tmp_path / "x.png")
+    with pytest.raises(handeye.InvalidInputError, match="OpenCV"):
+        Board.parse(CHARUCO).opencv_board()
