@@ -322,3 +322,25 @@ def test_streams_in_exports_and_report_out(tmp_path):
                               "--camera-stream", "c.txt", "--setup", "eye_in_hand"],
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode != 0 and "--stream-units" in missing.stderr
+
+
+def test_calibrate_from_board_images(tmp_path):
+    """The real ChArUco recording (tests/data/test_set_charuco) from images to X on the command line."""
+    data = Path(__file__).resolve().parent / "data" / "test_set_charuco"
+    out = subprocess.run(
+        [sys.executable, "-m", "handeye", "calibrate", "--images", str(data / "images"), "--robot-poses",
+         str(data / "cal_data.yaml"), "--board", "charuco:5x7:0.036195:0.018256:DICT_6X6_250", "--intrinsics",
+         str(data / "cal_data.yaml"), "--setup", "eye_to_hand", "--format", "json",
+         "--export", str(tmp_path / "x.json")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    x = np.array(json.loads(out.stdout)["X"])
+    converted = json.loads((data / "converted.json").read_text())
+    ref = handeye.calibrate(np.array(converted["robot_poses"]), np.array(converted["camera_poses"]),
+                            setup="eye_to_hand")
+    rot, trans = handeye.transform_difference(x, ref.X)
+    assert rot < 0.1 and trans < 1.0, (rot, trans)
+    assert np.allclose(json.loads((tmp_path / "x.json").read_text())["matrix"], x)
+    bad = subprocess.run([sys.executable, "-m", "handeye", "calibrate", "--images", str(data / "images"),
+                          "--robot-poses", str(data / "cal_data.yaml"), "--setup", "eye_to_hand"],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode != 0 and "--board" in bad.stderr

@@ -151,6 +151,13 @@ def _calibrate(args: argparse.Namespace) -> int:
             return 2
         if args.setup and data.setup and args.setup != data.setup:
             print(f"handeye: note: --setup {args.setup} overrides the file's {data.setup}", file=sys.stderr)
+    elif args.images or args.robot_poses:
+        if args.setup is None:
+            print("handeye: error: images do not state the setup; pass --setup eye_in_hand or eye_to_hand",
+                  file=sys.stderr)
+            return 2
+        setup = args.setup
+        source = f"images in {args.images or 'the pose file'}"
     elif args.robot_stream or args.camera_stream:
         if args.setup is None:
             print("handeye: error: streams do not state the setup; pass --setup eye_in_hand or eye_to_hand",
@@ -171,8 +178,15 @@ def _calibrate(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():
         # The findings are printed below, with the rest of the diagnostics.
         warnings.simplefilter("ignore", WeakDataWarning)
-        cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, method=args.method, pairs=args.pairs,
-                        inner_method=args.inner_method, robust=_settings(args.robust, "--robust"), refine=refine)
+        kwargs = dict(method=args.method, pairs=args.pairs, inner_method=args.inner_method,
+                      robust=_settings(args.robust, "--robust"), refine=refine)
+        image_report = None
+        if args.images or args.robot_poses:
+            cal, image_report, used_robot = cli_io.poses_from_images(args, setup, kwargs)
+            data = PoseData(robot_poses=used_robot, camera_poses=image_report.camera_poses, setup=setup,
+                            source=source)
+        else:
+            cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, **kwargs)
     seconds = time.perf_counter() - start
     cli_io.write_outputs(args, cal, data.robot_poses, data.camera_poses, str(source))
     if args.format == "json":
@@ -186,6 +200,8 @@ def _calibrate(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=None if args.compact else 2))
         return 0
     print(_format_text(cal, seconds, str(source)))
+    if image_report is not None:
+        print("\n" + "\n".join(cli_io.image_lines(image_report)))
     if reference is not None:
         rot, trans = transform_difference(cal.X, np.array(reference["X"]))
         tol = reference["tolerance"]
@@ -335,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--units", choices=("m", "mm"), help="translation units when the file does not state them")
     cal.add_argument("--format", choices=("text", "json"), default="text")
     cal.add_argument("--compact", action="store_true", help="one-line JSON")
+    cli_io.add_image_arguments(cal)
     cli_io.add_stream_arguments(cal)
     cli_io.add_output_arguments(cal)
     cal.set_defaults(run=_calibrate)

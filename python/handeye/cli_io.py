@@ -32,6 +32,43 @@ def add_stream_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--every", type=int, default=1, metavar="K", help="use every K-th paired camera sample")
 
 
+def add_image_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("board images (instead of camera poses; needs handeye[vision])")
+    g.add_argument("--images", metavar="DIR", help="folder of board images, one per robot pose")
+    g.add_argument("--robot-poses", metavar="FILE",
+                   help="robot poses for the images: ROS-Industrial cal_data.yaml, or JSON {units, robot_poses, "
+                   "images?}; without image names, sorted file names pair with the poses in order")
+    g.add_argument("--board", metavar="SPEC", help="e.g. chessboard:9x6:0.025, "
+                   "charuco:5x7:0.036195:0.018256:DICT_6X6_250, circles:4x11:0.02:asymmetric, "
+                   "aruco:5x7:0.04:0.01:DICT_4X4_50 (metres)")
+    g.add_argument("--intrinsics", metavar="FILE", help="camera intrinsics (OpenCV YAML/JSON or ROS camera_info); "
+                   "without, they are calibrated from the same images")
+
+
+def poses_from_images(args: argparse.Namespace, setup: str, calibrate_kwargs: dict):
+    """(Calibration, VisionReport, robot poses of the images used) from --images/--robot-poses/--board/
+    --intrinsics."""
+    from .vision import calibrate_from_images
+    from .vision.pairing import image_pose_pairs
+
+    if not (args.robot_poses and args.board):
+        raise InvalidInputError("--images needs --robot-poses FILE and --board SPEC")
+    paths, robot = image_pose_pairs(args.robot_poses, args.images)
+    cal, report = calibrate_from_images(paths, robot, args.board, args.intrinsics, setup=setup, **calibrate_kwargs)
+    return cal, report, robot[report.used]
+
+
+def image_lines(report) -> list:
+    lines = [f"images: {len(report.used)} of {len(report.images)} used"]
+    for index, image, reason in report.rejected:
+        lines.append(f"  rejected {index} ({image}): {reason}")
+    for p in report.ambiguous:
+        lines.append(f"  ambiguous pose {p.index} ({p.image}): {p.note or 'kept the better of the two'}")
+    if getattr(report.intrinsics, "rms_px", None) is not None:
+        lines.append(f"  intrinsics calibrated from the images, RMS {report.intrinsics.rms_px:.3f} px")
+    return lines
+
+
 def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("outputs")
     g.add_argument("--export", action="append", metavar="PATH[:FORMAT]",

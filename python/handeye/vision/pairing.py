@@ -1,0 +1,123 @@
+"""Which image goes with which robot pose: a pose file that names the image of each pose, or
+images paired with the poses in sorted file-name order.
+
+Pose files:
+- ROS-Industrial `cal_data.yaml`: `data: [{image: images/0.png, pose: poses/0.yaml}, ...]`, each
+  pose file `x y z qx qy qz qw` (metres, base_T_flange);
+- JSON: `{"units": "m" | "mm", "robot_poses": [4x4, ...], "images": [name, ...]}` (`images`
+  optional: without it, the images of the folder in sorted order).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import List, Optional, Tuple, Union
+
+import numpy as np
+
+from ..errors import PoseFileError
+from ._cv import yaml_module
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
+
+
+def images_in(folder: Union[str, Path]) -> List[Path]:
+    """The image files of a folder, sorted by name (natural order: 2 before 10)."""
+    d = Path(folder)
+    if not d.is_dir():
+        raise PoseFileError(str(d), "", "is not a folder of images")
+    def natural(p: Path) -> list:
+        return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]
+
+    return sorted((p for p in d.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=natural)
+
+
+def _resolve(name: str, bases: List[Path], where: str, pose_file: str) -> Path:
+    for base in bases:
+        p = (base / name) if not Path(name).is_absolute() else Path(name)
+        if p.exists():
+            return p
+        # The same image stored under another image format (a converted copy).
+        same = [q for q in p.parent.glob(p.stem + ".*") if q.suffix.lower() in IMAGE_SUFFIXES] \
+            if p.parent.is_dir() else []
+        if len(same) == 1:
+            return same[0]
+    raise PoseFileError(pose_file, where, f"names image {name!r}, which does not exist",
+                        "check the path (relative to the pose file or --images)")
+
+
+def _pose_yaml(path: Path, where: str, pose_file: str) -> np.ndarray:
+    yaml = yaml_module("reading cal_data.yaml pose files")
+    try:
+        d = yaml.safe_load(path.read_text())
+        q = np.array([float(d[k]) for k in ("qx", "qy", "qz", "qw")])
+        t = np.array([float(d[k]) for k in ("x", "y", "z")])
+    except OSError as exc:
+        raise PoseFileError(pose_file, where, f"pose file {path} cannot be read ({exc.strerror or exc})") from None
+    except (KeyError, TypeError, ValueError):
+        raise PoseFileError(str(path), "", "needs numbers x, y, z, qx, qy, qz, qw (metres)") from None
+    n = np.linalg.norm(q)
+    if not 0.9 < n < 1.1:
+        raise PoseFileError(str(path), "", f"quaternion norm is {n:.4f}, not 1")
+    x, y, z, w = q / n
+    m = np.eye(4)
+    m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    m[:3, 3] = t
+    return m
+
+
+def image_pose_pairs(pose_file: Union[str, Path],
+                     images: Optional[Union[str, Path]] = None) -> Tuple[List[Path], np.ndarray]:
+    """(image paths, (N, 4, 4) base_T_flange in metres), paired as the pose file says."""
+    pf = Path(pose_file)
+    p = str(pf)
+    bases = ([Path(images)] if images else []) + [pf.parent]
+    if not pf.exists():
+        raise PoseFileError(p, "", "does not exist")
+    if pf.suffix.lower() in (".yaml", ".yml"):
+        yaml = yaml_module("reading cal_data.yaml")
+        try:
+            d = yaml.safe_load(pf.read_text())
+        except Exception as exc:  # noqa: BLE001 -- any YAML error is the file's
+            raise PoseFileError(p, "", f"is not valid YAML ({exc})") from None
+        entries = d.get("data") if isinstance(d, dict) else None
+        if not isinstance(entries, list) or not entries:
+            raise PoseFileError(p, "data", "needs a list of {image, pose} entries (ROS-Industrial cal_data.yaml)")
+        paths, poses = [], []
+        for k, e in enumerate(entries):
+            where = f"data[{k}]"
+            if not isinstance(e, dict) or "image" not in e or "pose" not in e:
+                raise PoseFileError(p, where, "needs both 'image' and 'pose'")
+            paths.append(_resolve(str(e["image"]), bases, where, p))
+            poses.append(_pose_yaml(pf.parent / str(e["pose"]), where, p))
+        return paths, np.array(poses)
+    try:
+        d = json.loads(pf.read_text())
+    except (OSError, ValueError) as exc:
+        raise PoseFileError(p, "", f"is not readable JSON ({exc})") from None
+    if not isinstance(d, dict) or "robot_poses" not in d:
+        raise PoseFileError(p, "", "needs 'robot_poses' (and 'units'; 'images' optional)")
+    scale = {"m": 1.0, "mm": 1e-3}.get(d.get("units"))
+    if scale is None:
+        raise PoseFileError(p, "units", f"must be 'm' or 'mm', got {d.get('units')!r}")
+    try:
+        robot = np.array(d["robot_poses"], dtype=float)
+    except (TypeError, ValueError):
+        raise PoseFileError(p, "robot_poses", "is not a list of 4x4 matrices") from None
+    if robot.ndim != 3 or robot.shape[1:] != (4, 4):
+        raise PoseFileError(p, "robot_poses", f"has shape {robot.shape}, expected (N, 4, 4)")
+    robot[:, :3, 3] *= scale
+    if "images" in d:
+        paths = [_resolve(str(n), bases, f"images[{k}]", p) for k, n in enumerate(d["images"])]
+    else:
+        if not images:
+            raise PoseFileError(p, "images", "is missing; name the image of each pose, or pass --images DIR")
+        paths = images_in(images)
+    if len(paths) != len(robot):
+        raise PoseFileError(p, "", f"{len(robot)} robot poses for {len(paths)} images",
+                            "give one image per robot pose (sorted file names pair with the poses in order)")
+    return paths, robot
