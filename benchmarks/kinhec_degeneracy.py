@@ -31,7 +31,6 @@ Data are cached in --data (default ~/.cache/handeye/kinhec/<tier>); a re-run reu
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 import tempfile
 import time
@@ -44,19 +43,18 @@ import kinhec
 import numpy as np
 from kinhec import solvers
 from kinhec.config import SequenceConfig, default_camera_noise, default_robot_noise, default_sampling
-from kinhec.motions import select_keyframes
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
+from _kinhec import KEYFRAME_DEG, KEYFRAME_M, MAX_KEYFRAMES, as_pose, generate, keyframes, split  # noqa: E402
 
 #: handeye's call under test: the default (robust pipeline, then the refinement).
 DEFAULT_CALL: dict = {}
 RAISED = tuple(getattr(handeye, name) for name in ("DegenerateMotionError", "InsufficientDataError")
                if hasattr(handeye, name))  # InsufficientDataError is not in every handeye yet
 CHI2_3SIGMA = float(chi2.ppf(chi2.cdf(9.0, 1), 6))  # 6-dof region with the probability of |z| <= 3
-KEYFRAME_DEG, KEYFRAME_M, MAX_KEYFRAMES = 5.0, 0.02, 200  # KinHEC's benchmark protocol
 EXACT_DEG, EXACT_MM = 1e-6, 1e-6
 DEGENERATE_LAMBDA2 = 1e-9  # KinHEC's values: 0 to 1e-16 for parallel axes, >= 1e-4 for a 2 deg cone
 ROOT = Path(__file__).resolve().parent.parent
@@ -79,31 +77,7 @@ def log(*parts) -> None:
 
 # ---------------------------------------------------------------- data
 
-def generate(tier: str, data: Path, workers: int) -> None:
-    """KinHEC's motion track of the tier into data (resumes; complete shards are skipped)."""
-    from kinhec.pipeline import generate_dataset
-
-    with contextlib.redirect_stdout(sys.stderr):  # KinHEC prints its progress on stdout
-        generate_dataset(tier, data, workers=workers, tracks=["motion"], work_dir=data / "_work",
-                         write_card=False)
-
-
-def keyframes(robot: np.ndarray) -> np.ndarray:
-    idx = select_keyframes(robot, KEYFRAME_DEG, KEYFRAME_M, MAX_KEYFRAMES)
-    return idx if len(idx) >= 3 else np.arange(len(robot))
-
-
 # ---------------------------------------------------------------- methods
-
-def split(poses):
-    return ([np.ascontiguousarray(T[:3, :3]) for T in poses], [np.ascontiguousarray(T[:3, 3:4]) for T in poses])
-
-
-def as_pose(R, t) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, np.ravel(t)
-    return T
-
 
 def peers(robot: np.ndarray, camera: np.ndarray, setup: str) -> dict:
     """{label: X estimate or an exception}; every peer estimates handeye's X.
@@ -364,7 +338,7 @@ def main(argv=None) -> int:
     data = args.data or Path.home() / ".cache" / "handeye" / "kinhec" / Path(args.tier).stem
     t0 = time.perf_counter()
     log(f"generating / reusing KinHEC tier {args.tier!r}, motion track, in {data}")
-    generate(args.tier, data, args.workers)
+    generate(args.tier, data, args.workers, ["motion"])
     t_gen = time.perf_counter() - t0
     log("checking every method on noise-free KinHEC sequences")
     check_exact()

@@ -54,7 +54,6 @@ the script aborts. This settles KinHEC's X/Y naming per setup (handeye/io/kinhec
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 import tempfile
 import time
@@ -71,16 +70,16 @@ from kinhec import benchmark as kb
 from kinhec import se3
 from kinhec.config import SequenceConfig, default_camera_noise, default_robot_noise, default_sampling, default_scale
 from kinhec.io import load_manifest, load_sequence
-from kinhec.motions import motion_pairs, select_keyframes
+from kinhec.motions import motion_pairs
 from kinhec.plans import TRACKS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
+from _kinhec import KEYFRAME_DEG, KEYFRAME_M, MAX_KEYFRAMES, as_pose, generate, keyframes, split  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- kinhec_eval:start -->", "<!-- kinhec_eval:end -->"
 HEADING = "KinHEC benchmark: every track, every method"
-KEYFRAME_DEG, KEYFRAME_M, MAX_KEYFRAMES = kb.KEYFRAME_MIN_ROT_DEG, kb.KEYFRAME_MIN_TRANS_M, kb.MAX_KEYFRAMES
 EXACT_DEG, EXACT_MM = 1e-6, 1e-6  # noise-free recovery; a wrong frame mapping is off by degrees and centimetres
 EXACT_SCALE = 1e-9
 AGREE_DEG, AGREE_MM = 1e-6, 1e-6  # KinHEC verbatim vs KinHEC here on eye-in-hand sequences
@@ -125,31 +124,7 @@ class Progress:
 
 # ---------------------------------------------------------------- data
 
-def generate(tier: str, data: Path, workers: int, tracks) -> None:
-    """KinHEC's tracks of the tier into data (resumes; complete shards are only re-indexed)."""
-    from kinhec.pipeline import generate_dataset
-
-    with contextlib.redirect_stdout(sys.stderr):  # KinHEC prints its progress on stdout
-        generate_dataset(tier, data, workers=workers, tracks=list(tracks), work_dir=data / "_work",
-                         write_card=False)
-
-
-def keyframes(robot: np.ndarray) -> np.ndarray:
-    idx = select_keyframes(robot, KEYFRAME_DEG, KEYFRAME_M, MAX_KEYFRAMES)
-    return idx if len(idx) >= 3 else np.arange(len(robot))
-
-
 # ---------------------------------------------------------------- methods
-
-def split(poses):
-    return ([np.ascontiguousarray(T[:3, :3]) for T in poses], [np.ascontiguousarray(T[:3, 3:4]) for T in poses])
-
-
-def as_pose(R, t) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, np.ravel(t)
-    return T
-
 
 def rigid(X) -> bool:
     X = np.asarray(X, dtype=float)

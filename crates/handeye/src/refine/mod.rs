@@ -216,6 +216,33 @@ pub struct Refinement {
 }
 
 impl Refinement {
+    /// The refinement a fit gives, with X (and Y) taken from it and every observation numbered
+    /// in order (the caller renumbers `indices` when it refined a subset).
+    pub(crate) fn from_fit(
+        x: Isometry3<f64>,
+        y: Option<Isometry3<f64>>,
+        fit: lm::Fit<impl Sized>,
+        loss: Loss,
+        residuals: Vec<(f64, f64)>,
+        length: f64,
+    ) -> Self {
+        let indices = (0..residuals.len()).collect();
+        Refinement {
+            x,
+            y,
+            covariance: fit.covariance,
+            noise: fit.noise,
+            loss,
+            iterations: fit.iterations,
+            residuals,
+            weights: fit.weights,
+            indices,
+            length,
+            noise_dof: fit.noise_dof,
+            small_sample_factor: fit.small_sample_factor,
+        }
+    }
+
     /// The 6 x 6 covariance of X alone, `(w_x, v_x)`.
     pub fn covariance_x(&self) -> Matrix6<f64> {
         Matrix6::from_fn(|i, j| self.covariance[(i, j)])

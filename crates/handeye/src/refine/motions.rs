@@ -127,21 +127,7 @@ pub fn refine_motions(motions: &[Motion], x0: &Isometry3<f64>, options: &RefineO
             (r.fixed_rows::<3>(0).norm(), r.fixed_rows::<3>(3).norm())
         })
         .collect();
-    let n_obs = residuals.len();
-    Ok(Refinement {
-        x,
-        y: None,
-        covariance: fit.covariance,
-        noise: fit.noise,
-        loss: options.loss,
-        iterations: fit.iterations,
-        residuals,
-        weights: fit.weights,
-        indices: (0..n_obs).collect(),
-        length,
-        noise_dof: fit.noise_dof,
-        small_sample_factor: fit.small_sample_factor,
-    })
+    Ok(Refinement::from_fit(x, None, fit, options.loss, residuals, length))
 }
 
 #[cfg(test)]

@@ -203,19 +203,5 @@ pub fn refine(
             (r.fixed_rows::<3>(0).norm(), r.fixed_rows::<3>(3).norm())
         })
         .collect();
-    let n_obs = residuals.len();
-    Ok(Refinement {
-        x,
-        y: Some(y),
-        covariance: fit.covariance,
-        noise: fit.noise,
-        loss: options.loss,
-        iterations: fit.iterations,
-        residuals,
-        weights: fit.weights,
-        indices: (0..n_obs).collect(),
-        length,
-        noise_dof: fit.noise_dof,
-        small_sample_factor: fit.small_sample_factor,
-    })
+    Ok(Refinement::from_fit(x, Some(y), fit, options.loss, residuals, length))
 }
