@@ -1,5 +1,5 @@
-"""Held-out checks of the default (robust pipeline with refinement) against plain solvers on the
-real recordings of ../shared/datasets, which have no ground truth. Two scores, lower is better:
+"""Held-out checks of the default (robust pipeline with refinement) against plain solvers and
+OpenCV's cv2.calibrateHandEye on the real recordings of ../shared/datasets, which have no ground truth. Two scores, lower is better:
 
 - motions: the poses are split into k folds; each method calibrates on the other folds and is
   scored on the movements between the held-out poses by the median rotation and translation
@@ -21,6 +21,7 @@ import json
 import sys
 from pathlib import Path
 
+import cv2
 import handeye
 import numpy as np
 from _common import machine, replace_section
@@ -28,7 +29,7 @@ from _common import machine, replace_section
 ROOT = Path(__file__).resolve().parent.parent
 DATASETS = ROOT.parent / "shared" / "datasets"
 FOLDERS = ["moveit_calibration", "hand_eye_calibration/robot_arm_real", "industrial_calibration/test_set_charuco"]
-# (column, calibrate keyword arguments)
+# (column, calibrate keyword arguments, or an OpenCV calibrateHandEye method)
 METHODS = [
     ("default (robust + refine)", {}),
     ("robust, no refine", {"refine": False}),
@@ -36,7 +37,24 @@ METHODS = [
     ("daniilidis", {"method": "daniilidis"}),
     ("park_martin", {"method": "park_martin"}),
     ("tsai_lenz", {"method": "tsai_lenz"}),
+    ("OpenCV TSAI", cv2.CALIB_HAND_EYE_TSAI),
+    ("OpenCV PARK", cv2.CALIB_HAND_EYE_PARK),
+    ("OpenCV DANIILIDIS", cv2.CALIB_HAND_EYE_DANIILIDIS),
 ]
+
+
+def estimate(spec, robot, camera, setup):
+    """(X, Y or None) from the poses: handeye.calibrate(**spec), or cv2.calibrateHandEye(method=spec),
+    which for eye-to-hand takes the inverted robot poses and returns base_T_camera."""
+    if isinstance(spec, dict):
+        cal = handeye.calibrate(robot, camera, setup=setup, **spec)
+        return cal.X, cal.Y
+    g = robot if setup == "eye_in_hand" else np.linalg.inv(robot)
+    R, t = cv2.calibrateHandEye([m[:3, :3] for m in g], [m[:3, 3:4] for m in g],
+                                [m[:3, :3] for m in camera], [m[:3, 3:4] for m in camera], method=spec)
+    x = np.eye(4)
+    x[:3, :3], x[:3, 3] = R, np.ravel(t)
+    return x, None
 
 
 def motions(robot, camera, setup, idx):
@@ -73,9 +91,8 @@ def prediction_scores(robot, camera, setup, kwargs):
     out = []
     for i in range(len(robot)):
         train = np.delete(np.arange(len(robot)), i)
-        cal = handeye.calibrate(robot[train], camera[train], setup=setup, **kwargs)
-        x = cal.X
-        y = cal.Y if cal.Y is not None else chordal_mean(m[train] @ x @ camera[train])
+        x, y = estimate(kwargs, robot[train], camera[train], setup)
+        y = y if y is not None else chordal_mean(m[train] @ x @ camera[train])
         predicted = np.linalg.inv(x) @ np.linalg.inv(m[i]) @ y
         out.append(handeye.transform_difference(predicted, camera[i]))
     return np.array(out)
@@ -103,7 +120,7 @@ def main() -> int:
             train = np.setdiff1d(np.arange(n), test)
             a, b = motions(robot, camera, setup, test)
             for m, kwargs in METHODS:
-                x = handeye.calibrate(robot[train], camera[train], setup=setup, **kwargs).X
+                x = estimate(kwargs, robot[train], camera[train], setup)[0]
                 scores[m].append(held_out_score(a, b, x))
         means = {m: np.mean(v, axis=0) for m, v in scores.items()}
         cells = [f"{means[m][0]:.4f} deg / {means[m][1]:.3f} mm" for m, _ in METHODS]
