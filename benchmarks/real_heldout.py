@@ -1,5 +1,6 @@
 """Held-out checks of the default (robust pipeline with refinement) against plain solvers and
-OpenCV's cv2.calibrateHandEye on the real recordings of ../shared/datasets, which have no ground truth. Two scores, lower is better:
+OpenCV's cv2.calibrateHandEye on the real recordings of ../shared/datasets, which have no ground
+truth. Two scores, lower is better:
 
 - motions: the poses are split into k folds; each method calibrates on the other folds and is
   scored on the movements between the held-out poses by the median rotation and translation
