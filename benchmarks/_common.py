@@ -7,12 +7,12 @@ import os
 import platform
 import re
 import subprocess
-import tempfile
 from pathlib import Path
 
 import cv2
 import handeye
 import numpy as np
+from handeye.io.export import write_atomic
 
 
 def machine() -> dict:
@@ -34,20 +34,6 @@ def machine() -> dict:
         "handeye": handeye.__version__,
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
     }
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write text to path through a temporary file in the same directory and os.replace."""
-    mode = path.stat().st_mode & 0o777 if path.exists() else 0o644
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def replace_section(path: Path, start: str, end: str, body: str, heading: str, create: bool) -> bool:

@@ -26,6 +26,7 @@ import cv2
 import handeye
 import numpy as np
 from _common import machine, replace_section
+from handeye.report import chordal_mean
 
 ROOT = Path(__file__).resolve().parent.parent
 DATASETS = ROOT.parent / "shared" / "datasets"
@@ -76,14 +77,6 @@ def held_out_score(a, b, x):
 def pairs_of(robot, setup):
     """M_i of M_i X C_i = Y: base_T_flange eye-in-hand, flange_T_base eye-to-hand."""
     return robot if setup == "eye_in_hand" else np.linalg.inv(robot)
-
-
-def chordal_mean(transforms):
-    u, _, vt = np.linalg.svd(np.sum(transforms[:, :3, :3], axis=0))
-    out = np.eye(4)
-    out[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
-    out[:3, 3] = transforms[:, :3, 3].mean(axis=0)
-    return out
 
 
 def prediction_scores(robot, camera, setup, kwargs):

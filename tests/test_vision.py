@@ -9,20 +9,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2  # the test extra requires OpenCV >= 4.7 (cv2.aruco.CharucoDetector)
 import handeye
 import numpy as np
 import pytest
 import yaml
+from handeye import vision
+from handeye.vision import Board, Intrinsics
+from rendering import IMAGE_SIZE, K, pose, render
 from rigs import inverse, rotation_error_deg, transform, translation_error_mm
 from scipy.spatial.transform import Rotation
-
-cv2 = pytest.importorskip("cv2")
-if not hasattr(getattr(cv2, "aruco", None), "CharucoDetector"):
-    pytest.skip(f"handeye.vision needs OpenCV >= 4.7 (installed: {cv2.__version__})", allow_module_level=True)
-
-from handeye import vision  # noqa: E402
-from handeye.vision import Board, Intrinsics  # noqa: E402
-from rendering import IMAGE_SIZE, K, pose, render  # noqa: E402
 
 DATA = Path(__file__).resolve().parent / "data" / "test_set_charuco"
 CHARUCO = "charuco:5x7:0.036195:0.018256:DICT_6X6_250"

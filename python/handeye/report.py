@@ -20,7 +20,9 @@ X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
 WIDTH, HEIGHT, PAD = 640, 220, 40
 
 
-def _chordal_mean(transforms: np.ndarray) -> np.ndarray:
+def chordal_mean(transforms: np.ndarray) -> np.ndarray:
+    """The chordal mean of rigid transforms: the nearest rotation to the summed rotation blocks, and
+    the mean translation."""
     u, _, vt = np.linalg.svd(np.sum(transforms[:, :3, :3], axis=0))
     out = np.eye(4)
     out[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
@@ -37,7 +39,7 @@ def pose_residuals(cal: Calibration, robot_poses: np.ndarray, camera_poses: np.n
     m = robot if cal.setup != "eye_to_hand" else np.linalg.inv(robot)
     chain = m @ cal.X @ camera
     good = cal.pose_inliers if cal.pose_inliers is not None else np.ones(len(chain), dtype=bool)
-    fixed = cal.Y if cal.Y is not None else _chordal_mean(chain[good])
+    fixed = cal.Y if cal.Y is not None else chordal_mean(chain[good])
     return np.array([transform_difference(c, fixed) for c in chain])
 
 

@@ -97,13 +97,14 @@ fn finite(t: &Isometry3<f64>) -> bool {
     t.to_homogeneous().iter().all(|v| v.is_finite())
 }
 
+/// Solves on `motions` whose observability the caller has checked.
 fn run(
     motions: Vec<Motion>,
+    observability: Observability,
     poses: Vec<(Isometry3<f64>, Isometry3<f64>)>,
     setup: Option<Setup>,
     options: &CalibrateOptions,
 ) -> Result<Calibration> {
-    let observability = check_observability(&motions, &options.observability)?;
     if let Some(robust) = &options.robust {
         let (solution, report) = calibrate_robust(&motions, options.method, &options.solve, robust)?;
         if !finite(&solution.x) {
@@ -206,10 +207,10 @@ pub fn calibrate(
         });
     }
     let motions = motions_from_poses(&robot, &camera, setup, options.pairs)?;
+    // Degeneracy first: it is the more basic finding, and would mislead the unit check.
+    let observability = check_observability(&motions, &options.observability)?;
     if options.robust.is_some() {
-        // The default path checks conventions and units first (the plain solvers stay raw),
-        // after degeneracy, which is the more basic finding and would mislead the unit check.
-        check_observability(&motions, &options.observability)?;
+        // The default path checks conventions and units (the plain solvers stay raw).
         crate::doctor::check_conventions(&robot, &camera, setup)?;
     }
     let poses = if options.method.is_robot_world() && options.robust.is_none() {
@@ -217,7 +218,7 @@ pub fn calibrate(
     } else {
         Vec::new()
     };
-    let mut cal = run(motions, poses, Some(setup), options)?;
+    let mut cal = run(motions, observability, poses, Some(setup), options)?;
     if let Some(refine_options) = &options.refine {
         refuse_unscaled(&cal)?;
         // From the closed-form start, over the poses the robust pipeline kept (all otherwise).
@@ -258,7 +259,8 @@ pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOpt
     let a = poses_from_matrices(a, "A", options.rotation_tolerance)?;
     let b = poses_from_matrices(b, "B", options.rotation_tolerance)?;
     let motions = motions_from_pairs(&a, &b)?;
-    let mut cal = run(motions, Vec::new(), None, options)?;
+    let observability = check_observability(&motions, &options.observability)?;
+    let mut cal = run(motions, observability, Vec::new(), None, options)?;
     if let Some(refine_options) = &options.refine {
         refuse_unscaled(&cal)?;
         // Over the motions the robust pipeline kept (all otherwise): given directly, they are

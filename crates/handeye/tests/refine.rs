@@ -96,27 +96,31 @@ fn too_few_or_degenerate_poses_are_refused() {
     assert!(matches!(err, handeye::Error::DegenerateMotion { .. }), "{err}");
 }
 
-#[test]
-fn covariance_predicts_the_spread_of_repeated_estimates() {
-    // One rig, many noise draws on the camera poses: the reported sigma of X against the
-    // empirical standard deviation of the estimates around the truth.
-    let rig = exact_rig(12, 20, Setup::EyeInHand);
-    let truth_pairs = pairs(&rig);
-    let y_true = mean_y(&truth_pairs, &rig.x);
-    let (sr, st) = (1e-3, 1e-3);
-    let mut rng = Rng::new(77);
-    let trials = 300;
+/// The error of an estimate of X: the rotation of `X_true^-1 X_est` (X's frame, as the
+/// covariance's), then the translation difference.
+fn x_error(truth: &Isometry3<f64>, est: &Isometry3<f64>) -> SVector<f64, 6> {
+    let w = handeye::geometry::rotation::so3_log(&(truth.inverse() * est).rotation);
+    let v = est.translation.vector - truth.translation.vector;
+    SVector::<f64, 6>::from_iterator(w.iter().chain(v.iter()).copied())
+}
+
+/// Refines `trials` noise draws of one rig (`draw` gives the noisy pose pairs; `each` sees every
+/// refinement) and asserts that the reported sigma of every component of X (mean over draws) is
+/// within 0.8-1.25 of the empirical RMS error.
+fn assert_sigma_matches_spread(
+    rig: &handeye::sim::Rig,
+    trials: usize,
+    mut draw: impl FnMut() -> PosePairs,
+    mut each: impl FnMut(&handeye::refine::Refinement),
+) {
+    let y_true = mean_y(&pairs(rig), &rig.x);
     let mut errors = Vec::new();
     let mut predicted = SVector::<f64, 6>::zeros();
     for _ in 0..trials {
-        let noisy: Vec<(Isometry3<f64>, Isometry3<f64>)> =
-            truth_pairs.iter().map(|(m, c)| (*m, perturb(c, &mut rng, sr, st))).collect();
-        let r = refine(&noisy, Setup::EyeInHand, &rig.x, &y_true, &RefineOptions::default()).unwrap();
-        let d = rig.x.inverse() * r.x; // X_true^-1 X_est: rotation in X's frame
-        let w = handeye::geometry::rotation::so3_log(&d.rotation);
-        let v = r.x.translation.vector - rig.x.translation.vector;
-        errors.push(SVector::<f64, 6>::from_iterator(w.iter().chain(v.iter()).copied()));
+        let r = refine(&draw(), rig.setup, &rig.x, &y_true, &RefineOptions::default()).unwrap();
+        errors.push(x_error(&rig.x, &r.x));
         predicted += r.covariance_x().diagonal().map(f64::sqrt);
+        each(&r);
     }
     predicted /= trials as f64;
     for k in 0..6 {
@@ -124,6 +128,17 @@ fn covariance_predicts_the_spread_of_repeated_estimates() {
         let ratio = predicted[k] / empirical;
         assert!((0.8..=1.25).contains(&ratio), "component {k}: predicted {} empirical {empirical}", predicted[k]);
     }
+}
+
+#[test]
+fn covariance_predicts_the_spread_of_repeated_estimates() {
+    // One rig, many noise draws on the camera poses: the reported sigma of X against the
+    // empirical standard deviation of the estimates around the truth.
+    let rig = exact_rig(12, 20, Setup::EyeInHand);
+    let truth_pairs = pairs(&rig);
+    let mut rng = Rng::new(77);
+    let draw = || truth_pairs.iter().map(|(m, c)| (*m, perturb(c, &mut rng, 1e-3, 1e-3))).collect();
+    assert_sigma_matches_spread(&rig, 300, draw, |_| {});
 }
 
 /// `T (exp(phi), rho)`: a flange-frame perturbation of a robot pose.
@@ -281,36 +296,20 @@ fn robot_rotation_noise_is_estimated_and_covered_by_the_covariance() {
     // Robot rotation noise dominant (2 mrad on the flange, camera 0.2 mrad / 0.2 mm): its lever
     // arm makes the translation residuals large and correlated with the rotation ones.
     let rig = exact_rig(17, 20, Setup::EyeInHand);
-    let y_true = mean_y(&pairs(&rig), &rig.x);
     let mut rng = Rng::new(99);
     let trials = 300;
-    let mut errors = Vec::new();
-    let mut predicted = SVector::<f64, 6>::zeros();
-    let mut robot_sigma = 0.0;
-    for _ in 0..trials {
+    let draw = || {
         let robot: Vec<_> = rig
             .base_t_flange
             .iter()
             .map(|t| right_perturbed(t, rng.normal_vector(2e-3), rng.normal_vector(1e-4)))
             .collect();
         let camera: Vec<_> = rig.camera_t_target.iter().map(|c| perturb(c, &mut rng, 2e-4, 2e-4)).collect();
-        let p = robot_world_pairs(&robot, &camera, Setup::EyeInHand);
-        let r = refine(&p, Setup::EyeInHand, &rig.x, &y_true, &RefineOptions::default()).unwrap();
-        let d = rig.x.inverse() * r.x;
-        let w = handeye::geometry::rotation::so3_log(&d.rotation);
-        let v = r.x.translation.vector - rig.x.translation.vector;
-        errors.push(SVector::<f64, 6>::from_iterator(w.iter().chain(v.iter()).copied()));
-        predicted += r.covariance_x().diagonal().map(f64::sqrt);
-        robot_sigma += r.noise.robot_rotation;
-    }
-    predicted /= trials as f64;
-    robot_sigma /= trials as f64;
+        robot_world_pairs(&robot, &camera, Setup::EyeInHand)
+    };
+    let mut robot_sigma = 0.0;
+    assert_sigma_matches_spread(&rig, trials, draw, |r| robot_sigma += r.noise.robot_rotation / trials as f64);
     assert!((robot_sigma / 2e-3 - 1.0).abs() < 0.3, "estimated robot rotation noise {robot_sigma}");
-    for k in 0..6 {
-        let empirical = (errors.iter().map(|e| e[k] * e[k]).sum::<f64>() / trials as f64).sqrt();
-        let ratio = predicted[k] / empirical;
-        assert!((0.8..=1.25).contains(&ratio), "component {k}: predicted {} empirical {empirical}", predicted[k]);
-    }
 }
 
 #[test]
@@ -334,11 +333,9 @@ fn bad_settings_are_refused() {
 fn depth_noise_of_the_camera_is_estimated_per_axis_and_covered() {
     // Image-based poses: translation three times noisier along the optical axis (z).
     let rig = exact_rig(23, 20, Setup::EyeInHand);
-    let y_true = mean_y(&pairs(&rig), &rig.x);
     let mut rng = Rng::new(5);
     let trials = 300;
-    let (mut errors, mut predicted, mut axes) = (Vec::new(), SVector::<f64, 6>::zeros(), [0.0; 6]);
-    for _ in 0..trials {
+    let draw = || {
         let camera: Vec<_> = rig
             .camera_t_target
             .iter()
@@ -347,25 +344,16 @@ fn depth_noise_of_the_camera_is_estimated_per_axis_and_covered() {
                 let noisy = perturb(c, &mut rng, 1e-3, 0.0);
                 Isometry3::from_parts((noisy.translation.vector + d).into(), noisy.rotation)
             })
-            .collect();
-        let p = robot_world_pairs(&rig.base_t_flange, &camera, Setup::EyeInHand);
-        let r = refine(&p, Setup::EyeInHand, &rig.x, &y_true, &RefineOptions::default()).unwrap();
-        let d = rig.x.inverse() * r.x;
-        let w = handeye::geometry::rotation::so3_log(&d.rotation);
-        let v = r.x.translation.vector - rig.x.translation.vector;
-        errors.push(SVector::<f64, 6>::from_iterator(w.iter().chain(v.iter()).copied()));
-        predicted += r.covariance_x().diagonal().map(f64::sqrt);
+            .collect::<Vec<_>>();
+        robot_world_pairs(&rig.base_t_flange, &camera, Setup::EyeInHand)
+    };
+    let mut axes = [0.0; 6];
+    assert_sigma_matches_spread(&rig, trials, draw, |r| {
         for (a, b) in axes.iter_mut().zip(r.noise.camera_axes) {
             *a += b / trials as f64;
         }
-    }
-    predicted /= trials as f64;
+    });
     assert!((axes[5] / 3e-3 - 1.0).abs() < 0.2 && (axes[3] / 1e-3 - 1.0).abs() < 0.2, "{axes:?}");
-    for k in 0..6 {
-        let empirical = (errors.iter().map(|e| e[k] * e[k]).sum::<f64>() / trials as f64).sqrt();
-        let ratio = predicted[k] / empirical;
-        assert!((0.8..=1.25).contains(&ratio), "component {k}: predicted {} empirical {empirical}", predicted[k]);
-    }
 }
 
 #[test]
@@ -380,13 +368,9 @@ fn three_sigma_keeps_its_coverage_with_few_poses() {
     for _ in 0..trials {
         let p: Vec<_> = pairs(&rig).into_iter().map(|(m, c)| (m, perturb(&c, &mut rng, 1e-3, 1e-3))).collect();
         let r = refine(&p, Setup::EyeInHand, &rig.x, &y_true, &RefineOptions::default()).unwrap();
-        let d = rig.x.inverse() * r.x;
-        let w = handeye::geometry::rotation::so3_log(&d.rotation);
-        let v = r.x.translation.vector - rig.x.translation.vector;
-        let c = r.covariance_x();
+        let (e, c) = (x_error(&rig.x, &r.x), r.covariance_x());
         for k in 0..6 {
-            let e = if k < 3 { w[k] } else { v[k - 3] };
-            inside += usize::from(e.abs() <= 3.0 * c[(k, k)].sqrt());
+            inside += usize::from(e[k].abs() <= 3.0 * c[(k, k)].sqrt());
             total += 1;
         }
     }

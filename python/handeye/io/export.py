@@ -169,14 +169,17 @@ def export_text(x: Any, fmt: str, parent: Optional[str] = None, child: Optional[
 
 
 def write_atomic(path: Union[str, Path], text: str) -> None:
-    """Writes text to path through a temporary file in the same folder and a rename."""
+    """Writes text to path through a temporary file in the same folder and a rename (keeping an
+    existing file's permissions)."""
     path = Path(path)
     if not path.parent.is_dir():
         raise InvalidInputError(f"{path}: the folder {path.parent} does not exist; create it or choose another path")
+    mode = path.stat().st_mode & 0o777 if path.exists() else 0o644
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
+        os.chmod(tmp, mode)  # mkstemp's 0600 would otherwise replace the file's permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

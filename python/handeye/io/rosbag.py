@@ -15,7 +15,7 @@ from typing import List, Optional, Set, Tuple, Union
 import numpy as np
 
 from ..errors import InvalidInputError, PoseFileError
-from .timesync import StampedPoses, _quat_xyzw_to_matrix
+from .timesync import StampedPoses, quat_xyzw_to_matrix
 
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/TransformStamped")
@@ -39,7 +39,7 @@ def _stamp(header) -> float:
 def _matrix(translation, rotation) -> np.ndarray:
     m = np.eye(4)
     q = np.array([rotation.x, rotation.y, rotation.z, rotation.w], dtype=float)
-    m[:3, :3] = _quat_xyzw_to_matrix(q)
+    m[:3, :3] = quat_xyzw_to_matrix(q)
     m[:3, 3] = [translation.x, translation.y, translation.z]
     return m
 

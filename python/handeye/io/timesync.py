@@ -29,7 +29,9 @@ class StampedPoses:
     poses: np.ndarray
 
 
-def _quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
+def quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a Hamilton quaternion (x, y, z, w), normalised first (the readers check
+    its norm)."""
     x, y, z, w = q / np.linalg.norm(q)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -75,7 +77,7 @@ def read_stamped_poses(path: Union[str, Path], *, units: str, quaternion_order: 
             raise PoseFileError(p, f"line {line_no}", f"quaternion norm is {norm:.4f}, not 1",
                                 "check the column order (t x y z qx qy qz qw for xyzw)")
         m = np.eye(4)
-        m[:3, :3] = _quat_xyzw_to_matrix(q)
+        m[:3, :3] = quat_xyzw_to_matrix(q)
         m[:3, 3] = np.array(values[1:4]) * scale
         if invert:
             m = np.linalg.inv(m)

@@ -18,6 +18,7 @@ from typing import List, Optional, Tuple, Union
 import numpy as np
 
 from ..errors import PoseFileError
+from ..io.timesync import quat_xyzw_to_matrix
 from ._cv import yaml_module
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
@@ -61,11 +62,8 @@ def _pose_yaml(path: Path, where: str, pose_file: str) -> np.ndarray:
     n = np.linalg.norm(q)
     if not 0.9 < n < 1.1:
         raise PoseFileError(str(path), "", f"quaternion norm is {n:.4f}, not 1")
-    x, y, z, w = q / n
     m = np.eye(4)
-    m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    m[:3, :3] = quat_xyzw_to_matrix(q)
     m[:3, 3] = t
     return m
 
