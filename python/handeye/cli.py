@@ -142,7 +142,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         source = "the bundled MoveIt sample (50 real eye-to-hand pose pairs)"
         reference = json.loads((folder / "reference.json").read_text())
     elif args.file:
-        data = load_poses(args.file, units=args.units)
+        data = load_poses(args.file, units=args.units, setup=args.setup)
         setup = args.setup or data.setup
         source = args.file
         if setup is None:
@@ -215,7 +215,7 @@ def _doctor(args: argparse.Namespace) -> int:
     """Checks a pose file without calibrating: conventions, units, screw congruence, axis coverage."""
     from . import _core
 
-    data = load_poses(args.file, units=args.units)
+    data = load_poses(args.file, units=args.units, setup=args.setup)
     setup = args.setup or data.setup
     if setup is None:
         print(f"handeye: error: {args.file} does not state the setup; pass --setup eye_in_hand or eye_to_hand",

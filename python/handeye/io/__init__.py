@@ -4,7 +4,7 @@ always explicit."""
 from .export import FORMATS as EXPORT_FORMATS
 from .export import export, export_text, rpy_from_matrix, transform_record
 from .kinhec import KinhecSequence, kinhec_sequence_ids, read_kinhec_sequence
-from .poses import PoseData, load_poses, read_csv_poses, read_json_poses, read_moveit_samples
+from .poses import PoseData, load_poses, read_csv_poses, read_json_poses, read_moveit_samples, read_yaml_poses
 from .rosbag import read_bag_poses
 from .timesync import StampedPoses, estimate_time_offset, interpolate, pair_by_time, read_stamped_poses
 
@@ -12,6 +12,7 @@ __all__ = [
     "PoseData",
     "load_poses",
     "read_json_poses",
+    "read_yaml_poses",
     "read_csv_poses",
     "read_moveit_samples",
     "KinhecSequence",

@@ -1,10 +1,16 @@
-"""Pose files: the project's JSON and CSV forms, and MoveIt calibration's `pose_samples.json`.
+"""Pose files: the project's JSON, YAML and CSV forms, MoveIt calibration's `pose_samples.json`
+and easy_handeye2's `.samples`.
 
-JSON (`docs/file_formats.md`)::
+JSON or YAML (`docs/file_formats.md`), with matrices::
 
     {"setup": "eye_in_hand", "units": "m",
      "robot_poses":  [[[r00, r01, r02, tx], [...], [...], [0, 0, 0, 1]], ...],   # base_T_flange
      "camera_poses": [[[...]], ...]}                                             # camera_T_target
+
+or with a list of pose pairs, each pose a 4x4 matrix or a translation with a rotation whose key
+names its order (quaternion_xyzw, quaternion_wxyz, rotation: {x, y, z, w}, rotation_matrix)::
+
+    {"setup": ..., "units": ..., "poses": [{"robot": {...}, "camera": {...}, "image": "0.png"}, ...]}
 
 CSV: comment lines `# setup: eye_in_hand` and `# units: m` (or `mm`), then a header naming the
 columns, then one row per pose pair. Columns: robot_x, robot_y, robot_z, robot_qw, robot_qx,
@@ -27,6 +33,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import PoseFileError
+from .yamlfile import load_yaml
 
 UNITS = {"m": 1.0, "mm": 1e-3}
 SETUPS = ("eye_in_hand", "eye_to_hand")
@@ -41,6 +48,7 @@ class PoseData:
     camera_poses: np.ndarray  #: (N, 4, 4) camera_T_target
     setup: Optional[str]  #: as the file states it, or None
     source: str  #: the file it came from
+    images: Optional[List[Optional[str]]] = None  #: image names per pose, where the file gives them
 
 
 def _units_scale(path: str, where: str, units: Any) -> float:
@@ -70,8 +78,151 @@ def _matrices(path: str, key: str, value: Any, scale: float) -> np.ndarray:
     return arr
 
 
-def read_json_poses(path: Union[str, Path], *, units: Optional[str] = None) -> PoseData:
-    """Reads the project's JSON form (or MoveIt's `pose_samples.json`, detected by its shape)."""
+def _read_units(p: str, file_units: Any, units: Optional[str]) -> float:
+    if file_units is None and units is None:
+        raise PoseFileError(p, "", 'has no "units"', 'add "units": "m" (or "mm"), or pass --units')
+    if file_units is not None and units is not None and file_units != units:
+        raise PoseFileError(p, 'key "units"', f"says {file_units!r} but {units!r} was requested",
+                            "drop the override or fix the file")
+    return _units_scale(p, 'key "units"', file_units if file_units is not None else units)
+
+
+def _vector(p: str, where: str, value: Any, names: str) -> np.ndarray:
+    """A list of len(names) numbers, or a mapping with those component names (e.g. x, y, z, w)."""
+    if isinstance(value, dict):
+        missing = [k for k in names if k not in value]
+        if missing:
+            raise PoseFileError(p, where, f"lacks components {', '.join(missing)}", f"give {', '.join(names)}")
+        value = [value[k] for k in names]
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PoseFileError(p, where, f"is not {len(names)} numbers ({', '.join(names)})") from None
+    if v.shape != (len(names),):
+        raise PoseFileError(p, where, f"has shape {v.shape}, expected {len(names)} numbers ({', '.join(names)})")
+    if not np.all(np.isfinite(v)):
+        raise PoseFileError(p, where, "contains NaN or infinity")
+    return v
+
+
+#: Rotation keys of a pose mapping, each naming its component order (the Hamilton convention).
+QUATERNION_KEYS = {"quaternion_xyzw": "xyzw", "quaternion_wxyz": "wxyz", "rotation": "xyzw"}
+
+
+def _pose_entry(p: str, where: str, value: Any, scale: float) -> np.ndarray:
+    """One pose: a 4x4 row-major matrix, or {translation, quaternion_xyzw | quaternion_wxyz |
+    rotation: {x, y, z, w} | rotation_matrix}."""
+    if not isinstance(value, dict):
+        return _matrices(p, where, [value], scale)[0]
+    if "translation" not in value:
+        raise PoseFileError(p, where, "has no translation", "give translation: [x, y, z]")
+    t = _vector(p, f"{where}.translation", value["translation"], "xyz")
+    keys = [k for k in (*QUATERNION_KEYS, "rotation_matrix") if k in value]
+    if len(keys) != 1:
+        found = f"has {', '.join(keys)}" if keys else "has no rotation"
+        raise PoseFileError(p, where, found, "give exactly one of quaternion_xyzw, quaternion_wxyz, "
+                            "rotation: {x, y, z, w} or rotation_matrix")
+    key = keys[0]
+    m = np.eye(4)
+    if key == "rotation_matrix":
+        m[:3, :3] = _rotation_matrix(p, f"{where}.rotation_matrix", value[key])
+    else:
+        order = QUATERNION_KEYS[key]
+        # A mapping names its components; a list is read in the order its key states.
+        raw = value[key]
+        if key == "rotation" and not isinstance(raw, dict):
+            raise PoseFileError(p, f"{where}.rotation", "is a list, which does not say its component order",
+                                "write rotation: {x: .., y: .., z: .., w: ..}, or use quaternion_xyzw / "
+                                "quaternion_wxyz")
+        q = _vector(p, f"{where}.{key}", raw, "xyzw" if isinstance(raw, dict) else order)
+        if order == "xyzw" or isinstance(raw, dict):
+            q = q[[3, 0, 1, 2]]
+        try:
+            m[:3, :3] = _core.quaternion_wxyz_to_rotation(q.tolist(), f"{where}.{key}")
+        except Exception as exc:  # InvalidInputError from the core, re-raised with the file and key
+            raise PoseFileError(p, where, str(exc)) from None
+    m[:3, 3] = t * scale
+    return m
+
+
+def _rotation_matrix(p: str, where: str, value: Any) -> np.ndarray:
+    try:
+        r = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PoseFileError(p, where, "is not a 3x3 numeric matrix") from None
+    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+        raise PoseFileError(p, where, f"must be a finite 3x3 matrix, got shape {r.shape}")
+    return r
+
+
+def _pose_list(p: str, entries: Any, scale: float) -> tuple:
+    """The `poses:` form: [{robot: POSE, camera: POSE, image?: name}, ...]."""
+    if not isinstance(entries, list) or not entries:
+        raise PoseFileError(p, 'key "poses"', "must be a non-empty list of {robot, camera} entries")
+    robot, camera, images = [], [], []
+    for k, e in enumerate(entries):
+        where = f"poses[{k}]"
+        if not isinstance(e, dict) or "robot" not in e or "camera" not in e:
+            raise PoseFileError(p, where, "needs both 'robot' (base_T_flange) and 'camera' (camera_T_target)")
+        robot.append(_pose_entry(p, f"{where}.robot", e["robot"], scale))
+        camera.append(_pose_entry(p, f"{where}.camera", e["camera"], scale))
+        images.append(e.get("image"))
+    return np.array(robot), np.array(camera), images
+
+
+def _easy_handeye_samples(p: str, entries: Any, scale: float, setup: Optional[str]) -> PoseData:
+    """easy_handeye2's `.samples` file (a SampleList message as YAML). Its robot transform is
+    base_T_effector eye-in-hand but effector_T_base eye-to-hand (easy_handeye2's sampler looks it
+    up the other way round), so the setup must be known; tracking is camera_T_marker."""
+    if setup is None:
+        raise PoseFileError(p, 'key "samples"', "is an easy_handeye2 sample list, which does not store the setup, "
+                            "and its robot transform means base_T_effector eye-in-hand but effector_T_base "
+                            "eye-to-hand", "pass --setup eye_in_hand or eye_to_hand")
+    setup = _setup(p, "setup", setup)
+    if not isinstance(entries, list) or not entries:
+        raise PoseFileError(p, 'key "samples"', "must be a non-empty list of {robot, tracking} samples")
+    robot, camera = [], []
+    for k, e in enumerate(entries):
+        where = f"samples[{k}]"
+        if not isinstance(e, dict) or "robot" not in e or "tracking" not in e:
+            raise PoseFileError(p, where, "needs both 'robot' and 'tracking' transforms")
+        r = _pose_entry(p, f"{where}.robot", e["robot"], scale)
+        robot.append(np.linalg.inv(r) if setup == "eye_to_hand" else r)
+        camera.append(_pose_entry(p, f"{where}.tracking", e["tracking"], scale))
+    return PoseData(np.array(robot), np.array(camera), setup, p)
+
+
+def _from_mapping(p: str, data: Any, units: Optional[str], setup: Optional[str]) -> PoseData:
+    """The project's forms as a parsed JSON or YAML document (see docs/file_formats.md)."""
+    if not isinstance(data, dict):
+        raise PoseFileError(p, "", "top level must be a mapping with robot_poses and camera_poses, or poses",
+                            "see docs/file_formats.md")
+    if "samples" in data and "poses" not in data and "robot_poses" not in data:
+        scale = _units_scale(p, "units", units if units is not None else data.get("units", "m"))
+        return _easy_handeye_samples(p, data["samples"], scale, setup or data.get("setup"))
+    scale = _read_units(p, data.get("units"), units)
+    file_setup = _setup(p, 'key "setup"', data.get("setup"))
+    if "poses" in data:
+        if "robot_poses" in data or "camera_poses" in data:
+            raise PoseFileError(p, "", 'has both "poses" and "robot_poses"/"camera_poses"', "keep one form")
+        robot, camera, images = _pose_list(p, data["poses"], scale)
+        out = PoseData(robot, camera, file_setup, p)
+        out.images = images if any(i is not None for i in images) else None
+        return out
+    for key in ("robot_poses", "camera_poses"):
+        if key not in data:
+            raise PoseFileError(p, "", f'missing key "{key}" (or a "poses" list)', "see docs/file_formats.md")
+    robot = _matrices(p, "robot_poses", data["robot_poses"], scale)
+    camera = _matrices(p, "camera_poses", data["camera_poses"], scale)
+    if len(robot) != len(camera):
+        raise PoseFileError(p, "", f"has {len(robot)} robot poses but {len(camera)} camera poses",
+                            "give one camera pose per robot pose, in the same order")
+    return PoseData(robot, camera, file_setup, p)
+
+
+def read_json_poses(path: Union[str, Path], *, units: Optional[str] = None,
+                    setup: Optional[str] = None) -> PoseData:
+    """Reads the project's JSON forms (or MoveIt's `pose_samples.json`, detected by its shape)."""
     p = str(path)
     try:
         data = json.loads(Path(p).read_text())
@@ -81,21 +232,18 @@ def read_json_poses(path: Union[str, Path], *, units: Optional[str] = None) -> P
         raise PoseFileError(p, "", f"cannot be read ({exc.strerror})") from None
     if isinstance(data, list):
         return read_moveit_samples(p, data=data, units=units)
-    if not isinstance(data, dict):
-        raise PoseFileError(p, "", "top level must be an object with robot_poses and camera_poses")
-    for key in ("robot_poses", "camera_poses"):
-        if key not in data:
-            raise PoseFileError(p, "", f'missing key "{key}"', "see docs/file_formats.md")
-    file_units = data.get("units")
-    if file_units is None and units is None:
-        raise PoseFileError(p, "", 'has no "units"', 'add "units": "m" (or "mm"), or pass --units')
-    if file_units is not None and units is not None and file_units != units:
-        raise PoseFileError(p, 'key "units"', f"says {file_units!r} but {units!r} was requested",
-                            "drop the override or fix the file")
-    scale = _units_scale(p, 'key "units"', file_units if file_units is not None else units)
-    robot = _matrices(p, "robot_poses", data["robot_poses"], scale)
-    camera = _matrices(p, "camera_poses", data["camera_poses"], scale)
-    return PoseData(robot, camera, _setup(p, 'key "setup"', data.get("setup")), p)
+    return _from_mapping(p, data, units, setup)
+
+
+def read_yaml_poses(path: Union[str, Path], *, units: Optional[str] = None,
+                    setup: Optional[str] = None) -> PoseData:
+    """Reads a YAML pose file: the project's forms (the JSON keys, or a `poses:` list of
+    translation + labelled quaternion), or easy_handeye2's `.samples` (needs `setup`)."""
+    p = str(path)
+    data = load_yaml(p)
+    if isinstance(data, list):
+        return read_moveit_samples(p, data=data, units=units)
+    return _from_mapping(p, data, units, setup)
 
 
 def read_moveit_samples(path: Union[str, Path], *, data: Any = None, units: Optional[str] = None) -> PoseData:
@@ -180,11 +328,15 @@ def read_csv_poses(path: Union[str, Path], *, units: Optional[str] = None) -> Po
     return PoseData(np.array(robot), np.array(camera), _setup(p, "header", meta.get("setup")), p)
 
 
-def load_poses(path: Union[str, Path], *, units: Optional[str] = None) -> PoseData:
-    """Reads a pose file by its extension: `.json` or `.csv`."""
+def load_poses(path: Union[str, Path], *, units: Optional[str] = None, setup: Optional[str] = None) -> PoseData:
+    """Reads a pose file by its extension: `.json`, `.yaml`/`.yml`, `.samples` (easy_handeye2) or
+    `.csv`. `setup` is needed only by files whose meaning depends on it (easy_handeye2 samples)."""
     suffix = Path(path).suffix.lower()
     if suffix == ".json":
-        return read_json_poses(path, units=units)
+        return read_json_poses(path, units=units, setup=setup)
+    if suffix in (".yaml", ".yml", ".samples"):
+        return read_yaml_poses(path, units=units, setup=setup)
     if suffix == ".csv":
         return read_csv_poses(path, units=units)
-    raise PoseFileError(str(path), "", f"unknown file type {suffix!r}", "use a .json or .csv pose file")
+    raise PoseFileError(str(path), "", f"unknown file type {suffix!r}",
+                        "use a .json, .yaml, .samples or .csv pose file (docs/file_formats.md)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..errors import InvalidInputError
+from ..io.yamlfile import yaml_module  # noqa: F401 -- re-exported for the vision readers
 
 #: The oldest OpenCV whose ArUco/ChArUco API (ArucoDetector, CharucoDetector) handeye.vision uses.
 MIN_OPENCV = (4, 7)
@@ -39,12 +40,3 @@ def aruco_module(what: str) -> Any:
             f"(ArucoDetector, CharucoDetector); the installed OpenCV {cv2.__version__} does not have them; "
             f"{INSTALL_HINT}")
     return aruco
-
-
-def yaml_module(what: str) -> Any:
-    try:
-        import yaml
-    except ImportError:
-        raise InvalidInputError(f"{what} needs PyYAML to read YAML files; install it with "
-                                '`pip install "handeye[vision]"` (or `pip install pyyaml`)') from None
-    return yaml
