@@ -9,9 +9,10 @@ import subprocess
 import sys
 import time
 import warnings
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Any, Dict, List, Optional
 
 import numpy as np
 
@@ -129,85 +130,121 @@ def _settings(items: Optional[List[str]], flag: str) -> Optional[dict]:
     return out
 
 
-def _calibrate(args: argparse.Namespace) -> int:
-    reference = None
-    if args.example and args.file:
-        print(f"handeye: error: give either a pose FILE or --example, not both (got {args.file} and --example)",
-              file=sys.stderr)
-        return 2
+class UsageError(Exception):
+    """A wrong combination of arguments: printed as an error, exit status 2."""
+
+
+@dataclass
+class Run:
+    """One calibration from the command line's inputs."""
+
+    cal: Calibration
+    data: PoseData  #: the pose pairs calibrated on (for images: those of the images used)
+    source: str
+    seconds: float
+    reference: Optional[dict] = None  #: the bundled example's published answer
+    image_report: Any = None  #: handeye.vision.VisionReport for image data
+
+
+def _inputs(args: argparse.Namespace) -> tuple:
+    """(PoseData or None for images, setup, source, reference) from the input arguments."""
+    given = [name for name, on in (("a pose FILE", args.file), ("--example", args.example),
+                                   ("--images/--robot-poses", args.images or args.robot_poses),
+                                   ("--robot-stream/--camera-stream", args.robot_stream or args.camera_stream)) if on]
+    if len(given) > 1:
+        raise UsageError(f"give one input, not {' and '.join(given)}")
     if args.example:
         folder = example_dir()
         data = read_moveit_samples(folder / "pose_samples.json")
-        setup = args.setup or "eye_to_hand"
-        source = "the bundled MoveIt sample (50 real eye-to-hand pose pairs)"
-        reference = json.loads((folder / "reference.json").read_text())
-    elif args.file:
+        return (data, args.setup or "eye_to_hand", "the bundled MoveIt sample (50 real eye-to-hand pose pairs)",
+                json.loads((folder / "reference.json").read_text()))
+    if args.file:
         data = load_poses(args.file, units=args.units, setup=args.setup)
         setup = args.setup or data.setup
-        source = args.file
         if setup is None:
-            print(f"handeye: error: {args.file} does not state the setup; pass --setup eye_in_hand or eye_to_hand",
-                  file=sys.stderr)
-            return 2
+            raise UsageError(f"{args.file} does not state the setup; pass --setup eye_in_hand or eye_to_hand")
         if args.setup and data.setup and args.setup != data.setup:
             print(f"handeye: note: --setup {args.setup} overrides the file's {data.setup}", file=sys.stderr)
-    elif args.images or args.robot_poses:
+        return data, setup, args.file, None
+    if args.images or args.robot_poses:
         if args.setup is None:
-            print("handeye: error: images do not state the setup; pass --setup eye_in_hand or eye_to_hand",
-                  file=sys.stderr)
-            return 2
-        setup = args.setup
-        source = f"images in {args.images or 'the pose file'}"
-    elif args.robot_stream or args.camera_stream:
+            raise UsageError("images do not state the setup; pass --setup eye_in_hand or eye_to_hand")
+        return None, args.setup, f"images in {args.images or 'the pose file'}", None
+    if args.robot_stream or args.camera_stream:
         if args.setup is None:
-            print("handeye: error: streams do not state the setup; pass --setup eye_in_hand or eye_to_hand",
-                  file=sys.stderr)
-            return 2
-        setup = args.setup
-        robot, camera, offset = cli_io.paired_streams(args, setup)
-        data = PoseData(robot_poses=robot, camera_poses=camera, setup=setup, source=args.robot_stream)
+            raise UsageError("streams do not state the setup; pass --setup eye_in_hand or eye_to_hand")
+        robot, camera, offset = cli_io.paired_streams(args, args.setup)
+        data = PoseData(robot_poses=robot, camera_poses=camera, setup=args.setup, source=args.robot_stream)
         source = f"{args.robot_stream} and {args.camera_stream} ({len(robot)} pairs, time offset {offset:+.4f} s)"
-    else:
-        print("handeye: error: give a pose FILE, --example, or --robot-stream and --camera-stream", file=sys.stderr)
-        return 2
-    if args.file and (args.robot_stream or args.camera_stream):
-        print("handeye: error: give either a pose FILE or streams, not both", file=sys.stderr)
-        return 2
+        return data, args.setup, source, None
+    raise UsageError("give a pose FILE, --example, --images with --robot-poses, or --robot-stream and --camera-stream")
+
+
+def _run(args: argparse.Namespace) -> Run:
+    """Reads the inputs and calibrates (HandEyeError and UsageError propagate)."""
+    data, setup, source, reference = _inputs(args)
     refine = False if args.no_refine else _settings(args.refine, "--refine")
+    kwargs = dict(method=args.method, pairs=args.pairs, inner_method=args.inner_method,
+                  robust=_settings(args.robust, "--robust"), refine=refine)
     start = time.perf_counter()
+    image_report = None
     with warnings.catch_warnings():
-        # The findings are printed below, with the rest of the diagnostics.
+        # The findings are printed with the rest of the diagnostics.
         warnings.simplefilter("ignore", WeakDataWarning)
-        kwargs = dict(method=args.method, pairs=args.pairs, inner_method=args.inner_method,
-                      robust=_settings(args.robust, "--robust"), refine=refine)
-        image_report = None
-        if args.images or args.robot_poses:
+        if data is None:
             cal, image_report, used_robot = cli_io.poses_from_images(args, setup, kwargs)
             data = PoseData(robot_poses=used_robot, camera_poses=image_report.camera_poses, setup=setup,
                             source=source)
         else:
             cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, **kwargs)
-    seconds = time.perf_counter() - start
-    cli_io.write_outputs(args, cal, data.robot_poses, data.camera_poses, str(source))
+    return Run(cal, data, str(source), time.perf_counter() - start, reference, image_report)
+
+
+def _reference_difference(run: Run) -> Optional[tuple]:
+    if run.reference is None:
+        return None
+    return transform_difference(run.cal.X, np.array(run.reference["X"]))
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    run = _run(args)
+    cal = run.cal
+    cli_io.write_outputs(args, run)
     if args.format == "json":
         out = cal.to_dict()
-        out["source"] = str(source)
-        out["seconds"] = seconds
+        out["source"] = run.source
+        out["seconds"] = run.seconds
         out["diagnostics"] = cal.diagnostics.to_dict()
-        if reference is not None:
-            rot, trans = transform_difference(cal.X, np.array(reference["X"]))
-            out["reference"] = {"X": reference["X"], "rotation_deg": rot, "translation_mm": trans}
+        if run.image_report is not None:
+            out["images"] = run.image_report.to_dict()
+        if run.reference is not None:
+            rot, trans = _reference_difference(run)
+            out["reference"] = {"X": run.reference["X"], "rotation_deg": rot, "translation_mm": trans}
         print(json.dumps(out, indent=None if args.compact else 2))
         return 0
-    print(_format_text(cal, seconds, str(source)))
-    if image_report is not None:
-        print("\n" + "\n".join(cli_io.image_lines(image_report)))
-    if reference is not None:
-        rot, trans = transform_difference(cal.X, np.array(reference["X"]))
-        tol = reference["tolerance"]
+    print(_format_text(cal, run.seconds, run.source))
+    if run.image_report is not None:
+        print("\n" + "\n".join(cli_io.image_lines(run.image_report, cli_io.chain_views(run))))
+    if run.reference is not None:
+        rot, trans = _reference_difference(run)
+        tol = run.reference["tolerance"]
         ok = rot <= tol["rotation_deg"] and trans <= tol["translation_mm"]
         print(f"\nagainst MoveIt's published answer for this data: {rot:.3f} deg, {trans:.2f} mm "
               f"({'within' if ok else 'OUTSIDE'} {tol['rotation_deg']} deg / {tol['translation_mm']} mm)")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    """Calibrates as `calibrate` does and writes the HTML report (nothing else)."""
+    run = _run(args)
+    cli_io.write_report_file(args.output, run)
+    cal = run.cal
+    sr = cal.sigma_rotation_deg
+    line = (f"handeye: {cal.setup} calibration of {run.source}: {cal.n_poses} poses, method {cal.method}, "
+            f"{len(cal.diagnostics.findings)} findings")
+    if sr is not None:
+        line += f", worst 1 sigma {max(sr):.3f} deg / {max(cal.sigma_translation_mm):.2f} mm"
+    print(line)
     return 0
 
 
@@ -329,13 +366,10 @@ def _bench(args: argparse.Namespace) -> int:
         return 130
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="handeye", description="Robot hand-eye calibration (AX = XB).")
-    parser.add_argument("--version", action="version", version=f"handeye {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    cal = sub.add_parser("calibrate", help="calibrate from a pose file (JSON or CSV) or the bundled example")
-    cal.add_argument("file", nargs="?", help="pose file: .json or .csv (docs/file_formats.md)")
+def add_input_arguments(cal: argparse.ArgumentParser) -> None:
+    """What to calibrate and how: shared by `calibrate` and `report`."""
+    cal.add_argument("file", nargs="?", help="pose file: .json, .yaml, .csv or easy_handeye2 .samples "
+                     "(docs/file_formats.md)")
     cal.add_argument("--example", action="store_true", help="run on the bundled MoveIt sample (real data)")
     cal.add_argument("--setup", choices=SETUPS, help="overrides the file's setup")
     cal.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
@@ -349,12 +383,30 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a setting of 'robust' (repeatable): " + ", ".join(ROBUST_KEYS))
     cal.add_argument("--pairs", choices=PAIRS, default="all", help="relative motions: every i<j, or i, i+1")
     cal.add_argument("--units", choices=("m", "mm"), help="translation units when the file does not state them")
-    cal.add_argument("--format", choices=("text", "json"), default="text")
-    cal.add_argument("--compact", action="store_true", help="one-line JSON")
     cli_io.add_image_arguments(cal)
     cli_io.add_stream_arguments(cal)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="handeye", description="Robot hand-eye calibration (AX = XB).")
+    parser.add_argument("--version", action="version", version=f"handeye {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    cal = sub.add_parser("calibrate", help="calibrate from a pose file, images, streams or the bundled example")
+    add_input_arguments(cal)
+    cal.add_argument("--format", choices=("text", "json"), default="text")
+    cal.add_argument("--compact", action="store_true", help="one-line JSON")
     cli_io.add_output_arguments(cal)
     cal.set_defaults(run=_calibrate)
+
+    rep = sub.add_parser("report", help="calibrate and write a self-contained HTML report (plots, diagnostics)",
+                         description="Calibrates from the same inputs as `handeye calibrate` and writes one HTML "
+                         "file: the answer, its uncertainty and diagnostics, residuals per pose with the rejected "
+                         "ones marked, rotation-axis coverage, convergence of iterative methods, and for images "
+                         "the board reprojected through the chain.")
+    add_input_arguments(rep)
+    rep.add_argument("-o", "--output", required=True, metavar="FILE.html", help="where to write the report")
+    rep.set_defaults(run=_report)
 
     doc = sub.add_parser("doctor", help="check a pose file (conventions, units, screw congruence) without calibrating")
     doc.add_argument("file", help="pose file: .json or .csv (docs/file_formats.md)")
@@ -378,6 +430,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
+    except UsageError as exc:
+        print(f"handeye: error: {exc}", file=sys.stderr)
+        return 2
     except HandEyeError as exc:
         print(f"handeye: error: {exc}", file=sys.stderr)
         return 1

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Optional, Tuple
+from pathlib import Path
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from .errors import InvalidInputError
 from .io import EXPORT_FORMATS
-from .io import export as export_file
+from .io.export import export_text, format_for, write_atomic
 from .io.rosbag import read_bag_poses
 from .io.timesync import StampedPoses, estimate_time_offset, pair_by_time, read_stamped_poses
 
@@ -54,16 +55,54 @@ def poses_from_images(args: argparse.Namespace, setup: str, calibrate_kwargs: di
     if not (args.robot_poses and args.board):
         raise InvalidInputError("--images needs --robot-poses FILE and --board SPEC")
     paths, robot = image_pose_pairs(args.robot_poses, args.images)
-    cal, report = calibrate_from_images(paths, robot, args.board, args.intrinsics, setup=setup, **calibrate_kwargs)
+    cal, report = calibrate_from_images(paths, robot, args.board, args.intrinsics, setup=setup, show_progress=True,
+                                        **calibrate_kwargs)
     return cal, report, robot[report.used]
 
 
-def image_lines(report) -> list:
-    lines = [f"images: {len(report.used)} of {len(report.images)} used"]
-    for index, image, reason in report.rejected:
-        lines.append(f"  rejected {index} ({image}): {reason}")
+def chain_views(run) -> list:
+    """The board reprojected through the chain for each image used (empty without images)."""
+    if run.image_report is None:
+        return []
+    from .vision import chain_reprojection
+
+    return chain_reprojection(run.cal, run.image_report, run.data.robot_poses)
+
+
+def table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str = "  ") -> List[str]:
+    """Columns padded to their widest cell; text left, numbers right."""
+    cells = [list(header)] + [list(r) for r in rows]
+    widths = [max(len(r[k]) for r in cells) for k in range(len(header))]
+    def numeric(v: str) -> bool:
+        return v.replace(".", "", 1).replace("-", "", 1).isdigit()
+    def line(r):
+        return indent + "  ".join(v.rjust(w) if numeric(v) else v.ljust(w) for v, w in zip(r, widths)).rstrip()
+    return [line(cells[0]), indent + "  ".join("-" * w for w in widths)] + [line(r) for r in cells[1:]]
+
+
+def image_lines(report, views: Sequence = ()) -> List[str]:
+    """The images as a table: points, PnP and chain reprojection errors, what became of each."""
+    chain = {v.index: v for v in views}
+    outliers = set(report.robust_outliers)
+    rows = []
+    for p in report.images:
+        v = chain.get(p.index)
+        if not p.usable:
+            status = "rejected"
+        elif p.index in outliers:
+            status = "set aside by RANSAC"
+        else:
+            status = "used" + (f" (ambiguous, {p.resolution})" if p.ambiguous else "")
+        rows.append([str(p.index), Path(p.image).name, str(p.points or ""),
+                     f"{p.rms_px:.3f}" if p.rms_px is not None else "",
+                     f"{v.rms_px:.3f}" if v else "", f"{v.max_px:.2f}" if v else "", status])
+    lines = [f"images: {len(report.used)} of {len(report.images)} used; reprojection in px, PnP: the image's own "
+             "pose, chain: the pose robot, X and Y predict"]
+    lines += table(["image", "file", "points", "PnP rms", "chain rms", "chain max", ""], rows)
+    for index, _, reason in report.rejected:
+        lines.append(f"  rejected {index}: {reason}")
     for p in report.ambiguous:
-        lines.append(f"  ambiguous pose {p.index} ({p.image}): {p.note or 'kept the better of the two'}")
+        lines.append(f"  ambiguous pose {p.index} ({Path(p.image).name}): {p.note or 'kept the better of the two'}")
     if getattr(report.intrinsics, "rms_px", None) is not None:
         lines.append(f"  intrinsics calibrated from the images, RMS {report.intrinsics.rms_px:.3f} px")
     return lines
@@ -115,17 +154,40 @@ def paired_streams(args: argparse.Namespace, setup: str) -> Tuple[np.ndarray, np
     return r[:: args.every], c[:: args.every], offset
 
 
-def write_outputs(args: argparse.Namespace, cal, robot: np.ndarray, camera: np.ndarray, source: str) -> None:
-    """--export and --report; each file is written atomically."""
+def report_text(run) -> str:
+    from .report import html_report
+
+    notes = []
+    if run.image_report is not None:
+        notes = [f"{len(run.image_report.used)} of {len(run.image_report.images)} images used"]
+        notes += [f"image {i} rejected: {reason}" for i, _, reason in run.image_report.rejected]
+    return html_report(run.cal, run.data.robot_poses, run.data.camera_poses, source=run.source,
+                       images=chain_views(run), notes=notes)
+
+
+def write_report_file(path: str, run) -> None:
+    write_atomic(path, report_text(run))
+    print(f"handeye: wrote {path}", file=sys.stderr)
+
+
+def write_outputs(args: argparse.Namespace, run) -> None:
+    """--export and --report. Every text is made, and every folder checked, before the first file
+    is written; each file is written atomically. So a bad export spec writes nothing."""
+    outputs = []
     for item in args.export or []:
         path, fmt = item, None
         head, sep, tail = item.rpartition(":")
         if sep and tail in EXPORT_FORMATS:
             path, fmt = head, tail
-        export_file(cal, path, fmt, parent=args.parent_frame, child=args.child_frame)
-        print(f"handeye: wrote {path}", file=sys.stderr)
+        text = export_text(run.cal, format_for(path, fmt), args.parent_frame, args.child_frame)
+        outputs.append((path, text))
     if args.report:
-        from .report import write_report
-
-        write_report(args.report, cal, robot, camera, source=source)
-        print(f"handeye: wrote {args.report}", file=sys.stderr)
+        outputs.append((args.report, report_text(run)))
+    for path, _ in outputs:
+        folder = Path(path).parent
+        if not folder.is_dir():
+            raise InvalidInputError(f"{path}: the folder {folder} does not exist; create it or choose another path "
+                                    "(nothing was written)")
+    for path, text in outputs:
+        write_atomic(path, text)
+        print(f"handeye: wrote {path}", file=sys.stderr)

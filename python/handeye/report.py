@@ -1,6 +1,8 @@
 """`handeye report`: one self-contained HTML file (inline SVG, no scripts, no downloads) with the
 answer, its uncertainty, the diagnostics, and plots: the residual of every pose with the rejected
-ones marked, the coverage of the rotation axes, and the convergence of iterative methods.
+ones marked, the coverage of the rotation axes, the convergence of iterative methods, and for
+image data the board reprojected through the chain (robot pose, X, Y) per image, beside its own
+PnP fit, with an overlay of the worst image.
 """
 
 from __future__ import annotations
@@ -14,33 +16,19 @@ import numpy as np
 
 from . import __version__
 from .api import Calibration, transform_difference
+from .chain import chain_transforms, chordal_mean, fixed_transform  # noqa: F401 -- chordal_mean re-exported
 from .io.export import transform_record, write_atomic
 
 X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
 WIDTH, HEIGHT, PAD = 640, 220, 40
 
 
-def chordal_mean(transforms: np.ndarray) -> np.ndarray:
-    """The chordal mean of rigid transforms: the nearest rotation to the summed rotation blocks, and
-    the mean translation."""
-    u, _, vt = np.linalg.svd(np.sum(transforms[:, :3, :3], axis=0))
-    out = np.eye(4)
-    out[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
-    out[:3, 3] = transforms[:, :3, 3].mean(axis=0)
-    return out
-
-
 def pose_residuals(cal: Calibration, robot_poses: np.ndarray, camera_poses: np.ndarray) -> np.ndarray:
     """(N, 2): per pose, how far its M_i X C_i lies from the fixed transform the good poses
     agree on (rotation deg, translation mm); M_i is base_T_flange eye-in-hand, its inverse
     eye-to-hand."""
-    robot = np.asarray(robot_poses, dtype=float)
-    camera = np.asarray(camera_poses, dtype=float)
-    m = robot if cal.setup != "eye_to_hand" else np.linalg.inv(robot)
-    chain = m @ cal.X @ camera
-    good = cal.pose_inliers if cal.pose_inliers is not None else np.ones(len(chain), dtype=bool)
-    fixed = cal.Y if cal.Y is not None else chordal_mean(chain[good])
-    return np.array([transform_difference(c, fixed) for c in chain])
+    fixed = fixed_transform(cal, robot_poses, camera_poses)
+    return np.array([transform_difference(c, fixed) for c in chain_transforms(cal, robot_poses, camera_poses)])
 
 
 def _svg(body: List[str], width: int = WIDTH, height: int = HEIGHT) -> str:
@@ -110,13 +98,56 @@ def _motion_axes(camera_poses: np.ndarray, limit: int = 400) -> np.ndarray:
     return np.array(out).reshape(-1, 3)
 
 
+def _overlay(view: Any, magnify: float = 10.0) -> str:
+    """One image's detected board points (blue) and those the chain predicts (red), in image
+    coordinates, with the error vectors drawn `magnify` times longer so that pixels show."""
+    w_img, h_img = view.image_size
+    scale = (WIDTH - 2 * PAD) / max(w_img, 1)
+    height = int(h_img * scale) + 2 * PAD
+    def xy(p):
+        return PAD + scale * p[0], PAD + scale * p[1]
+    body = [f'<text x="{PAD}" y="14">image {view.index} ({html.escape(Path(view.image).name)}): board through the '
+            f"chain, RMS {view.rms_px:.2f} px (its own PnP: {view.pnp_rms_px or float('nan'):.2f} px)</text>",
+            f'<rect x="{PAD}" y="{PAD}" width="{scale * w_img:.1f}" height="{scale * h_img:.1f}" fill="none" '
+            'stroke="#888"/>']
+    for d, q in zip(view.detected_px, view.predicted_px):
+        (x0, y0), (x1, y1) = xy(d), xy(d + magnify * (q - d))
+        body.append(f'<line x1="{x0:.1f}" y1="{y0:.1f}" x2="{x1:.1f}" y2="{y1:.1f}" stroke="#c0392b"/>')
+        body.append(f'<circle cx="{x0:.1f}" cy="{y0:.1f}" r="2" fill="#2e86c1"/>')
+    body.append(f'<text x="{PAD}" y="{height - 12}">blue: detected points; red: error to the predicted point, drawn '
+                f"{magnify:g}x longer</text>")
+    return _svg(body, WIDTH, height)
+
+
+def _image_section(views: Sequence[Any]) -> str:
+    """Per image: the board reprojected through robot pose, X and Y against its own PnP fit."""
+    if not views:
+        return ""
+    rms = np.array([v.rms_px for v in views])
+    flagged = np.array([v.outlier for v in views])
+    rows = "".join(f"<tr><td>{v.index}</td><td>{html.escape(Path(v.image).name)}</td><td>{len(v.detected_px)}</td>"
+                   f"<td>{v.pnp_rms_px:.3f}</td><td>{v.rms_px:.3f}</td><td>{v.max_px:.2f}</td>"
+                   f"<td>{'set aside' if v.outlier else 'used'}</td></tr>" for v in views)
+    table = ("<table><tr><th>image</th><th>file</th><th>points</th><th>PnP RMS px</th><th>chain RMS px</th>"
+             f"<th>chain max px</th><th></th></tr>{rows}</table>")
+    kept = [v for v in views if not v.outlier] or list(views)
+    worst = max(kept, key=lambda v: v.rms_px)
+    note = ("<p>PnP: the image's own pose fit; chain: the board projected with the camera pose that the robot "
+            "pose, X and Y predict. The difference is what robot, X and Y add to the camera's own error.</p>")
+    return ("<h2>Board reprojection through the chain</h2>" + note + table
+            + _bars(rms, flagged, "chain reprojection RMS per image used (px)") + _overlay(worst))
+
+
 def _table(rows: Sequence[Tuple[str, str]]) -> str:
     return "<table>" + "".join(f"<tr><th>{html.escape(a)}</th><td>{b}</td></tr>" for a, b in rows) + "</table>"
 
 
 def html_report(cal: Calibration, robot_poses: Optional[Any] = None, camera_poses: Optional[Any] = None,
-                title: str = "Hand-eye calibration", source: str = "") -> str:
-    """The report as one HTML document (the plots of poses need the poses)."""
+                title: str = "Hand-eye calibration", source: str = "", images: Optional[Sequence[Any]] = None,
+                notes: Sequence[str] = ()) -> str:
+    """The report as one HTML document (the plots of poses need the poses). `images`: the
+    handeye.vision.chain_reprojection of image data, for the board reprojection plots; `notes`:
+    lines of text about the input (e.g. rejected images)."""
     rec = transform_record(cal)
     t, q, rpy = rec["translation_m"], rec["quaternion_xyzw"], rec["rpy_deg"]
     rows = [
@@ -151,7 +182,9 @@ def html_report(cal: Calibration, robot_poses: Optional[Any] = None, camera_pose
         f"<style>{style}</style></head><body><h1>{html.escape(title)}</h1>"
         f"<p>handeye {__version__}{' &mdash; ' + html.escape(source) if source else ''}</p>"
         f"{_table(rows)}<h2>X (4x4, metres)</h2>{matrix}<h2>Diagnostics</h2><ul>{findings}</ul>"
+        + ("<h2>Input</h2><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in notes) + "</ul>" if notes else "")
         + ("<h2>Plots</h2>" + "".join(plots) if plots else "")
+        + _image_section(images or [])
         + "</body></html>\n"
     )
 

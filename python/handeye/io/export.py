@@ -187,17 +187,26 @@ def write_atomic(path: Union[str, Path], text: str) -> None:
         raise
 
 
+def format_for(path: Union[str, Path], fmt: Optional[str] = None) -> str:
+    """The export format: `fmt` if given, else from the suffix (.json, .yaml/.yml, .urdf/.xacro,
+    .launch.py, .sh for the ros2 command)."""
+    name = str(path)
+    if fmt is not None:
+        if fmt not in FORMATS:
+            raise InvalidInputError(f"{name}: unknown export format {fmt!r}; use one of {', '.join(FORMATS)}")
+        return fmt
+    by_suffix = [(".launch.py", "ros2-launch"), (".json", "json"), (".yaml", "yaml"), (".yml", "yaml"),
+                 (".urdf", "urdf"), (".xacro", "urdf"), (".sh", "ros2")]
+    found = next((f for suffix, f in by_suffix if name.endswith(suffix)), None)
+    if found is None:
+        raise InvalidInputError(f"{name}: cannot tell the format from the suffix; pass one of {', '.join(FORMATS)}")
+    return found
+
+
 def export(x: Any, path: Union[str, Path], fmt: Optional[str] = None, parent: Optional[str] = None,
            child: Optional[str] = None) -> str:
-    """Writes the export to path (format from `fmt`, else from the suffix: .json, .yaml/.yml,
-    .urdf, .launch.py, .sh for the ros2 command) and returns the text."""
-    name = str(path)
-    if fmt is None:
-        by_suffix = [(".launch.py", "ros2-launch"), (".json", "json"), (".yaml", "yaml"), (".yml", "yaml"),
-                     (".urdf", "urdf"), (".xacro", "urdf"), (".sh", "ros2")]
-        fmt = next((f for suffix, f in by_suffix if name.endswith(suffix)), None)
-        if fmt is None:
-            raise InvalidInputError(f"{name}: cannot tell the format from the suffix; pass one of {', '.join(FORMATS)}")
-    text = export_text(x, fmt, parent, child)
+    """Writes the export to path (format from `fmt`, else from the suffix, see format_for) and
+    returns the text."""
+    text = export_text(x, format_for(path, fmt), parent, child)
     write_atomic(path, text)
     return text

@@ -12,7 +12,8 @@ the functions then say how to install it.
 - intrinsics.py: intrinsics files (OpenCV, FileStorage, ROS camera_info) or calibration from the images;
 - detect.py: the board's points in one image;
 - poses.py: camera_T_target per image (IPPE + Levenberg-Marquardt), its quality, planar ambiguity;
-- pipeline.py: calibrate_from_images.
+- pipeline.py: calibrate_from_images;
+- reprojection.py: the board reprojected through robot pose, X and Y.
 """
 
 from .board import DICTIONARIES, KINDS, Board, parse_board
@@ -20,8 +21,11 @@ from .detect import BoardNotFoundError, Detection, detect_board, read_image
 from .intrinsics import Intrinsics, as_intrinsics, calibrate_intrinsics, intrinsics_from_mapping, read_intrinsics
 from .pipeline import VisionReport, calibrate_from_images, camera_poses_from_images
 from .poses import ImagePose, PoseEstimate, detect_images, estimate_pose, estimate_poses, resolve_ambiguities
+from .reprojection import ChainReprojection, chain_reprojection
 
 __all__ = [
+    "ChainReprojection",
+    "chain_reprojection",
     "KINDS",
     "DICTIONARIES",
     "Board",

@@ -42,6 +42,8 @@ class VisionReport:
     setup: str
     used: List[int] = field(default_factory=list)  #: indices of the images (and robot poses) calibrated on
     robust_outliers: List[int] = field(default_factory=list)  #: image indices the robust solver set aside
+    #: per image, the board points found (or the error that said why not), for the chain reprojection
+    detections: List[Any] = field(default_factory=list, repr=False)
 
     @property
     def rejected(self) -> List[Tuple[int, str, str]]:
@@ -92,7 +94,7 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
                           ambiguity_min_angle_deg: float = AMBIGUITY_MIN_ANGLE_DEG,
                           resolve_ambiguous: bool = True, reject_ambiguous: bool = False,
                           refine_markers: bool = True, intrinsics_flags: int = 0, strict: bool = False,
-                          **calibrate_kwargs: Any) -> Tuple[Any, VisionReport]:
+                          show_progress: bool = False, **calibrate_kwargs: Any) -> Tuple[Any, VisionReport]:
     """Hand-eye calibration from board images: (Calibration, VisionReport).
 
     image_paths[i] pairs with robot_poses[i] (base_T_flange, (N, 4, 4), metres). `board` is a spec
@@ -102,7 +104,8 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
     points, reprojection RMS above `max_reprojection_px`, wrong size) are dropped with their robot
     poses; `strict=True` raises on the first instead. Ambiguous planar poses (see poses.py) are
     checked against the other images' robot poses when `resolve_ambiguous`; `reject_ambiguous`
-    drops the ambiguous images this could not settle. Everything else (`method`, `robust`,
+    drops the ambiguous images this could not settle. `show_progress` shows the detection's progress
+    on stderr. Everything else (`method`, `robust`,
     `refine`, ...) goes to handeye.calibrate."""
     from .. import calibrate
 
@@ -114,8 +117,8 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
     robot = _robot_poses(robot_poses, len(paths))
     board = Board.parse(board)
     intr = None if intrinsics is None else as_intrinsics(intrinsics)
-    detections: List[Union[Detection, InvalidInputError]] = detect_images(paths, board, refine_markers=refine_markers,
-                                                           min_points=min_points)
+    detections: List[Union[Detection, InvalidInputError]] = detect_images(
+        paths, board, refine_markers=refine_markers, min_points=min_points, show_progress=show_progress)
     if strict:
         _raise_first(detections)
     if intr is None:
@@ -135,7 +138,7 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
             if p.usable and p.ambiguous and p.resolution not in ("switched", "confirmed"):
                 p.rejected = (f"{p.image}: ambiguous pose (ratio {p.ambiguity_ratio:.2f}) that the robot poses did "
                               "not settle, and reject_ambiguous=True")
-    report = VisionReport(poses, board, intr, setup)
+    report = VisionReport(poses, board, intr, setup, detections=list(detections))
     report.used = [p.index for p in poses if p.usable]
     if len(report.used) < 3:
         reasons = "; ".join(r for _, _, r in report.rejected) or "none"

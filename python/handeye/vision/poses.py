@@ -30,6 +30,7 @@ from typing import Any, Dict, List, Optional, Sequence, Union
 import numpy as np
 
 from ..errors import HandEyeError, InvalidInputError
+from ..progress import progress
 from ._cv import cv2_module
 from .board import Board
 from .detect import Detection, detect_board
@@ -215,12 +216,14 @@ def _join(a: str, b: str) -> str:
 
 
 def detect_images(image_paths: Sequence[Union[str, Path]], board: Any, *, refine_markers: bool = True,
-                  min_points: int = MIN_POINTS) -> List[Union[Detection, InvalidInputError]]:
+                  min_points: int = MIN_POINTS,
+                  show_progress: bool = False) -> List[Union[Detection, InvalidInputError]]:
     """Detects the board in each image: a Detection, or the error that says why not (its message
-    names the image: PoseFileError for a missing or unreadable file, BoardNotFoundError)."""
+    names the image: PoseFileError for a missing or unreadable file, BoardNotFoundError).
+    `show_progress` shows a progress bar on stderr (handeye.progress)."""
     board = Board.parse(board)
     out: List[Union[Detection, InvalidInputError]] = []
-    for path in image_paths:
+    for path in progress(image_paths, label="detecting the board", enabled=show_progress):
         try:
             out.append(detect_board(path, board, refine_markers=refine_markers, min_points=min_points))
         except InvalidInputError as exc:
