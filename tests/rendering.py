@@ -98,3 +98,15 @@ def render(board: Board, camera_T_target: np.ndarray, *, K: np.ndarray = K, size
     rng = np.random.default_rng(seed)
     image += rng.normal(0.0, noise, image.shape)
     return np.clip(np.round(image), 0, 255).astype(np.uint8)
+
+
+def to_fisheye(pinhole: np.ndarray, K_fisheye: np.ndarray, D: np.ndarray, *, K_pinhole: np.ndarray = K,
+               background: int = 150) -> np.ndarray:
+    """A pinhole rendering seen through OpenCV's fisheye model (K_fisheye, D): every fisheye pixel
+    takes the pinhole pixel of the same ray (cv2.fisheye.undistortPoints), same image size."""
+    h, w = pinhole.shape[:2]
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    pixels = np.stack([u, v], axis=-1).reshape(-1, 1, 2)
+    source = cv2.fisheye.undistortPoints(pixels, K_fisheye, D, P=K_pinhole).reshape(h, w, 2).astype(np.float32)
+    return cv2.remap(pinhole, source[..., 0], source[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                     borderValue=background)

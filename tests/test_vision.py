@@ -158,7 +158,9 @@ def test_intrinsics_json_and_plain_values(tmp_path):
     ("camera_matrix: [[1, 0], [0, 1]]\n", "camera matrix has shape (2, 2)"),
     ("camera_matrix: {rows: 3, cols: 3, data: [1, 2, 3]}\n", "says 3x3 but data has 3 numbers"),
     ("camera_matrix: [[-5, 0, 1], [0, 5, 1], [0, 0, 1]]\n", "fx, fy > 0"),
-    ("K: [1, 0, 1, 0, 1, 1, 0, 0, 1]\ndistortion_model: equidistant\nD: [0, 0, 0, 0]\n", "equidistant"),
+    ("K: [1, 0, 1, 0, 1, 1, 0, 0, 1]\ndistortion_model: mei\nD: [0, 0, 0, 0]\n", "'mei' is not one handeye knows"),
+    ("K: [1, 0, 1, 0, 1, 1, 0, 0, 1]\ndistortion_model: equidistant\nD: [0, 0, 0, 0, 0]\n", "4 finite coefficients"),
+    ("K: [1, 0, 1, 0, 1, 1, 0, 0, 1]\ndistortion_model: equidistant\n", "no distortion coefficients"),
     ("K: [1, 0, 1, 0, 1, 1, 0, 0, 1]\nD: [0, 0, 0]\n", "3 distortion coefficients"),
     ("fx: 1000\nfy: 1000\ncx: 500\n", 'no "cy"'),
     ("width: 3\n", "has no camera matrix"),
@@ -242,6 +244,77 @@ def test_rendered_images_to_x(tmp_path):
     poses, used_intrinsics = vision.camera_poses_from_images(paths, CHARUCO, INTRINSICS)
     assert used_intrinsics is INTRINSICS and all(p.usable for p in poses)
     np.testing.assert_allclose(np.stack([p.camera_T_target for p in poses]), report.camera_poses)
+
+
+# --- the fisheye model ----------------------------------------------------------------------------
+
+K_FISHEYE = np.array([[520.0, 0.0, 398.0], [0.0, 522.0, 303.0], [0.0, 0.0, 1.0]])
+D_FISHEYE = np.array([0.04, -0.012, 0.003, -0.0005])
+
+
+def test_fisheye_intrinsics_from_a_ros_camera_info(tmp_path):
+    path = tmp_path / "fisheye.yaml"
+    path.write_text("image_width: 800\nimage_height: 600\ndistortion_model: equidistant\n"
+                    f"camera_matrix: {{rows: 3, cols: 3, data: {K_FISHEYE.ravel().tolist()}}}\n"
+                    f"distortion_coefficients: {{rows: 1, cols: 4, data: {D_FISHEYE.tolist()}}}\n")
+    intr = vision.read_intrinsics(path)
+    assert intr.model == "fisheye" and np.array_equal(intr.dist, D_FISHEYE) and intr.to_dict()["model"] == "fisheye"
+    assert "fisheye" in intr.summary()
+    with pytest.raises(handeye.InvalidInputError, match="4 finite coefficients"):
+        Intrinsics(K_FISHEYE, np.zeros(5), model="fisheye")
+    with pytest.raises(handeye.InvalidInputError, match="model 'omni'"):
+        Intrinsics(K_FISHEYE, np.zeros(4), model="omni")
+
+
+def test_fisheye_pose_from_points_and_the_wrong_model_shows():
+    """Points projected by cv2.fisheye give their pose back under the fisheye model. Read with the
+    pinhole model (the mistake the model key prevents) a board off the optical axis still fits to
+    about 2 px, which a reprojection limit would let through, but its pose is degrees off."""
+    board = Board.parse(CHARUCO)
+    obj = board.object_points()
+    fisheye = Intrinsics(K_FISHEYE, D_FISHEYE, IMAGE_SIZE, model="fisheye")
+    for k, view in enumerate(VIEWS):
+        truth = pose(*view, (0.15, -0.1, 0.35), board)
+        img = fisheye.project(obj, cv2.Rodrigues(truth[:3, :3])[0], truth[:3, 3])
+        img = img + np.random.default_rng(k).normal(0, 0.2, img.shape)
+        est = vision.estimate_pose(obj, img, fisheye)
+        # 0.2 px of noise on a board of 24 corners moves the pose by up to a few tenths of a degree
+        assert rotation_error_deg(est.camera_T_target, truth) < 0.5 and translation_error_mm(est.camera_T_target,
+                                                                                             truth) < 2.0
+        assert est.rms_px < 0.4
+        exact = vision.estimate_pose(obj, fisheye.project(obj, cv2.Rodrigues(truth[:3, :3])[0], truth[:3, 3]),
+                                     fisheye)
+        assert rotation_error_deg(exact.camera_T_target, truth) < 1e-6 and exact.rms_px < 1e-6
+        wrong = vision.estimate_pose(obj, img, Intrinsics(K_FISHEYE, np.zeros(5), IMAGE_SIZE))
+        assert wrong.rms_px > 5 * est.rms_px
+        assert rotation_error_deg(wrong.camera_T_target, truth) > 5 or translation_error_mm(wrong.camera_T_target,
+                                                                                            truth) > 8
+
+
+@pytest.mark.filterwarnings("ignore::handeye.WeakDataWarning")
+def test_rendered_fisheye_images_to_x(tmp_path):
+    """calibrate_from_images on ChArUco images rendered through a fisheye lens of a known rig."""
+    from rendering import to_fisheye
+
+    board = Board.parse(CHARUCO)
+    rng = np.random.default_rng(8)
+    X = transform(Rotation.from_euler("xyz", [-4.0, 6.0, 92.0], degrees=True).as_matrix(), [0.04, -0.03, 0.07])
+    base_T_target = transform(Rotation.from_euler("x", 180, degrees=True).as_matrix(), [0.5, 0.1, 0.0])
+    paths, robot = [], []
+    for k in range(8):
+        cam = pose(rng.uniform(15, 35), rng.uniform(0, 360), rng.uniform(-40, 40),
+                   (rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), rng.uniform(0.3, 0.4)), board)
+        robot.append(base_T_target @ inverse(cam) @ inverse(X))
+        path = tmp_path / f"fisheye{k}.png"
+        cv2.imwrite(str(path), to_fisheye(render(board, cam, seed=k), K_FISHEYE, D_FISHEYE))
+        paths.append(path)
+    fisheye = Intrinsics(K_FISHEYE, D_FISHEYE, IMAGE_SIZE, "test", model="fisheye")
+    cal, report = vision.calibrate_from_images(paths, np.array(robot), CHARUCO, fisheye, setup="eye_in_hand")
+    assert report.used == list(range(8)), report.rejected
+    assert max(report.images[i].rms_px for i in report.used) < 0.5
+    assert rotation_error_deg(cal.X, X) < 0.1 and translation_error_mm(cal.X, X) < 1.0
+    views = vision.chain_reprojection(cal, report, np.array(robot)[report.used])
+    assert max(v.rms_px for v in views) < 1.0  # the chain reprojects through the fisheye model too
 
 
 # --- the planar-pose ambiguity --------------------------------------------------------------------

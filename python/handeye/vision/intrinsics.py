@@ -12,8 +12,12 @@ Files (YAML or JSON; the key names are matched without regard to case):
 - Plain `fx, fy, cx, cy` (optionally `skew`), as in ROS-Industrial's calibration configs, at the top
   level or under `intrinsics:` / `camera:`.
 
-The distortion model is OpenCV's (plumb_bob / rational_polynomial; 4, 5, 8, 12 or 14
-coefficients); a file naming another model (e.g. `equidistant`) is refused.
+Two lens models, both OpenCV's: the pinhole model with radial-tangential distortion (ROS
+`plumb_bob` / `rational_polynomial`; 4, 5, 8, 12 or 14 coefficients), and the fisheye model
+(cv2.fisheye, Kannala-Brandt equidistant: theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3
+theta^6 + k4 theta^8); ROS `equidistant`, also `fisheye`, `kannala_brandt`, `kb4`; exactly 4
+coefficients), chosen by the file's `distortion_model` (or `model="fisheye"`). A file naming
+any other model is refused rather than read as the wrong one.
 """
 
 from __future__ import annotations
@@ -34,12 +38,14 @@ D_KEYS = ("distortion_coefficients", "dist_coeffs", "distcoeffs", "dist_coefs", 
           "distortion")
 NESTS = ("intrinsics", "camera", "camera_info", "calibration")
 OPENCV_MODELS = ("plumb_bob", "rational_polynomial", "opencv", "radtan", "radial-tangential", "pinhole", "none", "")
+FISHEYE_MODELS = ("equidistant", "fisheye", "kannala_brandt", "kannala-brandt", "kb4", "opencv_fisheye")
+MODELS = ("pinhole", "fisheye")
 DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
 
 
 @dataclass
 class Intrinsics:
-    """A pinhole camera with OpenCV distortion."""
+    """A camera: pinhole with OpenCV's radial-tangential distortion, or OpenCV's fisheye model."""
 
     K: np.ndarray  #: 3x3 camera matrix
     dist: np.ndarray = field(default_factory=lambda: np.zeros(5))  #: OpenCV distortion coefficients
@@ -48,10 +54,13 @@ class Intrinsics:
     rms_px: Optional[float] = None  #: when calibrated here: cv2.calibrateCamera's RMS reprojection error
     per_image_rms_px: Optional[Dict[str, float]] = None  #: when calibrated here: RMS per image used
     images_used: Optional[List[str]] = None  #: when calibrated here
+    model: str = "pinhole"  #: "pinhole" (cv2.projectPoints) or "fisheye" (cv2.fisheye, 4 coefficients)
 
     def __post_init__(self) -> None:
         self.K = _camera_matrix(self.K, "", "K")
-        self.dist = _distortion(self.dist, "", "dist")
+        if self.model not in MODELS:
+            raise InvalidInputError(f"intrinsics: model {self.model!r} is not known; use one of {', '.join(MODELS)}")
+        self.dist = _distortion(self.dist, "", "dist", self.model)
         if self.image_size is not None:
             w, h = (int(v) for v in self.image_size)
             if w <= 0 or h <= 0:
@@ -80,13 +89,39 @@ class Intrinsics:
     def cy(self) -> float:
         return float(self.K[1, 2])
 
+    def project(self, object_points: Any, rvec: Any, tvec: Any) -> np.ndarray:
+        """(N, 2) pixels of target points (N, 3) seen with the pose (rvec, tvec), by this model."""
+        from ._cv import cv2_module
+
+        cv2 = cv2_module("projecting board points")
+        obj = np.ascontiguousarray(np.asarray(object_points, np.float64).reshape(-1, 1, 3))
+        rvec = np.ascontiguousarray(np.asarray(rvec, np.float64).reshape(3, 1))
+        tvec = np.ascontiguousarray(np.asarray(tvec, np.float64).reshape(3, 1))
+        if self.model == "fisheye":
+            proj, _ = cv2.fisheye.projectPoints(obj, rvec, tvec, self.K, self.dist)
+        else:
+            proj, _ = cv2.projectPoints(obj, rvec, tvec, self.K, self.dist)
+        return proj.reshape(-1, 2)
+
+    def normalized(self, image_points: Any) -> np.ndarray:
+        """(N, 2) undistorted normalized coordinates (x/z, y/z) of pixels, by this model."""
+        from ._cv import cv2_module
+
+        cv2 = cv2_module("undistorting board points")
+        img = np.ascontiguousarray(np.asarray(image_points, np.float64).reshape(-1, 1, 2))
+        if self.model == "fisheye":
+            out = cv2.fisheye.undistortPoints(img, self.K, self.dist)
+        else:
+            out = cv2.undistortPoints(img, self.K, self.dist)
+        return out.reshape(-1, 2)
+
     def to_dict(self) -> Dict[str, Any]:
-        return {"camera_matrix": self.K.tolist(), "distortion_coefficients": self.dist.tolist(),
+        return {"model": self.model, "camera_matrix": self.K.tolist(), "distortion_coefficients": self.dist.tolist(),
                 "image_size": list(self.image_size) if self.image_size else None, "source": self.source,
                 "rms_px": self.rms_px}
 
     def summary(self) -> str:
-        text = (f"fx {self.fx:.3f} fy {self.fy:.3f} cx {self.cx:.3f} cy {self.cy:.3f} px, "
+        text = (f"{self.model} fx {self.fx:.3f} fy {self.fy:.3f} cx {self.cx:.3f} cy {self.cy:.3f} px, "
                 f"distortion {np.array2string(self.dist, precision=4)}")
         if self.rms_px is not None:
             text += f", calibrated on {len(self.images_used or [])} images, RMS {self.rms_px:.3f} px"
@@ -103,8 +138,12 @@ def as_intrinsics(value: Any) -> Intrinsics:
         return intrinsics_from_mapping(value, "intrinsics")
     if isinstance(value, (tuple, list)) and len(value) == 2:
         return Intrinsics(np.asarray(value[0], float), np.asarray(value[1], float), source="given (K, dist)")
+    if isinstance(value, (tuple, list)) and len(value) == 3 and isinstance(value[2], str):
+        return Intrinsics(np.asarray(value[0], float), np.asarray(value[1], float), source="given (K, dist, model)",
+                          model=value[2])
     raise InvalidInputError("intrinsics: expected a file path, an Intrinsics, a dict with camera_matrix and "
-                            f"distortion_coefficients, or a (K, dist) pair; got {type(value).__name__}")
+                            "distortion_coefficients, or a (K, dist) pair or (K, dist, model) triple; got "
+                            f"{type(value).__name__}")
 
 
 # -- files -------------------------------------------------------------------------------------------
@@ -190,14 +229,25 @@ def intrinsics_from_mapping(data: Dict[str, Any], path: str) -> Intrinsics:
         s = _number(skew, path, f'key "{skew_key}"') if skew_key else 0.0
         K = _camera_matrix([[values["fx"], s, values["cx"]], [0, values["fy"], values["cy"]], [0, 0, 1]],
                            path, "fx/fy/cx/cy")
-    model_key, model = _find(data, ("distortion_model", "dist_model"))
-    if model_key is not None and isinstance(model, str) and model.lower() not in OPENCV_MODELS:
-        raise PoseFileError(path, f'key "{model_key}"', f"distortion model {model!r} is not OpenCV's pinhole model",
-                            "handeye.vision supports plumb_bob / rational_polynomial (OpenCV's distortion) only")
+    model_key, model = _find(data, ("distortion_model", "dist_model", "camera_model", "model"))
+    lens = "pinhole"
+    if model_key is not None and isinstance(model, str):
+        if model.lower() in FISHEYE_MODELS:
+            lens = "fisheye"
+        elif model.lower() not in OPENCV_MODELS:
+            raise PoseFileError(path, f'key "{model_key}"', f"distortion model {model!r} is not one handeye knows",
+                                "handeye.vision reads OpenCV's pinhole (plumb_bob / rational_polynomial) and fisheye "
+                                "(equidistant) models")
     d_key, d_value = _find(data, D_KEYS)
-    dist = np.zeros(5) if d_key is None else _distortion(_matrix_value(d_value, path, d_key), path, f'key "{d_key}"')
+    if d_key is None:
+        if lens == "fisheye":
+            raise PoseFileError(path, "", "names the fisheye model but has no distortion coefficients",
+                                "give its 4 coefficients k1, k2, k3, k4")
+        dist = np.zeros(5)
+    else:
+        dist = _distortion(_matrix_value(d_value, path, d_key), path, f'key "{d_key}"', lens)
     size = _image_size(data, path)
-    return Intrinsics(K, dist, size, path)
+    return Intrinsics(K, dist, size, path, model=lens)
 
 
 def _matrix_value(value: Any, path: str, key: str) -> Any:
@@ -257,11 +307,15 @@ def _camera_matrix(value: Any, path: str, where: str) -> np.ndarray:
     return K
 
 
-def _distortion(value: Any, path: str, where: str) -> np.ndarray:
+def _distortion(value: Any, path: str, where: str, model: str = "pinhole") -> np.ndarray:
     try:
         d = np.asarray(value, dtype=np.float64).ravel()
     except (TypeError, ValueError):
         raise _error(path, where, "distortion coefficients are not numeric") from None
+    if model == "fisheye":
+        if d.size != 4 or not np.all(np.isfinite(d)):
+            raise _error(path, where, f"the fisheye model takes 4 finite coefficients (k1, k2, k3, k4), got {d.size}")
+        return d
     if d.size not in DIST_LENGTHS:
         raise _error(path, where, f"has {d.size} distortion coefficients",
                      "OpenCV takes 4, 5, 8, 12 or 14 (k1, k2, p1, p2[, k3[, k4, k5, k6[, ...]]])")

@@ -121,10 +121,8 @@ def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
-def _errors(obj, img, rvec, tvec, K, dist) -> np.ndarray:
-    cv2 = cv2_module("pose estimation")
-    proj, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
-    return np.linalg.norm(proj.reshape(-1, 2) - img.reshape(-1, 2), axis=1)
+def _errors(obj, img, rvec, tvec, intr: Intrinsics) -> np.ndarray:
+    return np.linalg.norm(intr.project(obj, rvec, tvec) - img.reshape(-1, 2), axis=1)
 
 
 def estimate_pose(object_points: Any, image_points: Any, intrinsics: Any, *,
@@ -143,8 +141,12 @@ def estimate_pose(object_points: Any, image_points: Any, intrinsics: Any, *,
     if np.ptp(obj[:, 2]) > 1e-9 * max(1.0, float(np.abs(obj).max())):
         raise InvalidInputError("estimate_pose: the object points are not planar (z must be constant); "
                                 "IPPE is for planar boards")
-    K, dist = intr.K, intr.dist
-    n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    K, dist, pnp_img = intr.K, intr.dist, img
+    if intr.model == "fisheye":
+        # OpenCV's PnP knows only the pinhole model: solve on undistorted normalized coordinates
+        # (an ideal camera, K = I); the errors below are still pixels of the fisheye model.
+        K, dist, pnp_img = np.eye(3), np.zeros(5), np.ascontiguousarray(intr.normalized(img))
+    n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, pnp_img, K, dist, flags=cv2.SOLVEPNP_IPPE)
     if not n:
         raise InvalidInputError("estimate_pose: cv2.solvePnPGeneric (IPPE) found no pose")
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-10)
@@ -152,10 +154,10 @@ def estimate_pose(object_points: Any, image_points: Any, intrinsics: Any, *,
     for rvec, tvec in zip(rvecs[:n], tvecs[:n]):
         rvec = np.asarray(rvec, np.float64).reshape(3, 1).copy()
         tvec = np.asarray(tvec, np.float64).reshape(3, 1).copy()
-        raw_err = _errors(obj, img, rvec, tvec, K, dist)
+        raw_err = _errors(obj, img, rvec, tvec, intr)
         raw = (float(np.sqrt(np.mean(raw_err ** 2))), float(raw_err.max()), _transform(rvec, tvec))
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec, criteria=criteria)
-        err = _errors(obj, img, rvec, tvec, K, dist)
+        rvec, tvec = cv2.solvePnPRefineLM(obj, pnp_img, K, dist, rvec, tvec, criteria=criteria)
+        err = _errors(obj, img, rvec, tvec, intr)
         T = _transform(rvec, tvec)
         if T[2, 3] <= 0:  # behind the camera: not a physical solution
             continue
@@ -342,5 +344,5 @@ def reprojection_errors(pose: ImagePose, detection: Detection, intrinsics: Intri
     cv2 = cv2_module("pose estimation")
     T = pose.camera_T_target
     rvec = cv2.Rodrigues(T[:3, :3])[0]
-    return _errors(detection.object_points, detection.image_points, rvec, T[:3, 3], intrinsics.K, intrinsics.dist)
+    return _errors(detection.object_points, detection.image_points, rvec, T[:3, 3], intrinsics)
 

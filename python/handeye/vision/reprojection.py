@@ -59,7 +59,7 @@ def chain_reprojection(cal: Any, report: Any, robot_poses: Any) -> List[ChainRep
             continue
         T = predicted[k]
         rvec = cv2.Rodrigues(T[:3, :3])[0]
-        proj, _ = cv2.projectPoints(det.object_points, rvec, T[:3, 3].reshape(3, 1), intr.K, intr.dist)
+        proj = intr.project(det.object_points, rvec, T[:3, 3])
         out.append(ChainReprojection(index, det.image, det.image_size, det.image_points,
-                                     proj.reshape(-1, 2), report.images[index].rms_px, index in outliers))
+                                     proj, report.images[index].rms_px, index in outliers))
     return out
