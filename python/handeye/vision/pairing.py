@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import PoseFileError
 from ..io.timesync import quat_xyzw_to_matrix
+from ..io.yamlfile import load_yaml
 from ._cv import yaml_module
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
@@ -77,11 +78,7 @@ def image_pose_pairs(pose_file: Union[str, Path],
     if not pf.exists():
         raise PoseFileError(p, "", "does not exist")
     if pf.suffix.lower() in (".yaml", ".yml"):
-        yaml = yaml_module("reading cal_data.yaml")
-        try:
-            d = yaml.safe_load(pf.read_text())
-        except Exception as exc:  # noqa: BLE001 -- any YAML error is the file's
-            raise PoseFileError(p, "", f"is not valid YAML ({exc})") from None
+        d = load_yaml(pf, "reading cal_data.yaml")
         entries = d.get("data") if isinstance(d, dict) else None
         if not isinstance(entries, list) or not entries:
             raise PoseFileError(p, "data", "needs a list of {image, pose} entries (ROS-Industrial cal_data.yaml)")
