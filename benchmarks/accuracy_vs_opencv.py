@@ -69,6 +69,7 @@ from pathlib import Path
 import cv2
 import handeye
 import numpy as np
+from handeye.progress import progress
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
@@ -569,7 +570,7 @@ def main(argv=None) -> int:
         all_cases = cases(setup)
         per_case = {(lib, name): np.empty((args.trials, 2, 2)) for lib, name, _, _ in all_cases}
         per_probe = {}
-        for trial in range(args.trials):
+        for trial in progress(range(args.trials), label=f"accuracy_vs_opencv: {setup}"):
             rng = np.random.default_rng([args.seed, s, trial])
             robot, camera, X, Y = simulate(rng, setup, noise=True, robot_noise=not args.literal)
             estimates = {}
@@ -589,7 +590,7 @@ def main(argv=None) -> int:
         s, setup = handeye.SETUPS.index("eye_in_hand"), "eye_in_hand"
         all_cases = cases(setup)
         literal = {(lib, name): np.empty((args.trials, 2, 2)) for lib, name, _, _ in all_cases}
-        for trial in range(args.trials):
+        for trial in progress(range(args.trials), label="accuracy_vs_opencv: eye_in_hand without robot noise"):
             rng = np.random.default_rng([args.seed, s, trial])
             robot, camera, X, Y = simulate(rng, setup, noise=True, robot_noise=False)
             for key, errs in run_trial(setup, all_cases, robot, camera, X, Y).items():

@@ -22,6 +22,7 @@ from pathlib import Path
 import handeye
 import numpy as np
 from _common import machine, replace_section
+from handeye.progress import progress
 from scipy.spatial.transform import Rotation
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -88,15 +89,13 @@ def main() -> int:
         ("random", 10, "eye_in_hand"), ("random", 30, "eye_in_hand"), ("narrow", 20, "eye_in_hand"),
         ("random", 15, "eye_to_hand"), ("narrow", 20, "eye_to_hand"),
     ]
-    seed = 0
-    for kind, n, setup in cases:
-        for noise in (2.5e-4, 1e-3, 4e-3):
-            for robot_noise in (False, True):
-                seed += 1
-                ratio = cell(kind, n, setup, noise, robot_noise, trials, seed)
-                ok = bool(np.all((ratio >= 0.8) & (ratio <= 1.25)))
-                rows.append((kind, n, setup, noise, robot_noise, ratio, ok))
-                print(kind, n, setup, noise, robot_noise, np.round(ratio, 3), "ok" if ok else "OUTSIDE", flush=True)
+    grid = [(kind, n, setup, noise, robot_noise) for kind, n, setup in cases
+            for noise in (2.5e-4, 1e-3, 4e-3) for robot_noise in (False, True)]
+    for seed, (kind, n, setup, noise, robot_noise) in enumerate(progress(grid, label="covariance_validation"), 1):
+        ratio = cell(kind, n, setup, noise, robot_noise, trials, seed)
+        ok = bool(np.all((ratio >= 0.8) & (ratio <= 1.25)))
+        rows.append((kind, n, setup, noise, robot_noise, ratio, ok))
+        print(kind, n, setup, noise, robot_noise, np.round(ratio, 3), "ok" if ok else "OUTSIDE", flush=True)
     info = machine()
     lines = [
         f"Measured {info['date']}, handeye {info['handeye']}; `python benchmarks/covariance_validation.py"

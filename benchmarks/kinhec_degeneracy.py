@@ -41,6 +41,7 @@ import handeye
 import handeye.io
 import kinhec
 import numpy as np
+from handeye.progress import progress
 from kinhec import solvers
 from kinhec.config import SequenceConfig, default_camera_noise, default_robot_noise, default_sampling
 from scipy.spatial.transform import Rotation
@@ -193,8 +194,7 @@ def noise_text(m: dict) -> str:
 
 def evaluate(data: Path, ids) -> list:
     rows = []
-    t0 = time.perf_counter()
-    for k, sid in enumerate(ids):
+    for sid in progress(ids, label="kinhec_degeneracy: sequences"):
         seq = handeye.io.read_kinhec_sequence(data, sid)
         idx = keyframes(seq.robot_poses)
         robot, camera = seq.robot_poses[idx], seq.camera_poses[idx]
@@ -206,8 +206,6 @@ def evaluate(data: Path, ids) -> list:
             errors[HANDEYE] = handeye.transform_difference(ours["X"], seq.X)
         rows.append({"seq": seq, "subtrack": subtrack(seq), "n_keyframes": len(idx), "handeye": ours,
                      "errors": errors})
-        extra = f" ({errors[HANDEYE][0]:.3g} deg, {errors[HANDEYE][1]:.3g} mm)" if HANDEYE in errors else ""
-        log(f"[{k + 1}/{len(ids)}] {sid} {seq.level}: {ours['outcome']}{extra}  {time.perf_counter() - t0:.0f} s")
     return rows
 
 

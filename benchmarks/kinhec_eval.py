@@ -66,6 +66,7 @@ import handeye
 import handeye.io
 import kinhec
 import numpy as np
+from handeye.progress import progress
 from kinhec import benchmark as kb
 from kinhec import se3
 from kinhec.config import SequenceConfig, default_camera_noise, default_robot_noise, default_sampling, default_scale
@@ -98,28 +99,6 @@ SCALE_METHODS = {"handeye andreff_scale", "KinHEC andreff_scale"}
 
 def log(*parts) -> None:
     print(*parts, file=sys.stderr, flush=True)
-
-
-class Progress:
-    """A text progress bar on stderr (redrawn in place on a terminal, a line per 10% otherwise)."""
-
-    def __init__(self, total: int, width: int = 30):
-        self.total, self.width, self.t0, self.shown = total, width, time.perf_counter(), -1
-        self.tty = sys.stderr.isatty()
-
-    def update(self, done: int, note: str = "") -> None:
-        elapsed = time.perf_counter() - self.t0
-        eta = elapsed / done * (self.total - done) if done else float("nan")
-        frac = done / max(self.total, 1)
-        bar = "#" * int(round(frac * self.width))
-        text = (f"[{bar:<{self.width}}] {done}/{self.total} sequences, {elapsed:.0f} s elapsed"
-                + (f", ETA {eta:.0f} s" if done else "") + (f"  {note}" if note else ""))
-        if self.tty:
-            sys.stderr.write("\r" + text.ljust(110)[:110] + ("\n" if done == self.total else ""))
-            sys.stderr.flush()
-        elif int(frac * 10) > self.shown or done == self.total:
-            self.shown = int(frac * 10)
-            log(text)
 
 
 # ---------------------------------------------------------------- data
@@ -246,9 +225,7 @@ def evaluate(data: Path, tracks) -> list:
     manifest = load_manifest(data, tracks).sort_values("sequence_id").reset_index(drop=True)
     ids = list(manifest["sequence_id"])
     rows = []
-    bar = Progress(len(ids))
-    bar.update(0)
-    for k, sid in enumerate(ids):
+    for k, sid in enumerate(progress(ids, label="kinhec_eval: sequences")):
         kseq = load_sequence(data, sid, manifest)
         modes = ["oracle"] if kseq.synchronous else ["oracle", "estimated"]
         for mode in modes:
@@ -271,7 +248,6 @@ def evaluate(data: Path, tracks) -> list:
                 if "X" in r:
                     r["err"] = handeye.transform_difference(r["X"], seq.X)
             rows.append(row)
-        bar.update(k + 1, sid)
     return rows
 
 

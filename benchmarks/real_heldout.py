@@ -26,6 +26,7 @@ import cv2
 import handeye
 import numpy as np
 from _common import machine, replace_section
+from handeye.progress import Progress
 from handeye.report import chordal_mean
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -109,18 +110,22 @@ def main() -> int:
         k = 5 if n > 20 else 3
         order = np.random.default_rng(0).permutation(n)
         scores = {m: [] for m, _ in METHODS}
-        for fold in range(k):
-            test = np.sort(order[fold::k])
-            train = np.setdiff1d(np.arange(n), test)
-            a, b = motions(robot, camera, setup, test)
-            for m, kwargs in METHODS:
-                x = estimate(kwargs, robot[train], camera[train], setup)[0]
-                scores[m].append(held_out_score(a, b, x))
-        means = {m: np.mean(v, axis=0) for m, v in scores.items()}
-        cells = [f"{means[m][0]:.4f} deg / {means[m][1]:.3f} mm" for m, _ in METHODS]
-        lines.append(f"| {folder} ({n} poses) | {k} | " + " | ".join(cells) + " |")
-        print(f"{folder}: leave-one-out prediction ...", file=sys.stderr)
-        medians = {m: np.median(prediction_scores(robot, camera, setup, kw), axis=0) for m, kw in METHODS}
+        with Progress(k + len(METHODS), f"real_heldout: {folder} (folds, then leave-one-out per method)") as bar:
+            for fold in range(k):
+                test = np.sort(order[fold::k])
+                train = np.setdiff1d(np.arange(n), test)
+                a, b = motions(robot, camera, setup, test)
+                for m, kwargs in METHODS:
+                    x = estimate(kwargs, robot[train], camera[train], setup)[0]
+                    scores[m].append(held_out_score(a, b, x))
+                bar.update()
+            means = {m: np.mean(v, axis=0) for m, v in scores.items()}
+            cells = [f"{means[m][0]:.4f} deg / {means[m][1]:.3f} mm" for m, _ in METHODS]
+            lines.append(f"| {folder} ({n} poses) | {k} | " + " | ".join(cells) + " |")
+            medians = {}
+            for m, kw in METHODS:
+                medians[m] = np.median(prediction_scores(robot, camera, setup, kw), axis=0)
+                bar.update()
         cells = [f"{medians[m][0]:.4f} deg / {medians[m][1]:.3f} mm" for m, _ in METHODS]
         loo.append(f"| {folder} ({n} poses) | " + " | ".join(cells) + " |")
     info = machine()

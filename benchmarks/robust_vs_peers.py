@@ -56,6 +56,7 @@ import cv2
 import handeye
 import kinhec
 import numpy as np
+from handeye.progress import Progress, progress
 from kinhec.solvers import ransac_axxb
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -195,8 +196,9 @@ def measure_speed(args):
     found = {}
     for n in SIZES:
         seq = sequence(args.seed, n, TIMING_FRACTION)
-        for label, run in runners(seq.robot_poses, seq.camera_poses, args.seed, args.kinhec_pairs,
-                                  with_all_pairs=(n == 100 and not args.quick)).items():
+        timed = runners(seq.robot_poses, seq.camera_poses, args.seed, args.kinhec_pairs,
+                        with_all_pairs=(n == 100 and not args.quick))
+        for label, run in progress(timed.items(), label=f"robust_vs_peers: timing {n} frames"):
             if n == 1000 and args.quick and label in OPENCV:
                 continue  # about 10 s per call at 1000 frames: not in a smoke run
             found[(n, label)] = best_ms(run, repeats, budget)
@@ -210,6 +212,7 @@ def measure_accuracy(args):
     """({(frames, fraction, label): (trials, 2) errors}, {(frames, fraction): flag counts})."""
     trials = QUICK_TRIALS if args.quick else TRIALS
     errors, flags = {}, {}
+    bar = Progress(sum(trials[n] for n in SIZES) * len(FRACTIONS), "robust_vs_peers: accuracy trials")
     for n in SIZES:
         for fraction in FRACTIONS:
             if trials[n] == 0:
@@ -235,10 +238,12 @@ def measure_accuracy(args):
                     per_label[ORACLE][trial] = error(oracle.X, seq.X)
                 except Exception:  # noqa: BLE001 -- a failure is counted, whatever it is
                     pass
+                bar.update()
             for label, samples in per_label.items():
                 errors[(n, fraction, label)] = samples
             flags[(n, fraction)] = counts
             print(f"  accuracy {n} frames, {fraction:.0%} outliers: {trials[n]} trials done", flush=True)
+    bar.close()
     return errors, flags
 
 

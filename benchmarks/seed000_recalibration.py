@@ -49,6 +49,7 @@ from pathlib import Path
 
 import handeye
 import numpy as np
+from handeye.progress import progress
 from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -170,8 +171,7 @@ def simulate(trials: int, seed: int, label: str, reps: int, keys=None, **kw) -> 
     rec = {k: {f: [] for f in ("own", "settled", "seconds", "err", "deg", "mm", "ok", "vs_warm")}
            for k, *_ in SOLVERS if keys is None or k in keys}
     rec["previous_to_new"], rec["previous_deg_mm"], rec["closed_form_seconds"] = [], [], []
-    start = time.perf_counter()
-    for t in range(trials):
+    for t in progress(range(trials), label=f"seed000_recalibration: {label}"):
         out = trial(np.random.default_rng([seed, t]), reps=reps, keys=keys, **kw)
         rec["previous_to_new"].append(out["previous_to_new"])
         rec["previous_deg_mm"].append(out["previous_deg_mm"])
@@ -191,9 +191,6 @@ def simulate(trials: int, seed: int, label: str, reps: int, keys=None, **kw) -> 
             r["ok"].append(res["ok"])
             warm = out.get(key.rsplit("_", 1)[0] + "_warm")
             r["vs_warm"].append(np.linalg.norm(res["x"] - warm["x"]) if warm is not None else np.nan)
-        if (t + 1) % max(1, trials // 10) == 0 or t + 1 == trials:
-            print(f"seed000_recalibration: {label} {t + 1}/{trials} ({time.perf_counter() - start:.0f} s)",
-                  file=sys.stderr)
     for key in rec:
         rec[key] = np.array(rec[key], dtype=float) if not isinstance(rec[key], dict) else \
             {f: np.array(v, dtype=bool if f == "ok" else float) for f, v in rec[key].items()}

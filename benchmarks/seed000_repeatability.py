@@ -51,6 +51,7 @@ import cv2
 import handeye
 import handeye.opencv
 import numpy as np
+from handeye.progress import progress
 from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -366,11 +367,11 @@ def main() -> int:
             sys.exit(f"seed000_repeatability: OpenCV and handeye disagree on {folder} ({agree}); conventions?")
         checks.append(f"`{folder}`: " + ", ".join(f"{k} {v[0]:.1e} deg / {v[1]:.1e} mm" for k, v in agree.items()))
         sets = subsets(n, args.seed, count=4 if args.quick else SUBSETS)
-        print(f"seed000_repeatability: {folder}: {n} poses, {len(sets)} subsets, repeatability ...", file=sys.stderr)
-        rep = repeatability(robot, camera, setup, sets)
-        print(f"seed000_repeatability: {folder}: all poses, projection ...", file=sys.stderr)
+        rep = repeatability(robot, camera, setup, sets,
+                            progress(METHODS, label=f"seed000_repeatability: {folder}: {n} poses, {len(sets)} "
+                                     "subsets, repeatability per method"))
         full, proj, full_refused = {}, {}, []
-        for key, label, fn in METHODS:
+        for key, label, fn in progress(METHODS, label=f"seed000_repeatability: {folder}: all poses, projection"):
             x, why, _ = solve(fn, robot, camera, setup)
             full[key] = x
             if x is None:

@@ -40,6 +40,7 @@ from pathlib import Path
 import cv2
 import handeye
 import numpy as np
+from handeye.progress import progress
 from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -164,8 +165,7 @@ def simulate(trials: int, seed: int, label: str, max_rotation_deg: float = 90.0,
     rec: dict = {k: {"err": [], "cost": [], "final": [], "deg_mm": [], "seconds": [], "own": [], "settled": [],
                      "vs_zhang": [], "first": None} for k in (*ITERATIVE, *REFERENCE)}
     rec["cost_true"], rec["local_min"] = [], {k: [] for k in ("sqp_matrix", "sqp_dq")}
-    start = time.perf_counter()
-    for trial in range(trials):
+    for trial in progress(range(trials), label=f"seed000_table1: {label}"):
         rng = np.random.default_rng([seed, trial])
         a, b = motions(rng, max_rotation_deg, noise)
         rec["cost_true"].append(cost(a, b, X_TRUE))
@@ -193,9 +193,6 @@ def simulate(trials: int, seed: int, label: str, max_rotation_deg: float = 90.0,
             x = results[key]["x"]
             rec["local_min"][key].append(zx is not None and cost(a, b, x) > cost(a, b, zx) * 1.01 + 1e-9)
             rec[key]["vs_zhang"].append(np.nan if zx is None else np.linalg.norm(x - zx))
-        if (trial + 1) % max(1, trials // 10) == 0 or trial + 1 == trials:
-            print(f"seed000_table1: {label} {trial + 1}/{trials} ({time.perf_counter() - start:.0f} s)",
-                  file=sys.stderr)
     for key in (*ITERATIVE, *REFERENCE):
         rec[key] = {k: (np.array(v, dtype=float) if k != "first" else v) for k, v in rec[key].items()}
     rec["local_min"] = {k: np.array(v, dtype=bool) for k, v in rec["local_min"].items()}

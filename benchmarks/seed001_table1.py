@@ -21,6 +21,7 @@ from pathlib import Path
 import handeye
 import numpy as np
 from _common import machine, replace_section
+from handeye.progress import progress
 
 ROOT = Path(__file__).resolve().parent.parent
 DATASETS = ROOT.parent / "shared" / "datasets"
@@ -124,7 +125,7 @@ def simulated(quick: bool) -> list:
     for name, frames, lo, hi, fraction in [("ALF1-like", 55, 10, 170, 0.3), ("ALF2-like", 100, 15, 165, 0.1)]:
         seeds = range(2 if quick else 10)
         per_seed = []
-        for seed in seeds:
+        for seed in progress(seeds, label=f"seed001_table1: {name} seeds"):
             s = handeye.sim.continuous_sequence(seed, frames=frames, outlier_fraction=0.1)
             per_seed.append(table_rows(s.robot_poses, s.camera_poses, s.setup, variants(lo, hi, fraction), truth=s.X))
         # Mean over seeds of each row's numbers (a failing row is reported as failing).
@@ -145,7 +146,7 @@ def simulated(quick: bool) -> list:
 
 def real() -> list:
     out = []
-    for folder, what in REAL:
+    for folder, what in progress(REAL, label="seed001_table1: real recordings"):
         path = DATASETS / folder / "converted.json"
         if not path.exists():
             print(f"note: {path} not found, skipped", file=sys.stderr)

@@ -52,6 +52,7 @@ from pathlib import Path
 import cv2
 import handeye
 import numpy as np
+from handeye.progress import Progress
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine  # noqa: E402
@@ -214,12 +215,15 @@ def measure(cases, budget_s: float, seed: int, min_rounds: int = 5):
     reps = [choose_reps(case[2]) for case in cases]
     per_call = [[] for _ in cases]
     rng = np.random.default_rng(seed)
-    t_end = time.perf_counter() + budget_s
+    t_start = time.perf_counter()
+    t_end = t_start + budget_s
     rounds = 0
-    while rounds < min_rounds or time.perf_counter() < t_end:
-        for k in rng.permutation(len(cases)):
-            per_call[k].append(time_block(cases[k][2], reps[k]) / reps[k] / 1000.0)  # µs
-        rounds += 1
+    with Progress(max(1, round(budget_s)), "speed_vs_opencv: timing, seconds of the budget") as bar:
+        while rounds < min_rounds or time.perf_counter() < t_end:
+            for k in rng.permutation(len(cases)):
+                per_call[k].append(time_block(cases[k][2], reps[k]) / reps[k] / 1000.0)  # µs
+            rounds += 1
+            bar.update(min(bar.total, int(time.perf_counter() - t_start)) - bar.done)
     return reps, per_call, rounds
 
 

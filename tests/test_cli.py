@@ -232,7 +232,7 @@ def checkout():
 
 
 def expected_benchmarks():
-    return sorted(p.stem for p in BENCHMARKS.glob("*.py") if p.name != "_common.py")
+    return sorted(p.stem for p in BENCHMARKS.glob("*.py") if not p.name.startswith("_"))
 
 
 def test_bench_lists_the_benchmarks(entry, checkout):
@@ -240,7 +240,7 @@ def test_bench_lists_the_benchmarks(entry, checkout):
     assert proc.returncode == 0, proc.stderr
     listed = [line.split()[0] for line in proc.stdout.splitlines()[1:] if line.strip()]
     assert listed == expected_benchmarks()
-    assert "_common" not in proc.stdout
+    assert "_common" not in proc.stdout and "_kinhec" not in proc.stdout
     from handeye.cli import benchmark_scripts
     for name, first_line in benchmark_scripts(BENCHMARKS).items():
         assert first_line, f"benchmarks/{name}.py has no docstring"

@@ -322,10 +322,11 @@ def find_benchmarks() -> Optional[Path]:
 
 
 def benchmark_scripts(folder: Path) -> Dict[str, str]:
-    """{name: first line of its docstring} of every benchmarks/*.py but the shared helpers."""
+    """{name: first line of its docstring} of every benchmarks/*.py but the shared helpers
+    (names starting with an underscore: _common.py, _kinhec.py)."""
     out = {}
     for path in sorted(folder.glob("*.py")):
-        if path.name == BENCHMARK_MARKER:
+        if path.name.startswith("_"):
             continue
         try:
             doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
