@@ -101,10 +101,12 @@ def render(board: Board, camera_T_target: np.ndarray, *, K: np.ndarray = K, size
 
 
 def to_fisheye(pinhole: np.ndarray, K_fisheye: np.ndarray, D: np.ndarray, *, K_pinhole: np.ndarray = K,
-               background: int = 150) -> np.ndarray:
+               size=None, background: int = 150) -> np.ndarray:
     """A pinhole rendering seen through OpenCV's fisheye model (K_fisheye, D): every fisheye pixel
-    takes the pinhole pixel of the same ray (cv2.fisheye.undistortPoints), same image size."""
-    h, w = pinhole.shape[:2]
+    takes the pinhole pixel of the same ray (cv2.fisheye.undistortPoints). `size` (width, height)
+    of the fisheye image, by default the pinhole image's; render the pinhole image wide (small
+    focal length, large size) for a fisheye image whose corners see far off the axis."""
+    w, h = size if size is not None else (pinhole.shape[1], pinhole.shape[0])
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     pixels = np.stack([u, v], axis=-1).reshape(-1, 1, 2)
     source = cv2.fisheye.undistortPoints(pixels, K_fisheye, D, P=K_pinhole).reshape(h, w, 2).astype(np.float32)

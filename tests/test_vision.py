@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import cv2  # the test extra requires OpenCV >= 4.7 (cv2.aruco.CharucoDetector)
@@ -315,6 +316,40 @@ def test_rendered_fisheye_images_to_x(tmp_path):
     assert rotation_error_deg(cal.X, X) < 0.1 and translation_error_mm(cal.X, X) < 1.0
     views = vision.chain_reprojection(cal, report, np.array(robot)[report.used])
     assert max(v.rms_px for v in views) < 1.0  # the chain reprojects through the fisheye model too
+
+
+def test_fisheye_intrinsics_calibrated_from_wide_rendered_views(tmp_path):
+    """Without intrinsics, camera_model="fisheye" calibrates OpenCV's fisheye model from the same
+    images (views reaching into the image corners, rendered through the lens from a wide pinhole
+    image), and X follows."""
+    from rendering import to_fisheye
+
+    board = Board.parse(CHARUCO)
+    wide = np.array([[420.0, 0.0, 799.5], [0.0, 420.0, 599.5], [0.0, 0.0, 1.0]])
+    rng = np.random.default_rng(21)
+    X = transform(Rotation.from_euler("xyz", [2.0, -5.0, 89.0], degrees=True).as_matrix(), [0.03, 0.02, 0.06])
+    base_T_target = transform(Rotation.from_euler("x", 180, degrees=True).as_matrix(), [0.5, 0.0, 0.0])
+    paths, robot = [], []
+    centres = [(x, y) for x in (-0.2, 0.0, 0.2) for y in (-0.13, 0.0, 0.13)] + [(0.1, 0.07), (-0.1, -0.07), (0.0, 0.1)]
+    for k, (cx, cy) in enumerate(centres):
+        cam = pose(rng.uniform(10, 35), rng.uniform(0, 360), rng.uniform(-40, 40), (cx, cy, rng.uniform(0.3, 0.38)),
+                   board)
+        robot.append(base_T_target @ inverse(cam) @ inverse(X))
+        pinhole = render(board, cam, K=wide, size=(1600, 1200), seed=k)
+        path = tmp_path / f"wide{k:02d}.png"
+        cv2.imwrite(str(path), to_fisheye(pinhole, K_FISHEYE, D_FISHEYE, K_pinhole=wide, size=IMAGE_SIZE))
+        paths.append(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", handeye.WeakDataWarning)
+        cal, report = vision.calibrate_from_images(paths, np.array(robot), CHARUCO, None, setup="eye_in_hand",
+                                                   camera_model="fisheye")
+    intr = report.intrinsics
+    assert intr.model == "fisheye" and intr.rms_px < 0.5 and len(intr.images_used) == len(paths), intr.summary()
+    assert abs(intr.fx / K_FISHEYE[0, 0] - 1) < 0.01 and abs(intr.fy / K_FISHEYE[1, 1] - 1) < 0.01
+    assert abs(intr.cx - K_FISHEYE[0, 2]) < 3 and abs(intr.cy - K_FISHEYE[1, 2]) < 3
+    assert rotation_error_deg(cal.X, X) < 0.2 and translation_error_mm(cal.X, X) < 2.0
+    with pytest.raises(handeye.InvalidInputError, match="model 'kb8'"):
+        vision.calibrate_intrinsics(paths, CHARUCO, model="kb8")
 
 
 # --- the planar-pose ambiguity --------------------------------------------------------------------

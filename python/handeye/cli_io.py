@@ -42,8 +42,11 @@ def add_image_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--board", metavar="SPEC", help="e.g. chessboard:9x6:0.025, "
                    "charuco:5x7:0.036195:0.018256:DICT_6X6_250, circles:4x11:0.02:asymmetric, "
                    "aruco:5x7:0.04:0.01:DICT_4X4_50 (metres)")
-    g.add_argument("--intrinsics", metavar="FILE", help="camera intrinsics (OpenCV YAML/JSON or ROS camera_info); "
-                   "without, they are calibrated from the same images")
+    g.add_argument("--intrinsics", metavar="FILE", help="camera intrinsics (OpenCV YAML/JSON or ROS camera_info; "
+                   "its distortion_model picks pinhole or fisheye); without, they are calibrated from the same "
+                   "images")
+    g.add_argument("--camera-model", choices=("pinhole", "fisheye"), default="pinhole",
+                   help="lens model to calibrate when --intrinsics is not given (default pinhole)")
 
 
 def poses_from_images(args: argparse.Namespace, setup: str, calibrate_kwargs: dict):
@@ -55,8 +58,11 @@ def poses_from_images(args: argparse.Namespace, setup: str, calibrate_kwargs: di
     if not (args.robot_poses and args.board):
         raise InvalidInputError("--images needs --robot-poses FILE and --board SPEC")
     paths, robot = image_pose_pairs(args.robot_poses, args.images)
+    if args.intrinsics and args.camera_model != "pinhole":
+        raise InvalidInputError("--camera-model is for calibrating the intrinsics from the images; with --intrinsics "
+                                "the file's distortion_model says the lens model")
     cal, report = calibrate_from_images(paths, robot, args.board, args.intrinsics, setup=setup, show_progress=True,
-                                        **calibrate_kwargs)
+                                        camera_model=args.camera_model, **calibrate_kwargs)
     return cal, report, robot[report.used]
 
 

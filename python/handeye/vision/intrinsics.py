@@ -351,13 +351,15 @@ def _error(path: str, where: str, problem: str, remedy: str = "") -> InvalidInpu
 
 def calibrate_intrinsics(image_paths: Sequence[Union[str, Path]], board: Any, *, flags: int = 0,
                          min_views: int = 3, refine_markers: bool = True, min_points: int = 6,
-                         detections: Optional[Sequence[Any]] = None) -> Intrinsics:
+                         detections: Optional[Sequence[Any]] = None, model: str = "pinhole") -> Intrinsics:
     """Intrinsics from board images with cv2.calibrateCamera (every board type; for ChArUco and
     ArUco boards the detected corners with their ids, so partial views count). `detections`, if
     given, are `poses.detect_images(image_paths, board)`'s results (a Detection, or the error that
     says why an image has none) and save detecting again. `flags` are cv2.calibrateCamera's (e.g.
-    cv2.CALIB_FIX_K3). The result carries the RMS reprojection error (`rms_px`) and the RMS per
-    image used."""
+    cv2.CALIB_FIX_K3). `model="fisheye"` calibrates OpenCV's fisheye model instead
+    (cv2.fisheye.calibrate, skew fixed at zero, `flags` then cv2.fisheye's; it needs views that
+    fill the image, corners included, to pin down its 4 coefficients). The result carries the RMS
+    reprojection error (`rms_px`) and the RMS per image used."""
     from ._cv import cv2_module
     from .detect import Detection
     from .poses import detect_images
@@ -377,17 +379,31 @@ def calibrate_intrinsics(image_paths: Sequence[Union[str, Path]], board: Any, *,
         raise InvalidInputError(f"intrinsics calibration: the images have different sizes {sorted(sizes)}; "
                                 "one camera's images all have one size")
     size = sizes.pop()
-    obj = [np.ascontiguousarray(v.object_points, np.float32) for v in views]
-    img = [np.ascontiguousarray(v.image_points, np.float32).reshape(-1, 1, 2) for v in views]
+    if model not in MODELS:
+        raise InvalidInputError(f"intrinsics calibration: model {model!r} is not known; use one of {', '.join(MODELS)}")
+    fisheye = model == "fisheye"
+    if fisheye:  # cv2.fisheye.calibrate takes (1, N, 3) and (1, N, 2) float64 per view
+        obj = [np.ascontiguousarray(v.object_points, np.float64).reshape(1, -1, 3) for v in views]
+        img = [np.ascontiguousarray(v.image_points, np.float64).reshape(1, -1, 2) for v in views]
+    else:
+        obj = [np.ascontiguousarray(v.object_points, np.float32) for v in views]
+        img = [np.ascontiguousarray(v.image_points, np.float32).reshape(-1, 1, 2) for v in views]
+    function = "cv2.fisheye.calibrate" if fisheye else "cv2.calibrateCamera"
     try:
-        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, size, None, None, flags=flags)
+        if fisheye:
+            criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-10)
+            fisheye_flags = flags or (cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW)
+            rms, K, dist, rvecs, tvecs = cv2.fisheye.calibrate(obj, img, size, np.eye(3), np.zeros(4),
+                                                               flags=fisheye_flags, criteria=criteria)
+        else:
+            rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, size, None, None, flags=flags)
     except cv2.error as exc:
-        raise InvalidInputError(f"intrinsics calibration: cv2.calibrateCamera failed on {len(views)} images "
+        raise InvalidInputError(f"intrinsics calibration: {function} failed on {len(views)} images "
                                 f"({str(exc).strip().splitlines()[-1]}); give the intrinsics instead") from None
-    per_image = {}
-    for v, o, r, t in zip(views, obj, rvecs, tvecs):
-        proj, _ = cv2.projectPoints(o, r, t, K, dist)
-        per_image[v.image] = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - v.image_points) ** 2, axis=1))))
-    return Intrinsics(np.asarray(K, np.float64), np.asarray(dist, np.float64).ravel(), size,
-                      f"cv2.calibrateCamera on {len(views)} images of the board", float(rms), per_image,
-                      [v.image for v in views])
+    intr = Intrinsics(np.asarray(K, np.float64), np.asarray(dist, np.float64).ravel(), size,
+                      f"{function} on {len(views)} images of the board", float(rms), {},
+                      [v.image for v in views], model=model)
+    for v, r, t in zip(views, rvecs, tvecs):
+        proj = intr.project(v.object_points, r, t)
+        intr.per_image_rms_px[v.image] = float(np.sqrt(np.mean(np.sum((proj - v.image_points) ** 2, axis=1))))
+    return intr

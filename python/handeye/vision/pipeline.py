@@ -93,14 +93,16 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
                           ambiguity_threshold: float = AMBIGUITY_THRESHOLD,
                           ambiguity_min_angle_deg: float = AMBIGUITY_MIN_ANGLE_DEG,
                           resolve_ambiguous: bool = True, reject_ambiguous: bool = False,
-                          refine_markers: bool = True, intrinsics_flags: int = 0, strict: bool = False,
+                          refine_markers: bool = True, intrinsics_flags: int = 0, camera_model: str = "pinhole",
+                          strict: bool = False,
                           show_progress: bool = False, **calibrate_kwargs: Any) -> Tuple[Any, VisionReport]:
     """Hand-eye calibration from board images: (Calibration, VisionReport).
 
     image_paths[i] pairs with robot_poses[i] (base_T_flange, (N, 4, 4), metres). `board` is a spec
     such as "charuco:5x7:0.036195:0.018256:DICT_6X6_250" (see board.py) or a Board. `intrinsics`
     is a YAML/JSON file (OpenCV or ROS camera_info), an Intrinsics, a dict or (K, dist); None
-    calibrates them from the same images. Images that fail (missing, unreadable, no board, too few
+    calibrates them from the same images, with the lens model `camera_model` ("pinhole" or
+    "fisheye"). Images that fail (missing, unreadable, no board, too few
     points, reprojection RMS above `max_reprojection_px`, wrong size) are dropped with their robot
     poses; `strict=True` raises on the first instead. Ambiguous planar poses (see poses.py) are
     checked against the other images' robot poses when `resolve_ambiguous`; `reject_ambiguous`
@@ -122,7 +124,7 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
     if strict:
         _raise_first(detections)
     if intr is None:
-        intr = calibrate_intrinsics(paths, board, flags=intrinsics_flags, detections=detections)
+        intr = calibrate_intrinsics(paths, board, flags=intrinsics_flags, detections=detections, model=camera_model)
     poses = estimate_poses(paths, board, intr, max_reprojection_px=max_reprojection_px, min_points=min_points,
                            ambiguity_threshold=ambiguity_threshold, ambiguity_min_angle_deg=ambiguity_min_angle_deg,
                            detections=detections)
@@ -165,12 +167,13 @@ def camera_poses_from_images(image_paths: Sequence[Union[str, Path]], board: Any
     paths = [str(p) for p in image_paths]
     board = Board.parse(board)
     keys = ("max_reprojection_px", "min_points", "ambiguity_threshold", "ambiguity_min_angle_deg")
-    unknown = set(options) - set(keys) - {"refine_markers", "intrinsics_flags"}
+    unknown = set(options) - set(keys) - {"refine_markers", "intrinsics_flags", "camera_model"}
     if unknown:
         raise InvalidInputError(f"camera_poses_from_images: unknown options {sorted(unknown)}")
     detections = detect_images(paths, board, refine_markers=options.get("refine_markers", True),
                                min_points=options.get("min_points", MIN_POINTS))
-    intr = calibrate_intrinsics(paths, board, flags=options.get("intrinsics_flags", 0), detections=detections) \
+    intr = calibrate_intrinsics(paths, board, flags=options.get("intrinsics_flags", 0), detections=detections,
+                                model=options.get("camera_model", "pinhole")) \
         if intrinsics is None else as_intrinsics(intrinsics)
     poses = estimate_poses(paths, board, intr, detections=detections, **{k: options[k] for k in keys if k in options})
     if robot_poses is not None:
