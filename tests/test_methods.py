@@ -224,3 +224,27 @@ def test_handeye_methods_gives_each_a_reference(method):
     text = line.split(None, 1)[1]
     reference = text[text.index("("):] if "(" in text else ""
     assert re.search(r"\b(19|20)\d\d\b", reference), f"no reference (year) for {method}: {text!r}"
+
+
+INVARIANT_TO_UNITS = ["tsai_lenz", "park_martin", "horaud_dornaika", "chou_kamel", "andreff", "shah", "robust"]
+UNIT_DEPENDENT = ["daniilidis", "zhang", "zhang_closed_form", "li"]
+
+
+@pytest.mark.parametrize("setup", ["eye_in_hand", "eye_to_hand"])
+def test_length_units(setup):
+    """docs/methods.md: the same noisy data in millimetres give the same X (in metres) for the
+    two-step methods, andreff, shah and the refined default, and a different one for the joint
+    algebraic solvers, which weigh rotation against translation equations by the unit."""
+    rig = make_rig(7, 12, setup, noisy=True)
+    robot_mm, camera_mm = rig.robot_poses.copy(), rig.camera_poses.copy()
+    robot_mm[:, :3, 3] *= 1e3
+    camera_mm[:, :3, 3] *= 1e3
+    for method in INVARIANT_TO_UNITS + UNIT_DEPENDENT:
+        metres = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=setup, method=method).X
+        millimetres = handeye.calibrate(robot_mm, camera_mm, setup=setup, method=method).X.copy()
+        millimetres[:3, 3] *= 1e-3
+        rot, trans = handeye.transform_difference(metres, millimetres)
+        if method in INVARIANT_TO_UNITS:
+            assert rot < 1e-6 and trans < 1e-6, (method, rot, trans)
+        else:
+            assert rot > 1e-3 or trans > 1e-3, (method, rot, trans)

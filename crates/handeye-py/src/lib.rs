@@ -102,6 +102,9 @@ fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
 /// Issues a `handeye.WeakDataWarning` for each warning among the result's findings (weak but
 /// usable data), then hands the result on.
 fn warned(py: Python<'_>, cal: PyCalibration) -> PyResult<PyCalibration> {
+    if cal.warnings().next().is_none() {
+        return Ok(cal); // the common case: no import, no lookup
+    }
     let category = py.import("handeye.errors")?.getattr("WeakDataWarning")?;
     for message in cal.warnings() {
         let text = std::ffi::CString::new(message.replace('\0', " ")).unwrap_or_default();

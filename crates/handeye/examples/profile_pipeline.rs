@@ -44,7 +44,8 @@ fn main() {
     time("daniilidis gram", || {
         black_box(daniilidis::system_gram(black_box(&motions)));
     });
-    for m in Method::ALL {
+    // The robot-world methods (shah, li) need absolute poses; `calibrate (all)` below times the rest.
+    for m in Method::ALL.into_iter().filter(|m| !m.is_robot_world()) {
         time(m.as_str(), || {
             black_box(solve(m, black_box(&motions), &opts).unwrap());
         });
