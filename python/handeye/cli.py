@@ -241,7 +241,7 @@ def _report(args: argparse.Namespace) -> int:
     cal = run.cal
     sr = cal.sigma_rotation_deg
     line = (f"handeye: {cal.setup} calibration of {run.source}: {cal.n_poses} poses, method {cal.method}, "
-            f"{len(cal.diagnostics.findings)} findings")
+            f"{len(cal.diagnostics.findings)} finding{'' if len(cal.diagnostics.findings) == 1 else 's'}")
     if sr is not None:
         line += f", worst 1 sigma {max(sr):.3f} deg / {max(cal.sigma_translation_mm):.2f} mm"
     print(line)
