@@ -18,6 +18,9 @@ import numpy as np
 from handeye.io.export import write_atomic
 
 ROOT = Path(__file__).resolve().parent.parent
+#: The real recordings (outside the repository, each with a converted.json) the real-data studies read.
+DATASETS = ROOT.parent / "shared" / "datasets"
+RECORDINGS = ["moveit_calibration", "hand_eye_calibration/robot_arm_real", "industrial_calibration/test_set_charuco"]
 MACHINE_START, MACHINE_END = "<!-- machine:start -->", "<!-- machine:end -->"
 
 
@@ -132,17 +135,15 @@ def _minutes(seconds: float) -> str:
 def write_machine_header(path: Path, body: str) -> None:
     """Put body between the machine markers of path: in place if they are there, else right after its
     "# Results" title (which is added at the top if missing)."""
+    if replace_section(path, MACHINE_START, MACHINE_END, body, "", create=False):
+        return
     block = f"{MACHINE_START}\n{body}\n{MACHINE_END}"
     text = path.read_text(encoding="utf-8") if path.exists() else ""
-    i, j = text.find(MACHINE_START), text.find(MACHINE_END)
-    if 0 <= i < j:
-        text = text[:i] + block + text[j + len(MACHINE_END):]
+    title = re.search(r"^# Results[ \t]*\n", text, re.M)
+    if title is None:
+        text = "# Results\n\n" + block + "\n\n" + text.lstrip("\n")
     else:
-        title = re.search(r"^# Results[ \t]*\n", text, re.M)
-        if title is None:
-            text = "# Results\n\n" + block + "\n\n" + text.lstrip("\n")
-        else:
-            rest = text[title.end():].lstrip("\n")
-            text = text[:title.end()] + "\n" + block + "\n\n" + rest
+        rest = text[title.end():].lstrip("\n")
+        text = text[:title.end()] + "\n" + block + "\n\n" + rest
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(path, text.rstrip("\n") + "\n")

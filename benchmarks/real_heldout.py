@@ -25,13 +25,12 @@ from pathlib import Path
 import cv2
 import handeye
 import numpy as np
-from _common import machine, replace_section
+from _common import DATASETS, RECORDINGS, machine, replace_section
+from handeye.chain import chordal_mean
 from handeye.progress import Progress
-from handeye.report import chordal_mean
 
 ROOT = Path(__file__).resolve().parent.parent
-DATASETS = ROOT.parent / "shared" / "datasets"
-FOLDERS = ["moveit_calibration", "hand_eye_calibration/robot_arm_real", "industrial_calibration/test_set_charuco"]
+FOLDERS = RECORDINGS
 # (column, calibrate keyword arguments, or an OpenCV calibrateHandEye method)
 METHODS = [
     ("default (robust + refine)", {}),

@@ -29,7 +29,7 @@ from pathlib import Path
 from handeye.progress import Progress
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, git_commit, machine, machine_header, write_machine_header  # noqa: E402
+from _common import DATASETS, RECORDINGS, ROOT, git_commit, machine, machine_header, write_machine_header  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 #: The studies, in the order of their sections in docs/results.md; each runs as NAME.py --write-docs.
@@ -48,10 +48,8 @@ STUDIES = [
 ]
 ARGS = ["--write-docs"]
 RESULTS = ROOT / "docs" / "results.md"
-#: The real recordings these studies read from outside the repository (their DATASETS and FOLDERS).
-#: Without them a study skips the recording and would write its section without it.
-DATASETS = ROOT.parent / "shared" / "datasets"
-RECORDINGS = ["moveit_calibration", "hand_eye_calibration/robot_arm_real", "industrial_calibration/test_set_charuco"]
+#: The studies that read the real recordings (_common.RECORDINGS, outside the repository); without
+#: them a study skips the recording and would write its section without it.
 NEEDS_RECORDINGS = ["real_heldout", "seed001_table1", "seed000_repeatability"]
 
 

@@ -51,16 +51,16 @@ import cv2
 import handeye
 import handeye.opencv
 import numpy as np
+from handeye.chain import chordal_mean
 from handeye.progress import progress
 from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import machine, replace_section  # noqa: E402
+from _common import DATASETS, RECORDINGS, machine, replace_section  # noqa: E402
 from sqp_baseline import cost, solve_sqp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-DATASETS = ROOT.parent / "shared" / "datasets"
-FOLDERS = ["moveit_calibration", "hand_eye_calibration/robot_arm_real", "industrial_calibration/test_set_charuco"]
+FOLDERS = RECORDINGS
 SUBSET_SIZE, SUBSETS = 5, 8
 COMPONENTS = ("roll", "pitch", "yaw", "x", "y", "z")
 # Seed 000 Table 2: component -> (optimization (RMS, mean, SD, r), ours (RMS, mean, SD, r)); rad, mm.
@@ -157,17 +157,10 @@ def solve(fn, robot, camera, setup):
     return x, None, [w.category.__name__ for w in caught]
 
 
-def chordal_mean_rotation(rotations: np.ndarray) -> np.ndarray:
-    u, _, vt = np.linalg.svd(rotations.sum(axis=0))
-    return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
-
-
 def spread(xs: np.ndarray) -> dict:
     """Sample SD over the estimates of the rotation angle from their chordal mean (deg) and of the
     translation's distance from its mean (mm), the largest of each, and the mean transform."""
-    mean = np.eye(4)
-    mean[:3, :3] = chordal_mean_rotation(xs[:, :3, :3])
-    mean[:3, 3] = xs[:, :3, 3].mean(axis=0)
+    mean = chordal_mean(xs)
     d = np.array([handeye.transform_difference(x, mean) for x in xs])
     dof = max(len(xs) - 1, 1)
     return {"deg": float(np.sqrt((d[:, 0] ** 2).sum() / dof)), "mm": float(np.sqrt((d[:, 1] ** 2).sum() / dof)),
@@ -196,11 +189,7 @@ def repeatability(robot, camera, setup, sets: list, methods=METHODS) -> dict:
 
 def target_pose(robot, camera, setup, x) -> np.ndarray:
     """Y given X: chordal mean rotation and mean translation of M_i X C_i."""
-    f = robot_side(robot, setup) @ x @ camera
-    y = np.eye(4)
-    y[:3, :3] = chordal_mean_rotation(f[:, :3, :3])
-    y[:3, 3] = f[:, :3, 3].mean(axis=0)
-    return y
+    return chordal_mean(robot_side(robot, setup) @ x @ camera)
 
 
 def predicted_camera_poses(robot, setup, x, y) -> np.ndarray:

@@ -20,11 +20,10 @@ from pathlib import Path
 
 import handeye
 import numpy as np
-from _common import machine, replace_section
+from _common import DATASETS, machine, replace_section
 from handeye.progress import progress
 
 ROOT = Path(__file__).resolve().parent.parent
-DATASETS = ROOT.parent / "shared" / "datasets"
 REAL = [
     ("hand_eye_calibration/robot_arm_real", "real arm + SR300, continuous (169 frames)"),
     ("moveit_calibration", "MoveIt sample, 50 discrete poses"),

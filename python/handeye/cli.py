@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any, Dict, List, Optional
@@ -144,6 +144,7 @@ class Run:
     seconds: float
     reference: Optional[dict] = None  #: the bundled example's published answer
     image_report: Any = None  #: handeye.vision.VisionReport for image data
+    views: List[Any] = field(default_factory=list)  #: the board through the chain per image used (image data)
 
 
 def _inputs(args: argparse.Namespace) -> tuple:
@@ -197,7 +198,9 @@ def _run(args: argparse.Namespace) -> Run:
                             source=source)
         else:
             cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, **kwargs)
-    return Run(cal, data, str(source), time.perf_counter() - start, reference, image_report)
+    seconds = time.perf_counter() - start
+    views = cli_io.chain_views(cal, image_report, data.robot_poses) if image_report is not None else []
+    return Run(cal, data, str(source), seconds, reference, image_report, views)
 
 
 def _reference_difference(run: Run) -> Optional[tuple]:
@@ -224,7 +227,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         return 0
     print(_format_text(cal, run.seconds, run.source))
     if run.image_report is not None:
-        print("\n" + "\n".join(cli_io.image_lines(run.image_report, cli_io.chain_views(run))))
+        print("\n" + "\n".join(cli_io.image_lines(run.image_report, run.views)))
     if run.reference is not None:
         rot, trans = _reference_difference(run)
         tol = run.reference["tolerance"]

@@ -66,13 +66,11 @@ def poses_from_images(args: argparse.Namespace, setup: str, calibrate_kwargs: di
     return cal, report, robot[report.used]
 
 
-def chain_views(run) -> list:
-    """The board reprojected through the chain for each image used (empty without images)."""
-    if run.image_report is None:
-        return []
+def chain_views(cal, image_report, used_robot: np.ndarray) -> list:
+    """The board reprojected through the chain for each image used."""
     from .vision import chain_reprojection
 
-    return chain_reprojection(run.cal, run.image_report, run.data.robot_poses)
+    return chain_reprojection(cal, image_report, used_robot)
 
 
 def table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str = "  ") -> List[str]:
@@ -168,7 +166,7 @@ def report_text(run) -> str:
         notes = [f"{len(run.image_report.used)} of {len(run.image_report.images)} images used"]
         notes += [f"image {i} rejected: {reason}" for i, _, reason in run.image_report.rejected]
     return html_report(run.cal, run.data.robot_poses, run.data.camera_poses, source=run.source,
-                       images=chain_views(run), notes=notes)
+                       images=run.views, notes=notes)
 
 
 def write_report_file(path: str, run) -> None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import __version__
 from .api import Calibration, transform_difference
-from .chain import chain_transforms, chordal_mean, fixed_transform  # noqa: F401 -- chordal_mean re-exported
+from .chain import chain_transforms, fixed_transform
 from .io.export import transform_record, write_atomic
 
 X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}

@@ -134,8 +134,9 @@ def _pose_entry(p: str, where: str, value: Any, scale: float) -> np.ndarray:
             raise PoseFileError(p, f"{where}.rotation", "is a list, which does not say its component order",
                                 "write rotation: {x: .., y: .., z: .., w: ..}, or use quaternion_xyzw / "
                                 "quaternion_wxyz")
-        q = _vector(p, f"{where}.{key}", raw, "xyzw" if isinstance(raw, dict) else order)
-        if order == "xyzw" or isinstance(raw, dict):
+        names = "xyzw" if isinstance(raw, dict) else order
+        q = _vector(p, f"{where}.{key}", raw, names)
+        if names == "xyzw":
             q = q[[3, 0, 1, 2]]
         try:
             m[:3, :3] = _core.quaternion_wxyz_to_rotation(q.tolist(), f"{where}.{key}")
@@ -206,9 +207,7 @@ def _from_mapping(p: str, data: Any, units: Optional[str], setup: Optional[str])
         if "robot_poses" in data or "camera_poses" in data:
             raise PoseFileError(p, "", 'has both "poses" and "robot_poses"/"camera_poses"', "keep one form")
         robot, camera, images = _pose_list(p, data["poses"], scale)
-        out = PoseData(robot, camera, file_setup, p)
-        out.images = images if any(i is not None for i in images) else None
-        return out
+        return PoseData(robot, camera, file_setup, p, images if any(i is not None for i in images) else None)
     for key in ("robot_poses", "camera_poses"):
         if key not in data:
             raise PoseFileError(p, "", f'missing key "{key}" (or a "poses" list)', "see docs/file_formats.md")

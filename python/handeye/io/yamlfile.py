@@ -32,7 +32,12 @@ def load_yaml(path: Union[str, Path], what: str = "reading YAML pose files") -> 
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise PoseFileError(p, where, f"is not valid YAML ({problem})") from None
+        raise syntax_error(p, exc) from None
+
+
+def syntax_error(path: str, exc: Exception) -> PoseFileError:
+    """A PyYAML error as a PoseFileError naming the file and the line."""
+    mark = getattr(exc, "problem_mark", None)
+    where = f"line {mark.line + 1}" if mark is not None else ""
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    return PoseFileError(path, where, f"is not valid YAML ({problem})")

@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Any
 
 from ..errors import InvalidInputError
-from ..io.yamlfile import yaml_module  # noqa: F401 -- re-exported for the vision readers
 
 #: The oldest OpenCV whose ArUco/ChArUco API (ArucoDetector, CharucoDetector) handeye.vision uses.
 MIN_OPENCV = (4, 7)

@@ -31,7 +31,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ..errors import InvalidInputError, PoseFileError
-from ._cv import yaml_module
+from ..io.yamlfile import syntax_error, yaml_module
 
 K_KEYS = ("camera_matrix", "k", "cameramatrix", "intrinsic_matrix", "intrinsics_matrix", "mtx", "intrinsic")
 D_KEYS = ("distortion_coefficients", "dist_coeffs", "distcoeffs", "dist_coefs", "distortion_coefs", "dist", "d",
@@ -189,9 +189,7 @@ def _load_yaml(path: str, text: str) -> Any:
     try:
         return yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else ""
-        raise PoseFileError(path, where, f"is not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
+        raise syntax_error(path, exc) from None
 
 
 def _find(data: Dict[str, Any], keys: Sequence[str]) -> Tuple[Optional[str], Any]:

@@ -19,8 +19,7 @@ import numpy as np
 
 from ..errors import PoseFileError
 from ..io.timesync import quat_xyzw_to_matrix
-from ..io.yamlfile import load_yaml
-from ._cv import yaml_module
+from ..io.yamlfile import load_yaml, yaml_module
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
 
