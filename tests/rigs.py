@@ -186,3 +186,17 @@ def opencv_rot2quat(m: np.ndarray) -> np.ndarray:
         return np.array([(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s])
     s = np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
     return np.array([(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s])
+
+
+def as_version_1(d: dict) -> dict:
+    """A calibration dict as format version 1 wrote it (covariance_x flat, none of the later keys),
+    for the migration tests."""
+    import json
+
+    old = json.loads(json.dumps(d))
+    old["format"] = "handeye.calibration/1"
+    del old["reprojection"]
+    if old["refinement"] is not None:
+        old["refinement"]["covariance_x"] = [v for row in old["refinement"]["covariance_x"] for v in row]
+        del old["refinement"]["converged"]
+    return old

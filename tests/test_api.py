@@ -7,7 +7,7 @@ import json
 import handeye
 import numpy as np
 import pytest
-from rigs import SETUPS, frobenius, inverse, make_rig
+from rigs import SETUPS, as_version_1, frobenius, inverse, make_rig
 from scipy.spatial.transform import Rotation
 
 PAIRS = ("all", "consecutive")
@@ -202,9 +202,36 @@ def test_json_round_trip_is_lossless(setup, method, keep_trace):
     assert back.to_json() == text
     d = cal.to_dict()
     json.dumps(d, allow_nan=False)  # plain JSON types only, no NaN
-    assert d["format"] == "handeye.calibration/1"
+    assert d["format"] == "handeye.calibration/2"
     assert d["X"] == cal.X.tolist()
     _assert_same_calibration(cal, handeye.Calibration.from_dict(d))
+
+
+@pytest.mark.parametrize("method", ["robust", "daniilidis"])
+def test_version_1_files_are_migrated(method):
+    rig = make_rig(11, 7, "eye_in_hand", noisy=True)
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method)
+    back = handeye.Calibration.from_dict(as_version_1(cal.to_dict()))
+    _assert_same_calibration(cal, back)
+    if cal.refinement is not None:
+        assert np.array_equal(back.covariance, cal.covariance)
+        assert back.refinement["converged"] is None  # version 1 did not record it
+        assert back.to_dict()["format"] == "handeye.calibration/2"
+
+
+def test_a_version_2_file_must_have_every_key():
+    rig = make_rig(11, 7, "eye_in_hand", noisy=True)
+    d = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand").to_dict()
+    del d["reprojection"]
+    with pytest.raises(handeye.InvalidInputError, match="reprojection.*missing"):
+        handeye.Calibration.from_dict(d)
+    d = as_version_1(handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand").to_dict())
+    d["format"] = "handeye.calibration/2"
+    with pytest.raises(handeye.InvalidInputError, match="missing|shape"):
+        handeye.Calibration.from_dict(d)
+    d["format"] = "handeye.calibration/99"
+    with pytest.raises(handeye.InvalidInputError, match="newer handeye"):
+        handeye.Calibration.from_dict(d)
 
 
 AXXB_METHODS = tuple(m for m in handeye.METHODS if m not in ("shah", "li"))

@@ -11,7 +11,7 @@ import warnings
 import handeye
 import numpy as np
 import pytest
-from rigs import cameras_from_closure, perturb, transform
+from rigs import as_version_1, cameras_from_closure, perturb, transform
 from scipy.spatial.transform import Rotation
 
 
@@ -88,7 +88,7 @@ def test_findings_survive_a_round_trip_without_the_per_motion_arrays():
     quick = [f for f in cal.diagnostics.findings if f["code"] != "inconsistent_motions"]
     assert back.diagnostics.findings == quick
     assert back.diagnostics.screw_angle_defect_deg is None and back.diagnostics.suspect_poses is None
-    old = cal.to_dict()
+    old = as_version_1(cal.to_dict())  # version 1 dicts may lack findings
     del old["findings"]
     assert handeye.Calibration.from_dict(old).diagnostics.findings == []
     bad = cal.to_dict()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import handeye
 import numpy as np
 import pytest
-from rigs import make_rig
+from rigs import as_version_1, make_rig
 
 
 def test_refined_answer_and_uncertainty_on_exact_and_noisy_data():

@@ -5,10 +5,17 @@ mod calibration;
 mod convert;
 mod diagnostics;
 mod errors;
+mod observability;
+mod pixels;
 mod refine;
+mod refined;
+mod residuals;
 mod robust;
+mod stored;
 
-use calibration::{PyCalibration, PyObservability, PyResiduals};
+use calibration::PyCalibration;
+use observability::PyObservability;
+use residuals::PyResiduals;
 use diagnostics::PyDiagnostics;
 use robust::PyRobustReport;
 
@@ -21,7 +28,7 @@ use std::str::FromStr;
 
 /// Options as the Python API passes them, checked.
 #[allow(clippy::too_many_arguments)]
-fn options(
+pub(crate) fn options(
     py: Python<'_>,
     method: &str,
     inner_method: &str,
@@ -101,7 +108,7 @@ fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
 
 /// Issues a `handeye.WeakDataWarning` for each warning among the result's findings (weak but
 /// usable data), then hands the result on.
-fn warned(py: Python<'_>, cal: PyCalibration) -> PyResult<PyCalibration> {
+pub(crate) fn warned(py: Python<'_>, cal: PyCalibration) -> PyResult<PyCalibration> {
     if cal.warnings().next().is_none() {
         return Ok(cal); // the common case: no import, no lookup
     }
@@ -448,6 +455,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("DEFAULT_METHOD", DEFAULT_METHOD)?;
     m.add("ROBUST_KEYS", robust::ROBUST_KEYS.to_vec())?;
     m.add("REFINE_KEYS", refine::REFINE_KEYS.to_vec())?;
+    m.add("PIXEL_KEYS", pixels::PIXEL_KEYS.to_vec())?;
+    m.add_function(wrap_pyfunction!(pixels::calibrate_pixels, m)?)?;
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(solve_axxb, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;

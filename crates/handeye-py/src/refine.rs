@@ -19,7 +19,7 @@ fn bad(key: &str, what: &str, remedy: &str) -> Error {
     Error::invalid(Location::whole(&format!("refine[{key:?}]")), what, remedy)
 }
 
-fn number(key: &str, value: &Bound<'_, PyAny>) -> Result<f64, Error> {
+pub(crate) fn number(key: &str, value: &Bound<'_, PyAny>) -> Result<f64, Error> {
     if value.is_instance_of::<PyBool>() {
         return Err(bad(key, "is a bool, not a number", "give a number"));
     }
@@ -28,7 +28,7 @@ fn number(key: &str, value: &Bound<'_, PyAny>) -> Result<f64, Error> {
 
 /// `(deg, mm)` as `(rad, m)`, or None.
 /// Camera noise must be positive (it sets the weights); robot noise may be zero.
-fn noise(key: &str, value: &Bound<'_, PyAny>, positive: bool) -> Result<Option<(f64, f64)>, Error> {
+pub(crate) fn noise(key: &str, value: &Bound<'_, PyAny>, positive: bool) -> Result<Option<(f64, f64)>, Error> {
     if value.is_none() {
         return Ok(None);
     }

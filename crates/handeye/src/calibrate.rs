@@ -7,6 +7,7 @@ use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
     motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion, PairSelection, Setup,
 };
+use crate::refine::reprojection::PixelFit;
 use crate::refine::{mean_y, refine, refine_motions, RefineOptions, Refinement};
 use crate::residuals::{pose_residuals, scaled_motion_residuals, Residuals};
 use crate::robust::{calibrate_robust, RobustOptions, RobustReport};
@@ -70,7 +71,12 @@ pub struct Calibration {
     /// What the robust pipeline selected and rejected, when it ran.
     pub robust: Option<RobustReport>,
     /// The maximum-likelihood refinement and its covariance, when asked for; `x` is then its X.
+    /// For a calibration from the pixels ([`crate::pixels::calibrate_pixels`]), the pixel
+    /// refinement's (X, Y and their covariance).
     pub refinement: Option<Refinement>,
+    /// The pixel refinement's details (intrinsics, noise, per image), for a calibration from the
+    /// pixels.
+    pub pixels: Option<PixelFit>,
 }
 
 impl Calibration {
@@ -120,6 +126,7 @@ fn run(
             observability,
             robust: Some(report),
             refinement: None,
+            pixels: None,
         });
     }
     let solution = if options.method.is_robot_world() {
@@ -148,6 +155,7 @@ fn run(
         observability,
         robust: None,
         refinement: None,
+        pixels: None,
     })
 }
 

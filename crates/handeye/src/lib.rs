@@ -23,12 +23,14 @@
 //! ```
 
 pub mod calibrate;
+pub mod camera;
 pub mod diagnostics;
 pub mod doctor;
 pub mod error;
 pub mod findings;
 pub mod geometry;
 pub mod motion;
+pub mod pixels;
 pub mod refine;
 pub mod residuals;
 pub mod robust;

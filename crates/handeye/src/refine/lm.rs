@@ -135,6 +135,8 @@ pub(crate) struct Fit<S> {
     pub covariance: DMatrix<f64>,
     pub noise: NoiseModel,
     pub iterations: usize,
+    /// Whether the last round met its stopping rule before the iteration cap.
+    pub converged: bool,
     pub weights: Vec<f64>,
     pub noise_dof: f64,
     pub small_sample_factor: f64,
@@ -394,7 +396,9 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
             .into(),
     };
     let mut info: Vec<Matrix6<f64>> = Vec::new();
+    let mut converged = false;
     for round in 0..rounds {
+        converged = false;
         let loss = if round == 0 && var.estimated() { Loss::Squared } else { options.loss };
         info = (0..p.len())
             .map(|i| spd_inverse(&var.covariance(&p.robot_rotation_spread(&state, i))))
@@ -426,7 +430,9 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
                 }
                 lambda *= 10.0;
             }
+            // No step lowers the cost (at a minimum to working precision), or a negligible one.
             if step.is_none_or(|s| s < options.tolerance) {
+                converged = true;
                 break;
             }
         }
@@ -449,5 +455,5 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     let plain = h.clone().try_inverse().ok_or_else(singular)?;
     let (covariance, noise_dof, small_sample_factor) = widen(p, &state, &var, &info, &u, &plain);
     let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
-    Ok(Fit { state, covariance, noise: var.noise(chi2), iterations, weights: u, noise_dof, small_sample_factor })
+    Ok(Fit { state, covariance, noise: var.noise(chi2), iterations, converged, weights: u, noise_dof, small_sample_factor })
 }

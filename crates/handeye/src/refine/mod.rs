@@ -14,6 +14,7 @@ mod lm;
 pub mod motions;
 pub mod poses;
 pub mod quantile;
+pub mod reprojection;
 
 pub use motions::{motion_residual_and_jacobian, refine_motions};
 pub use poses::{apply, mean_y, refine, residual_and_jacobian, robot_noise_jacobian};
@@ -39,7 +40,7 @@ impl Loss {
     pub const NAMES: [&'static str; 3] = ["squared", "huber", "cauchy"];
 
     /// `rho(s)` for scale `k`.
-    pub(crate) fn rho(self, s: f64, k: f64) -> f64 {
+    pub fn rho(self, s: f64, k: f64) -> f64 {
         match self {
             Loss::Squared => s,
             Loss::Huber if s <= k * k => s,
@@ -49,7 +50,7 @@ impl Loss {
     }
 
     /// `rho'(s)`: the weight of the observation in iteratively reweighted least squares.
-    pub(crate) fn weight(self, s: f64, k: f64) -> f64 {
+    pub fn weight(self, s: f64, k: f64) -> f64 {
         match self {
             Loss::Squared => 1.0,
             Loss::Huber if s <= k * k => 1.0,
@@ -195,6 +196,9 @@ pub struct Refinement {
     pub loss: Loss,
     /// Iterations run (all rounds).
     pub iterations: usize,
+    /// Whether Levenberg-Marquardt met its stopping rule before its iteration cap (in the last
+    /// round); when not, the answer may be short of the optimum and is reported as such.
+    pub converged: bool,
     /// Residuals per observation: rotation angle (radians) and translation distance.
     pub residuals: Vec<(f64, f64)>,
     /// Each observation's weight in the final fit (1 for least squares; below 1 where a robust
@@ -234,6 +238,7 @@ impl Refinement {
             noise: fit.noise,
             loss,
             iterations: fit.iterations,
+            converged: fit.converged,
             residuals,
             weights: fit.weights,
             indices,
