@@ -54,7 +54,7 @@ def test_without_refinement_there_is_no_covariance_and_round_trips_keep_it():
     back = handeye.Calibration.from_json(cal.to_json())
     assert np.array_equal(back.covariance, cal.covariance)
     assert back.to_dict() == cal.to_dict()
-    old = plain.to_dict()
+    old = as_version_1(plain.to_dict())  # version 1 dicts
     del old["refinement"]  # dicts written before the refinement existed
     assert handeye.Calibration.from_dict(old).covariance is None
 
