@@ -14,9 +14,9 @@ mod robust;
 mod stored;
 
 use calibration::PyCalibration;
+use diagnostics::PyDiagnostics;
 use observability::PyObservability;
 use residuals::PyResiduals;
-use diagnostics::PyDiagnostics;
 use robust::PyRobustReport;
 
 use handeye::motion::pose_from_matrix;

@@ -5,7 +5,7 @@ use crate::calibration::PyCalibration;
 use crate::{convert, errors};
 use handeye::camera::{Camera, LensModel};
 use handeye::pixels::Observation;
-use handeye::refine::reprojection::PixelOptions;
+use handeye::refine::reprojection::{IntrinsicsMode, PixelOptions};
 use handeye::refine::Loss;
 use handeye::{Error, Location, Setup};
 use nalgebra::{Matrix3, Vector2, Vector3};
@@ -15,7 +15,11 @@ use std::str::FromStr;
 
 /// Keys of `pixels={...}` and what each means (defaults in brackets).
 pub const PIXEL_KEYS: &[(&str, &str)] = &[
-    ("refine_intrinsics", "refine fx, fy, cx, cy and the distortion (all but tilt) with X and Y (False)"),
+    (
+        "intrinsics",
+        "'fixed', 'refine' (fx, fy, cx, cy and the distortion, all but tilt, with X and Y) or 'auto' (refine when \
+         BIC says the pixels call for it) ('fixed')",
+    ),
     ("pixel_noise_px", "stated pixel noise, one sigma per coordinate, None = estimate"),
     (
         "robot_noise_deg_mm",
@@ -23,7 +27,10 @@ pub const PIXEL_KEYS: &[(&str, &str)] = &[
     ),
     ("loss", "'huber', 'cauchy' or 'squared' on each point's pixel residual ('huber')"),
     ("loss_scale", "scale of the robust loss in sigmas of the pixel noise (3)"),
-    ("reject_quantile", "chi-square (6 dof) quantile beyond which an image's robot pose is set aside (0.999; 1 keeps all)"),
+    (
+        "reject_quantile",
+        "chi-square (6 dof) quantile beyond which an image's robot pose is set aside (0.999; 1 keeps all)",
+    ),
     ("max_iterations", "Levenberg-Marquardt iterations per variance round, and the rounds' cap (50)"),
 ];
 
@@ -43,11 +50,11 @@ fn parse_options(pixels: Option<&Bound<'_, PyAny>>) -> Result<PixelOptions, Erro
             Error::invalid(Location::whole("pixels"), "has a key that is not a string", "use handeye.PIXEL_KEYS")
         })?;
         match key.as_str() {
-            "refine_intrinsics" => {
-                o.refine_intrinsics = value
-                    .cast::<PyBool>()
-                    .map_err(|_| bad(&key, &format!("is {value}, not a bool"), "give True or False"))?
-                    .is_true();
+            "intrinsics" => {
+                let s: String = value.extract().map_err(|_| bad(&key, "is not a string", "give 'fixed'"))?;
+                o.intrinsics = IntrinsicsMode::from_name(&s).map_err(|_| {
+                    bad(&key, &format!("is {s:?}"), &format!("use one of {}", IntrinsicsMode::NAMES.join(", ")))
+                })?;
             }
             "pixel_noise_px" => {
                 o.pixel_noise = if value.is_none() { None } else { Some(crate::refine::number(&key, &value)?) };
@@ -84,9 +91,17 @@ fn parse_options(pixels: Option<&Bound<'_, PyAny>>) -> Result<PixelOptions, Erro
 }
 
 /// Per image, an (n, d) float array as points, checked.
-fn points<const D: usize>(py: Python<'_>, list: &Bound<'_, PyAny>, argument: &str) -> Result<Vec<Vec<[f64; D]>>, Error> {
+fn points<const D: usize>(
+    py: Python<'_>,
+    list: &Bound<'_, PyAny>,
+    argument: &str,
+) -> Result<Vec<Vec<[f64; D]>>, Error> {
     let not_list = || {
-        Error::invalid(Location::whole(argument), "is not a list of arrays", format!("pass one (n, {D}) array per image"))
+        Error::invalid(
+            Location::whole(argument),
+            "is not a list of arrays",
+            format!("pass one (n, {D}) array per image"),
+        )
     };
     let mut out = Vec::new();
     for (i, item) in list.try_iter().map_err(|_| not_list())?.enumerate() {
@@ -194,7 +209,9 @@ pub fn calibrate_pixels(
         let observations: Vec<Observation> = board
             .into_iter()
             .zip(image)
-            .map(|(b, u)| (b.iter().map(|p| Vector3::from(*p)).collect(), u.iter().map(|p| Vector2::from(*p)).collect()))
+            .map(|(b, u)| {
+                (b.iter().map(|p| Vector3::from(*p)).collect(), u.iter().map(|p| Vector2::from(*p)).collect())
+            })
             .collect();
         Ok((
             setup,
@@ -210,7 +227,15 @@ pub fn calibrate_pixels(
         prepared.map_err(|e| errors::to_py(py, e))?;
     let n = robot.len();
     let result = py.detach(|| {
-        handeye::pixels::calibrate_pixels(&robot, &camera_t_target, &observations, &cam, setup, &options, &pixel_options)
+        handeye::pixels::calibrate_pixels(
+            &robot,
+            &camera_t_target,
+            &observations,
+            &cam,
+            setup,
+            &options,
+            &pixel_options,
+        )
     });
     crate::warned(py, PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, Some(n)))
 }

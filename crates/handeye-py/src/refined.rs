@@ -112,6 +112,9 @@ pub(crate) struct PixelReport {
     pub(crate) distortion: Vec<f64>,
     /// One sigma of fx, fy, cx, cy and the refined coefficients; empty when not refined.
     pub(crate) intrinsics_sigma: Vec<f64>,
+    pub(crate) intrinsics_refined: bool,
+    /// BIC's chi-square drop from refining the intrinsics, and its penalty (mode "auto").
+    pub(crate) intrinsics_test: Option<(f64, f64)>,
     pub(crate) iterations: usize,
     pub(crate) converged: bool,
     pub(crate) views: Vec<ViewRow>,
@@ -131,6 +134,8 @@ impl PixelReport {
             camera_matrix: (0..9).map(|i| k[(i / 3, i % 3)]).collect(),
             distortion: fit.camera.dist.clone(),
             intrinsics_sigma: (12..n).map(|i| fit.covariance[(i, i)].max(0.0).sqrt()).collect(),
+            intrinsics_refined: fit.intrinsics_refined,
+            intrinsics_test: fit.intrinsics_test,
             iterations: fit.iterations,
             converged: fit.converged,
             views: fit
@@ -162,6 +167,8 @@ impl PixelReport {
         d.set_item("camera_matrix", PyList::new(py, rows)?)?;
         d.set_item("distortion", PyList::new(py, &self.distortion)?)?;
         d.set_item("intrinsics_sigma", PyList::new(py, &self.intrinsics_sigma)?)?;
+        d.set_item("intrinsics_refined", self.intrinsics_refined)?;
+        d.set_item("intrinsics_test", self.intrinsics_test)?;
         d.set_item("iterations", self.iterations)?;
         d.set_item("converged", self.converged)?;
         let views = self
@@ -224,6 +231,8 @@ impl PixelReport {
             camera_matrix: matrix.concat(),
             distortion: get(d, "distortion")?,
             intrinsics_sigma: get(d, "intrinsics_sigma")?,
+            intrinsics_refined: get(d, "intrinsics_refined")?,
+            intrinsics_test: get(d, "intrinsics_test")?,
             iterations: get(d, "iterations")?,
             converged: get(d, "converged")?,
             views,

@@ -332,4 +332,3 @@ pub(crate) fn to_dict<'py>(cal: &PyCalibration, py: Python<'py>) -> PyResult<Bou
     d.set_item("findings", PyList::new(py, findings)?)?;
     Ok(d)
 }
-

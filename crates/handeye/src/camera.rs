@@ -10,7 +10,16 @@
 //! ways.
 
 use crate::error::{Error, Location, Result};
-use nalgebra::{DVector, Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
+use nalgebra::{DVector, Matrix2, Matrix2x3, Matrix3, SMatrix, Vector2, Vector3};
+
+/// The most intrinsic parameters a camera can have: fx, fy, cx, cy and 12 coefficients.
+pub const MAX_PARAMETERS: usize = 16;
+
+/// d pixel / d intrinsics, padded with zeros beyond [`Camera::parameter_count`].
+pub type IntrinsicsJacobian = SMatrix<f64, 2, MAX_PARAMETERS>;
+
+/// d distorted point / d coefficients (all but tilt), padded with zeros.
+type CoefficientJacobian = SMatrix<f64, 2, 12>;
 
 /// Which lens model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,8 +82,9 @@ pub struct Projection {
     pub pixel: Vector2<f64>,
     /// d pixel / d point (camera frame).
     pub d_point: Matrix2x3<f64>,
-    /// d pixel / d intrinsics ([`Camera::parameters`] order), 2 x [`Camera::parameter_count`].
-    pub d_intrinsics: nalgebra::DMatrix<f64>,
+    /// d pixel / d intrinsics ([`Camera::parameters`] order; zero beyond
+    /// [`Camera::parameter_count`], and everywhere when not asked for).
+    pub d_intrinsics: IntrinsicsJacobian,
 }
 
 impl Camera {
@@ -153,18 +163,48 @@ impl Camera {
 
     /// The pixel of a point in the camera frame, or `None` behind (or on) the camera plane.
     pub fn project(&self, p: &Vector3<f64>) -> Option<Vector2<f64>> {
-        self.project_with_jacobians(p, false).map(|j| j.pixel)
+        let in_front = p.z > MIN_DEPTH * p.norm().max(1e-300);
+        if !in_front || !p.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let (x, y) = (p.x / p.z, p.y / p.z);
+        let xd = match self.model {
+            LensModel::Pinhole => self.distort_pinhole_value(x, y),
+            LensModel::Fisheye => self.distort_fisheye(x, y, false).0,
+        };
+        let pixel = Vector2::new(self.fx * xd.x + self.cx, self.fy * xd.y + self.cy);
+        pixel.iter().all(|v| v.is_finite()).then_some(pixel)
+    }
+
+    /// The distorted normalized point alone (no Jacobians), as [`Camera::distort_pinhole`].
+    fn distort_pinhole_value(&self, x: f64, y: f64) -> Vector2<f64> {
+        if self.dist.is_empty() {
+            return Vector2::new(x, y);
+        }
+        let mut c = [0.0; 14];
+        c[..self.dist.len()].copy_from_slice(&self.dist);
+        let [k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4, tx, ty] = c;
+        let r2 = x * x + y * y;
+        let (r4, r6) = (r2 * r2, r2 * r2 * r2);
+        let rad = (1.0 + k1 * r2 + k2 * r4 + k3 * r6) / (1.0 + k4 * r2 + k5 * r4 + k6 * r6);
+        let xd = x * rad + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) + s1 * r2 + s2 * r4;
+        let yd = y * rad + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y + s3 * r2 + s4 * r4;
+        if tx == 0.0 && ty == 0.0 {
+            return Vector2::new(xd, yd);
+        }
+        let v = tilt_matrix(tx, ty) * Vector3::new(xd, yd, 1.0);
+        Vector2::new(v.x / v.z, v.y / v.z)
     }
 
     /// The pixel with its Jacobians (with respect to the intrinsics only when asked).
     pub fn project_with_jacobians(&self, p: &Vector3<f64>, intrinsics: bool) -> Option<Projection> {
-        if !(p.z > MIN_DEPTH * p.norm().max(1e-300)) || !p.iter().all(|v| v.is_finite()) {
+        let in_front = p.z > MIN_DEPTH * p.norm().max(1e-300);
+        if !in_front || !p.iter().all(|v| v.is_finite()) {
             return None;
         }
         let (x, y) = (p.x / p.z, p.y / p.z);
         // d(x, y) / d p
         let d_norm = Matrix2x3::new(1.0 / p.z, 0.0, -x / p.z, 0.0, 1.0 / p.z, -y / p.z);
-        let n = self.parameter_count();
         let (xd, d_xd, d_coef) = match self.model {
             LensModel::Pinhole => self.distort_pinhole(x, y, intrinsics),
             LensModel::Fisheye => self.distort_fisheye(x, y, intrinsics),
@@ -175,17 +215,13 @@ impl Camera {
             return None;
         }
         let d_point = k2 * d_xd * d_norm;
-        let mut d_intrinsics = nalgebra::DMatrix::zeros(2, if intrinsics { n } else { 0 });
+        let mut d_intrinsics = IntrinsicsJacobian::zeros();
         if intrinsics {
             d_intrinsics[(0, 0)] = xd.x;
             d_intrinsics[(1, 1)] = xd.y;
             d_intrinsics[(0, 2)] = 1.0;
             d_intrinsics[(1, 3)] = 1.0;
-            for k in 0..d_coef.ncols() {
-                let col = k2 * d_coef.column(k);
-                d_intrinsics[(0, 4 + k)] = col[0];
-                d_intrinsics[(1, 4 + k)] = col[1];
-            }
+            d_intrinsics.fixed_view_mut::<2, 12>(0, 4).copy_from(&(k2 * d_coef));
         }
         Some(Projection { pixel, d_point, d_intrinsics })
     }
@@ -193,12 +229,7 @@ impl Camera {
     /// OpenCV's radial-tangential distortion with thin prism and tilt terms: the distorted
     /// normalized point, its Jacobian with respect to (x, y), and (when asked) with respect to the
     /// refinable coefficients (2 x refinable).
-    fn distort_pinhole(
-        &self,
-        x: f64,
-        y: f64,
-        coefficients: bool,
-    ) -> (Vector2<f64>, Matrix2<f64>, nalgebra::DMatrix<f64>) {
+    fn distort_pinhole(&self, x: f64, y: f64, coefficients: bool) -> (Vector2<f64>, Matrix2<f64>, CoefficientJacobian) {
         let mut c = [0.0; 14];
         c[..self.dist.len()].copy_from_slice(&self.dist);
         let [k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4, tx, ty] = c;
@@ -219,7 +250,7 @@ impl Camera {
             rad + 2.0 * y * y * d_rad + 6.0 * p1 * y + 2.0 * p2 * x + 2.0 * s3 * y + 4.0 * s4 * r2 * y,
         );
         let m = self.refinable_dist();
-        let mut dc = nalgebra::DMatrix::zeros(2, if coefficients { m } else { 0 });
+        let mut dc = CoefficientJacobian::zeros();
         if coefficients {
             let columns = [
                 (x * r2 / den, y * r2 / den),                               // k1
@@ -254,21 +285,15 @@ impl Camera {
             (t[(1, 0)] * w - v.y * t[(2, 0)]) / (w * w),
             (t[(1, 1)] * w - v.y * t[(2, 1)]) / (w * w),
         );
-        let dct = nalgebra::DMatrix::from_column_slice(2, 2, jt.as_slice()) * dc;
-        (out, jt * j, dct)
+        (out, jt * j, jt * dc)
     }
 
     /// OpenCV's fisheye model: `theta = atan(r)`, `theta_d = theta (1 + k1 theta^2 + k2 theta^4
     /// + k3 theta^6 + k4 theta^8)`, the point scaled by `theta_d / r`.
-    fn distort_fisheye(
-        &self,
-        x: f64,
-        y: f64,
-        coefficients: bool,
-    ) -> (Vector2<f64>, Matrix2<f64>, nalgebra::DMatrix<f64>) {
+    fn distort_fisheye(&self, x: f64, y: f64, coefficients: bool) -> (Vector2<f64>, Matrix2<f64>, CoefficientJacobian) {
         let [k1, k2, k3, k4] = [self.dist[0], self.dist[1], self.dist[2], self.dist[3]];
         let r = (x * x + y * y).sqrt();
-        let mut dc = nalgebra::DMatrix::zeros(2, if coefficients { 4 } else { 0 });
+        let mut dc = CoefficientJacobian::zeros();
         if r < 1e-8 {
             // theta_d / r -> 1 and its derivative -> 0 on the axis (as OpenCV takes it).
             return (Vector2::new(x, y), Matrix2::identity(), dc);

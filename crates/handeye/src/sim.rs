@@ -219,3 +219,122 @@ pub fn continuous_sequence(seed: u64, setup: Setup, options: &SequenceOptions) -
         .collect();
     Sequence { rig: Rig { setup, x, base_t_flange, camera_t_target }, outliers }
 }
+
+/// Settings of [`board_views`]: a camera looking at a planar grid of points from a cap of
+/// directions, with pixel and robot pose noise.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoardOptions {
+    /// Number of views.
+    pub views: usize,
+    /// Points per side of the square grid.
+    pub grid: usize,
+    /// Spacing of the grid (m).
+    pub spacing: f64,
+    /// Camera's distance to the board's centre (m).
+    pub distance: f64,
+    /// Largest tilt of the line of sight from the board's normal (radians).
+    pub tilt: f64,
+    /// Pixel noise per coordinate (px).
+    pub pixel_noise: f64,
+    /// Robot pose noise per component, a flange-frame correction `(R exp(phi), t + R rho)`:
+    /// rotation (rad), translation (m).
+    pub robot_noise: (f64, f64),
+}
+
+impl Default for BoardOptions {
+    fn default() -> Self {
+        Self {
+            views: 15,
+            grid: 8,
+            spacing: 0.03,
+            distance: 0.5,
+            tilt: 35f64.to_radians(),
+            pixel_noise: 0.3,
+            robot_noise: (1e-4, 2e-4),
+        }
+    }
+}
+
+/// A simulated recording of board views: per view the measured robot pose and the board's
+/// points with their noisy pixels, and the truth.
+#[derive(Debug, Clone)]
+pub struct BoardRig {
+    /// The setup.
+    pub setup: Setup,
+    /// The true X.
+    pub x: Isometry3<f64>,
+    /// The true Y (base_T_target eye-in-hand, flange_T_target eye-to-hand).
+    pub y: Isometry3<f64>,
+    /// The camera (pinhole, 1000 px focal length, no distortion; 1280 x 960).
+    pub camera: crate::camera::Camera,
+    /// Measured base_T_flange.
+    pub robot: Vec<Isometry3<f64>>,
+    /// The true camera_T_target.
+    pub camera_t_target: Vec<Isometry3<f64>>,
+    /// The board's points (target frame), the same in every view.
+    pub board: Vec<Vector3<f64>>,
+    /// Per view, the noisy pixels of every point.
+    pub pixels: Vec<Vec<nalgebra::Vector2<f64>>>,
+}
+
+/// A seeded [`BoardRig`].
+pub fn board_views(seed: u64, setup: Setup, options: &BoardOptions) -> BoardRig {
+    use crate::camera::{Camera, LensModel};
+    let mut rng = Rng::new(seed);
+    let k = nalgebra::Matrix3::new(1000.0, 0.0, 640.0, 0.0, 1000.0, 480.0, 0.0, 0.0, 1.0);
+    let camera = Camera {
+        model: LensModel::Pinhole,
+        fx: k[(0, 0)],
+        fy: k[(1, 1)],
+        cx: k[(0, 2)],
+        cy: k[(1, 2)],
+        dist: Vec::new(),
+    };
+    let half = (options.grid as f64 - 1.0) * options.spacing / 2.0;
+    let board: Vec<Vector3<f64>> = (0..options.grid * options.grid)
+        .map(|k| {
+            let (i, j) = (k % options.grid, k / options.grid);
+            Vector3::new(i as f64 * options.spacing - half, j as f64 * options.spacing - half, 0.0)
+        })
+        .collect();
+    let x = isometry(UnitQuaternion::from_scaled_axis(rng.normal_vector(0.3)), rng.normal_vector(0.05));
+    let y = rng.isometry(0.5);
+    let mut robot = Vec::new();
+    let mut cameras = Vec::new();
+    let mut pixels = Vec::new();
+    for _ in 0..options.views {
+        // A line of sight within `tilt` of the board's normal (-z of the target: the camera
+        // looks along the target's +z), from `distance`, with any roll.
+        let az = rng.uniform() * std::f64::consts::TAU;
+        let tilt = options.tilt * rng.uniform().sqrt();
+        let axis = Vector3::new(az.cos(), az.sin(), 0.0);
+        let roll = UnitQuaternion::from_scaled_axis(Vector3::z() * (rng.uniform() * std::f64::consts::TAU));
+        let look = UnitQuaternion::from_scaled_axis(axis * tilt) * roll; // target_R_camera
+        let centre = look * Vector3::new(0.0, 0.0, -options.distance);
+        let target_t_camera = isometry(look, centre);
+        let c = target_t_camera.inverse(); // camera_T_target
+        let flange = match setup {
+            // base_T_flange X C = Y
+            Setup::EyeInHand => y * c.inverse() * x.inverse(),
+            // inv(base_T_flange) X C = Y
+            Setup::EyeToHand => x * c * y.inverse(),
+        };
+        let phi = rng.normal_vector(options.robot_noise.0);
+        let rho = rng.normal_vector(options.robot_noise.1);
+        let measured = isometry(
+            flange.rotation * UnitQuaternion::from_scaled_axis(phi),
+            flange.translation.vector - flange.rotation * rho,
+        );
+        let view: Vec<nalgebra::Vector2<f64>> = board
+            .iter()
+            .map(|p| {
+                let u = camera.project(&(c * nalgebra::Point3::from(*p)).coords).unwrap_or_default();
+                u + nalgebra::Vector2::new(rng.normal(), rng.normal()) * options.pixel_noise
+            })
+            .collect();
+        robot.push(measured);
+        cameras.push(c);
+        pixels.push(view);
+    }
+    BoardRig { setup, x, y, camera, robot, camera_t_target: cameras, board, pixels }
+}

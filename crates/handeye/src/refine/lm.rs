@@ -455,5 +455,14 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     let plain = h.clone().try_inverse().ok_or_else(singular)?;
     let (covariance, noise_dof, small_sample_factor) = widen(p, &state, &var, &info, &u, &plain);
     let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
-    Ok(Fit { state, covariance, noise: var.noise(chi2), iterations, converged, weights: u, noise_dof, small_sample_factor })
+    Ok(Fit {
+        state,
+        covariance,
+        noise: var.noise(chi2),
+        iterations,
+        converged,
+        weights: u,
+        noise_dof,
+        small_sample_factor,
+    })
 }
