@@ -334,11 +334,16 @@ def test_calibrate_from_board_images(tmp_path):
          "--export", str(tmp_path / "x.json")], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     x = np.array(json.loads(out.stdout)["X"])
-    converted = json.loads((data / "converted.json").read_text())
-    ref = handeye.calibrate(np.array(converted["robot_poses"]), np.array(converted["camera_poses"]),
-                            setup="eye_to_hand")
+    # The same answer as the Python API's default on the same files.
+    from handeye.vision import calibrate_from_images
+    from handeye.vision.pairing import image_pose_pairs
+
+    paths, robot = image_pose_pairs(data / "cal_data.yaml", data / "images")
+    ref, _ = calibrate_from_images(paths, robot, "charuco:5x7:0.036195:0.018256:DICT_6X6_250",
+                                   data / "cal_data.yaml", setup="eye_to_hand")
     rot, trans = handeye.transform_difference(x, ref.X)
-    assert rot < 0.1 and trans < 1.0, (rot, trans)
+    assert rot < 1e-6 and trans < 1e-5, (rot, trans)
+    assert json.loads(out.stdout)["reprojection"]["intrinsics_refined"]
     assert np.allclose(json.loads((tmp_path / "x.json").read_text())["matrix"], x)
     bad = subprocess.run([sys.executable, "-m", "handeye", "calibrate", "--images", str(data / "images"),
                           "--robot-poses", str(data / "cal_data.yaml"), "--setup", "eye_to_hand"],

@@ -438,11 +438,11 @@ def charuco_set():
 
 def test_real_charuco_reproduces_the_pre_extracted_poses(charuco_set):
     """With OpenCV's default marker detection (as converted.json was made) image 2 shows 4 corners
-    and is dropped; the other 15 camera poses and X match converted.json's."""
+    and is dropped; the other 15 camera poses and the pose-based X match converted.json's."""
     images, robot, converted, reference = charuco_set
     intr = vision.read_intrinsics(DATA / "cal_data.yaml")
     cal, report = vision.calibrate_from_images(images, robot, CHARUCO, intr, setup="eye_to_hand",
-                                               refine_markers=False)
+                                               refine_markers=False, pixels=False)
     assert [i for i, _, _ in report.rejected] == [2]
     assert "2.webp" in report.rejected[0][1] and "only 4 board points" in report.rejected[0][2]
     used = [f"images/{i}.png" for i in report.used]
@@ -459,16 +459,59 @@ def test_real_charuco_reproduces_the_pre_extracted_poses(charuco_set):
 
 def test_real_charuco_end_to_end(charuco_set):
     """The default (markers the first pass missed recovered from the board layout) uses all 16
-    images, image 2 included; X stays within 0.05 deg / 0.5 mm of converted.json's answer."""
+    images, image 2 included, and answers from the pixels: cal_data.yaml's intrinsics have no
+    distortion, which the pixels call for far beyond BIC's penalty, so they are refined with X and Y;
+    the chain then reprojects the board better than the pose-based start in most images."""
     images, robot, converted, reference = charuco_set
     cal, report = vision.calibrate_from_images(images, robot, CHARUCO, DATA / "cal_data.yaml", setup="eye_to_hand")
     assert report.used == list(range(16)) and not report.rejected
     assert report.images[2].points >= 20 and report.images[2].rms_px < 1.0
+    fit = cal.reprojection
+    drop, penalty = fit["intrinsics_test"]
+    assert fit["intrinsics_refined"] and drop > 3 * penalty
+    assert report.final_intrinsics is not report.intrinsics and np.any(report.final_intrinsics.dist != 0)
+    before = np.array([v["rms_start_px"] for v in fit["views"]])
+    after = np.array([v["rms_final_px"] for v in fit["views"]])
+    assert np.median(after) < 0.8 * np.median(before) and np.mean(after) < 0.6 * np.mean(before), (before, after)
+    assert cal.Y is not None and cal.covariance is not None and fit["converged"]
+    # Not far from the pose-based answer, and the camera about 1.3 m from the base, as
+    # cal_data.yaml's guess says.
     rot, trans = handeye.transform_difference(cal.X, reference.X)
-    assert rot < 0.05 and trans < 0.5, (rot, trans)
-    # X = base_T_camera: the camera is about 1.3 m from the base, as cal_data.yaml's guess says
+    assert rot < 1.5 and trans < 10.0, (rot, trans)
     guess = np.array([-0.019646, 1.27843, 0.283965])
     assert np.linalg.norm(cal.X[:3, 3] - guess) < 0.03
+    # The pose-based path still reproduces converted.json's answer.
+    pose_based, _ = vision.calibrate_from_images(images, robot, CHARUCO, DATA / "cal_data.yaml", setup="eye_to_hand",
+                                                 pixels=False)
+    rot, trans = handeye.transform_difference(pose_based.X, reference.X)
+    assert rot < 0.05 and trans < 0.5, (rot, trans)
+
+
+def test_real_charuco_pixels_predict_held_out_images_better(charuco_set):
+    """Four folds of the 16 real images: X, Y (and the intrinsics, refined or not as BIC decides)
+    from 12 images predict the board in the other 4 through robot pose, X and Y; the pixel default
+    reprojects them better than the pose-based answer on the same intrinsics."""
+    images, robot, _, _ = charuco_set
+    intr = vision.read_intrinsics(DATA / "cal_data.yaml")
+    detections = vision.detect_images(images, CHARUCO)
+    errors = {True: [], False: []}
+    for fold in range(4):
+        test = list(range(fold, 16, 4))
+        train = [i for i in range(16) if i not in test]
+        for pixels in (True, False):
+            cal, report = vision.calibrate_from_images([images[i] for i in train], robot[train], CHARUCO, intr,
+                                                       setup="eye_to_hand", pixels=pixels)
+            camera = report.final_intrinsics
+            for i in test:
+                predicted = np.linalg.inv(cal.X) @ robot[i] @ cal.Y if cal.Y is not None else None
+                if predicted is None:
+                    Y = handeye.chain.fixed_transform(cal, robot[train], report.camera_poses)
+                    predicted = np.linalg.inv(cal.X) @ robot[i] @ Y
+                rvec = cv2.Rodrigues(predicted[:3, :3])[0]
+                proj = camera.project(detections[i].object_points, rvec, predicted[:3, 3])
+                errors[pixels].append(np.sum((proj - detections[i].image_points) ** 2, axis=1))
+    rms = {k: float(np.sqrt(np.mean(np.concatenate(v)))) for k, v in errors.items()}
+    assert rms[True] < 0.8 * rms[False], rms
 
 
 def test_real_charuco_self_calibrated_intrinsics(charuco_set):
@@ -559,17 +602,18 @@ def test_pipeline_drops_bad_images_with_their_robot_poses(tmp_path):
 def test_pipeline_argument_errors(tmp_path):
     images = [tmp_path / "a.png", tmp_path / "b.png"]
     with pytest.raises(handeye.InvalidInputError, match="2 poses for 3 images"):
-        vision.calibrate_from_images(images + images[:1], np.stack([np.eye(4)] * 2), CHARUCO, INTRINSICS)
+        vision.calibrate_from_images(images + images[:1], np.stack([np.eye(4)] * 2), CHARUCO, INTRINSICS,
+                                     setup="eye_in_hand")
     with pytest.raises(handeye.InvalidInputError, match=r"shape \(2, 3, 3\)"):
-        vision.calibrate_from_images(images, np.zeros((2, 3, 3)), CHARUCO, INTRINSICS)
+        vision.calibrate_from_images(images, np.zeros((2, 3, 3)), CHARUCO, INTRINSICS, setup="eye_in_hand")
     with pytest.raises(handeye.InvalidInputError, match="setup"):
         vision.calibrate_from_images(images, np.stack([np.eye(4)] * 2), CHARUCO, INTRINSICS, setup="eye_on_hand")
     with pytest.raises(handeye.InvalidInputError, match="board spec"):
-        vision.calibrate_from_images(images, np.stack([np.eye(4)] * 2), "charuco:5x7", INTRINSICS)
+        vision.calibrate_from_images(images, np.stack([np.eye(4)] * 2), "charuco:5x7", INTRINSICS, setup="eye_in_hand")
     with pytest.raises(handeye.InvalidInputError, match="one path"):
-        vision.calibrate_from_images(str(images[0]), np.stack([np.eye(4)]), CHARUCO, INTRINSICS)
+        vision.calibrate_from_images(str(images[0]), np.stack([np.eye(4)]), CHARUCO, INTRINSICS, setup="eye_in_hand")
     with pytest.raises(handeye.InvalidInputError, match="found in 0 image"):
-        vision.calibrate_from_images(images, np.stack([np.eye(4)] * 2), CHARUCO, None)
+        vision.calibrate_from_images(images, np.stack([np.eye(4)] * 2), CHARUCO, None, setup="eye_in_hand")
 
 
 def test_import_handeye_needs_no_opencv():

@@ -85,30 +85,42 @@ def table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str = " 
 
 
 def image_lines(report, views: Sequence = ()) -> List[str]:
-    """The images as a table: points, PnP and chain reprojection errors, what became of each."""
+    """The images as a table: points, PnP and chain reprojection errors (before and after the pixel
+    refinement, when it ran), what became of each."""
     chain = {v.index: v for v in views}
-    outliers = set(report.robust_outliers)
+    pixels = any(v.rms_before_px is not None for v in views)
+    outliers = set(report.pixel_outliers if pixels else report.robust_outliers)
+    ransac = set(report.robust_outliers)
     rows = []
     for p in report.images:
         v = chain.get(p.index)
         if not p.usable:
             status = "rejected"
         elif p.index in outliers:
-            status = "set aside by RANSAC"
+            status = "robot pose set aside" if pixels else "set aside by RANSAC"
         else:
             status = "used" + (f" (ambiguous, {p.resolution})" if p.ambiguous else "")
+            if pixels and p.index in ransac:
+                status += " (RANSAC had set it aside)"
+        before = [f"{v.rms_before_px:.3f}" if v and v.rms_before_px is not None else ""] if pixels else []
         rows.append([str(p.index), Path(p.image).name, str(p.points or ""),
-                     f"{p.rms_px:.3f}" if p.rms_px is not None else "",
-                     f"{v.rms_px:.3f}" if v else "", f"{v.max_px:.2f}" if v else "", status])
+                     f"{p.rms_px:.3f}" if p.rms_px is not None else ""] + before
+                    + [f"{v.rms_px:.3f}" if v else "", f"{v.max_px:.2f}" if v else "", status])
+    what = ("; chain before: with the pose-based X and Y the pixel refinement started from" if pixels else "")
     lines = [f"images: {len(report.used)} of {len(report.images)} used; reprojection in px, PnP: the image's own "
-             "pose, chain: the pose robot, X and Y predict"]
-    lines += table(["image", "file", "points", "PnP rms", "chain rms", "chain max", ""], rows)
+             f"pose, chain: the pose robot, X and Y predict{what}"]
+    header = ["image", "file", "points", "PnP rms"] + (["chain before"] if pixels else []) + ["chain rms",
+                                                                                             "chain max", ""]
+    lines += table(header, rows)
     for index, _, reason in report.rejected:
         lines.append(f"  rejected {index}: {reason}")
     for p in report.ambiguous:
         lines.append(f"  ambiguous pose {p.index} ({Path(p.image).name}): {p.note or 'kept the better of the two'}")
     if getattr(report.intrinsics, "rms_px", None) is not None:
         lines.append(f"  intrinsics calibrated from the images, RMS {report.intrinsics.rms_px:.3f} px")
+    final = getattr(report, "final_intrinsics", None)
+    if final is not None and final is not report.intrinsics:
+        lines.append(f"  intrinsics refined with X and Y: {final.summary()}")
     return lines
 
 

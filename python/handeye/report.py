@@ -125,15 +125,21 @@ def _image_section(views: Sequence[Any]) -> str:
         return ""
     rms = np.array([v.rms_px for v in views])
     flagged = np.array([v.outlier for v in views])
+    pixels = any(v.rms_before_px is not None for v in views)
+    def before(v: Any) -> str:
+        return f"<td>{v.rms_before_px:.3f}</td>" if pixels and v.rms_before_px is not None else ""
     rows = "".join(f"<tr><td>{v.index}</td><td>{html.escape(Path(v.image).name)}</td><td>{len(v.detected_px)}</td>"
-                   f"<td>{v.pnp_rms_px:.3f}</td><td>{v.rms_px:.3f}</td><td>{v.max_px:.2f}</td>"
-                   f"<td>{'set aside' if v.outlier else 'used'}</td></tr>" for v in views)
-    table = ("<table><tr><th>image</th><th>file</th><th>points</th><th>PnP RMS px</th><th>chain RMS px</th>"
-             f"<th>chain max px</th><th></th></tr>{rows}</table>")
+                   f"<td>{v.pnp_rms_px:.3f}</td>{before(v)}<td>{v.rms_px:.3f}</td><td>{v.max_px:.2f}</td>"
+                   f"<td>{'robot pose set aside' if v.outlier else 'used'}</td></tr>" for v in views)
+    head_before = "<th>chain RMS px before</th>" if pixels else ""
+    table = ("<table><tr><th>image</th><th>file</th><th>points</th><th>PnP RMS px</th>"
+             f"{head_before}<th>chain RMS px</th><th>chain max px</th><th></th></tr>{rows}</table>")
     kept = [v for v in views if not v.outlier] or list(views)
     worst = max(kept, key=lambda v: v.rms_px)
     note = ("<p>PnP: the image's own pose fit; chain: the board projected with the camera pose that the robot "
-            "pose, X and Y predict. The difference is what robot, X and Y add to the camera's own error.</p>")
+            "pose, X and Y predict. The difference is what robot, X and Y add to the camera's own error."
+            + (" Before: with the pose-based X and Y that the pixel refinement started from." if pixels else "")
+            + "</p>")
     return ("<h2>Board reprojection through the chain</h2>" + note + table
             + _bars(rms, flagged, "chain reprojection RMS per image used (px)") + _overlay(worst))
 

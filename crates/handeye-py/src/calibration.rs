@@ -151,9 +151,13 @@ impl PyCalibration {
     fn robust(&self) -> Option<PyRobustReport> {
         self.robust.clone()
     }
-    /// (N,) bool: pose i is not an outlier (`method="robust"`), else None.
+    /// (N,) bool: pose i was used in the answer (for a calibration from images: the pixel
+    /// refinement kept its robot pose; with `method="robust"`: not an outlier), else None.
     #[getter]
     fn pose_inliers<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<bool>>> {
+        if let Some(p) = &self.pixels {
+            return Some(PyArray1::from_vec(py, p.views.iter().map(|v| v.used).collect()));
+        }
         self.robust.as_ref().map(|r| r.pose_inliers_array(py))
     }
     /// (6, 6) covariance of X from the refinement (`refine=True`), else None: rotation first, in

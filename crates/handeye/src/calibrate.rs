@@ -93,6 +93,16 @@ impl Calibration {
         self.solution.y.map(|y| pose_residuals(&self.poses, &self.x, &y))
     }
 
+    /// Per pose, whether the final answer used it: the pixel refinement's verdict on each robot
+    /// pose when it ran, else the robust pipeline's; `None` when nothing was set aside by design.
+    pub fn pose_inliers(&self) -> Option<Vec<bool>> {
+        match (&self.pixels, &self.robust) {
+            (Some(p), _) => Some(p.views.iter().map(|v| v.used).collect()),
+            (None, Some(r)) => Some(r.pose_inliers.clone()),
+            (None, None) => None,
+        }
+    }
+
     /// `(from, to)` pose indices of each motion used.
     pub fn motion_pairs(&self) -> Vec<(usize, usize)> {
         self.motions.iter().map(|m| (m.from, m.to)).collect()

@@ -192,9 +192,9 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
             });
         }
     }
-    if let Some(report) = &cal.robust {
-        let bad: Vec<usize> = report.pose_inliers.iter().enumerate().filter(|(_, &ok)| !ok).map(|(i, _)| i).collect();
-        let n = report.pose_inliers.len();
+    if let Some(inliers) = cal.pose_inliers() {
+        let bad: Vec<usize> = inliers.iter().enumerate().filter(|(_, &ok)| !ok).map(|(i, _)| i).collect();
+        let n = inliers.len();
         if !bad.is_empty() {
             let severity = if 5 * bad.len() > n { Severity::Warning } else { Severity::Note };
             out.push(Finding {
@@ -208,9 +208,9 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
                 ),
             });
         }
-        if let Some(note) = &report.note {
-            out.push(Finding { severity: Severity::Note, code: "robust_note", message: note.clone() });
-        }
+    }
+    if let Some(note) = cal.robust.as_ref().and_then(|r| r.note.as_ref()) {
+        out.push(Finding { severity: Severity::Note, code: "robust_note", message: note.clone() });
     }
     out.sort_by_key(|f| f.severity != Severity::Warning);
     out
@@ -281,7 +281,8 @@ pub fn screw_findings(report: &ScrewReport, cal: &Calibration) -> Vec<Finding> {
         return Vec::new();
     }
     let motions = &cal.motions;
-    let left_out = |p: usize| cal.robust.as_ref().is_some_and(|r| !r.pose_inliers.get(p).copied().unwrap_or(true));
+    let inliers = cal.pose_inliers();
+    let left_out = |p: usize| inliers.as_ref().is_some_and(|v| !v.get(p).copied().unwrap_or(true));
     let used: Vec<usize> =
         report.flagged.iter().copied().filter(|&k| !left_out(motions[k].from) && !left_out(motions[k].to)).collect();
     let shown = if used.is_empty() { &report.flagged } else { &used };

@@ -7,8 +7,8 @@ use crate::camera::Camera;
 use crate::diagnostics::check_determined;
 use crate::error::{Error, Location, Result};
 use crate::geometry::rotation::so3_log;
-use crate::motion::{robot_world_pairs, Setup};
-use crate::refine::reprojection::{refine_pixels, PixelFit, PixelOptions, View};
+use crate::motion::{motions_from_poses, robot_world_pairs, Setup};
+use crate::refine::reprojection::{self, refine_pixels, PixelFit, PixelOptions, View};
 use crate::refine::{mean_y, NoiseModel, Refinement};
 use nalgebra::{DMatrix, Isometry3, Matrix4, Vector2, Vector3};
 
@@ -58,6 +58,15 @@ pub fn calibrate_pixels(
         .map(|(m, (board, pixels))| View { robot: *m, board: board.clone(), pixels: pixels.clone() })
         .collect();
     let fit = refine_pixels(&views, setup, camera, &cal.x, &y0, pixel_options)?;
+    let pairs = if fit.intrinsics_refined {
+        // The PnP poses came from the intrinsics given; with the refined ones the images say
+        // otherwise, and the motions' residuals should read what they say now.
+        let camera_poses = reprojection::camera_poses(&views, setup, &fit, pixel_options);
+        cal.motions = motions_from_poses(&robot, &camera_poses, setup, options.pairs)?;
+        robot_world_pairs(&robot, &camera_poses, setup)
+    } else {
+        pairs
+    };
     let refined = as_refinement(&fit, &pairs, pixel_options);
     let frame = match setup {
         Setup::EyeInHand => "flange",

@@ -26,13 +26,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, List, Optional, Tuple, Union
+from typing import Any, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from ..errors import InvalidInputError, PoseFileError
+from ..progress import progress
 from ._cv import aruco_module, cv2_module
 from .board import Board
+
+#: Fewest board points an image must show to give a pose.
+MIN_POINTS = 6
 
 
 class BoardNotFoundError(InvalidInputError):
@@ -93,7 +97,7 @@ def as_grey(image: np.ndarray, name: str = "image") -> np.ndarray:
 
 
 def detect_board(image: Any, board: Any, *, name: Optional[str] = None, refine_markers: bool = True,
-                 min_points: int = 6) -> Detection:
+                 min_points: int = MIN_POINTS) -> Detection:
     """Finds `board` in `image` (a path or an array). BoardNotFoundError (naming the image) when it is
     not there or fewer than `min_points` points (or only collinear ones) are found; PoseFileError
     when the file is missing or not an image."""
@@ -304,3 +308,19 @@ def _aruco(grey: np.ndarray, board: Board, name: str, size, refine_markers: bool
     point_ids = np.repeat(ids.reshape(-1), 4).astype(np.int64)
     return Detection(name, np.asarray(img, np.float64).reshape(-1, 2), np.asarray(obj, np.float64).reshape(-1, 3),
                      point_ids, size, markers=len(keep), note=f"{len(keep)} markers")
+
+
+def detect_images(image_paths: Sequence[Union[str, Path]], board: Any, *, refine_markers: bool = True,
+                  min_points: int = MIN_POINTS,
+                  show_progress: bool = False) -> List[Union[Detection, InvalidInputError]]:
+    """Detects the board in each image: a Detection, or the error that says why not (its message
+    names the image: PoseFileError for a missing or unreadable file, BoardNotFoundError).
+    `show_progress` shows a progress bar on stderr (handeye.progress)."""
+    board = Board.parse(board)
+    out: List[Union[Detection, InvalidInputError]] = []
+    for path in progress(image_paths, label="detecting the board", enabled=show_progress):
+        try:
+            out.append(detect_board(path, board, refine_markers=refine_markers, min_points=min_points))
+        except InvalidInputError as exc:
+            out.append(exc)
+    return out

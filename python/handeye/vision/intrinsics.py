@@ -32,6 +32,8 @@ import numpy as np
 
 from ..errors import InvalidInputError, PoseFileError
 from ..io.yamlfile import syntax_error, yaml_module
+from ._cv import cv2_module
+from .detect import MIN_POINTS, Detection, detect_images
 
 K_KEYS = ("camera_matrix", "k", "cameramatrix", "intrinsic_matrix", "intrinsics_matrix", "mtx", "intrinsic")
 D_KEYS = ("distortion_coefficients", "dist_coeffs", "distcoeffs", "dist_coefs", "distortion_coefs", "dist", "d",
@@ -91,8 +93,6 @@ class Intrinsics:
 
     def project(self, object_points: Any, rvec: Any, tvec: Any) -> np.ndarray:
         """(N, 2) pixels of target points (N, 3) seen with the pose (rvec, tvec), by this model."""
-        from ._cv import cv2_module
-
         cv2 = cv2_module("projecting board points")
         obj = np.ascontiguousarray(np.asarray(object_points, np.float64).reshape(-1, 1, 3))
         rvec = np.ascontiguousarray(np.asarray(rvec, np.float64).reshape(3, 1))
@@ -105,8 +105,6 @@ class Intrinsics:
 
     def normalized(self, image_points: Any) -> np.ndarray:
         """(N, 2) undistorted normalized coordinates (x/z, y/z) of pixels, by this model."""
-        from ._cv import cv2_module
-
         cv2 = cv2_module("undistorting board points")
         img = np.ascontiguousarray(np.asarray(image_points, np.float64).reshape(-1, 1, 2))
         if self.model == "fisheye":
@@ -348,20 +346,16 @@ def _error(path: str, where: str, problem: str, remedy: str = "") -> InvalidInpu
 # -- calibration from the images ---------------------------------------------------------------------
 
 def calibrate_intrinsics(image_paths: Sequence[Union[str, Path]], board: Any, *, flags: int = 0,
-                         min_views: int = 3, refine_markers: bool = True, min_points: int = 6,
+                         min_views: int = 3, refine_markers: bool = True, min_points: int = MIN_POINTS,
                          detections: Optional[Sequence[Any]] = None, model: str = "pinhole") -> Intrinsics:
     """Intrinsics from board images with cv2.calibrateCamera (every board type; for ChArUco and
     ArUco boards the detected corners with their ids, so partial views count). `detections`, if
-    given, are `poses.detect_images(image_paths, board)`'s results (a Detection, or the error that
+    given, are `detect.detect_images(image_paths, board)`'s results (a Detection, or the error that
     says why an image has none) and save detecting again. `flags` are cv2.calibrateCamera's (e.g.
     cv2.CALIB_FIX_K3). `model="fisheye"` calibrates OpenCV's fisheye model instead
     (cv2.fisheye.calibrate, skew fixed at zero, `flags` then cv2.fisheye's; it needs views that
     fill the image, corners included, to pin down its 4 coefficients). The result carries the RMS
     reprojection error (`rms_px`) and the RMS per image used."""
-    from ._cv import cv2_module
-    from .detect import Detection
-    from .poses import detect_images
-
     cv2 = cv2_module("intrinsics calibration")
     if detections is None:
         detections = detect_images(image_paths, board, refine_markers=refine_markers, min_points=min_points)

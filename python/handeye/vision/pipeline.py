@@ -4,6 +4,12 @@ Images pair with robot poses in the given order (image i was taken at robot pose
 gives camera_T_target (poses.py); images rejected there are dropped together with their robot
 poses, and the report says which and why. Without intrinsics they are first calibrated from the
 same images (cv2.calibrateCamera) and the report carries the RMS reprojection error.
+
+By default the answer comes from the pixels: the pose-based calibration (handeye.calibrate on
+the PnP poses) is the start, then X and Y are refined by minimising the detected points'
+reprojection error through robot pose, X and Y, with the robot poses as noisy measurements and
+the pixel and robot noise estimated from the data (`Calibration.reprojection`; docs/methods.md,
+"Calibration from the pixels"). `pixels=False` keeps the pose-based answer.
 """
 
 from __future__ import annotations
@@ -14,9 +20,11 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from .. import _core
+from ..api import SETUPS, calibrate
 from ..errors import InvalidInputError
 from .board import Board
-from .detect import Detection
+from .detect import Detection, detect_images
 from .intrinsics import Intrinsics, as_intrinsics, calibrate_intrinsics
 from .poses import (
     AMBIGUITY_MIN_ANGLE_DEG,
@@ -24,12 +32,12 @@ from .poses import (
     MAX_REPROJECTION_PX,
     MIN_POINTS,
     ImagePose,
-    detect_images,
     estimate_poses,
     resolve_ambiguities,
 )
 
-SETUPS = ("eye_in_hand", "eye_to_hand")
+#: How `refine_intrinsics` is read: "auto" lets BIC decide (docs/methods.md).
+INTRINSICS_MODES = {"auto": "auto", True: "refine", False: "fixed", "refine": "refine", "fixed": "fixed"}
 
 
 @dataclass
@@ -42,6 +50,10 @@ class VisionReport:
     setup: str
     used: List[int] = field(default_factory=list)  #: indices of the images (and robot poses) calibrated on
     robust_outliers: List[int] = field(default_factory=list)  #: image indices the robust solver set aside
+    #: image indices whose robot pose the pixel refinement set aside (far beyond the noise)
+    pixel_outliers: List[int] = field(default_factory=list)
+    #: the camera the pixel refinement ended with (refined intrinsics), else the one given or calibrated
+    final_intrinsics: Optional[Intrinsics] = None
     #: per image, the board points found (or the error that said why not), for the chain reprojection
     detections: List[Any] = field(default_factory=list, repr=False)
 
@@ -63,7 +75,9 @@ class VisionReport:
         return {"board": str(self.board), "setup": self.setup, "intrinsics": self.intrinsics.to_dict(),
                 "used": list(self.used),
                 "rejected": [{"index": i, "image": im, "reason": r} for i, im, r in self.rejected],
-                "robust_outliers": list(self.robust_outliers), "images": [p.to_dict() for p in self.images]}
+                "robust_outliers": list(self.robust_outliers), "pixel_outliers": list(self.pixel_outliers),
+                "final_intrinsics": None if self.final_intrinsics is None else self.final_intrinsics.to_dict(),
+                "images": [p.to_dict() for p in self.images]}
 
     def summary(self) -> str:
         lines = [f"board: {self.board.describe()}", f"intrinsics: {self.intrinsics.summary()}",
@@ -71,6 +85,8 @@ class VisionReport:
         lines += ["  " + p.summary() for p in self.images]
         if self.robust_outliers:
             lines.append(f"robust solver set aside images {self.robust_outliers}")
+        if self.pixel_outliers:
+            lines.append(f"pixel refinement set aside the robot poses of images {self.pixel_outliers}")
         return "\n".join(lines)
 
 
@@ -88,29 +104,34 @@ def _robot_poses(robot_poses: Any, n_images: int) -> np.ndarray:
 
 
 def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: Any, board: Any,
-                          intrinsics: Any = None, setup: str = "eye_in_hand", *,
+                          intrinsics: Any = None, *, setup: str, pixels: Any = None,
+                          refine_intrinsics: Union[str, bool] = "auto",
                           max_reprojection_px: float = MAX_REPROJECTION_PX, min_points: int = MIN_POINTS,
                           ambiguity_threshold: float = AMBIGUITY_THRESHOLD,
                           ambiguity_min_angle_deg: float = AMBIGUITY_MIN_ANGLE_DEG,
                           resolve_ambiguous: bool = True, reject_ambiguous: bool = False,
                           refine_markers: bool = True, intrinsics_flags: int = 0, camera_model: str = "pinhole",
-                          strict: bool = False,
-                          show_progress: bool = False, **calibrate_kwargs: Any) -> Tuple[Any, VisionReport]:
+                          strict: bool = False, show_progress: bool = False,
+                          **calibrate_kwargs: Any) -> Tuple["_core.Calibration", VisionReport]:
     """Hand-eye calibration from board images: (Calibration, VisionReport).
 
     image_paths[i] pairs with robot_poses[i] (base_T_flange, (N, 4, 4), metres). `board` is a spec
     such as "charuco:5x7:0.036195:0.018256:DICT_6X6_250" (see board.py) or a Board. `intrinsics`
     is a YAML/JSON file (OpenCV or ROS camera_info), an Intrinsics, a dict or (K, dist); None
     calibrates them from the same images, with the lens model `camera_model` ("pinhole" or
-    "fisheye"). Images that fail (missing, unreadable, no board, too few
+    "fisheye"); "refine" calibrates them from the images and refines them with X and Y.
+    `setup` is "eye_in_hand" or "eye_to_hand" (required).
+
+    `pixels`: None or True (the default) refines X and Y from the pixels (module docstring), a dict
+    gives its settings (handeye.PIXEL_KEYS), False keeps the pose-based answer.
+    `refine_intrinsics`: "auto" (refine them with X and Y only when the pixels call for it, by
+    BIC), True or False. Images that fail (missing, unreadable, no board, too few
     points, reprojection RMS above `max_reprojection_px`, wrong size) are dropped with their robot
     poses; `strict=True` raises on the first instead. Ambiguous planar poses (see poses.py) are
     checked against the other images' robot poses when `resolve_ambiguous`; `reject_ambiguous`
     drops the ambiguous images this could not settle. `show_progress` shows the detection's progress
     on stderr. Everything else (`method`, `robust`,
     `refine`, ...) goes to handeye.calibrate."""
-    from .. import calibrate
-
     if setup not in SETUPS:
         raise InvalidInputError(f"setup: {setup!r} is not known; use \"eye_in_hand\" or \"eye_to_hand\"")
     if isinstance(image_paths, (str, Path)):
@@ -118,6 +139,10 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
     paths = [str(p) for p in image_paths]
     robot = _robot_poses(robot_poses, len(paths))
     board = Board.parse(board)
+    if isinstance(intrinsics, str) and intrinsics == "refine":
+        intrinsics, refine_intrinsics = None, True
+    mode = _intrinsics_mode(refine_intrinsics)
+    settings = _pixel_settings(pixels, mode)
     intr = None if intrinsics is None else as_intrinsics(intrinsics)
     detections: List[Union[Detection, InvalidInputError]] = detect_images(
         paths, board, refine_markers=refine_markers, min_points=min_points, show_progress=show_progress)
@@ -146,11 +171,42 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
         reasons = "; ".join(r for _, _, r in report.rejected) or "none"
         raise InvalidInputError(f"calibrate_from_images: {len(report.used)} of {len(paths)} images gave a usable "
                                 f"camera pose, at least 3 are needed. Rejected: {reasons}")
-    cal = calibrate(robot[report.used], report.camera_poses, setup=setup, **calibrate_kwargs)
-    inliers = getattr(cal, "pose_inliers", None)
-    if inliers is not None:
-        report.robust_outliers = [report.used[k] for k, ok in enumerate(np.asarray(inliers)) if not ok]
+    report.final_intrinsics = intr
+    if settings is None:
+        cal = calibrate(robot[report.used], report.camera_poses, setup=setup, **calibrate_kwargs)
+    else:
+        points = [detections[i] for i in report.used]
+        cal = _core.calibrate_pixels(robot[report.used], report.camera_poses, [d.object_points for d in points],
+                                     [d.image_points.reshape(-1, 2) for d in points], intr.K, intr.dist,
+                                     setup=setup, camera_model=intr.model, pixels=settings, **calibrate_kwargs)
+        fit = cal.reprojection
+        report.pixel_outliers = [report.used[k] for k, v in enumerate(fit["views"]) if not v["used"]]
+        if fit["intrinsics_refined"]:
+            report.final_intrinsics = Intrinsics(np.array(fit["camera_matrix"]), np.array(fit["distortion"]),
+                                                 intr.image_size, f"{intr.source}, refined with X and Y",
+                                                 model=intr.model)
+    if cal.robust is not None:  # the pose-based RANSAC's verdict (the start, when the pixels had the last word)
+        report.robust_outliers = [report.used[k] for k, ok in enumerate(np.asarray(cal.robust.pose_inliers)) if not ok]
     return cal, report
+
+
+def _intrinsics_mode(refine_intrinsics: Any) -> str:
+    try:
+        return INTRINSICS_MODES[refine_intrinsics]
+    except (KeyError, TypeError):
+        raise InvalidInputError(f"refine_intrinsics: {refine_intrinsics!r} is not known; use \"auto\", True or "
+                                "False") from None
+
+
+def _pixel_settings(pixels: Any, mode: str) -> Optional[Dict[str, Any]]:
+    """The pixel refinement's settings, or None for the pose-based answer."""
+    if pixels is False:
+        return None
+    if pixels is None or pixels is True:
+        return {"intrinsics": mode}
+    if not isinstance(pixels, dict):
+        raise InvalidInputError(f"pixels: {pixels!r} is not None, a bool or a dict of settings (handeye.PIXEL_KEYS)")
+    return {"intrinsics": mode, **pixels}
 
 
 def _raise_first(detections: Sequence[Union[Detection, InvalidInputError]]) -> None:

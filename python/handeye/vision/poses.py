@@ -29,15 +29,13 @@ from typing import Any, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
+from ..api import calibrate
 from ..errors import HandEyeError, InvalidInputError
-from ..progress import progress
 from ._cv import cv2_module
-from .board import Board
-from .detect import Detection, detect_board
+from .detect import MIN_POINTS, Detection, detect_images
 from .intrinsics import Intrinsics, as_intrinsics
 
 MAX_REPROJECTION_PX = 2.0
-MIN_POINTS = 6
 AMBIGUITY_THRESHOLD = 0.8
 AMBIGUITY_MIN_ANGLE_DEG = 0.1
 
@@ -217,22 +215,6 @@ def _join(a: str, b: str) -> str:
     return f"{a}; {b}" if a else b
 
 
-def detect_images(image_paths: Sequence[Union[str, Path]], board: Any, *, refine_markers: bool = True,
-                  min_points: int = MIN_POINTS,
-                  show_progress: bool = False) -> List[Union[Detection, InvalidInputError]]:
-    """Detects the board in each image: a Detection, or the error that says why not (its message
-    names the image: PoseFileError for a missing or unreadable file, BoardNotFoundError).
-    `show_progress` shows a progress bar on stderr (handeye.progress)."""
-    board = Board.parse(board)
-    out: List[Union[Detection, InvalidInputError]] = []
-    for path in progress(image_paths, label="detecting the board", enabled=show_progress):
-        try:
-            out.append(detect_board(path, board, refine_markers=refine_markers, min_points=min_points))
-        except InvalidInputError as exc:
-            out.append(exc)
-    return out
-
-
 def estimate_poses(image_paths: Sequence[Union[str, Path]], board: Any, intrinsics: Any, *,
                    max_reprojection_px: float = MAX_REPROJECTION_PX, min_points: int = MIN_POINTS,
                    ambiguity_threshold: float = AMBIGUITY_THRESHOLD,
@@ -282,8 +264,6 @@ def resolve_ambiguities(poses: List[ImagePose], robot_poses: Any, setup: str, *,
     rotation is nearer the prediction is kept if it is nearer by the factor `decisive`; otherwise
     the lower reprojection error stays. ImagePose.note records the distances and the choice. Changes
     `poses` in place and returns it."""
-    from .. import calibrate  # the compiled core; imported here to keep this module light
-
     robot = np.asarray(robot_poses, dtype=np.float64)
     if robot.ndim != 3 or robot.shape[1:] != (4, 4) or len(robot) != len(poses):
         raise InvalidInputError(f"resolve_ambiguities: robot_poses must be ({len(poses)}, 4, 4), got {robot.shape}")

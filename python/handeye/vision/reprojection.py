@@ -27,7 +27,9 @@ class ChainReprojection:
     detected_px: np.ndarray  #: (N, 2) detected board points
     predicted_px: np.ndarray  #: (N, 2) the same points projected with the chain's camera pose
     pnp_rms_px: Optional[float]  #: RMS of the image's own PnP pose, for comparison
-    outlier: bool  #: set aside by the robust solver
+    outlier: bool  #: its robot pose was set aside (by the pixel refinement, or the pose-based RANSAC without it)
+    #: the chain's RMS with the starting (pose-based) X and Y, when the answer came from the pixels
+    rms_before_px: Optional[float] = None
 
     @property
     def errors_px(self) -> np.ndarray:
@@ -50,8 +52,11 @@ def chain_reprojection(cal: Any, report: Any, robot_poses: Any) -> List[ChainRep
     camera = report.camera_poses
     fixed = fixed_transform(cal, robot, camera)
     predicted = predicted_camera_poses(cal, robot, fixed)
-    outliers = set(report.robust_outliers)
-    intr = report.intrinsics
+    fit = getattr(cal, "reprojection", None)
+    # The final word on a robot pose is the pixel refinement's, when it ran.
+    outliers = set(report.pixel_outliers if fit is not None else report.robust_outliers)
+    # The camera X and Y were fitted with (refined with them, when the pixel refinement did so).
+    intr = report.final_intrinsics or report.intrinsics
     out = []
     for k, index in enumerate(report.used):
         det = report.detections[index] if index < len(report.detections) else None
@@ -60,6 +65,7 @@ def chain_reprojection(cal: Any, report: Any, robot_poses: Any) -> List[ChainRep
         T = predicted[k]
         rvec = cv2.Rodrigues(T[:3, :3])[0]
         proj = intr.project(det.object_points, rvec, T[:3, 3])
+        before = fit["views"][k]["rms_start_px"] if fit is not None else None
         out.append(ChainReprojection(index, det.image, det.image_size, det.image_points,
-                                     proj, report.images[index].rms_px, index in outliers))
+                                     proj, report.images[index].rms_px, index in outliers, before))
     return out

@@ -20,9 +20,11 @@ from typing import List, Optional, Tuple
 import numpy as np
 
 from ..errors import InvalidInputError
+from ._cv import cv2_module
 from .board import Board
 from .detect import Detection
 from .intrinsics import Intrinsics
+from .poses import estimate_pose
 
 #: A 1280 x 960 camera with a mild lens (pinhole, OpenCV's 5 coefficients).
 DEFAULT_CAMERA = Intrinsics(np.array([[1000.0, 0.0, 641.5], [0.0, 1002.0, 478.2], [0.0, 0.0, 1.0]]),
@@ -53,10 +55,9 @@ class BoardViews:
     def camera_poses(self, intrinsics: Optional[Intrinsics] = None) -> np.ndarray:
         """(N, 4, 4) camera_T_target by PnP on each view's pixels (IPPE, then refined), with the true
         camera unless `intrinsics` is given."""
-        from .poses import estimate_pose
-
         intr = intrinsics or self.intrinsics
-        return np.array([estimate_pose(o, u, intr).camera_T_target for o, u in zip(self.object_points, self.image_points)])
+        return np.array([estimate_pose(o, u, intr).camera_T_target
+                         for o, u in zip(self.object_points, self.image_points)])
 
 
 def _look_at(eye: np.ndarray, target: np.ndarray, roll: float) -> np.ndarray:
@@ -141,7 +142,8 @@ def board_views(seed: int, setup: str = "eye_in_hand", n_views: int = 15, *,
         if setup == "eye_in_hand":
             tilt = np.radians(rng.uniform(0.0, tilt_deg))
             az = rng.uniform(0.0, 2 * np.pi)
-            eye = board_centre_world + d * np.array([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), np.cos(tilt)])
+            direction = np.array([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), np.cos(tilt)])
+            eye = board_centre_world + d * direction
             aim = board_centre_world + rng.normal(0.0, 0.02, 3)
             base_T_camera = _look_at(eye, aim, rng.uniform(-np.pi, np.pi))
             flange = base_T_camera @ np.linalg.inv(X)
@@ -161,9 +163,7 @@ def board_views(seed: int, setup: str = "eye_in_hand", n_views: int = 15, *,
         p_cam = pts @ cam[:3, :3].T + cam[:3, 3]
         if np.any(p_cam[:, 2] <= 0.05):
             continue
-        import cv2
-
-        rvec = cv2.Rodrigues(cam[:3, :3])[0]
+        rvec = cv2_module("simulated views").Rodrigues(cam[:3, :3])[0]
         u = intr.project(pts, rvec, cam[:3, 3])
         u = u + rng.normal(0.0, pixel_noise_px, u.shape)
         inside = (u[:, 0] >= 0) & (u[:, 0] <= w - 1) & (u[:, 1] >= 0) & (u[:, 1] <= h - 1)

@@ -318,6 +318,24 @@ pub fn refine_pixels(
     })
 }
 
+/// Each view's camera_T_target from its pixels alone with the fit's camera (PnP with the final
+/// intrinsics): the chain with the robot correction that fits the view's pixels best.
+pub fn camera_poses(views: &[View], setup: Setup, fit: &PixelFit, options: &PixelOptions) -> Vec<Isometry3<f64>> {
+    let problem = Problem { views, setup, intrinsics: 0, options };
+    let state =
+        State { x: fit.x, y: fit.y, camera: fit.camera.clone(), corrections: vec![Vector6::zeros(); views.len()] };
+    (0..views.len())
+        .map(|i| {
+            let (d, _) = views::free_correction(&problem, &state, i, &Vector6::zeros(), fit.pixel_sigma);
+            let m = corrected(&views[i].robot, &d);
+            match setup {
+                Setup::EyeInHand => fit.x.inverse() * m.inverse() * fit.y,
+                Setup::EyeToHand => fit.x.inverse() * m * fit.y,
+            }
+        })
+        .collect()
+}
+
 /// A fit and what follows from it.
 struct Outcome {
     state: State,
