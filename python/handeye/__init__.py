@@ -30,6 +30,7 @@ from .api import (
 )
 from .errors import (
     ConvergenceError,
+    ConvergenceWarning,
     DegenerateMotionError,
     HandEyeError,
     InvalidInputError,
@@ -62,5 +63,6 @@ __all__ = [
     "ConvergenceError",
     "PoseFileError",
     "WeakDataWarning",
+    "ConvergenceWarning",
     "Diagnostics",
 ]

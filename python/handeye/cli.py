@@ -46,13 +46,20 @@ def example_dir() -> Path:
     return Path(str(resources.files("handeye") / "data" / "moveit_calibration"))
 
 
-def _format_text(cal: Calibration, seconds: float, source: str) -> str:
+def _format_text(cal: Calibration, seconds: float, source: str, image_seconds: Optional[Dict[str, float]] = None
+                 ) -> str:
     r = cal.residuals
+    timed = "reading the files not counted"
+    if image_seconds:
+        names = {"detection": "board detection", "intrinsics": "intrinsics calibration", "poses": "PnP"}
+        before = [f"{names.get(k, k)} {v * 1e3:.0f} ms" for k, v in image_seconds.items() if k != "calibration"]
+        timed = ", ".join(before) + " before it, not counted"
+    what = "calibrated from the pixels" if cal.reprojection is not None else "calibrated"
     lines = [
         f"handeye {__version__}: {cal.setup} calibration of {source}",
         f"method {cal.method}, {cal.n_poses} pose pairs, {cal.n_motions} motions"
         + (f", {cal.iterations} iterations" if cal.iterations is not None else "")
-        + f", solved in {seconds * 1e3:.3f} ms",
+        + f"; {what} in {seconds * 1e3:.3f} ms ({timed})",
         "",
         f"X = {X_NAMES.get(cal.setup or '', 'X')} (4x4, translation in metres):",
     ]
@@ -193,12 +200,14 @@ def _run(args: argparse.Namespace) -> Run:
         # The findings are printed with the rest of the diagnostics.
         warnings.simplefilter("ignore", WeakDataWarning)
         if data is None:
-            cal, image_report, used_robot = cli_io.poses_from_images(args, setup, kwargs)
+            cal, image_report, used_robot = cli_io.poses_from_images(args, setup, kwargs,
+                                                                     _settings(args.pixels, "--pixels"))
             data = PoseData(robot_poses=used_robot, camera_poses=image_report.camera_poses, setup=setup,
                             source=source)
         else:
             cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, **kwargs)
-    seconds = time.perf_counter() - start
+    # What is timed is the calibration itself; for images their detection and PnP are apart.
+    seconds = image_report.seconds["calibration"] if image_report is not None else time.perf_counter() - start
     views = cli_io.chain_views(cal, image_report, data.robot_poses) if image_report is not None else []
     return Run(cal, data, str(source), seconds, reference, image_report, views)
 
@@ -216,7 +225,9 @@ def _calibrate(args: argparse.Namespace) -> int:
     if args.format == "json":
         out = cal.to_dict()
         out["source"] = run.source
-        out["seconds"] = run.seconds
+        out["seconds"] = run.seconds  # the calibration alone
+        if run.image_report is not None:
+            out["seconds_images"] = dict(run.image_report.seconds)
         out["diagnostics"] = cal.diagnostics.to_dict()
         if run.image_report is not None:
             out["images"] = run.image_report.to_dict()
@@ -225,7 +236,7 @@ def _calibrate(args: argparse.Namespace) -> int:
             out["reference"] = {"X": run.reference["X"], "rotation_deg": rot, "translation_mm": trans}
         print(json.dumps(out, indent=None if args.compact else 2))
         return 0
-    print(_format_text(cal, run.seconds, run.source))
+    print(_format_text(cal, run.seconds, run.source, run.image_report.seconds if run.image_report else None))
     if run.image_report is not None:
         print("\n" + "\n".join(cli_io.image_lines(run.image_report, run.views)))
     if run.reference is not None:

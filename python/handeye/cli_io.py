@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import List, Optional, Sequence, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -47,9 +47,20 @@ def add_image_arguments(parser: argparse.ArgumentParser) -> None:
                    "images")
     g.add_argument("--camera-model", choices=("pinhole", "fisheye"), default="pinhole",
                    help="lens model to calibrate when --intrinsics is not given (default pinhole)")
+    k = g.add_mutually_exclusive_group()
+    k.add_argument("--refine-intrinsics", dest="refine_intrinsics", action="store_const", const=True,
+                   default="auto", help="refine the intrinsics with X and Y (default: only when BIC says the pixels "
+                   "call for it)")
+    k.add_argument("--fix-intrinsics", dest="refine_intrinsics", action="store_const", const=False,
+                   help="keep the intrinsics as given or calibrated")
+    g.add_argument("--no-pixels", action="store_true",
+                   help="answer from the PnP poses alone (the pose-based calibration), not from the pixels")
+    g.add_argument("--pixels", metavar="KEY=VALUE", action="append",
+                   help="a setting of the pixel refinement, repeatable (handeye.PIXEL_KEYS), e.g. "
+                   "robot_noise_deg_mm=[0.01,0.1]")
 
 
-def poses_from_images(args: argparse.Namespace, setup: str, calibrate_kwargs: dict):
+def poses_from_images(args: argparse.Namespace, setup: str, calibrate_kwargs: dict, pixels: Any = None):
     """(Calibration, VisionReport, robot poses of the images used) from --images/--robot-poses/--board/
     --intrinsics."""
     from .vision import calibrate_from_images
@@ -61,8 +72,11 @@ def poses_from_images(args: argparse.Namespace, setup: str, calibrate_kwargs: di
     if args.intrinsics and args.camera_model != "pinhole":
         raise InvalidInputError("--camera-model is for calibrating the intrinsics from the images; with --intrinsics "
                                 "the file's distortion_model says the lens model")
+    if args.no_pixels and pixels:
+        raise InvalidInputError("--no-pixels and --pixels contradict each other; give one")
     cal, report = calibrate_from_images(paths, robot, args.board, args.intrinsics, setup=setup, show_progress=True,
-                                        camera_model=args.camera_model, **calibrate_kwargs)
+                                        camera_model=args.camera_model, refine_intrinsics=args.refine_intrinsics,
+                                        pixels=False if args.no_pixels else pixels, **calibrate_kwargs)
     return cal, report, robot[report.used]
 
 

@@ -30,6 +30,12 @@ class WeakDataWarning(UserWarning):
     `Calibration.diagnostics` lists every finding."""
 
 
+class ConvergenceWarning(UserWarning):
+    """An iterative refinement stopped at its iteration cap before meeting its stopping rule: the
+    answer is returned but may be short of its optimum (`Calibration.refinement["converged"]` is
+    False); the message says what to change."""
+
+
 class PoseFileError(InvalidInputError):
     """A pose file is malformed; the message names the file and, where it can, the line or key."""
 
@@ -49,4 +55,5 @@ __all__ = [
     "ConvergenceError",
     "PoseFileError",
     "WeakDataWarning",
+    "ConvergenceWarning",
 ]

@@ -90,8 +90,8 @@ impl PyCalibration {
     }
 
     /// The warnings among the quick findings (what `calibrate` warns about).
-    pub fn warnings(&self) -> impl Iterator<Item = &str> {
-        self.findings.iter().filter(|f| f.severity == "warning").map(|f| f.message.as_str())
+    pub fn warnings(&self) -> impl Iterator<Item = (&str, &str)> {
+        self.findings.iter().filter(|f| f.severity == "warning").map(|f| (f.code.as_str(), f.message.as_str()))
     }
 
     fn rotation_quaternion(&self) -> UnitQuaternion<f64> {

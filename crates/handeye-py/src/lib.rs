@@ -106,14 +106,17 @@ fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
     Ok(())
 }
 
-/// Issues a `handeye.WeakDataWarning` for each warning among the result's findings (weak but
-/// usable data), then hands the result on.
+/// Issues a warning for each warning among the result's findings: `handeye.ConvergenceWarning`
+/// for a refinement that did not converge, `handeye.WeakDataWarning` for weak but usable data;
+/// then hands the result on.
 pub(crate) fn warned(py: Python<'_>, cal: PyCalibration) -> PyResult<PyCalibration> {
     if cal.warnings().next().is_none() {
         return Ok(cal); // the common case: no import, no lookup
     }
-    let category = py.import("handeye.errors")?.getattr("WeakDataWarning")?;
-    for message in cal.warnings() {
+    let errors = py.import("handeye.errors")?;
+    for (code, message) in cal.warnings() {
+        let name = if code == "not_converged" { "ConvergenceWarning" } else { "WeakDataWarning" };
+        let category = errors.getattr(name)?;
         let text = std::ffi::CString::new(message.replace('\0', " ")).unwrap_or_default();
         PyErr::warn(py, &category, &text, 1)?;
     }

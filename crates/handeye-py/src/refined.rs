@@ -201,6 +201,15 @@ impl PixelReport {
                 .extract::<T>()
                 .map_err(|_| format!("{key} has the wrong type"))
         }
+        // Pairs come back from JSON as lists.
+        let pair = |key: &str| -> Result<Option<(f64, f64)>, String> {
+            let v: Option<Vec<f64>> = get(d, key)?;
+            match v.as_deref() {
+                None => Ok(None),
+                Some([a, b]) => Ok(Some((*a, *b))),
+                Some(_) => Err(format!("{key} is not a pair of numbers")),
+            }
+        };
         let matrix: Vec<Vec<f64>> = get(d, "camera_matrix")?;
         if matrix.len() != 3 || matrix.iter().any(|r| r.len() != 3) {
             return Err("camera_matrix is not 3 x 3".into());
@@ -223,7 +232,7 @@ impl PixelReport {
         }
         Ok(PixelReport {
             pixel_sigma_px: get(d, "pixel_sigma_px")?,
-            robot_noise_deg_mm: get(d, "robot_noise_deg_mm")?,
+            robot_noise_deg_mm: pair("robot_noise_deg_mm")?.ok_or("robot_noise_deg_mm is null")?,
             pixel_noise_estimated: get(d, "pixel_noise_estimated")?,
             robot_noise_estimated: get(d, "robot_noise_estimated")?,
             chi2_per_dof: get(d, "chi2_per_dof")?,
@@ -232,7 +241,7 @@ impl PixelReport {
             distortion: get(d, "distortion")?,
             intrinsics_sigma: get(d, "intrinsics_sigma")?,
             intrinsics_refined: get(d, "intrinsics_refined")?,
-            intrinsics_test: get(d, "intrinsics_test")?,
+            intrinsics_test: pair("intrinsics_test")?,
             iterations: get(d, "iterations")?,
             converged: get(d, "converged")?,
             views,

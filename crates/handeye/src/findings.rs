@@ -119,6 +119,17 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
                 fmt(&dir)
             ),
         });
+        if !r.converged {
+            out.push(Finding {
+                severity: Severity::Warning,
+                code: "not_converged",
+                message: format!(
+                    "the refinement stopped at its iteration cap ({} iterations) before converging: X may be \
+                     short of its optimum; raise its max_iterations, or check the data for gross errors",
+                    r.iterations
+                ),
+            });
+        }
         let noise = &r.noise;
         // Against one pose's whole noise: the camera's and the robot's (which the estimate may
         // share out between them either way).

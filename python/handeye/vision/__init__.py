@@ -12,14 +12,15 @@ the functions then say how to install it.
 - intrinsics.py: intrinsics files (OpenCV, FileStorage, ROS camera_info) or calibration from the images;
 - detect.py: the board's points in one image;
 - poses.py: camera_T_target per image (IPPE + Levenberg-Marquardt), its quality, planar ambiguity;
-- pipeline.py: calibrate_from_images;
+- pipeline.py: calibrate_from_images (and calibrate_from_detections, from points already found);
+- simulate.py: simulated board views with a known truth (an arm's kinematics, pixel noise);
 - reprojection.py: the board reprojected through robot pose, X and Y.
 """
 
 from .board import DICTIONARIES, KINDS, Board, parse_board
 from .detect import BoardNotFoundError, Detection, detect_board, read_image
 from .intrinsics import Intrinsics, as_intrinsics, calibrate_intrinsics, intrinsics_from_mapping, read_intrinsics
-from .pipeline import VisionReport, calibrate_from_images, camera_poses_from_images
+from .pipeline import VisionReport, calibrate_from_detections, calibrate_from_images, camera_poses_from_images
 from .poses import ImagePose, PoseEstimate, detect_images, estimate_pose, estimate_poses, resolve_ambiguities
 from .reprojection import ChainReprojection, chain_reprojection
 
@@ -47,5 +48,6 @@ __all__ = [
     "resolve_ambiguities",
     "VisionReport",
     "calibrate_from_images",
+    "calibrate_from_detections",
     "camera_poses_from_images",
 ]

@@ -14,6 +14,7 @@ the pixel and robot noise estimated from the data (`Calibration.reprojection`; d
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -21,6 +22,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .. import _core
+from .._core import Calibration
 from ..api import SETUPS, calibrate
 from ..errors import InvalidInputError
 from .board import Board
@@ -54,6 +56,9 @@ class VisionReport:
     pixel_outliers: List[int] = field(default_factory=list)
     #: the camera the pixel refinement ended with (refined intrinsics), else the one given or calibrated
     final_intrinsics: Optional[Intrinsics] = None
+    #: wall time of each stage in seconds: "detection", "intrinsics" (when calibrated here), "poses" (PnP),
+    #: "calibration" (the pose-based start and the pixel refinement)
+    seconds: Dict[str, float] = field(default_factory=dict)
     #: per image, the board points found (or the error that said why not), for the chain reprojection
     detections: List[Any] = field(default_factory=list, repr=False)
 
@@ -104,15 +109,9 @@ def _robot_poses(robot_poses: Any, n_images: int) -> np.ndarray:
 
 
 def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: Any, board: Any,
-                          intrinsics: Any = None, *, setup: str, pixels: Any = None,
-                          refine_intrinsics: Union[str, bool] = "auto",
-                          max_reprojection_px: float = MAX_REPROJECTION_PX, min_points: int = MIN_POINTS,
-                          ambiguity_threshold: float = AMBIGUITY_THRESHOLD,
-                          ambiguity_min_angle_deg: float = AMBIGUITY_MIN_ANGLE_DEG,
-                          resolve_ambiguous: bool = True, reject_ambiguous: bool = False,
-                          refine_markers: bool = True, intrinsics_flags: int = 0, camera_model: str = "pinhole",
-                          strict: bool = False, show_progress: bool = False,
-                          **calibrate_kwargs: Any) -> Tuple["_core.Calibration", VisionReport]:
+                          intrinsics: Any = None, *, setup: str, refine_markers: bool = True,
+                          min_points: int = MIN_POINTS, show_progress: bool = False, strict: bool = False,
+                          **options: Any) -> Tuple[Calibration, VisionReport]:
     """Hand-eye calibration from board images: (Calibration, VisionReport).
 
     image_paths[i] pairs with robot_poses[i] (base_T_flange, (N, 4, 4), metres). `board` is a spec
@@ -120,36 +119,65 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
     is a YAML/JSON file (OpenCV or ROS camera_info), an Intrinsics, a dict or (K, dist); None
     calibrates them from the same images, with the lens model `camera_model` ("pinhole" or
     "fisheye"); "refine" calibrates them from the images and refines them with X and Y.
-    `setup` is "eye_in_hand" or "eye_to_hand" (required).
-
-    `pixels`: None or True (the default) refines X and Y from the pixels (module docstring), a dict
-    gives its settings (handeye.PIXEL_KEYS), False keeps the pose-based answer.
-    `refine_intrinsics`: "auto" (refine them with X and Y only when the pixels call for it, by
-    BIC), True or False. Images that fail (missing, unreadable, no board, too few
-    points, reprojection RMS above `max_reprojection_px`, wrong size) are dropped with their robot
-    poses; `strict=True` raises on the first instead. Ambiguous planar poses (see poses.py) are
-    checked against the other images' robot poses when `resolve_ambiguous`; `reject_ambiguous`
-    drops the ambiguous images this could not settle. `show_progress` shows the detection's progress
-    on stderr. Everything else (`method`, `robust`,
-    `refine`, ...) goes to handeye.calibrate."""
-    if setup not in SETUPS:
-        raise InvalidInputError(f"setup: {setup!r} is not known; use \"eye_in_hand\" or \"eye_to_hand\"")
+    `setup` is "eye_in_hand" or "eye_to_hand" (required). `show_progress` shows the detection's
+    progress on stderr; `strict=True` raises on the first image that fails instead of dropping it.
+    The board is detected in every image (detect.py), then `calibrate_from_detections` takes over
+    with the other `options`."""
+    _check_setup(setup)
     if isinstance(image_paths, (str, Path)):
         raise InvalidInputError("image_paths: expected a list of image files (one per robot pose), got one path")
     paths = [str(p) for p in image_paths]
     robot = _robot_poses(robot_poses, len(paths))
     board = Board.parse(board)
-    if isinstance(intrinsics, str) and intrinsics == "refine":
-        intrinsics, refine_intrinsics = None, True
-    mode = _intrinsics_mode(refine_intrinsics)
-    settings = _pixel_settings(pixels, mode)
-    intr = None if intrinsics is None else as_intrinsics(intrinsics)
+    clock = time.perf_counter()
     detections: List[Union[Detection, InvalidInputError]] = detect_images(
         paths, board, refine_markers=refine_markers, min_points=min_points, show_progress=show_progress)
+    seconds = {"detection": time.perf_counter() - clock}
+    return calibrate_from_detections(detections, robot, board, intrinsics, setup=setup, image_paths=paths,
+                                     min_points=min_points, strict=strict, _seconds=seconds, **options)
+
+
+def calibrate_from_detections(detections: Sequence[Union[Detection, InvalidInputError]], robot_poses: Any, board: Any,
+                              intrinsics: Any = None, *, setup: str, pixels: Any = None,
+                              refine_intrinsics: Union[str, bool] = "auto",
+                              max_reprojection_px: float = MAX_REPROJECTION_PX, min_points: int = MIN_POINTS,
+                              ambiguity_threshold: float = AMBIGUITY_THRESHOLD,
+                              ambiguity_min_angle_deg: float = AMBIGUITY_MIN_ANGLE_DEG,
+                              resolve_ambiguous: bool = True, reject_ambiguous: bool = False,
+                              intrinsics_flags: int = 0, camera_model: str = "pinhole", strict: bool = False,
+                              image_paths: Optional[Sequence[Union[str, Path]]] = None,
+                              _seconds: Optional[Dict[str, float]] = None,
+                              **calibrate_kwargs: Any) -> Tuple[Calibration, VisionReport]:
+    """Hand-eye calibration from the board's points found in each image (a Detection per image, as
+    `detect_images` gives them, or the error that says why an image has none): (Calibration,
+    VisionReport). detections[i] pairs with robot_poses[i].
+
+    `pixels`: None or True (the default) refines X and Y from the pixels (module docstring), a dict
+    gives its settings (handeye.PIXEL_KEYS), False keeps the pose-based answer.
+    `refine_intrinsics`: "auto" (refine them with X and Y only when the pixels call for it, by
+    BIC), True or False. Images that fail (no board, too few points, reprojection RMS above
+    `max_reprojection_px`, wrong size) are dropped with their robot poses; `strict=True` raises on
+    the first instead. Ambiguous planar poses (see poses.py) are checked against the other images'
+    robot poses when `resolve_ambiguous`; `reject_ambiguous` drops the ambiguous images this could
+    not settle. Everything else (`method`, `robust`, `refine`, ...) goes to handeye.calibrate (the
+    pose-based answer, and the pixel refinement's start)."""
+    _check_setup(setup)
+    detections = list(detections)
+    robot = _robot_poses(robot_poses, len(detections))
+    paths = ([str(p) for p in image_paths] if image_paths is not None
+             else [d.image if isinstance(d, Detection) else f"image {i}" for i, d in enumerate(detections)])
+    board = Board.parse(board)
+    if isinstance(intrinsics, str) and intrinsics == "refine":
+        intrinsics, refine_intrinsics = None, True
+    settings = _pixel_settings(pixels, _intrinsics_mode(refine_intrinsics))
+    intr = None if intrinsics is None else as_intrinsics(intrinsics)
+    seconds: Dict[str, float] = dict(_seconds or {})
+    clock = time.perf_counter()
     if strict:
         _raise_first(detections)
     if intr is None:
         intr = calibrate_intrinsics(paths, board, flags=intrinsics_flags, detections=detections, model=camera_model)
+        seconds["intrinsics"], clock = time.perf_counter() - clock, time.perf_counter()
     poses = estimate_poses(paths, board, intr, max_reprojection_px=max_reprojection_px, min_points=min_points,
                            ambiguity_threshold=ambiguity_threshold, ambiguity_min_angle_deg=ambiguity_min_angle_deg,
                            detections=detections)
@@ -165,7 +193,8 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
             if p.usable and p.ambiguous and p.resolution not in ("switched", "confirmed"):
                 p.rejected = (f"{p.image}: ambiguous pose (ratio {p.ambiguity_ratio:.2f}) that the robot poses did "
                               "not settle, and reject_ambiguous=True")
-    report = VisionReport(poses, board, intr, setup, detections=list(detections))
+    seconds["poses"], clock = time.perf_counter() - clock, time.perf_counter()
+    report = VisionReport(poses, board, intr, setup, detections=detections, seconds=seconds)
     report.used = [p.index for p in poses if p.usable]
     if len(report.used) < 3:
         reasons = "; ".join(r for _, _, r in report.rejected) or "none"
@@ -185,9 +214,15 @@ def calibrate_from_images(image_paths: Sequence[Union[str, Path]], robot_poses: 
             report.final_intrinsics = Intrinsics(np.array(fit["camera_matrix"]), np.array(fit["distortion"]),
                                                  intr.image_size, f"{intr.source}, refined with X and Y",
                                                  model=intr.model)
+    seconds["calibration"] = time.perf_counter() - clock
     if cal.robust is not None:  # the pose-based RANSAC's verdict (the start, when the pixels had the last word)
         report.robust_outliers = [report.used[k] for k, ok in enumerate(np.asarray(cal.robust.pose_inliers)) if not ok]
     return cal, report
+
+
+def _check_setup(setup: Any) -> None:
+    if setup not in SETUPS:
+        raise InvalidInputError(f"setup: {setup!r} is not known; use \"eye_in_hand\" or \"eye_to_hand\"")
 
 
 def _intrinsics_mode(refine_intrinsics: Any) -> str:

@@ -1,0 +1,179 @@
+//! The pixel refinement (crates/handeye/src/refine/reprojection/): exact recovery, its covariance
+//! against the spread of repeated estimates, the robot-pose test, the intrinsics' BIC choice, and
+//! its errors.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use handeye::camera::Camera;
+use handeye::geometry::se3::isometry;
+use handeye::motion::robot_world_pairs;
+use handeye::refine::mean_y;
+use handeye::refine::reprojection::{refine_pixels, IntrinsicsMode, PixelFit, PixelOptions, View};
+use handeye::sim::{board_views, BoardOptions, BoardRig};
+use handeye::{Error, Setup};
+use nalgebra::{Isometry3, UnitQuaternion, Vector2, Vector3};
+
+fn views(rig: &BoardRig) -> Vec<View> {
+    rig.robot
+        .iter()
+        .zip(&rig.pixels)
+        .map(|(m, u)| View { robot: *m, board: rig.board.clone(), pixels: u.clone() })
+        .collect()
+}
+
+/// A start a little off the truth, as a pose-based answer would be.
+fn start(rig: &BoardRig) -> (Isometry3<f64>, Isometry3<f64>) {
+    let nudge = isometry(
+        UnitQuaternion::from_scaled_axis(Vector3::new(0.003, -0.002, 0.002)),
+        Vector3::new(0.002, -0.001, 0.003),
+    );
+    let x0 = rig.x * nudge;
+    let pairs = robot_world_pairs(&rig.robot, &rig.camera_t_target, rig.setup);
+    (x0, mean_y(&pairs, &x0))
+}
+
+fn fit(rig: &BoardRig, camera: &Camera, options: &PixelOptions) -> handeye::Result<PixelFit> {
+    let (x0, y0) = start(rig);
+    refine_pixels(&views(rig), rig.setup, camera, &x0, &y0, options)
+}
+
+/// Right-perturbation rotation error (rad) and translation error (m) of X, as the covariance is laid out.
+fn error(rig: &BoardRig, x: &Isometry3<f64>) -> [f64; 6] {
+    let w = (rig.x.rotation.inverse() * x.rotation).scaled_axis();
+    let t = x.translation.vector - rig.x.translation.vector;
+    [w.x, w.y, w.z, t.x, t.y, t.z]
+}
+
+#[test]
+fn exact_pixels_give_the_exact_x_and_y() {
+    for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+        let options = BoardOptions { pixel_noise: 0.0, robot_noise: (0.0, 0.0), ..BoardOptions::default() };
+        let rig = board_views(3, setup, &options);
+        for mode in [IntrinsicsMode::Fixed, IntrinsicsMode::Refine] {
+            let stated = PixelOptions {
+                intrinsics: mode,
+                pixel_noise: Some(0.3),
+                robot_noise: Some((1e-4, 1e-4)),
+                ..PixelOptions::default()
+            };
+            let f = fit(&rig, &rig.camera, &stated).unwrap();
+            let e = error(&rig, &f.x);
+            assert!(
+                e[..3].iter().all(|v| v.abs() < 1e-9) && e[3..].iter().all(|v| v.abs() < 1e-9),
+                "{setup:?} {mode:?}: {e:?}"
+            );
+            assert!((f.y.translation.vector - rig.y.translation.vector).norm() < 1e-9);
+            assert!(f.views.iter().all(|v| v.used && v.rms_final < 1e-6), "{setup:?} {mode:?}");
+            assert!((f.camera.fx - rig.camera.fx).abs() < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn reported_sigma_matches_the_spread_of_repeated_estimates() {
+    // The model as the refinement assumes it: independent pixel noise, independent robot noise.
+    for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+        let draws = 120;
+        let (mut ss_err, mut ss_sigma) = ([0.0; 6], [0.0; 6]);
+        for seed in 0..draws {
+            // A new rig and new noise each draw: the reported variance must match the squared
+            // error on average over rigs.
+            let rig = board_views(1000 + seed, setup, &BoardOptions::default());
+            let f = fit(&rig, &rig.camera, &PixelOptions::default()).unwrap();
+            let e = error(&rig, &f.x);
+            for k in 0..6 {
+                ss_err[k] += e[k] * e[k];
+                ss_sigma[k] += f.covariance[(k, k)];
+            }
+        }
+        for k in 0..6 {
+            let ratio = (ss_sigma[k] / ss_err[k]).sqrt();
+            assert!((0.8..1.25).contains(&ratio), "{setup:?} component {k}: reported / empirical {ratio:.3}");
+        }
+    }
+}
+
+#[test]
+fn a_bent_robot_pose_is_set_aside_and_the_rest_kept() {
+    let mut rig = board_views(5, Setup::EyeInHand, &BoardOptions::default());
+    let bend = UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 2f64.to_radians(), 0.0));
+    rig.robot[4] = isometry(rig.robot[4].rotation * bend, rig.robot[4].translation.vector);
+    let f = fit(&rig, &rig.camera, &PixelOptions::default()).unwrap();
+    assert!(!f.views[4].used && f.views[4].statistic > 100.0, "{:?}", f.views[4]);
+    assert_eq!(f.views.iter().filter(|v| v.used).count(), rig.robot.len() - 1);
+    let e = error(&rig, &f.x);
+    assert!(e[..3].iter().all(|v| v.abs() < 0.05f64.to_radians()), "{e:?}");
+    // Kept, the same bend pulls X (this is what the test guards against).
+    let kept = fit(&rig, &rig.camera, &PixelOptions { reject_quantile: 1.0, ..PixelOptions::default() }).unwrap();
+    assert!(kept.views.iter().all(|v| v.used));
+    let worse = error(&rig, &kept.x);
+    assert!(worse[..3].iter().map(|v| v * v).sum::<f64>() > 4.0 * e[..3].iter().map(|v| v * v).sum::<f64>());
+}
+
+#[test]
+fn auto_refines_wrong_intrinsics_and_keeps_right_ones() {
+    let rig = board_views(9, Setup::EyeToHand, &BoardOptions::default());
+    let auto = PixelOptions { intrinsics: IntrinsicsMode::Auto, ..PixelOptions::default() };
+    let right = fit(&rig, &rig.camera, &auto).unwrap();
+    let (drop, penalty) = right.intrinsics_test.unwrap();
+    assert!(!right.intrinsics_refined && drop < penalty, "{drop} vs {penalty}");
+    // The focal lengths 1% off and a principal point 5 px off: the pixels call for the refinement.
+    let mut wrong = rig.camera.clone();
+    wrong.fx *= 1.01;
+    wrong.fy *= 1.01;
+    wrong.cx += 5.0;
+    let refined = fit(&rig, &wrong, &auto).unwrap();
+    let (drop, penalty) = refined.intrinsics_test.unwrap();
+    assert!(refined.intrinsics_refined && drop > penalty, "{drop} vs {penalty}");
+    assert!((refined.camera.fx - rig.camera.fx).abs() < 2.0 && (refined.camera.cx - rig.camera.cx).abs() < 2.0);
+    let fixed = fit(&rig, &wrong, &PixelOptions::default()).unwrap();
+    let (a, b) = (error(&rig, &refined.x), error(&rig, &fixed.x));
+    let norm = |v: [f64; 6]| v[..3].iter().map(|x| x * x).sum::<f64>();
+    assert!(norm(a) < norm(b), "refined {a:?} vs fixed {b:?}");
+}
+
+#[test]
+fn bad_views_and_options_are_refused() {
+    let rig = board_views(2, Setup::EyeInHand, &BoardOptions::default());
+    let (x0, y0) = start(&rig);
+    let all = views(&rig);
+    let opts = PixelOptions::default();
+    assert!(matches!(
+        refine_pixels(&all[..2], rig.setup, &rig.camera, &x0, &y0, &opts),
+        Err(Error::InsufficientData { .. })
+    ));
+    let mut short = all.clone();
+    short[1].pixels.truncate(3);
+    short[1].board.truncate(3);
+    assert!(matches!(
+        refine_pixels(&short, rig.setup, &rig.camera, &x0, &y0, &opts),
+        Err(Error::InsufficientData { .. })
+    ));
+    let mut nan = all.clone();
+    nan[0].pixels[0] = Vector2::new(f64::NAN, 1.0);
+    assert!(matches!(refine_pixels(&nan, rig.setup, &rig.camera, &x0, &y0, &opts), Err(Error::InvalidInput { .. })));
+    // The camera turned away from the board: the points are behind it.
+    let away =
+        x0 * isometry(UnitQuaternion::from_scaled_axis(Vector3::new(std::f64::consts::PI, 0.0, 0.0)), Vector3::zeros());
+    let e = refine_pixels(&all, rig.setup, &rig.camera, &away, &y0, &opts).unwrap_err();
+    assert!(e.to_string().contains("behind the camera"), "{e}");
+    for bad in [
+        PixelOptions { pixel_noise: Some(-1.0), ..PixelOptions::default() },
+        PixelOptions { robot_noise: Some((0.0, 1e-3)), ..PixelOptions::default() },
+        PixelOptions { reject_quantile: 0.0, ..PixelOptions::default() },
+        PixelOptions { loss_scale: f64::NAN, ..PixelOptions::default() },
+        PixelOptions { max_iterations: 0, ..PixelOptions::default() },
+    ] {
+        assert!(
+            matches!(refine_pixels(&all, rig.setup, &rig.camera, &x0, &y0, &bad), Err(Error::InvalidInput { .. })),
+            "{bad:?}"
+        );
+    }
+}
+
+#[test]
+fn an_iteration_cap_is_reported_as_not_converged() {
+    let rig = board_views(4, Setup::EyeInHand, &BoardOptions::default());
+    let capped = fit(&rig, &rig.camera, &PixelOptions { max_iterations: 1, ..PixelOptions::default() }).unwrap();
+    assert!(!capped.converged);
+    assert!(fit(&rig, &rig.camera, &PixelOptions::default()).unwrap().converged);
+}
