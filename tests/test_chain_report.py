@@ -17,7 +17,7 @@ import pytest
 from handeye import vision
 from handeye.report import html_report
 from handeye.vision import Board, Intrinsics
-from rendering import IMAGE_SIZE, K, pose, render
+from handeye.vision.render import IMAGE_SIZE, K, pose, render
 from rigs import inverse, transform
 from scipy.spatial.transform import Rotation
 

@@ -17,7 +17,7 @@ import pytest
 import yaml
 from handeye import vision
 from handeye.vision import Board, Intrinsics
-from rendering import IMAGE_SIZE, K, pose, render
+from handeye.vision.render import IMAGE_SIZE, K, pose, render
 from rigs import inverse, rotation_error_deg, transform, translation_error_mm
 from scipy.spatial.transform import Rotation
 
@@ -295,7 +295,7 @@ def test_fisheye_pose_from_points_and_the_wrong_model_shows():
 @pytest.mark.filterwarnings("ignore::handeye.WeakDataWarning")
 def test_rendered_fisheye_images_to_x(tmp_path):
     """calibrate_from_images on ChArUco images rendered through a fisheye lens of a known rig."""
-    from rendering import to_fisheye
+    from handeye.vision.render import to_fisheye
 
     board = Board.parse(CHARUCO)
     rng = np.random.default_rng(8)
@@ -322,7 +322,7 @@ def test_fisheye_intrinsics_calibrated_from_wide_rendered_views(tmp_path):
     """Without intrinsics, camera_model="fisheye" calibrates OpenCV's fisheye model from the same
     images (views reaching into the image corners, rendered through the lens from a wide pinhole
     image), and X follows."""
-    from rendering import to_fisheye
+    from handeye.vision.render import to_fisheye
 
     board = Board.parse(CHARUCO)
     wide = np.array([[420.0, 0.0, 799.5], [0.0, 420.0, 599.5], [0.0, 0.0, 1.0]])

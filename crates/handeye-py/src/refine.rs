@@ -1,7 +1,7 @@
 //! The `refine=` argument of `calibrate` and `solve_axxb`: None (on for the robust default, off
 //! for a named solver), a bool, or a dict of settings, checked key by key.
 
-use handeye::refine::{Loss, RefineOptions};
+use handeye::refine::{Loss, NoiseForm, RefineOptions};
 use handeye::{Error, Location};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
@@ -13,6 +13,7 @@ pub const REFINE_KEYS: &[(&str, &str)] = &[
     ("camera_noise_deg_mm", "stated camera pose noise (rotation deg, translation mm), None = estimate"),
     ("robot_noise_deg_mm", "stated robot pose noise (rotation deg, translation mm), None = estimate"),
     ("max_iterations", "Levenberg-Marquardt iteration cap per round (50)"),
+    ("noise_form", "'groups' or 'combined': how the estimated pose noise is modelled ('groups')"),
 ];
 
 fn bad(key: &str, what: &str, remedy: &str) -> Error {
@@ -78,6 +79,14 @@ pub fn parse_refine(refine: Option<&Bound<'_, PyAny>>, robust: bool) -> Result<O
                     .map_err(|_| bad(&key, &format!("is {s:?}"), &format!("use one of {}", Loss::NAMES.join(", "))))?;
             }
             "loss_scale" => o.loss_scale = number(&key, &value)?,
+            "noise_form" => {
+                let s: String = value.extract().map_err(|_| bad(&key, "is not a string", "give 'combined'"))?;
+                o.noise_form = match s.as_str() {
+                    "groups" => NoiseForm::Groups,
+                    "combined" => NoiseForm::Combined,
+                    _ => return Err(bad(&key, &format!("is {s:?}"), "use 'groups' or 'combined'")),
+                };
+            }
             "camera_noise_deg_mm" => o.camera_noise = noise(&key, &value, true)?,
             "robot_noise_deg_mm" => o.robot_noise = noise(&key, &value, false)?,
             "max_iterations" => {

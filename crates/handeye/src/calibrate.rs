@@ -246,7 +246,33 @@ pub fn calibrate(
         let pairs: Vec<_> = kept.iter().map(|&i| all[i]).collect();
         let y0 = cal.solution.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
         let mut refined = refine(&pairs, setup, &cal.x, &y0, refine_options)?;
-        refined.indices = kept;
+        refined.indices = kept.clone();
+        // On a small set, a pose the robust pipeline set aside comes back when the refinement on
+        // the rest predicts it within its noise model: RANSAC's thresholds come from the motions'
+        // spread, poorly known on few poses, and there each pose carries much of the information
+        // (REAL_DATA.md). On larger sets RANSAC's verdict stands.
+        let back = if all.len() <= SMALL_SET { agreeing(&refined, &all, setup, &kept) } else { Vec::new() };
+        if !back.is_empty() {
+            let mut kept = kept;
+            kept.extend(&back);
+            kept.sort_unstable();
+            let pairs: Vec<_> = kept.iter().map(|&i| all[i]).collect();
+            let y = refined.y.unwrap_or(y0);
+            refined = refine(&pairs, setup, &refined.x, &y, refine_options)?;
+            refined.indices = kept;
+            if let Some(report) = cal.robust.as_mut() {
+                for &i in &back {
+                    report.pose_inliers[i] = true;
+                }
+                let list: Vec<String> = back.iter().map(|i| i.to_string()).collect();
+                let text = format!(
+                    "the refinement on the other poses predicts poses {} within its noise model (chi-square 6 at \
+                     99.9%): RANSAC had set them aside, they were used",
+                    list.join(", ")
+                );
+                report.note = Some(report.note.take().map_or(text.clone(), |n| format!("{n}; {text}")));
+            }
+        }
         let frame = match setup {
             Setup::EyeInHand => "flange",
             Setup::EyeToHand => "base",
@@ -255,12 +281,37 @@ pub fn calibrate(
         check_determined(&refined, &refined.x.rotation, frame, yardstick, &options.observability)?;
         cal.x = refined.x;
         cal.solution.x = refined.x;
-        if cal.solution.y.is_some() {
-            cal.solution.y = refined.y;
-        }
+        // The refinement estimates Y with X: the target's pose (base_T_target eye-in-hand,
+        // flange_T_target eye-to-hand) is part of the answer, and the pose residuals follow.
+        cal.solution.y = refined.y;
+        cal.poses = all;
         cal.refinement = Some(refined);
     }
     Ok(cal)
+}
+
+/// Up to this many poses a set counts as small: poses RANSAC set aside are tested again against
+/// the refinement's noise model.
+pub const SMALL_SET: usize = 15;
+
+/// The poses not in `kept` that the refinement predicts within its noise model: the squared
+/// Mahalanobis distance of their residual, against the pose noise and X's and Y's uncertainty, at
+/// most the chi-square (6 dof) quantile of 99.9%.
+fn agreeing(
+    refined: &Refinement,
+    all: &[(Isometry3<f64>, Isometry3<f64>)],
+    setup: Setup,
+    kept: &[usize],
+) -> Vec<usize> {
+    let limit = crate::refine::reprojection::chi2_6_quantile(0.999);
+    (0..all.len())
+        .filter(|i| !kept.contains(i))
+        .filter(|&i| {
+            let (m, c) = &all[i];
+            let (r, cov) = crate::refine::poses::prediction(refined, setup, m, c);
+            cov.cholesky().is_some_and(|ch| r.dot(&ch.solve(&r)) <= limit)
+        })
+        .collect()
 }
 
 /// Solves `A X = X B` from relative motions given directly (4x4 row-major, metres).

@@ -121,6 +121,7 @@ fn as_refinement(fit: &PixelFit, pairs: &[(Isometry3<f64>, Isometry3<f64>)], opt
             camera_axes: axes,
             robot_rotation: fit.robot_sigma.0,
             robot_translation: fit.robot_sigma.1,
+            camera_covariance: nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::from_fn(|k, _| axes[k] * axes[k])),
             estimated: options.pixel_noise.is_none() || options.robot_noise.is_none(),
             chi2_per_dof: fit.chi2_per_dof,
         },

@@ -60,6 +60,9 @@ fn is_rotation(group: &[bool; 6]) -> bool {
 struct Variances {
     groups: Vec<[bool; 6]>,
     camera: Vec<f64>,
+    /// The combined model: one full 6 x 6 covariance of every observation's residual (camera frame),
+    /// in place of the groups and the robot's rotation (see [`super::NoiseForm::Combined`]).
+    full: Option<Matrix6<f64>>,
     b: f64,
     d: f64,
     free_camera: bool,
@@ -80,7 +83,10 @@ impl Variances {
             None => (0.0, 0.0, options.camera_noise.is_none() && observations >= MIN_DETAILED),
         };
         let camera = groups.iter().map(|g| if is_rotation(g) { rot } else { trans }).collect();
-        Self { groups: groups.to_vec(), camera, b, d, free_camera, free_robot }
+        let combined = options.noise_form == super::NoiseForm::Combined && free_camera && observations >= MIN_DETAILED;
+        let full = combined.then(|| Matrix6::from_diagonal(&Vector6::new(rot, rot, rot, trans, trans, trans)));
+        let free_robot = free_robot && full.is_none();
+        Self { groups: groups.to_vec(), camera, full, b, d, free_camera, free_robot }
     }
 
     fn estimated(&self) -> bool {
@@ -89,6 +95,13 @@ impl Variances {
 
     fn covariance(&self, f: &Matrix6<f64>) -> Matrix6<f64> {
         let mut s = f * self.b;
+        if let Some(full) = &self.full {
+            s += full;
+            for k in 3..6 {
+                s[(k, k)] += self.d;
+            }
+            return s;
+        }
         for (g, v) in self.groups.iter().zip(&self.camera) {
             for k in 0..6 {
                 if g[k] {
@@ -104,6 +117,9 @@ impl Variances {
 
     /// Per-axis camera standard deviations, rotation then translation.
     fn camera_axes(&self) -> [f64; 6] {
+        if let Some(full) = &self.full {
+            return std::array::from_fn(|k| full[(k, k)].max(0.0).sqrt());
+        }
         let mut out = [0.0; 6];
         for (g, v) in self.groups.iter().zip(&self.camera) {
             for k in 0..6 {
@@ -117,6 +133,8 @@ impl Variances {
 
     fn noise(&self, chi2_per_dof: f64) -> NoiseModel {
         let axes = self.camera_axes();
+        let camera_covariance =
+            self.full.unwrap_or_else(|| Matrix6::from_diagonal(&Vector6::from_fn(|k, _| axes[k] * axes[k])));
         let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
         NoiseModel {
             camera_rotation: rms(&axes[..3]),
@@ -124,6 +142,7 @@ impl Variances {
             camera_axes: axes,
             robot_rotation: self.b.sqrt(),
             robot_translation: self.d.sqrt(),
+            camera_covariance,
             estimated: self.estimated(),
             chi2_per_dof,
         }
@@ -213,6 +232,9 @@ fn well_conditioned(m: &DMatrix<f64>) -> bool {
 /// at a floor (1% of the observed level in sigma; the robot's at 0), and the result is scaled by
 /// `m / (m - params)` for the degrees of freedom the fit used.
 fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>], weights: &[f64]) -> Variances {
+    if v.full.is_some() {
+        return estimate_combined(p, s, v, weights);
+    }
     let groups = v.groups.len();
     let n = groups + 1; // camera groups, then the robot's rotation
     let masks: Vec<Matrix6<f64>> = v.groups.iter().map(mask).collect();
@@ -294,6 +316,34 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
     Variances { camera: value, b, ..v.clone() }
 }
 
+/// The combined model's covariance: the weighted mean of `r_i r_i^T` less the stated robot part,
+/// scaled by `n / (n - params / 6)` for the parameters fitted, its eigenvalues held at 1e-8 of the
+/// largest (so that it stays positive definite).
+fn estimate_combined<P: Problem>(p: &P, s: &P::State, v: &Variances, weights: &[f64]) -> Variances {
+    let p_trans = mask(&[false, false, false, true, true, true]);
+    let mut sum = Matrix6::zeros();
+    let mut total = 0.0;
+    for (i, &u) in weights.iter().enumerate().take(p.len()) {
+        let r = p.residual(s, i);
+        let stated = p.robot_rotation_spread(s, i) * v.b + p_trans * v.d;
+        sum += (r * r.transpose() - stated) * u;
+        total += u;
+    }
+    let n = p.len() as f64;
+    let scale = n / (n - p.params() as f64 / 6.0).max(1.0) / total.max(f64::MIN_POSITIVE);
+    let mut m = sum * scale;
+    m = (m + m.transpose()) * 0.5;
+    let full = match nalgebra::SymmetricEigen::try_new(m, f64::EPSILON, 1000) {
+        Some(eig) => {
+            let top = eig.eigenvalues.max().max(f64::MIN_POSITIVE);
+            let clipped = eig.eigenvalues.map(|e| e.max(1e-8 * top));
+            eig.eigenvectors * Matrix6::from_diagonal(&clipped) * eig.eigenvectors.transpose()
+        }
+        None => v.full.unwrap_or(m),
+    };
+    Variances { full: Some(full), ..v.clone() }
+}
+
 /// Estimated noise is itself uncertain, so the error of each parameter over its estimated sigma
 /// follows Student's t rather than a Gaussian. Its degrees of freedom come from Satterthwaite's
 /// formula (1946): the parameter's variance is `sum_j s_j theta_j` over the noise components, with
@@ -313,6 +363,13 @@ fn widen<P: Problem>(
 ) -> (DMatrix<f64>, f64, f64) {
     if !v.estimated() {
         return (plain.clone(), f64::INFINITY, 1.0);
+    }
+    if v.full.is_some() {
+        // A covariance estimated from n residual vectors less the parameters fitted: Wishart with
+        // n - params / 6 degrees of freedom.
+        let nu = (p.len() as f64 - p.params() as f64 / 6.0).max(1.0);
+        let factor = (super::quantile::t_three_sigma(nu) / 3.0).powi(2);
+        return (plain * factor, nu, factor);
     }
     let groups = v.groups.len();
     let n = groups + 1;

@@ -83,6 +83,19 @@ impl Loss {
     }
 }
 
+/// How the noise of the residuals is modelled when it is estimated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NoiseForm {
+    /// Independent variance groups in the camera frame (across and along the optical axis, for
+    /// rotation and translation) plus the robot's rotation through each pose's lever arm.
+    Groups,
+    /// One full 6 x 6 covariance of each pose's residual in the camera frame (from 12 poses on;
+    /// with fewer, one rotation and one translation variance): the combined misfit of camera and
+    /// robot, which the data determine, without a split between them, which they do not; robot
+    /// noise enters only when stated.
+    Combined,
+}
+
 /// `sqrt(chi2_6(0.95))`: 95% of inlying observations (6 Gaussian components) have a Mahalanobis
 /// distance below this, the default scale of the robust losses.
 pub const DEFAULT_LOSS_SCALE: f64 = 3.548;
@@ -107,6 +120,8 @@ pub struct RefineOptions {
     /// too (the translation part cannot be told from the camera's and is counted in the camera
     /// translation noise), and means zero when the camera noise is stated.
     pub robot_noise: Option<(f64, f64)>,
+    /// The form of the estimated noise model.
+    pub noise_form: NoiseForm,
 }
 
 impl Default for RefineOptions {
@@ -118,6 +133,7 @@ impl Default for RefineOptions {
             loss_scale: DEFAULT_LOSS_SCALE,
             camera_noise: None,
             robot_noise: None,
+            noise_form: NoiseForm::Groups,
         }
     }
 }
@@ -172,6 +188,9 @@ pub struct NoiseModel {
     pub robot_rotation: f64,
     /// Robot translation noise as stated (0 when estimated: counted in `camera_translation`).
     pub robot_translation: f64,
+    /// The camera part of each residual's covariance (camera frame, rotation then translation):
+    /// diagonal from the groups, full for [`NoiseForm::Combined`].
+    pub camera_covariance: Matrix6<f64>,
     /// Whether any part was estimated from the residuals.
     pub estimated: bool,
     /// Weighted sum of squared Mahalanobis distances over its degrees of freedom: near 1 when the

@@ -205,3 +205,32 @@ pub fn refine(
         .collect();
     Ok(Refinement::from_fit(x, Some(y), fit, options.loss, residuals, length))
 }
+
+/// The residual of a pose pair against what a refinement predicts for it, and the residual's
+/// predicted covariance: the pose noise of the refinement's model (camera part, and the robot's
+/// through the pose's lever arm) plus X's and Y's uncertainty carried to it, `J Cov J^T`. For a
+/// pose not in the fit, `r^T S^-1 r` is chi-square with 6 degrees of freedom under the model:
+/// the test of a pose against the others, and the spread of a held-out prediction.
+pub fn prediction(
+    refinement: &Refinement,
+    setup: Setup,
+    m: &Isometry3<f64>,
+    c: &Isometry3<f64>,
+) -> (SVector<f64, 6>, Matrix6<f64>) {
+    let y = refinement.y.unwrap_or_else(Isometry3::identity);
+    let (r, j) = residual_and_jacobian(m, c, &refinement.x, &y);
+    let noise = &refinement.noise;
+    let g = robot_noise_jacobian(m, c, &refinement.x, &y, setup);
+    let robot = Matrix6::from_diagonal(&SVector::<f64, 6>::new(
+        noise.robot_rotation.powi(2),
+        noise.robot_rotation.powi(2),
+        noise.robot_rotation.powi(2),
+        noise.robot_translation.powi(2),
+        noise.robot_translation.powi(2),
+        noise.robot_translation.powi(2),
+    ));
+    let jd = DMatrix::from_column_slice(6, 12, j.as_slice());
+    let spread = &jd * &refinement.covariance * jd.transpose();
+    let cov = noise.camera_covariance + g * robot * g.transpose() + Matrix6::from_fn(|a, b| spread[(a, b)]);
+    (r, cov)
+}
