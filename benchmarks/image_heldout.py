@@ -122,8 +122,9 @@ def real_rows(folds: int) -> List[str]:
     keep = [i for i, d in enumerate(detections) if not isinstance(d, Exception)]
     detections, robot = [detections[i] for i in keep], robot[keep]
     rows = []
+    given = read_intrinsics(CHARUCO_DIR / "cal_data.yaml")
     for label, intr in (("calibrated from the training images", None),
-                        ("as cal_data.yaml gives them (no distortion)", read_intrinsics(CHARUCO_DIR / "cal_data.yaml"))):
+                        ("as cal_data.yaml gives them (no distortion)", given)):
         s = held_out(detections, robot, "eye_to_hand", board, folds, intr)
         best = best_opencv(s)
         rows.append(f"| test_set_charuco ({len(detections)} images, {folds} folds) | {label} | {s['handeye']:.3f} | "
