@@ -70,7 +70,7 @@ def test_real_recording_offset_agrees_with_its_documented_one():
 
 def test_bad_files_name_the_line(tmp_path):
     cases = {
-        "1 0 0 0 0 0 0 1\n0.5 0 0 0 0 0 0 1\n": "does not increase",
+        "1 0 0 0 0 0 0 1\n0.5 0 0 0 0 0 0 1\n": "line 2: time 0.5 goes backwards",
         "1 0 0 0 0 0 0 1\n2 0 0 x 0 0 0 1\n": "line 2",
         "1 0 0 0 0 0 0 1\n2 0 0 0 0 0 0\n": "8 finite numbers",
         "1 0 0 0 0 0 0 2\n2 0 0 0 0 0 0 1\n": "quaternion norm",

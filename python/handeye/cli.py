@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import os
 import subprocess
 import sys
 import time
+import traceback
 import warnings
 from dataclasses import dataclass, field
 from importlib import resources
@@ -30,8 +32,9 @@ from .api import (
     method_descriptions,
     transform_difference,
 )
-from .errors import DegenerateMotionError, HandEyeError, WeakDataWarning
+from .errors import DegenerateMotionError, HandEyeError, PoseFileError, WeakDataWarning
 from .io import PoseData, load_poses, read_moveit_samples
+from .io.textfile import parse_json
 
 X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
 Y_NAMES = {"eye_in_hand": "base_T_target", "eye_to_hand": "flange_T_target"}
@@ -124,8 +127,8 @@ def _settings(items: Optional[List[str]], flag: str) -> Optional[dict]:
         if not sep:
             raise SystemExit(f"handeye: error: {flag} takes KEY=VALUE, got {item!r}")
         try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
+            out[key] = parse_json(value, f"{flag} {key}")
+        except PoseFileError:  # not JSON (or nested absurdly deep): the text as it stands
             out[key] = value
     return out
 
@@ -252,25 +255,14 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _doctor(args: argparse.Namespace) -> int:
-    """Checks a pose file without calibrating: conventions, units, screw congruence, axis coverage."""
-    from . import _core
-
+    """Checks a pose file: conventions, units, screw congruence, axis coverage, what the default
+    calibration rejects. The default path's checks raise (exit 1) before anything is printed."""
     data = load_poses(args.file, units=args.units, setup=args.setup)
     setup = args.setup or data.setup
     if setup is None:
         print(f"handeye: error: {args.file} does not state the setup; pass --setup eye_in_hand or eye_to_hand",
               file=sys.stderr)
         return 2
-    defects, pairs = _core.check_poses(data.robot_poses, data.camera_poses, setup=setup)
-    angle = np.array([d[0] for d in defects])
-    pitch = np.array([d[1] for d in defects])
-    print(f"handeye doctor: {args.file}, {setup}, {len(data.robot_poses)} poses, {len(pairs)} motions")
-    print("  conventions and units: consistent with base_T_flange and camera_T_target in one length unit")
-    finite = pitch[np.isfinite(pitch)]
-    print(f"  screw congruence (|angle A - angle B|): median {np.median(angle):.4f} deg, max {np.max(angle):.4f} deg")
-    if finite.size:
-        print(f"  screw congruence (|pitch A - pitch B|, motions of 10-170 deg): median {np.median(finite):.3f} mm, "
-              f"max {np.max(finite):.3f} mm")
     refused = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", WeakDataWarning)
@@ -281,6 +273,16 @@ def _doctor(args: argparse.Namespace) -> int:
             refused = str(exc)
             cal = calibrate(data.robot_poses, data.camera_poses, setup=setup, refine=False)
     diag = cal.diagnostics
+    print(f"handeye doctor: {args.file}, {setup}, {len(data.robot_poses)} poses, {cal.n_motions} motions")
+    print("  conventions and units: consistent with base_T_flange and camera_T_target in one length unit")
+    angle, pitch = diag.screw_angle_defect_deg, diag.screw_pitch_defect_mm
+    if angle is not None and len(angle):
+        print(f"  screw congruence (|angle A - angle B|): median {np.median(angle):.4f} deg, "
+              f"max {np.max(angle):.4f} deg")
+    finite = pitch[np.isfinite(pitch)] if pitch is not None else np.array([])
+    if finite.size:
+        print(f"  screw congruence (|pitch A - pitch B|, motions of 10-170 deg): median {np.median(finite):.3f} mm, "
+              f"max {np.max(finite):.3f} mm")
     if refused:
         print(f"  calibration refused: {refused}")
     if len(diag.flagged_motions):
@@ -431,6 +433,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
+    """The command: exit status 0 on success, 1 for an error in the input (one `handeye: error:`
+    line), 2 for wrong arguments, 3 for an internal error (a bug: every reader and the API end bad
+    input with a HandEyeError); `HANDEYE_DEBUG=1` adds the traceback of an internal error."""
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
@@ -440,6 +445,18 @@ def main(argv: Optional[List[str]] = None) -> int:
     except HandEyeError as exc:
         print(f"handeye: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("handeye: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # stdout closed early (piped into `head`): stop quietly, as other tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except Exception as exc:  # noqa: BLE001 -- the last guard: a bug, reported as one
+        if os.environ.get("HANDEYE_DEBUG", "") not in ("", "0"):
+            traceback.print_exc()
+        print(f"handeye: internal error: {type(exc).__name__}: {exc} (please report this with the command and the "
+              "file)", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

@@ -129,11 +129,16 @@ def read_stream(spec: str, units: Optional[str], invert: bool) -> StampedPoses:
             parts = what.split(":")
             if len(parts) != 3 or not all(parts[1:]):
                 raise InvalidInputError(f"stream {spec!r}: write BAG#tf:PARENT:CHILD, e.g. run.bag#tf:base_link:tool0")
-            return read_bag_poses(bag, parent=parts[1], child=parts[2], invert=invert)
-        return read_bag_poses(bag, topic=what, invert=invert)
-    if units is None:
-        raise InvalidInputError(f"stream {spec}: pass --stream-units m or mm (files do not say)")
-    return read_stamped_poses(spec, units=units, invert=invert)
+            stream = read_bag_poses(bag, parent=parts[1], child=parts[2], invert=invert)
+        else:
+            stream = read_bag_poses(bag, topic=what, invert=invert)
+    else:
+        if units is None:
+            raise InvalidInputError(f"stream {spec}: pass --stream-units m or mm (files do not say)")
+        stream = read_stamped_poses(spec, units=units, invert=invert)
+    if stream.note:
+        print(f"handeye: note: {spec}: {stream.note}", file=sys.stderr)
+    return stream
 
 
 def paired_streams(args: argparse.Namespace, setup: str) -> Tuple[np.ndarray, np.ndarray, float]:

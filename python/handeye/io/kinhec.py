@@ -40,10 +40,11 @@ from typing import Any, Dict, List, Optional, Union
 
 import numpy as np
 
-from ..errors import PoseFileError
+from ..api import SETUPS
+from ..errors import InvalidInputError, PoseFileError
+from .quaternions import rotation_matrices
 
 POSE_FIELDS = ("px", "py", "pz", "qw", "qx", "qy", "qz")
-SETUPS = ("eye_in_hand", "eye_to_hand")
 INDEX = "sequences.parquet"
 MANIFEST_KEY = b"kinhec_manifest"  # shard metadata: the index rows of the shard's sequences
 QUATERNION_TOLERANCE = 1e-3  # as the project's CSV reader: |q| must be 1 within this
@@ -86,18 +87,9 @@ def _pyarrow():
     try:
         import pyarrow.parquet as pq
     except ImportError:
-        raise ImportError("reading KinHEC files needs pyarrow: pip install pyarrow (kinhec installs it)") from None
+        raise InvalidInputError("reading KinHEC files needs pyarrow: pip install pyarrow (kinhec installs it)") \
+            from None
     return pq
-
-
-def _rotation_matrices(q: np.ndarray) -> np.ndarray:
-    """(N, 4) unit Hamilton quaternions, w first -> (N, 3, 3)."""
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=1)
 
 
 def _unit_quaternions(q: np.ndarray, path: str, where: str, prefix: str, frames: np.ndarray) -> np.ndarray:
@@ -123,7 +115,7 @@ def _poses(values: np.ndarray, path: str, where: str, prefix: str, frames: np.nd
     out[ok] = 0.0
     out[ok, 3, 3] = 1.0
     out[ok, :3, 3] = values[ok, :3]
-    out[ok, :3, :3] = _rotation_matrices(_unit_quaternions(values[ok, 3:], path, where, prefix, frames[ok]))
+    out[ok, :3, :3] = rotation_matrices(_unit_quaternions(values[ok, 3:], path, where, prefix, frames[ok]), "wxyz")
     return out
 
 
@@ -159,7 +151,7 @@ def _interpolate(times: np.ndarray, q: np.ndarray, t: np.ndarray, query: np.ndar
     qi = a * q0 + b * q1
     out = np.zeros((len(query), 4, 4))
     out[:, 3, 3] = 1.0
-    out[:, :3, :3] = _rotation_matrices(qi / np.linalg.norm(qi, axis=1, keepdims=True))
+    out[:, :3, :3] = rotation_matrices(qi, "wxyz")
     out[:, :3, 3] = (1 - s) * t[i] + s * t[i + 1]
     return out
 

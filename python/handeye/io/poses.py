@@ -18,25 +18,26 @@ robot_qy, robot_qz and the same with `camera_`; the quaternion is Hamilton and t
 say which component is which, so any column order works.
 
 Translations are converted to metres; nothing is guessed: a file without units is refused unless
-the caller states them.
+the caller states them. Every file is read through io.textfile (size, encoding and nesting limits).
 """
 
 from __future__ import annotations
 
 import csv
-import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, List, Optional, Union
+from typing import Any, Iterator, List, Optional, Union
 
 import numpy as np
 
-from .. import _core
+from ..api import SETUPS
 from ..errors import PoseFileError
-from .yamlfile import load_yaml
+from .quaternions import norm_error, rotation_matrices
+from .textfile import CSV, load_json, load_yaml, read_text
 
 UNITS = {"m": 1.0, "mm": 1e-3}
-SETUPS = ("eye_in_hand", "eye_to_hand")
+#: How far from 1 a quaternion's norm may be (printed values are then normalised).
+QUATERNION_TOLERANCE = 1e-3
 CSV_FIELDS = ("x", "y", "z", "qw", "qx", "qy", "qz")
 
 
@@ -52,7 +53,7 @@ class PoseData:
 
 
 def _units_scale(path: str, where: str, units: Any) -> float:
-    if units not in UNITS:
+    if not isinstance(units, str) or units not in UNITS:
         raise PoseFileError(path, where, f"units {units!r} are not known", 'use "m" or "mm"')
     return UNITS[units]
 
@@ -60,7 +61,7 @@ def _units_scale(path: str, where: str, units: Any) -> float:
 def _setup(path: str, where: str, setup: Any) -> Optional[str]:
     if setup is None:
         return None
-    if setup not in SETUPS:
+    if not isinstance(setup, str) or setup not in SETUPS:
         raise PoseFileError(path, where, f"setup {setup!r} is not known", 'use "eye_in_hand" or "eye_to_hand"')
     return setup
 
@@ -73,9 +74,27 @@ def _matrices(path: str, key: str, value: Any, scale: float) -> np.ndarray:
     if arr.ndim != 3 or arr.shape[1:] != (4, 4):
         raise PoseFileError(path, f'key "{key}"', f"has shape {arr.shape}, expected (N, 4, 4)",
                             "write each pose as a 4x4 row-major matrix")
+    _finite(path, key, arr)
     arr = arr.copy()
     arr[:, :3, 3] *= scale
     return arr
+
+
+def _finite(path: str, key: str, arr: np.ndarray) -> None:
+    """Refuses NaN or infinity, naming the first pose that holds it."""
+    bad = np.flatnonzero(~np.isfinite(arr.reshape(len(arr), -1)).all(axis=1))
+    if bad.size:
+        raise PoseFileError(path, f'key "{key}"[{bad[0]}]', "contains NaN or infinity",
+                            "every entry of a pose must be a finite number")
+
+
+def _rotation(path: str, where: str, q: np.ndarray, order: str) -> np.ndarray:
+    """The rotation matrix of a quaternion read from a file, its norm 1 within QUATERNION_TOLERANCE."""
+    err = float(norm_error(q))
+    if not err <= QUATERNION_TOLERANCE:
+        raise PoseFileError(path, where, f"quaternion norm is {err + 1:.6f}, not 1",
+                            "check the component order (wxyz vs xyzw) and that all four components are given")
+    return rotation_matrices(q, order)
 
 
 def _read_units(p: str, file_units: Any, units: Optional[str]) -> float:
@@ -136,12 +155,7 @@ def _pose_entry(p: str, where: str, value: Any, scale: float) -> np.ndarray:
                                 "quaternion_wxyz")
         names = "xyzw" if isinstance(raw, dict) else order
         q = _vector(p, f"{where}.{key}", raw, names)
-        if names == "xyzw":
-            q = q[[3, 0, 1, 2]]
-        try:
-            m[:3, :3] = _core.quaternion_wxyz_to_rotation(q.tolist(), f"{where}.{key}")
-        except Exception as exc:  # InvalidInputError from the core, re-raised with the file and key
-            raise PoseFileError(p, where, str(exc)) from None
+        m[:3, :3] = _rotation(p, f"{where}.{key}", q, names)
     m[:3, 3] = t * scale
     return m
 
@@ -167,7 +181,10 @@ def _pose_list(p: str, entries: Any, scale: float) -> tuple:
             raise PoseFileError(p, where, "needs both 'robot' (base_T_flange) and 'camera' (camera_T_target)")
         robot.append(_pose_entry(p, f"{where}.robot", e["robot"], scale))
         camera.append(_pose_entry(p, f"{where}.camera", e["camera"], scale))
-        images.append(e.get("image"))
+        image = e.get("image")
+        if image is not None and not isinstance(image, str):
+            raise PoseFileError(p, f"{where}.image", f"is {type(image).__name__}, not a file name")
+        images.append(image)
     return np.array(robot), np.array(camera), images
 
 
@@ -223,12 +240,7 @@ def read_json_poses(path: Union[str, Path], *, units: Optional[str] = None,
                     setup: Optional[str] = None) -> PoseData:
     """Reads the project's JSON forms (or MoveIt's `pose_samples.json`, detected by its shape)."""
     p = str(path)
-    try:
-        data = json.loads(Path(p).read_text())
-    except json.JSONDecodeError as exc:
-        raise PoseFileError(p, f"line {exc.lineno}", f"is not valid JSON ({exc.msg})") from None
-    except OSError as exc:
-        raise PoseFileError(p, "", f"cannot be read ({exc.strerror})") from None
+    data = load_json(p)
     if isinstance(data, list):
         return read_moveit_samples(p, data=data, units=units)
     return _from_mapping(p, data, units, setup)
@@ -251,16 +263,14 @@ def read_moveit_samples(path: Union[str, Path], *, data: Any = None, units: Opti
     units nor setup: MoveIt writes metres, which is the default; `units="mm"` says otherwise."""
     p = str(path)
     if data is None:
-        try:
-            data = json.loads(Path(p).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise PoseFileError(p, "", f"cannot be read as JSON ({exc})") from None
+        data = load_json(p)
     try:
         arr = np.asarray(data, dtype=np.float64)
     except (TypeError, ValueError):
         raise PoseFileError(p, "", "is not a list of [4x4, 4x4] pairs") from None
-    if arr.ndim != 4 or arr.shape[1:] != (2, 4, 4):
+    if arr.ndim != 4 or arr.shape[1:] != (2, 4, 4) or not len(arr):
         raise PoseFileError(p, "", f"has shape {arr.shape}, expected (N, 2, 4, 4) pairs of 4x4 matrices")
+    _finite(p, "pairs", arr)
     scale = _units_scale(p, "units", units if units is not None else "m")
     arr = arr.copy()
     arr[:, :, :3, 3] *= scale
@@ -268,18 +278,17 @@ def read_moveit_samples(path: Union[str, Path], *, data: Any = None, units: Opti
 
 
 def _pose_from_row(p: str, line: int, side: str, row: dict, scale: float) -> np.ndarray:
-    try:
-        v = {f: float(row[f"{side}_{f}"]) for f in CSV_FIELDS}
-    except ValueError as exc:
-        raise PoseFileError(p, f"line {line}", f"{side}: {exc}") from None
+    v = {}
+    for f in CSV_FIELDS:
+        text = row[f"{side}_{f}"]
+        try:
+            v[f] = float(text)
+        except ValueError:
+            raise PoseFileError(p, f"line {line}", f"column {side}_{f}: {text[:40]!r} is not a number") from None
     if not all(np.isfinite(list(v.values()))):
         raise PoseFileError(p, f"line {line}", f"{side} pose contains NaN or infinity")
-    try:
-        rot = _core.quaternion_wxyz_to_rotation([v["qw"], v["qx"], v["qy"], v["qz"]], f"{side} quaternion")
-    except Exception as exc:  # InvalidInputError from the core, re-raised with the file and line
-        raise PoseFileError(p, f"line {line}", str(exc)) from None
     m = np.eye(4)
-    m[:3, :3] = rot
+    m[:3, :3] = _rotation(p, f"line {line}: {side} quaternion", np.array([v["qw"], v["qx"], v["qy"], v["qz"]]), "wxyz")
     m[:3, 3] = [v["x"] * scale, v["y"] * scale, v["z"] * scale]
     return m
 
@@ -287,10 +296,7 @@ def _pose_from_row(p: str, line: int, side: str, row: dict, scale: float) -> np.
 def read_csv_poses(path: Union[str, Path], *, units: Optional[str] = None) -> PoseData:
     """Reads the project's CSV form (see the module docs)."""
     p = str(path)
-    try:
-        lines = Path(p).read_text().splitlines()
-    except OSError as exc:
-        raise PoseFileError(p, "", f"cannot be read ({exc.strerror})") from None
+    lines = read_text(p, CSV).splitlines()
     meta = {}
     body_start = 0
     for i, line in enumerate(lines):
@@ -309,14 +315,18 @@ def read_csv_poses(path: Union[str, Path], *, units: Optional[str] = None) -> Po
         raise PoseFileError(p, "header", f"says units {file_units!r} but {units!r} was requested")
     scale = _units_scale(p, "header", file_units if file_units is not None else units)
     reader = csv.DictReader(lines[body_start:])
+    try:
+        fieldnames = reader.fieldnames or []
+    except csv.Error as exc:
+        raise PoseFileError(p, f"line {body_start + 1}", f"header is not valid CSV ({exc})") from None
     needed = [f"{side}_{f}" for side in ("robot", "camera") for f in CSV_FIELDS]
-    missing = [c for c in needed if c not in (reader.fieldnames or [])]
+    missing = [c for c in needed if c not in fieldnames]
     if missing:
         raise PoseFileError(p, f"line {body_start + 1}", f"header lacks columns {', '.join(missing)}",
                             "name the columns robot_x, ..., robot_qw, ..., camera_qz (see docs/file_formats.md)")
     robot: List[np.ndarray] = []
     camera: List[np.ndarray] = []
-    for row in reader:
+    for row in _csv_rows(p, reader, body_start):
         line = body_start + reader.line_num  # the reader counts the lines it consumed, blank ones too
         if None in row.values() or None in row:
             raise PoseFileError(p, f"line {line}", "has the wrong number of fields")
@@ -325,6 +335,19 @@ def read_csv_poses(path: Union[str, Path], *, units: Optional[str] = None) -> Po
     if not robot:
         raise PoseFileError(p, "", "has no pose rows")
     return PoseData(np.array(robot), np.array(camera), _setup(p, "header", meta.get("setup")), p)
+
+
+def _csv_rows(p: str, reader: csv.DictReader, body_start: int) -> Iterator[dict]:
+    """The reader's rows; a CSV syntax error (e.g. a field over the csv module's 128 KiB limit)
+    becomes a PoseFileError naming the line."""
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as exc:
+            raise PoseFileError(p, f"line {body_start + reader.line_num}", f"is not valid CSV ({exc})") from None
+        yield row
 
 
 def load_poses(path: Union[str, Path], *, units: Optional[str] = None, setup: Optional[str] = None) -> PoseData:

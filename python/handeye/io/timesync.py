@@ -7,6 +7,12 @@ offset is found in two steps: the angular speed of the robot and of the camera i
 whatever X is (A = X B X^-1 rotates by the same angle as B), so the cross-correlation of the two
 speed profiles gives a coarse offset; then a search around it minimises the
 rotation misfit of A X = X B over the paired poses (a 1 ms grid near the coarse lag).
+
+Streams as recorded: a 100 Hz motion-capture or tf stream often repeats a time stamp. Exact repeats
+are accepted: rows with the same stamp and pose collapse to one, rows with the same stamp and
+different poses are averaged (chordal mean of the rotations, mean of the translations), and the
+stream says how many (`StampedPoses.note`). Only a stamp that goes backwards is refused, naming its
+line (or message).
 """
 
 from __future__ import annotations
@@ -14,30 +20,72 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Tuple, Union
+from typing import Callable, Optional, Tuple, Union
 
 import numpy as np
 
-from ..errors import InvalidInputError, PoseFileError
+from ..api import calibrate
+from ..chain import chordal_mean
+from ..errors import HandEyeError, InvalidInputError, PoseFileError
+from .quaternions import ORDERS, rotation_matrices
+from .textfile import STREAM, read_text
+
+#: How far from 1 a stream's quaternion norm may be (it is then normalised): streams are often
+#: written with few digits, and a norm off by more means a wrong column order or a corrupt row.
+QUATERNION_TOLERANCE = 0.1
 
 
 @dataclass(frozen=True)
 class StampedPoses:
-    """Poses with time stamps: `times` (N,) seconds, increasing; `poses` (N, 4, 4), metres."""
+    """Poses with time stamps: `times` (N,) seconds, strictly increasing; `poses` (N, 4, 4), metres.
+
+    `collapsed` and `averaged` say what reading did with repeated stamps: rows dropped because
+    they repeat the stamp and the pose of the row before, and stamps whose rows carried different
+    poses and were averaged into one."""
 
     times: np.ndarray
     poses: np.ndarray
+    collapsed: int = 0
+    averaged: int = 0
+
+    @property
+    def note(self) -> Optional[str]:
+        """What was done with repeated time stamps, in words, or None if there were none."""
+        parts = []
+        if self.collapsed:
+            parts.append(f"{self.collapsed} row{'s' if self.collapsed > 1 else ''} repeating the time stamp and pose "
+                         "before dropped")
+        if self.averaged:
+            parts.append(f"{self.averaged} time stamp{'s' if self.averaged > 1 else ''} carrying different poses "
+                         "averaged (chordal mean of the rotations, mean of the translations)")
+        return "; ".join(parts) or None
 
 
-def quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a Hamilton quaternion (x, y, z, w), normalised first (the readers check
-    its norm)."""
-    x, y, z, w = q / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+def merge_repeated_stamps(source: str, times: np.ndarray, poses: np.ndarray,
+                          place: Callable[[int], str]) -> StampedPoses:
+    """Samples in the order recorded -> StampedPoses: exact repeats of a stamp merged (module
+    docs); a stamp that goes backwards refused, named by `place(index)` (a line or a message)."""
+    steps = np.diff(times)
+    backwards = np.flatnonzero(steps < 0)
+    if backwards.size:
+        k = int(backwards[0]) + 1
+        raise PoseFileError(source, place(k), f"time {float(times[k])!r} goes backwards (the sample before, "
+                            f"{place(k - 1)}, is at {float(times[k - 1])!r})",
+                            "sort the samples by time, or cut the recording where its clock jumps")
+    starts = np.flatnonzero(np.concatenate([[True], steps > 0]))
+    if len(starts) == len(times):
+        return StampedPoses(times, poses)
+    ends = np.append(starts[1:], len(times))
+    merged = poses[starts].copy()
+    collapsed = averaged = 0
+    for k in np.flatnonzero(ends - starts > 1):
+        group = poses[starts[k]:ends[k]]
+        if np.all(group == group[0]):
+            collapsed += len(group) - 1
+        else:
+            merged[k] = chordal_mean(group)
+            averaged += 1
+    return StampedPoses(times[starts], merged, collapsed, averaged)
 
 
 def read_stamped_poses(path: Union[str, Path], *, units: str, quaternion_order: str = "xyzw",
@@ -46,19 +94,17 @@ def read_stamped_poses(path: Union[str, Path], *, units: str, quaternion_order: 
 
     `units` ("m" or "mm") scales the translations to metres; `quaternion_order` is "xyzw" (TUM,
     ROS) or "wxyz"; `invert=True` inverts every pose (e.g. a target_T_camera stream read as
-    camera_T_target). Rows must be in increasing time.
+    camera_T_target). Rows must not go back in time; rows repeating a stamp are merged (module
+    docs) and counted in the result's `note`.
     """
     p = str(path)
-    scale = {"m": 1.0, "mm": 1e-3}.get(units)
+    scale = {"m": 1.0, "mm": 1e-3}.get(units) if isinstance(units, str) else None
     if scale is None:
         raise PoseFileError(p, "", f"units must be 'm' or 'mm', got {units!r}")
-    if quaternion_order not in ("xyzw", "wxyz"):
+    if not isinstance(quaternion_order, str) or quaternion_order not in ORDERS:
         raise PoseFileError(p, "", f"quaternion_order must be 'xyzw' or 'wxyz', got {quaternion_order!r}")
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise PoseFileError(p, "", f"cannot be read ({exc.strerror or exc})") from None
-    times, poses = [], []
+    text = read_text(p, STREAM)
+    rows, lines = [], []
     for line_no, line in enumerate(text.splitlines(), 1):
         line = line.split("#", 1)[0].strip()
         if not line:
@@ -71,24 +117,27 @@ def read_stamped_poses(path: Union[str, Path], *, units: str, quaternion_order: 
         if len(values) != 8 or not all(math.isfinite(v) for v in values):
             raise PoseFileError(p, f"line {line_no}", f"needs 8 finite numbers (t x y z and a quaternion), "
                                 f"got {len(values)}")
-        q = np.array(values[4:8] if quaternion_order == "xyzw" else values[5:8] + values[4:5])
-        norm = np.linalg.norm(q)
-        if not 0.9 < norm < 1.1:
+        norm = math.sqrt(sum(v * v for v in values[4:8]))
+        if not abs(norm - 1.0) < QUATERNION_TOLERANCE:
             raise PoseFileError(p, f"line {line_no}", f"quaternion norm is {norm:.4f}, not 1",
                                 "check the column order (t x y z qx qy qz qw for xyzw)")
-        m = np.eye(4)
-        m[:3, :3] = quat_xyzw_to_matrix(q)
-        m[:3, 3] = np.array(values[1:4]) * scale
-        if invert:
-            m = np.linalg.inv(m)
-        if times and values[0] <= times[-1]:
-            raise PoseFileError(p, f"line {line_no}", f"time {values[0]} does not increase (previous {times[-1]})",
-                                "sort the rows by time and drop duplicates")
-        times.append(values[0])
-        poses.append(m)
-    if len(times) < 2:
-        raise PoseFileError(p, "", f"has {len(times)} poses; a stream needs at least 2")
-    return StampedPoses(np.array(times), np.array(poses))
+        rows.append(values)
+        lines.append(line_no)
+    if len(rows) < 2:
+        raise PoseFileError(p, "", f"has {len(rows)} poses; a stream needs at least 2")
+    values = np.array(rows)
+    poses = np.tile(np.eye(4), (len(values), 1, 1))
+    poses[:, :3, :3] = rotation_matrices(values[:, 4:8], quaternion_order)
+    poses[:, :3, 3] = values[:, 1:4] * scale
+    stream = merge_repeated_stamps(p, values[:, 0], poses, lambda k: f"line {lines[k]}")
+    if len(stream.times) < 2:
+        raise PoseFileError(p, "", f"has {len(stream.times)} distinct time stamps; a stream needs at least 2")
+    return invert_poses(stream) if invert else stream
+
+
+def invert_poses(stream: StampedPoses) -> StampedPoses:
+    """The same stream with every pose inverted (repeats merged on the poses as recorded)."""
+    return StampedPoses(stream.times, np.linalg.inv(stream.poses), stream.collapsed, stream.averaged)
 
 
 def _slerp(r0: np.ndarray, r1: np.ndarray, s: float) -> np.ndarray:
@@ -146,15 +195,13 @@ def _angular_speed(stream: StampedPoses, grid: np.ndarray) -> np.ndarray:
 
 def _misfit(robot: StampedPoses, camera: StampedPoses, offset: float, setup: str, step: int) -> float:
     """Median rotation misfit (deg) of A X = X B on motions between paired poses `step` apart."""
-    from .. import calibrate
-
     r, c, _ = pair_by_time(robot, camera, offset)
     if len(r) < 2 * step + 2:
         return math.inf
     idx = np.arange(0, len(r), step)
     try:
         cal = calibrate(r[idx], c[idx], setup=setup, method="daniilidis", pairs="consecutive")
-    except Exception:  # noqa: BLE001 -- an offset that breaks the solve fits worst
+    except HandEyeError:  # an offset whose pairs cannot be solved fits worst
         return math.inf
     return float(cal.residuals.rotation_deg_median)
 

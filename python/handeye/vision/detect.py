@@ -34,6 +34,9 @@ from ..errors import InvalidInputError, PoseFileError
 from ._cv import aruco_module, cv2_module
 from .board import Board
 
+#: Image files larger than this are refused before reading (a 100-megapixel 16-bit TIFF is 200 MiB).
+MAX_IMAGE_BYTES = 512 << 20
+
 
 class BoardNotFoundError(InvalidInputError):
     """The board was not found in an image (or too little of it to use); the message names the image."""
@@ -66,10 +69,18 @@ def read_image(path: Union[str, Path]) -> np.ndarray:
     if file.is_dir():
         raise PoseFileError(p, "", "is a directory, not an image")
     try:
+        size = file.stat().st_size
+        if size > MAX_IMAGE_BYTES:
+            raise PoseFileError(p, "", f"is {size / 2**20:.0f} MiB, over the {MAX_IMAGE_BYTES >> 20} MiB limit for "
+                                "image files", "is it an image? Convert it to PNG or JPEG")
         raw = np.fromfile(p, dtype=np.uint8)  # also works for non-ASCII paths, unlike cv2.imread
     except OSError as exc:
         raise PoseFileError(p, "", f"image cannot be read ({exc.strerror or exc})") from None
-    image = cv2.imdecode(raw, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH) if raw.size else None
+    try:
+        image = cv2.imdecode(raw, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH) if raw.size else None
+    except cv2.error as exc:  # a corrupt image OpenCV's decoder gives up on (rather than returning None)
+        raise PoseFileError(p, "", f"is not a readable image ({str(exc).strip().splitlines()[-1]})",
+                            "use PNG, JPEG, TIFF, BMP or WebP") from None
     if image is None:
         raise PoseFileError(p, "", f"is not a readable image ({raw.size} bytes, format not recognised by OpenCV)",
                             "use PNG, JPEG, TIFF, BMP or WebP")

@@ -22,7 +22,6 @@ any other model is refused rather than read as the wrong one.
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +30,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ..errors import InvalidInputError, PoseFileError
-from ..io.yamlfile import syntax_error, yaml_module
+from ..io.textfile import JSON, YAML, parse_json, parse_yaml, read_text, yaml_module
 
 K_KEYS = ("camera_matrix", "k", "cameramatrix", "intrinsic_matrix", "intrinsics_matrix", "mtx", "intrinsic")
 D_KEYS = ("distortion_coefficients", "dist_coeffs", "distcoeffs", "dist_coefs", "distortion_coefs", "dist", "d",
@@ -151,21 +150,15 @@ def as_intrinsics(value: Any) -> Intrinsics:
 def read_intrinsics(path: Union[str, Path]) -> Intrinsics:
     """Reads intrinsics from a YAML or JSON file (see the module docstring)."""
     p = str(path)
-    try:
-        text = Path(p).read_text()
-    except FileNotFoundError:
-        raise PoseFileError(p, "", "intrinsics file not found", "check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PoseFileError(p, "", f"cannot be read as text ({exc})") from None
+    if not Path(p).exists():
+        raise PoseFileError(p, "", "intrinsics file not found", "check the path")
     if Path(p).suffix.lower() == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise PoseFileError(p, f"line {exc.lineno}", f"is not valid JSON ({exc.msg})") from None
+        data = parse_json(read_text(p, JSON), p)
     else:
+        text = read_text(p, YAML)
         try:
-            data = json.loads(text)  # JSON under another name (YAML would read most of it too)
-        except json.JSONDecodeError:
+            data = parse_json(text, p)  # JSON under another name (YAML would read most of it too)
+        except PoseFileError:
             data = _load_yaml(p, text)
     if not isinstance(data, dict):
         raise PoseFileError(p, "", "top level must be a mapping with camera_matrix (or K, or fx/fy/cx/cy)")
@@ -186,10 +179,7 @@ def _load_yaml(path: str, text: str) -> Any:
 
     for tag in ("tag:yaml.org,2002:opencv-matrix", "tag:yaml.org,2002:opencv-nd-matrix"):
         _Loader.add_constructor(tag, _matrix)
-    try:
-        return yaml.load(text, Loader=_Loader)
-    except yaml.YAMLError as exc:
-        raise syntax_error(path, exc) from None
+    return parse_yaml(text, path, f"reading intrinsics from {path}", _Loader)
 
 
 def _find(data: Dict[str, Any], keys: Sequence[str]) -> Tuple[Optional[str], Any]:
@@ -280,8 +270,8 @@ def _matrix_value(value: Any, path: str, key: str) -> Any:
 def _number(value: Any, path: str, where: str) -> float:
     try:
         out = float(value)
-    except (TypeError, ValueError):
-        raise PoseFileError(path, where, f"{value!r} is not a number") from None
+    except (TypeError, ValueError, OverflowError):
+        raise PoseFileError(path, where, f"{str(value)[:40]!r} is not a number") from None
     if not np.isfinite(out):
         raise PoseFileError(path, where, "is not finite")
     return out
@@ -326,17 +316,32 @@ def _image_size(data: Dict[str, Any], path: str) -> Optional[Tuple[int, int]]:
     w_key, w = _find(data, ("image_width", "width"))
     h_key, h = _find(data, ("image_height", "height"))
     if w_key is not None and h_key is not None:
-        return int(_number(w, path, f'key "{w_key}"')), int(_number(h, path, f'key "{h_key}"'))
+        return _pixels(w, path, f'key "{w_key}"'), _pixels(h, path, f'key "{h_key}"')
     s_key, s = _find(data, ("image_size", "imagesize", "resolution"))
     if s_key is not None:
         if isinstance(s, dict):
             s = _matrix_value(s, path, s_key)
         try:
-            w, h = (int(float(v)) for v in np.asarray(s).ravel())
+            values = np.asarray(s, dtype=object).ravel()
         except (TypeError, ValueError):
-            raise PoseFileError(path, f'key "{s_key}"', "must be [width, height]") from None
-        return w, h
+            values = np.array([])
+        if values.size != 2:
+            raise PoseFileError(path, f'key "{s_key}"', "must be [width, height]")
+        return _pixels(values[0], path, f'key "{s_key}"'), _pixels(values[1], path, f'key "{s_key}"')
     return None
+
+
+#: No camera has more pixels than this along a side; larger values are typos or corrupt files.
+MAX_IMAGE_SIDE = 1_000_000
+
+
+def _pixels(value: Any, path: str, where: str) -> int:
+    """An image side in pixels: a whole number from 1 to MAX_IMAGE_SIDE."""
+    v = _number(value, path, where)
+    if not (1 <= v <= MAX_IMAGE_SIDE and v == int(v)):
+        raise PoseFileError(path, where, f"image size {value!r} must be a whole number of pixels from 1 to "
+                            f"{MAX_IMAGE_SIDE}")
+    return int(v)
 
 
 def _error(path: str, where: str, problem: str, remedy: str = "") -> InvalidInputError:

@@ -10,7 +10,6 @@ Pose files:
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 from typing import List, Optional, Tuple, Union
@@ -18,8 +17,8 @@ from typing import List, Optional, Tuple, Union
 import numpy as np
 
 from ..errors import PoseFileError
-from ..io.timesync import quat_xyzw_to_matrix
-from ..io.yamlfile import load_yaml, yaml_module
+from ..io.quaternions import norm_error, rotation_matrices
+from ..io.textfile import load_json, load_yaml
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
 
@@ -30,12 +29,27 @@ def images_in(folder: Union[str, Path]) -> List[Path]:
     if not d.is_dir():
         raise PoseFileError(str(d), "", "is not a folder of images")
     def natural(p: Path) -> list:
-        return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]
+        # re.split with a group alternates text and digit runs, so parts compare str to str, int to int.
+        return [int(t) if i % 2 else t for i, t in enumerate(re.split(r"(\d+)", p.name))]
 
-    return sorted((p for p in d.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=natural)
+    try:
+        return sorted((p for p in d.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=natural)
+    except OSError as exc:
+        raise PoseFileError(str(d), "", f"cannot be listed ({exc.strerror or exc})") from None
 
 
 def _resolve(name: str, bases: List[Path], where: str, pose_file: str) -> Path:
+    try:
+        found = _find_image(name, bases)
+    except (OSError, ValueError) as exc:  # a name the file system refuses: too long, a NUL character
+        raise PoseFileError(pose_file, where, f"names image {name[:80]!r}, which cannot be looked up ({exc})") from None
+    if found is None:
+        raise PoseFileError(pose_file, where, f"names image {name[:80]!r}, which does not exist",
+                            "check the path (relative to the pose file or --images)")
+    return found
+
+
+def _find_image(name: str, bases: List[Path]) -> Optional[Path]:
     for base in bases:
         p = (base / name) if not Path(name).is_absolute() else Path(name)
         if p.exists():
@@ -45,26 +59,25 @@ def _resolve(name: str, bases: List[Path], where: str, pose_file: str) -> Path:
             if p.parent.is_dir() else []
         if len(same) == 1:
             return same[0]
-    raise PoseFileError(pose_file, where, f"names image {name!r}, which does not exist",
-                        "check the path (relative to the pose file or --images)")
+    return None
 
 
 def _pose_yaml(path: Path, where: str, pose_file: str) -> np.ndarray:
-    yaml = yaml_module("reading cal_data.yaml pose files")
+    if not path.is_file():
+        raise PoseFileError(pose_file, where, f"pose file {path} does not exist", "check the path (relative to "
+                            "the cal_data.yaml)")
+    d = load_yaml(path, "reading cal_data.yaml pose files")
     try:
-        d = yaml.safe_load(path.read_text())
-        q = np.array([float(d[k]) for k in ("qx", "qy", "qz", "qw")])
-        t = np.array([float(d[k]) for k in ("x", "y", "z")])
-    except OSError as exc:
-        raise PoseFileError(pose_file, where, f"pose file {path} cannot be read ({exc.strerror or exc})") from None
-    except (KeyError, TypeError, ValueError):
+        values = np.array([float(d[k]) for k in ("x", "y", "z", "qx", "qy", "qz", "qw")])
+    except (KeyError, TypeError, ValueError, OverflowError, IndexError):
         raise PoseFileError(str(path), "", "needs numbers x, y, z, qx, qy, qz, qw (metres)") from None
-    n = np.linalg.norm(q)
-    if not 0.9 < n < 1.1:
-        raise PoseFileError(str(path), "", f"quaternion norm is {n:.4f}, not 1")
+    if not np.all(np.isfinite(values)):
+        raise PoseFileError(str(path), "", "contains NaN or infinity")
+    if not norm_error(values[3:]) < 0.1:
+        raise PoseFileError(str(path), "", f"quaternion norm is {np.linalg.norm(values[3:]):.4f}, not 1")
     m = np.eye(4)
-    m[:3, :3] = quat_xyzw_to_matrix(q)
-    m[:3, 3] = t
+    m[:3, :3] = rotation_matrices(values[3:], "xyzw")
+    m[:3, 3] = values[:3]
     return m
 
 
@@ -89,13 +102,11 @@ def image_pose_pairs(pose_file: Union[str, Path],
             paths.append(_resolve(str(e["image"]), bases, where, p))
             poses.append(_pose_yaml(pf.parent / str(e["pose"]), where, p))
         return paths, np.array(poses)
-    try:
-        d = json.loads(pf.read_text())
-    except (OSError, ValueError) as exc:
-        raise PoseFileError(p, "", f"is not readable JSON ({exc})") from None
+    d = load_json(pf)
     if not isinstance(d, dict) or "robot_poses" not in d:
         raise PoseFileError(p, "", "needs 'robot_poses' (and 'units'; 'images' optional)")
-    scale = {"m": 1.0, "mm": 1e-3}.get(d.get("units"))
+    units = d.get("units")
+    scale = {"m": 1.0, "mm": 1e-3}.get(units) if isinstance(units, str) else None
     if scale is None:
         raise PoseFileError(p, "units", f"must be 'm' or 'mm', got {d.get('units')!r}")
     try:
@@ -104,9 +115,15 @@ def image_pose_pairs(pose_file: Union[str, Path],
         raise PoseFileError(p, "robot_poses", "is not a list of 4x4 matrices") from None
     if robot.ndim != 3 or robot.shape[1:] != (4, 4):
         raise PoseFileError(p, "robot_poses", f"has shape {robot.shape}, expected (N, 4, 4)")
+    bad = np.flatnonzero(~np.isfinite(robot).all(axis=(1, 2)))
+    if bad.size:
+        raise PoseFileError(p, f"robot_poses[{bad[0]}]", "contains NaN or infinity")
     robot[:, :3, 3] *= scale
     if "images" in d:
-        paths = [_resolve(str(n), bases, f"images[{k}]", p) for k, n in enumerate(d["images"])]
+        names = d["images"]
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise PoseFileError(p, "images", "must be a list of image file names")
+        paths = [_resolve(n, bases, f"images[{k}]", p) for k, n in enumerate(names)]
     else:
         if not images:
             raise PoseFileError(p, "images", "is missing; name the image of each pose, or pass --images DIR")
