@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import json
 
+import fuzzing
 import handeye
 import handeye.io
 import numpy as np
 import pytest
 from rigs import MOVEIT_DIR, SETUPS, Rig, make_rig
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """The fuzz tests' counts of inputs, to the file HANDEYE_FUZZ_LOG names (benchmarks/fuzz.py)."""
+    fuzzing.write_counts()
 
 
 @pytest.fixture(params=SETUPS)

@@ -51,10 +51,15 @@ PAIRS: Tuple[str, ...] = ("all", "consecutive")
 def transform_difference(a: Any, b: Any) -> Tuple[float, float]:
     """(rotation angle in degrees, translation distance in mm) between two 4x4 rigid transforms."""
     try:
-        a = np.asarray(a, dtype=np.float64)
-        b = np.asarray(b, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+        a, b = np.asarray(a), np.asarray(b)
+        complex_input = np.iscomplexobj(a) or np.iscomplexobj(b)
+        if not complex_input:
+            a, b = a.astype(np.float64), b.astype(np.float64)
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidInputError(f"transform_difference: inputs must be 4x4 arrays of numbers ({exc})") from None
+    if complex_input:
+        raise InvalidInputError("transform_difference: inputs are complex; pass real 4x4 arrays (the imaginary part "
+                                "would be dropped silently otherwise)")
     return _core.transform_difference(a, b)
 
 

@@ -595,10 +595,22 @@ impl PyCalibration {
         py.import("json")?.call_method("dumps", (self.to_dict(py)?,), kwargs)?.extract()
     }
 
-    /// Inverse of `to_json`.
+    /// Inverse of `to_json`. Text that is not JSON (json.loads' ValueError, or its RecursionError
+    /// on absurdly nested brackets) is an InvalidInputError like any other malformed document.
     #[staticmethod]
     fn from_json(py: Python<'_>, text: &str) -> PyResult<PyCalibration> {
-        let d = py.import("json")?.call_method1("loads", (text,))?;
+        let d = py.import("json")?.call_method1("loads", (text,)).map_err(|e| {
+            let malformed = e.is_instance_of::<pyo3::exceptions::PyValueError>(py)
+                || e.is_instance_of::<pyo3::exceptions::PyRecursionError>(py);
+            if !malformed {
+                return e;
+            }
+            let reason = format!("is not valid JSON ({})", e.value(py));
+            crate::errors::to_py(
+                py,
+                Error::invalid(Location::whole("text"), reason, "pass the text Calibration.to_json wrote"),
+            )
+        })?;
         PyCalibration::from_dict(py, &d)
     }
 
@@ -636,10 +648,23 @@ fn item<'py>(d: &Bound<'py, PyDict>, key: &str) -> Result<Bound<'py, PyAny>, Err
     d.get_item(key).ok().flatten().ok_or_else(|| bad(key, "is missing"))
 }
 
+/// The numbers of a stored array; NaN or infinity means a corrupt document (to_dict writes none).
 fn floats(py: Python<'_>, obj: &Bound<'_, PyAny>, key: &str) -> Result<(Vec<f64>, Vec<usize>), Error> {
     let arr = convert::float_array(py, obj, key)?;
     let view = arr.as_array();
+    if view.iter().any(|v| !v.is_finite()) {
+        return Err(bad(key, "contains NaN or infinity"));
+    }
     Ok((view.iter().copied().collect(), view.shape().to_vec()))
+}
+
+/// A stored number, finite.
+fn finite_number(value: &Bound<'_, PyAny>, key: &str) -> Result<f64, Error> {
+    match value.extract::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(bad(key, "is NaN or infinite")),
+        Err(_) => Err(bad(key, "is not a number")),
+    }
 }
 
 fn optional<'py>(obj: Bound<'py, PyAny>) -> Option<Bound<'py, PyAny>> {
@@ -697,16 +722,13 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
             if cov.len() != 36 {
                 return Err(bad("refinement", "covariance_x is not 36 numbers"));
             }
-            let number = |key: &str| -> Result<f64, Error> {
-                item(r, key)?.extract().map_err(|_| bad("refinement", &format!("{key} is not a number")))
-            };
+            let number =
+                |key: &str| -> Result<f64, Error> { finite_number(&item(r, key)?, &format!("refinement.{key}")) };
             // Keys added after the first refinement format are optional, with the meaning the
             // older results had (camera noise only, estimated, least squares).
             let present = |key: &str| r.get_item(key).ok().flatten().filter(|v| !v.is_none());
             let optional_number = |key: &str, default: f64| -> Result<f64, Error> {
-                present(key).map_or(Ok(default), |v| {
-                    v.extract().map_err(|_| bad("refinement", &format!("{key} is not a number")))
-                })
+                present(key).map_or(Ok(default), |v| finite_number(&v, &format!("refinement.{key}")))
             };
             let noise_axes = match present("noise_axes_deg_mm") {
                 Some(w) => floats(py, &w, "refinement.noise_axes_deg_mm")?.0,
@@ -716,6 +738,9 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
                 Some(w) => w.extract().map_err(|_| bad("refinement", "weights is not a list of numbers or nulls"))?,
                 None => Vec::new(),
             };
+            if weights.iter().flatten().any(|w| !w.is_finite()) {
+                return Err(bad("refinement", "weights contains NaN or infinity"));
+            }
             Some(Refined {
                 covariance_x: cov,
                 noise_rotation_deg: number("noise_rotation_deg")?,
@@ -727,9 +752,8 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
                     .map_or(Ok(true), |v| v.extract())
                     .map_err(|_| bad("refinement", "noise_estimated is not a bool"))?,
                 chi2_per_dof: present("chi2_per_dof")
-                    .map(|v| v.extract())
-                    .transpose()
-                    .map_err(|_| bad("refinement", "chi2_per_dof is not a number"))?,
+                    .map(|v| finite_number(&v, "refinement.chi2_per_dof"))
+                    .transpose()?,
                 loss: present("loss")
                     .map_or(Ok("squared".to_owned()), |v| v.extract())
                     .map_err(|_| bad("refinement", "loss is not a string"))?,
@@ -788,12 +812,12 @@ fn stored_from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCalibrat
     let obs = item(d, "observability")?;
     let obs = obs.cast::<PyDict>().map_err(|_| bad("observability", "is not a dict"))?;
     let axis: Vec<f64> = item(obs, "dominant_axis")?.extract().map_err(|_| bad("observability", "has no axis"))?;
-    if axis.len() != 3 {
-        return Err(bad("observability", "dominant_axis is not 3 numbers"));
+    if axis.len() != 3 || axis.iter().any(|v| !v.is_finite()) {
+        return Err(bad("observability", "dominant_axis is not 3 finite numbers"));
     }
     let observability = PyObservability {
         rotating_motions: item(obs, "rotating_motions")?.extract().map_err(|_| bad("observability", "bad count"))?,
-        axis_spread_deg: item(obs, "axis_spread_deg")?.extract().map_err(|_| bad("observability", "bad spread"))?,
+        axis_spread_deg: finite_number(&item(obs, "axis_spread_deg")?, "observability.axis_spread_deg")?,
         dominant_axis: (axis[0], axis[1], axis[2]),
     };
     // Older dicts have no findings.

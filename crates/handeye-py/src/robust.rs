@@ -239,6 +239,15 @@ impl PyRobustReport {
         if pairs.len() != ratings.len() {
             return Err(bad("pair_ratings"));
         }
+        // A stored number is finite (to_dict writes none that is not, but null for infinity).
+        let finite =
+            |key: &str, values: &[f64]| if values.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(bad(key)) };
+        finite("angle_range_deg", &range)?;
+        finite("pair_ratings", &ratings)?;
+        let rotation_threshold_deg: Option<f64> = get(d, "rotation_threshold_deg").unwrap_or(None);
+        let translation_threshold_mm: Option<f64> = get(d, "translation_threshold_mm").unwrap_or(None);
+        finite("rotation_threshold_deg", rotation_threshold_deg.as_slice())?;
+        finite("translation_threshold_mm", translation_threshold_mm.as_slice())?;
         // Thresholds and condition numbers may be null (JSON has no infinity).
         let float_or_inf = |key: &str| -> Result<f64, Error> {
             let v = d.get_item(key).ok().flatten().ok_or_else(|| bad(key))?;
@@ -261,8 +270,8 @@ impl PyRobustReport {
             ransac: get(d, "ransac").ok_or_else(|| bad("ransac"))?,
             samples: get(d, "samples").unwrap_or(None),
             samples_required: get(d, "samples_required").unwrap_or(None),
-            rotation_threshold_deg: get(d, "rotation_threshold_deg").unwrap_or(None),
-            translation_threshold_mm: get(d, "translation_threshold_mm").unwrap_or(None),
+            rotation_threshold_deg,
+            translation_threshold_mm,
             motion_inliers: get(d, "motion_inliers").ok_or_else(|| bad("motion_inliers"))?,
             pose_inliers: get(d, "pose_inliers").ok_or_else(|| bad("pose_inliers"))?,
             refit: get(d, "refit").ok_or_else(|| bad("refit"))?,

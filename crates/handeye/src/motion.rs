@@ -108,6 +108,11 @@ pub const DEFAULT_ROTATION_TOLERANCE: f64 = 1e-2;
 /// Tolerance on the last row of a homogeneous matrix.
 const BOTTOM_ROW_TOLERANCE: f64 = 1e-9;
 
+/// Longest translation accepted, in the poses' length unit (metres by the conventions; 1e9 m is
+/// far beyond any robot cell in any unit people use). Longer ones are corrupt or wrongly scaled,
+/// and their squares, which residuals and solvers form, would overflow.
+pub const MAX_TRANSLATION: f64 = 1e9;
+
 /// Checks one 4x4 homogeneous matrix and returns it as a rigid transform.
 pub fn pose_from_matrix(m: &Matrix4<f64>, location: Location, rotation_tolerance: f64) -> Result<Isometry3<f64>> {
     if m.iter().any(|v| !v.is_finite()) {
@@ -128,6 +133,13 @@ pub fn pose_from_matrix(m: &Matrix4<f64>, location: Location, rotation_tolerance
     }
     let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
     let t = Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]);
+    if t.amax() > MAX_TRANSLATION {
+        return Err(Error::invalid(
+            location,
+            format!("translation [{:e}, {:e}, {:e}] is longer than {MAX_TRANSLATION:e}", t.x, t.y, t.z),
+            "give translations in metres (one length unit for all poses); the value looks corrupt or wrongly scaled",
+        ));
+    }
     let rotation =
         checked_rotation(&r, rotation_tolerance).map_err(|d| rotation_error(location, d, rotation_tolerance))?;
     Ok(isometry(rotation, t))

@@ -40,7 +40,7 @@ def _transform(x: Any) -> np.ndarray:
     m = getattr(x, "X", x)
     try:
         m = np.asarray(m, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidInputError(f"export: the transform must be a 4x4 array or a Calibration ({exc})") from None
     if m.shape != (4, 4) or not np.all(np.isfinite(m)):
         raise InvalidInputError(f"export: the transform must be a finite 4x4 array, got shape {m.shape}")

@@ -33,7 +33,7 @@ pyarrow (which KinHEC itself requires) is imported only when a sequence is read.
 
 from __future__ import annotations
 
-import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
@@ -43,6 +43,7 @@ import numpy as np
 from ..api import SETUPS
 from ..errors import InvalidInputError, PoseFileError
 from .quaternions import rotation_matrices
+from .textfile import parse_json
 
 POSE_FIELDS = ("px", "py", "pz", "qw", "qx", "qy", "qz")
 INDEX = "sequences.parquet"
@@ -123,15 +124,30 @@ def _columns(table, path: str, where: str, names) -> Dict[str, np.ndarray]:
     missing = [n for n in names if n not in table.column_names]
     if missing:
         raise PoseFileError(path, where, f"lacks columns {', '.join(missing)}", "is it a KinHEC 1.x file?")
-    return {n: table[n].to_numpy(zero_copy_only=False) for n in names}
+    out = {}
+    for n in names:
+        try:
+            out[n] = np.asarray(table[n].to_numpy(zero_copy_only=False), dtype=np.float64)
+        except Exception:  # noqa: BLE001 -- pyarrow's and numpy's errors for a column of another type
+            raise PoseFileError(path, f"{where}, column {n}", f"holds {table[n].type}, not numbers",
+                                "the file is corrupt") from None
+    for n, kind in (("frame", "whole numbers"), ("outlier", "booleans (0 or 1)")):
+        v = out.get(n)
+        allowed = np.isin(v, (0.0, 1.0)) if n == "outlier" else (np.isfinite(v) & (v == np.round(v))) \
+            if v is not None else None
+        if v is not None and not np.all(allowed):
+            raise PoseFileError(path, f"{where}, column {n}", f"must hold {kind}", "the file is corrupt")
+    return out
 
 
 def _stream_poses(cols: Dict[str, np.ndarray], prefix: str, path: str, where: str, frames) -> np.ndarray:
-    return _poses(np.stack([cols[f"{prefix}_{c}"].astype(float) for c in POSE_FIELDS], axis=1),
+    return _poses(np.stack([cols[f"{prefix}_{c}"] for c in POSE_FIELDS], axis=1),
                   path, where, prefix, frames)
 
 
 def _increasing(t: np.ndarray, path: str, where: str, what: str) -> None:
+    if len(t) < 2:
+        raise PoseFileError(path, where, f"the {what} stream has {len(t)} samples; a sequence needs at least 2")
     if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
         raise PoseFileError(path, where, f"{what} time stamps are not finite and strictly increasing")
 
@@ -154,6 +170,47 @@ def _interpolate(times: np.ndarray, q: np.ndarray, t: np.ndarray, query: np.ndar
     out[:, :3, :3] = rotation_matrices(qi, "wxyz")
     out[:, :3, 3] = (1 - s) * t[i] + s * t[i + 1]
     return out
+
+
+#: The index columns read, by the type of value each must hold (optional ones may be null).
+TEXT_COLUMNS = ("sequence_id", "track", "configuration", "sync", "world_frame", "robot_file", "camera_file")
+NUMBER_COLUMNS = ("time_offset_s", "scale", *(f"{p}_{c}" for p in "XY" for c in POSE_FIELDS))
+INTEGER_COLUMNS = ("robot_row_group", "camera_row_group")
+OPTIONAL_TEXT = ("level", "generator_version", "config_json", "extra_json")
+OPTIONAL_NUMBER = ("scale_drift_std",)
+
+
+def _check_row(row: Any, path: str) -> Dict[str, Any]:
+    """The index row, its values of the types the reader needs (KinHEC's schema), else a
+    PoseFileError naming the column."""
+    if not isinstance(row, dict):
+        raise PoseFileError(path, "", "lists a sequence that is not a record", "the file is corrupt")
+    sid = row.get("sequence_id")
+    where = f"sequence {sid!r}" if isinstance(sid, str) else "a sequence"
+
+    def fail(column: str, kind: str) -> PoseFileError:
+        return PoseFileError(path, f"{where}, column {column}", f"is {str(row.get(column))[:40]!r}, not {kind}",
+                             "the index is corrupt; rebuild it with `kinhec index`")
+
+    for c in TEXT_COLUMNS + OPTIONAL_TEXT:
+        if not isinstance(row.get(c), str) and not (c in OPTIONAL_TEXT and row.get(c) is None):
+            raise fail(c, "text")
+    for c in NUMBER_COLUMNS + OPTIONAL_NUMBER:
+        v = row.get(c)
+        if v is None and c in OPTIONAL_NUMBER:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise fail(c, "a finite number")
+    for c in INTEGER_COLUMNS:
+        if isinstance(row.get(c), bool) or not isinstance(row.get(c), int) or row[c] < 0:
+            raise fail(c, "a row-group number")
+    return row
+
+
+def _json_column(row: Dict[str, Any], column: str, path: str, sid: str) -> Any:
+    """The decoded JSON of an optional text column, or None (through io.textfile's nesting limit)."""
+    text = row.get(column)
+    return parse_json(text, path, where=f"sequence {sid!r}, column {column}") if text else None
 
 
 def _pose7(row: Dict[str, Any], name: str, path: str, sid: str) -> np.ndarray:
@@ -192,12 +249,20 @@ def _locate(path: Union[str, Path], sequence_id: Optional[str]):
             meta = pq.read_schema(index).metadata or {}
             if MANIFEST_KEY not in meta:
                 raise PoseFileError(str(index), "", "carries no KinHEC manifest metadata")
-            rows = json.loads(meta[MANIFEST_KEY].decode("utf-8"))
-            rows = [r for r in rows if sequence_id is None or r.get("sequence_id") == sequence_id]
+            manifest = meta[MANIFEST_KEY]
     except PoseFileError:
         raise
     except Exception as exc:  # pyarrow's own errors for a file that is not Parquet
         raise PoseFileError(str(index), "", f"cannot be read as Parquet ({type(exc).__name__}: {exc})") from None
+    if index.name != INDEX:
+        try:
+            text = manifest.decode("utf-8")
+        except UnicodeDecodeError:
+            raise PoseFileError(str(index), "metadata kinhec_manifest", "is not UTF-8 text") from None
+        rows = parse_json(text, str(index), where="metadata kinhec_manifest")
+        if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+            raise PoseFileError(str(index), "metadata kinhec_manifest", "is not a list of sequence records")
+        rows = [r for r in rows if sequence_id is None or r.get("sequence_id") == sequence_id]
     if not rows:
         what = f"has no sequence {sequence_id!r}" if sequence_id is not None else "lists no sequences"
         raise PoseFileError(str(index), "", what, "see kinhec_sequence_ids() for the ids it holds")
@@ -249,9 +314,13 @@ def read_kinhec_sequence(path_or_dir: Union[str, Path], sequence_id: Optional[st
     time_offset: clock offset [s] used to pair asynchronous streams; default KinHEC's true offset.
     rescale: divide monocular camera translations by KinHEC's true per-frame scale (an oracle).
     """
+    if time_offset is not None and not (isinstance(time_offset, (int, float)) and math.isfinite(time_offset)):
+        raise InvalidInputError(f"read_kinhec_sequence: time_offset must be a finite number of seconds, got "
+                                f"{time_offset!r}")
     root, index, row = _locate(path_or_dir, sequence_id)
-    sid = str(row["sequence_id"])
     ipath = str(index)
+    row = _check_row(row, ipath)
+    sid = row["sequence_id"]
     version = str(row.get("generator_version") or "1")
     if not version.startswith("1."):
         raise PoseFileError(ipath, f"sequence {sid!r}", f"was written by KinHEC {version}; this reader knows 1.x",
@@ -269,7 +338,7 @@ def read_kinhec_sequence(path_or_dir: Union[str, Path], sequence_id: Optional[st
     rc = _columns(rtable, rpath, rwhere, ["frame", "t", *(f"base_ee_meas_{c}" for c in POSE_FIELDS)])
     cc = _columns(ctable, cpath, cwhere, ["frame", "t", "outlier", *(
         f"{p}_{c}" for p in ("base_ee_gt", "cam_target_gt", "cam_target_meas") for c in POSE_FIELDS)])
-    robot_times, camera_times = rc["t"].astype(float), cc["t"].astype(float)
+    robot_times, camera_times = rc["t"], cc["t"]
     _increasing(robot_times, rpath, rwhere, "robot")
     _increasing(camera_times, cpath, cwhere, "camera")
     robot_stream = _stream_poses(rc, "base_ee_meas", rpath, rwhere, rc["frame"])
@@ -298,10 +367,21 @@ def read_kinhec_sequence(path_or_dir: Union[str, Path], sequence_id: Optional[st
             robot[keep] = _interpolate(robot_times, q, robot_stream[:, :3, 3], instants[keep])
 
     scale, drift = float(row["scale"]), float(row.get("scale_drift_std") or 0.0)
-    extra = json.loads(row["extra_json"]) if row.get("extra_json") else {}
+    if not (scale > 0 and drift >= 0):
+        raise PoseFileError(ipath, f"sequence {sid!r}", f"scale {scale} and scale_drift_std {drift} must be positive "
+                            "and non-negative", "the index is corrupt")
+    extra = _json_column(row, "extra_json", ipath, sid) or {}
+    if not isinstance(extra, dict):
+        raise PoseFileError(ipath, f"sequence {sid!r}, column extra_json", "is not a JSON object")
     per_frame = None
     if "scale_per_frame" in extra:  # KinHEC lists it for the frames that carry a measurement
-        s = np.asarray(extra["scale_per_frame"], dtype=float)
+        try:
+            s = np.asarray(extra["scale_per_frame"], dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            s = np.array([np.nan])
+        if s.ndim != 1 or not np.all(np.isfinite(s) & (s > 0)):
+            raise PoseFileError(ipath, f"sequence {sid!r}, extra_json", "scale_per_frame is not a list of positive "
+                                "numbers")
         has = np.isfinite(measured).all(axis=(1, 2))
         if len(s) != has.sum():
             raise PoseFileError(ipath, f"sequence {sid!r}",
@@ -315,7 +395,7 @@ def read_kinhec_sequence(path_or_dir: Union[str, Path], sequence_id: Optional[st
         metric = True
 
     manifest = dict(row)
-    manifest["config_json"] = json.loads(row["config_json"]) if row.get("config_json") else None
+    manifest["config_json"] = _json_column(row, "config_json", ipath, sid)
     manifest["extra_json"] = extra
     return KinhecSequence(
         sequence_id=sid, track=str(row["track"]), level=str(row.get("level", "")), setup=setup,

@@ -52,9 +52,15 @@ class PoseData:
     images: Optional[List[Optional[str]]] = None  #: image names per pose, where the file gives them
 
 
+def _shown(value: Any) -> str:
+    """A value from a file as an error message shows it: its repr, cut short."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def _units_scale(path: str, where: str, units: Any) -> float:
     if not isinstance(units, str) or units not in UNITS:
-        raise PoseFileError(path, where, f"units {units!r} are not known", 'use "m" or "mm"')
+        raise PoseFileError(path, where, f"units {_shown(units)} are not known", 'use "m" or "mm"')
     return UNITS[units]
 
 
@@ -62,14 +68,14 @@ def _setup(path: str, where: str, setup: Any) -> Optional[str]:
     if setup is None:
         return None
     if not isinstance(setup, str) or setup not in SETUPS:
-        raise PoseFileError(path, where, f"setup {setup!r} is not known", 'use "eye_in_hand" or "eye_to_hand"')
+        raise PoseFileError(path, where, f"setup {_shown(setup)} is not known", 'use "eye_in_hand" or "eye_to_hand"')
     return setup
 
 
 def _matrices(path: str, key: str, value: Any, scale: float) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise PoseFileError(path, f'key "{key}"', "is not a list of 4x4 numeric matrices") from None
     if arr.ndim != 3 or arr.shape[1:] != (4, 4):
         raise PoseFileError(path, f'key "{key}"', f"has shape {arr.shape}, expected (N, 4, 4)",
@@ -115,7 +121,7 @@ def _vector(p: str, where: str, value: Any, names: str) -> np.ndarray:
         value = [value[k] for k in names]
     try:
         v = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise PoseFileError(p, where, f"is not {len(names)} numbers ({', '.join(names)})") from None
     if v.shape != (len(names),):
         raise PoseFileError(p, where, f"has shape {v.shape}, expected {len(names)} numbers ({', '.join(names)})")
@@ -163,7 +169,7 @@ def _pose_entry(p: str, where: str, value: Any, scale: float) -> np.ndarray:
 def _rotation_matrix(p: str, where: str, value: Any) -> np.ndarray:
     try:
         r = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise PoseFileError(p, where, "is not a 3x3 numeric matrix") from None
     if r.shape != (3, 3) or not np.all(np.isfinite(r)):
         raise PoseFileError(p, where, f"must be a finite 3x3 matrix, got shape {r.shape}")
@@ -266,7 +272,7 @@ def read_moveit_samples(path: Union[str, Path], *, data: Any = None, units: Opti
         data = load_json(p)
     try:
         arr = np.asarray(data, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise PoseFileError(p, "", "is not a list of [4x4, 4x4] pairs") from None
     if arr.ndim != 4 or arr.shape[1:] != (2, 4, 4) or not len(arr):
         raise PoseFileError(p, "", f"has shape {arr.shape}, expected (N, 2, 4, 4) pairs of 4x4 matrices")
@@ -345,8 +351,8 @@ def _csv_rows(p: str, reader: csv.DictReader, body_start: int) -> Iterator[dict]
             row = next(reader)
         except StopIteration:
             return
-        except csv.Error as exc:
-            raise PoseFileError(p, f"line {body_start + reader.line_num}", f"is not valid CSV ({exc})") from None
+        except csv.Error as exc:  # the reader has not counted the line it failed on
+            raise PoseFileError(p, f"line {body_start + reader.line_num + 1}", f"is not valid CSV ({exc})") from None
         yield row
 
 

@@ -70,8 +70,9 @@ def _decode(path: str, raw: bytes) -> str:
             try:
                 return raw.decode(codec)
             except UnicodeDecodeError as exc:
-                raise PoseFileError(path, "", f"starts with a {codec.upper()} byte-order mark but is not "
-                                    f"{codec.upper()} text (bad data at byte {exc.start})", ENCODING_REMEDY) from None
+                name = codec.removesuffix("-sig").upper()
+                raise PoseFileError(path, "", f"starts with a {name} byte-order mark but is not {name} text (bad "
+                                    f"data at byte {exc.start})", ENCODING_REMEDY) from None
     nul = raw.find(b"\x00")
     if nul >= 0:
         raise PoseFileError(path, _line_of(raw, nul), f"holds a NUL byte (at byte {nul}): it is a binary file, or "
@@ -104,9 +105,14 @@ def read_text(path: Union[str, Path], limits: Limits) -> str:
     return text
 
 
+def _size(n: float) -> str:
+    return f"{n / MIB:.1f} MiB" if n >= MIB else f"{n / 1000:.1f} kB"
+
+
 def _too_big(path: str, size: int, limits: Limits) -> PoseFileError:
-    return PoseFileError(path, "", f"is {size / MIB:.1f} MiB, over the {limits.max_bytes // MIB} MiB limit for "
-                         f"{limits.name} files", limits.remedy)
+    m = limits.max_bytes
+    limit = f"{m // MIB} MiB" if m % MIB == 0 else f"{m}-byte"
+    return PoseFileError(path, "", f"is {_size(size)}, over the {limit} limit for {limits.name} files", limits.remedy)
 
 
 def _too_deep(path: str, where: str, max_depth: int) -> PoseFileError:
@@ -141,18 +147,22 @@ def _json_depth_exceeded(text: str, max_depth: int) -> Optional[int]:
     return None
 
 
-def parse_json(text: str, path: str, limits: Limits = JSON) -> Any:
-    """A JSON document, after the nesting limit; syntax errors name the line."""
+def parse_json(text: str, path: str, limits: Limits = JSON, where: str = "") -> Any:
+    """A JSON document, after the nesting limit; syntax errors name the line (within `where`, e.g.
+    a column holding JSON text)."""
+    def at(line: str) -> str:
+        return f"{where}, {line}" if where else line
+
     max_depth = limits.max_depth if limits.max_depth is not None else MAX_DEPTH
     deep = _json_depth_exceeded(text, max_depth)
     if deep is not None:
-        raise _too_deep(path, _line_of(text, deep), max_depth)
+        raise _too_deep(path, at(_line_of(text, deep)), max_depth)
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise PoseFileError(path, f"line {exc.lineno}", f"is not valid JSON ({exc.msg})") from None
+        raise PoseFileError(path, at(f"line {exc.lineno}"), f"is not valid JSON ({exc.msg})") from None
     except ValueError as exc:  # e.g. an integer of more digits than Python converts
-        raise PoseFileError(path, "", f"is not valid JSON ({exc})") from None
+        raise PoseFileError(path, where, f"is not valid JSON ({exc})") from None
 
 
 def load_json(path: Union[str, Path], limits: Limits = JSON) -> Any:

@@ -247,14 +247,17 @@ def _matrix_value(value: Any, path: str, key: str) -> Any:
         data = lowered["data"]
         try:
             arr = np.asarray([float(v) for v in np.asarray(data, dtype=object).ravel()], dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise PoseFileError(path, f'key "{key}.data"', "is not a list of numbers") from None
         rows, cols = lowered.get("rows"), lowered.get("cols")
         if rows is not None and cols is not None:
             try:
+                whole = float(rows) == int(rows) and float(cols) == int(cols)
                 rows, cols = int(rows), int(cols)
-            except (TypeError, ValueError):
-                raise PoseFileError(path, f'key "{key}"', "rows and cols must be integers") from None
+            except (TypeError, ValueError, OverflowError):
+                whole = False
+            if not whole:
+                raise PoseFileError(path, f'key "{key}"', "rows and cols must be integers")
             if rows * cols != arr.size:
                 raise PoseFileError(path, f'key "{key}"', f"says {rows}x{cols} but data has {arr.size} numbers")
             return arr.reshape(rows, cols)
@@ -263,7 +266,7 @@ def _matrix_value(value: Any, path: str, key: str) -> Any:
         if value and isinstance(value[0], (list, tuple)):
             return np.asarray([[float(v) for v in row] for row in value], dtype=np.float64)
         return np.asarray([float(v) for v in value], dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise PoseFileError(path, f'key "{key}"', "is not a list (or list of lists) of numbers") from None
 
 
@@ -280,7 +283,7 @@ def _number(value: Any, path: str, where: str) -> float:
 def _camera_matrix(value: Any, path: str, where: str) -> np.ndarray:
     try:
         K = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise _error(path, where, "camera matrix is not numeric", "give 3x3 numbers") from None
     if K.size == 9:
         K = K.reshape(3, 3)
@@ -298,7 +301,7 @@ def _camera_matrix(value: Any, path: str, where: str) -> np.ndarray:
 def _distortion(value: Any, path: str, where: str, model: str = "pinhole") -> np.ndarray:
     try:
         d = np.asarray(value, dtype=np.float64).ravel()
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise _error(path, where, "distortion coefficients are not numeric") from None
     if model == "fisheye":
         if d.size != 4 or not np.all(np.isfinite(d)):
@@ -323,7 +326,7 @@ def _image_size(data: Dict[str, Any], path: str) -> Optional[Tuple[int, int]]:
             s = _matrix_value(s, path, s_key)
         try:
             values = np.asarray(s, dtype=object).ravel()
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             values = np.array([])
         if values.size != 2:
             raise PoseFileError(path, f'key "{s_key}"', "must be [width, height]")

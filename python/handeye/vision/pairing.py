@@ -63,9 +63,13 @@ def _find_image(name: str, bases: List[Path]) -> Optional[Path]:
 
 
 def _pose_yaml(path: Path, where: str, pose_file: str) -> np.ndarray:
-    if not path.is_file():
-        raise PoseFileError(pose_file, where, f"pose file {path} does not exist", "check the path (relative to "
-                            "the cal_data.yaml)")
+    try:
+        found = path.is_file()
+    except (OSError, ValueError):  # a name the file system refuses: too long, a NUL character
+        found = False
+    if not found:
+        raise PoseFileError(pose_file, where, f"pose file {str(path)[:200]!r} does not exist",
+                            "check the path (relative to the cal_data.yaml)")
     d = load_yaml(path, "reading cal_data.yaml pose files")
     try:
         values = np.array([float(d[k]) for k in ("x", "y", "z", "qx", "qy", "qz", "qw")])
@@ -111,7 +115,7 @@ def image_pose_pairs(pose_file: Union[str, Path],
         raise PoseFileError(p, "units", f"must be 'm' or 'mm', got {d.get('units')!r}")
     try:
         robot = np.array(d["robot_poses"], dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise PoseFileError(p, "robot_poses", "is not a list of 4x4 matrices") from None
     if robot.ndim != 3 or robot.shape[1:] != (4, 4):
         raise PoseFileError(p, "robot_poses", f"has shape {robot.shape}, expected (N, 4, 4)")
