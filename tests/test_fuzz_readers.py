@@ -361,7 +361,8 @@ def test_deep_nesting_is_refused_before_parsing_with_the_limit(tmp_path):
     cases = {
         "deep.json": (b"[" * 100000 + b"]" * 100000, "line 1: nests lists and mappings more than 16 deep"),
         "deep.yaml": (b"- " * 5000 + b"1\n", "line 1: nests lists and mappings more than 16 deep"),
-        "flow.yaml": (b"units: m\nrobot_poses:\n  " + b"[" * 3000 + b"]" * 3000, "line 3: nests lists and mappings more than 16"),
+        "flow.yaml": (b"units: m\nrobot_poses:\n  " + b"[" * 3000 + b"]" * 3000,
+                      "line 3: nests lists and mappings more than 16"),
         "unclosed.yaml": (b"units: m\nrobot_poses: " + b"[" * 3000, "line 2: nests lists and mappings more than 16"),
         "utf16.json": ('{"units": "m"}'.encode("utf-16-le"), "NUL byte"),
         "binary.csv": (b"# units: m\n\xff\xfe\x00\x01", "line 2: holds a NUL byte"),
