@@ -438,7 +438,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     input with a HandEyeError); `HANDEYE_DEBUG=1` adds the traceback of an internal error."""
     args = build_parser().parse_args(argv)
     try:
-        return args.run(args)
+        code = args.run(args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the guard, not at exit
+        return code
     except UsageError as exc:
         print(f"handeye: error: {exc}", file=sys.stderr)
         return 2
