@@ -324,6 +324,33 @@ def test_streams_in_exports_and_report_out(tmp_path):
     assert missing.returncode != 0 and "--stream-units" in missing.stderr
 
 
+def test_repeated_stream_stamps_are_noted_on_stderr(tmp_path, capsys):
+    """A stream with repeated stamps calibrates; the note says what was merged (issue 14, item 6)."""
+    from handeye import cli
+    from test_timesync import streams
+
+    robot, camera, x = streams(0.02, seed=5)
+    lines = {}
+    for name, s in (("robot", robot), ("camera", camera)):
+        rows = [" ".join(f"{v:.12g}" for v in [t, *m[:3, 3], *Rotation.from_matrix(m[:3, :3]).as_quat()])
+                for t, m in zip(s.times, s.poses)]
+        lines[name] = rows
+    robot_rows = [r for k, r in enumerate(lines["robot"]) for _ in range(2 if k % 100 == 1 else 1)]
+    (tmp_path / "robot.txt").write_text("\n".join(robot_rows) + "\n")
+    (tmp_path / "camera.txt").write_text("\n".join(lines["camera"]) + "\n")
+    code = cli.main(["calibrate", "--robot-stream", str(tmp_path / "robot.txt"), "--camera-stream",
+                     str(tmp_path / "camera.txt"), "--stream-units", "m", "--setup", "eye_in_hand", "--time-offset",
+                     "0.02", "--every", "5", "--method", "daniilidis", "--format", "json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    repeats = len(robot_rows) - len(lines["robot"])
+    assert repeats == 10
+    assert f"handeye: note: {tmp_path / 'robot.txt'}: {repeats} rows repeating the time stamp and pose of another " \
+           "dropped\n" in err
+    assert str(tmp_path / "camera.txt") not in err  # no note for a stream without repeats
+    assert handeye.transform_difference(np.array(json.loads(out)["X"]), x)[0] < 0.05
+
+
 def test_calibrate_from_board_images(tmp_path):
     """The real ChArUco recording (tests/data/test_set_charuco) from images to X on the command line."""
     data = Path(__file__).resolve().parent / "data" / "test_set_charuco"

@@ -503,6 +503,18 @@ def check_kinhec(seq) -> None:
     assert np.all(np.isfinite(seq.X)) and np.all(np.isfinite(seq.Y))
 
 
+def fresh_copy(source: Path, work: Path) -> Path:
+    shutil.rmtree(work / "data", ignore_errors=True)
+    shutil.copytree(source, work / "data")
+    return work / "data"
+
+
+def read_kinhec(target: str, folder: Path, work: Path) -> None:
+    result = outcome(target, lambda: handeye.io.read_kinhec_sequence(folder, "t-000000"), names=str(work))
+    if result is not None:
+        check_kinhec(result)
+
+
 def test_malformed_kinhec_files_end_in_a_handeye_error(kinhec_folder, tmp_path_factory):
     work = tmp_path_factory.mktemp("kinhec-work")
     files = sorted(p.relative_to(kinhec_folder) for p in kinhec_folder.rglob("*.parquet"))
@@ -510,14 +522,9 @@ def test_malformed_kinhec_files_end_in_a_handeye_error(kinhec_folder, tmp_path_f
     @budget(20)
     @given(which=st.sampled_from(files), data=st.data())
     def run(which, data):
-        shutil.rmtree(work / "data", ignore_errors=True)
-        shutil.copytree(kinhec_folder, work / "data")
-        content = data.draw(malformed((kinhec_folder / which).read_bytes()))
-        (work / "data" / which).write_bytes(content)
-        result = outcome("KinHEC sequence (Parquet bytes)",
-                         lambda: handeye.io.read_kinhec_sequence(work / "data", "t-000000"), names=str(work))
-        if result is not None:
-            check_kinhec(result)
+        folder = fresh_copy(kinhec_folder, work)
+        (folder / which).write_bytes(data.draw(malformed((kinhec_folder / which).read_bytes())))
+        read_kinhec("KinHEC sequence (Parquet bytes)", folder, work)
 
     run()
 
@@ -535,8 +542,7 @@ def test_adversarial_kinhec_index_values_end_in_a_handeye_error(kinhec_folder, t
     @budget(40)
     @given(changes=st.dictionaries(st.sampled_from(sorted(row)), specials, min_size=1, max_size=3))
     def run(changes):
-        shutil.rmtree(work / "data", ignore_errors=True)
-        shutil.copytree(kinhec_folder, work / "data")
+        folder = fresh_copy(kinhec_folder, work)
         changed = {**row, **changes}
         # Each changed column becomes a string column (pyarrow then stores any value as text), or
         # keeps its type where the value fits it.
@@ -546,11 +552,8 @@ def test_adversarial_kinhec_index_values_end_in_a_handeye_error(kinhec_folder, t
                 columns[k] = pa.array([v], type=index.schema.field(k).type) if k not in changes else pa.array([v])
             except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError, TypeError):
                 columns[k] = pa.array([str(v)])
-        pq.write_table(pa.table(columns), work / "data" / "sequences.parquet")
-        result = outcome("KinHEC sequence (index values)",
-                         lambda: handeye.io.read_kinhec_sequence(work / "data", "t-000000"), names=str(work))
-        if result is not None:
-            check_kinhec(result)
+        pq.write_table(pa.table(columns), folder / "sequences.parquet")
+        read_kinhec("KinHEC sequence (index values)", folder, work)
 
     run()
 

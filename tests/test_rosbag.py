@@ -102,3 +102,56 @@ def test_bag_errors_name_what_is_missing(tmp_path):
     junk.write_bytes(b"not a bag")
     with pytest.raises(handeye.PoseFileError, match="cannot be read"):
         read_bag_poses(junk, topic="/x")
+
+
+def _write_poses(path, stamped, ros1=False):
+    """A bag with one PoseStamped topic: (header stamp, pose) in the order given."""
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    _, pose = msgs(store)
+    writer = Writer1(path) if ros1 else Writer2(path, version=9)
+    serialize = store.serialize_ros1 if ros1 else store.serialize_cdr
+    with writer:
+        conn = writer.add_connection("/camera/target_pose", "geometry_msgs/msg/PoseStamped", typestore=store)
+        for k, (t, m) in enumerate(stamped):
+            writer.write(conn, int((10.0 + 0.01 * k) * 1e9), serialize(pose(t, m), "geometry_msgs/msg/PoseStamped"))
+
+
+@pytest.mark.parametrize("ros1", [False, True], ids=["ros2", "ros1"])
+def test_repeated_bag_stamps_are_merged_as_in_files(tmp_path, ros1):
+    """Bags get the stream files' handling: exact repeats collapse, different poses at one stamp
+    are averaged, and the result says so; a stamp going backwards names the sample."""
+    a = np.eye(4)
+    b = np.eye(4)
+    b[:3, :3] = Rotation.from_rotvec([0, 0, 0.2]).as_matrix()
+    b[:3, 3] = [0.1, 0, 0]
+    c = b.copy()
+    c[:3, 3] = [0.3, 0, 0]
+    path = tmp_path / ("r.bag" if ros1 else "r")
+    _write_poses(path, [(1.0, a), (2.0, b), (2.0, b), (2.0, c), (3.0, a)], ros1)
+    s = read_bag_poses(path, topic="/camera/target_pose")
+    np.testing.assert_allclose(s.times, [1.0, 2.0, 3.0])
+    assert (s.collapsed, s.averaged) == (1, 1) and "averaged" in s.note
+    np.testing.assert_allclose(s.poses[1][:3, 3], [0.2, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(s.poses[1][:3, :3], b[:3, :3], atol=1e-12)
+    back = tmp_path / ("back.bag" if ros1 else "back")
+    _write_poses(back, [(1.0, a), (2.0, b), (1.5, c)], ros1)
+    with pytest.raises(handeye.PoseFileError, match=r"topic /camera/target_pose, sample 2 .*: time 1.5 goes backwards"):
+        read_bag_poses(back, topic="/camera/target_pose")
+
+
+def test_a_bag_with_a_bad_quaternion_names_the_sample(tmp_path):
+    path = tmp_path / "q"
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    stamp = T["builtin_interfaces/msg/Time"]
+    with Writer2(path, version=9) as writer:
+        conn = writer.add_connection("/p", "geometry_msgs/msg/PoseStamped", typestore=store)
+        for k, w in enumerate([1.0, 1.0, 0.0]):
+            msg = T["geometry_msgs/msg/PoseStamped"](
+                header=T["std_msgs/msg/Header"](stamp=stamp(sec=k, nanosec=0), frame_id="camera"),
+                pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                                                 orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0,
+                                                                                               w=w)))
+            writer.write(conn, k + 1, store.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
+    with pytest.raises(handeye.PoseFileError, match=r"topic /p, sample 2 .*quaternion norm is 0.0000, not 1"):
+        read_bag_poses(path, topic="/p")

@@ -89,3 +89,92 @@ def test_bad_files_name_the_line(tmp_path):
     ok.write_text("# t x y z qw qx qy qz\n1, 1000, 0, 0, 1, 0, 0, 0\n2, 0, 0, 0, 1, 0, 0, 0\n")
     s = read_stamped_poses(ok, units="mm", quaternion_order="wxyz")
     assert np.allclose(s.poses[0][:3, 3], [1, 0, 0]) and np.allclose(s.poses[0][:3, :3], np.eye(3))
+
+
+# --- streams as recorded: repeated stamps (issue 14, item 6) ------------------------------------------
+
+def _row(t, translation, rotvec) -> str:
+    x, y, z, w = Rotation.from_rotvec(rotvec).as_quat()
+    return " ".join(repr(float(v)) for v in (t, *translation, x, y, z, w))
+
+
+def test_identical_rows_at_one_stamp_collapse_to_one(tmp_path):
+    repeated = _row(0.01, [0.1, 0, 0], [0, 0, 0.1])
+    rows = [_row(0.00, [0, 0, 0], [0, 0, 0]), repeated, repeated, repeated, _row(0.02, [0.2, 0, 0], [0, 0, 0.2])]
+    path = tmp_path / "mocap.csv"
+    path.write_text("\n".join(rows) + "\n")
+    s = read_stamped_poses(path, units="m")
+    np.testing.assert_array_equal(s.times, [0.0, 0.01, 0.02])
+    np.testing.assert_allclose(s.poses[1][:3, 3], [0.1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(s.poses[1][:3, :3], Rotation.from_rotvec([0, 0, 0.1]).as_matrix(), atol=1e-12)
+    assert (s.collapsed, s.averaged) == (2, 0)
+    assert s.note == "2 rows repeating the time stamp and pose of another dropped"
+
+
+def test_different_poses_at_one_stamp_are_averaged(tmp_path):
+    # Two rotations 0.2 rad either side of a mean about the same axis, translations 2 mm apart:
+    # the chordal mean is the middle rotation, the mean translation the midpoint.
+    mid = Rotation.from_rotvec([0.3, -0.2, 0.5])
+    axis = np.array([1.0, 2.0, 2.0]) / 3.0
+    plus, minus = mid * Rotation.from_rotvec(0.2 * axis), mid * Rotation.from_rotvec(-0.2 * axis)
+    rows = [_row(1.0, [0, 0, 0], [0, 0, 0]), _row(2.0, [0.5, 0, 0.001], plus.as_rotvec()),
+            _row(2.0, [0.5, 0, -0.001], minus.as_rotvec()), _row(2.0, [0.5, 0, -0.001], minus.as_rotvec()),
+            _row(3.0, [0, 0, 0], [0, 0, 0])]
+    path = tmp_path / "tf.txt"
+    path.write_text("\n".join(rows) + "\n")
+    s = read_stamped_poses(path, units="m", invert=True)
+    assert (s.collapsed, s.averaged) == (1, 1)
+    assert "1 row repeating" in s.note and "1 time stamp carrying different poses averaged" in s.note
+    expected = np.eye(4)
+    expected[:3, :3] = mid.as_matrix()
+    expected[:3, 3] = [0.5, 0, 0]
+    np.testing.assert_allclose(s.poses[1], np.linalg.inv(expected), atol=1e-12)  # averaged, then inverted
+    np.testing.assert_array_equal(s.times, [1.0, 2.0, 3.0])
+
+
+def test_only_a_stamp_going_backwards_is_refused(tmp_path):
+    rows = [_row(t, [0, 0, 0], [0, 0, 0.01 * k]) for k, t in enumerate([0.0, 0.01, 0.01, 0.02, 0.015, 0.03])]
+    path = tmp_path / "s.txt"
+    path.write_text("# t x y z qx qy qz qw\n" + "\n".join(rows) + "\n")
+    with pytest.raises(handeye.PoseFileError, match=r"s.txt: line 6: time 0.015 goes backwards \(the sample before, "
+                       r"line 5, is at 0.02\); sort the samples by time"):
+        read_stamped_poses(path, units="m")
+
+
+def test_a_real_stream_with_repeated_stamps_calibrates_as_the_original(tmp_path):
+    """The real 50 Hz robot stream with every 7th row written twice and every 11th row repeated
+    with a slightly different pose, as a 100 Hz logger would: it reads, says what it merged, and
+    calibrates as the original."""
+    source = REAL / "robot_arm_complete_bag_color_and_ir_base_link_sr300_hinge.csv"
+    lines = source.read_text().splitlines()
+    out = []
+    for k, line in enumerate(lines):
+        out.append(line)
+        if k % 7 == 3:
+            out.append(line)
+        if k % 11 == 5:
+            fields = line.split(",")
+            fields[1] = repr(float(fields[1]) + 1e-4)
+            out.append(",".join(fields))
+    path = tmp_path / "repeated.csv"
+    path.write_text("\n".join(out) + "\n")
+    original = read_stamped_poses(source, units="m")
+    repeated = read_stamped_poses(path, units="m")
+    doubled = len([k for k in range(len(lines)) if k % 7 == 3])
+    differing = len([k for k in range(len(lines)) if k % 11 == 5])
+    both = len([k for k in range(len(lines)) if k % 7 == 3 and k % 11 == 5])
+    assert repeated.collapsed == doubled and repeated.averaged == differing
+    assert len(repeated.times) == len(original.times)
+    np.testing.assert_array_equal(repeated.times, original.times)
+    moved = np.abs(repeated.poses[:, 0, 3] - original.poses[:, 0, 3])
+    assert np.count_nonzero(moved > 1e-9) == differing and np.max(moved) == pytest.approx(5e-5, rel=1e-6)
+    assert both > 0  # a stamp both doubled exactly and repeated with a different pose
+    # Paired at the recording's documented offset, the two streams calibrate alike (within the
+    # 0.05 mm the averaged rows moved).
+    camera = read_stamped_poses(REAL / "robot_arm_complete_bag_color_and_ir_target_ir.csv", units="m", invert=True)
+    xs = []
+    for robot in (original, repeated):
+        r, c, _ = pair_by_time(robot, camera, -0.015)
+        xs.append(handeye.calibrate(r[::10], c[::10], setup="eye_in_hand", method="daniilidis", refine=False).X)
+    rot, trans = handeye.transform_difference(xs[0], xs[1])
+    assert rot < 0.01 and trans < 0.1

@@ -40,7 +40,7 @@ class StampedPoses:
     """Poses with time stamps: `times` (N,) seconds, strictly increasing; `poses` (N, 4, 4), metres.
 
     `collapsed` and `averaged` say what reading did with repeated stamps: rows dropped because
-    they repeat the stamp and the pose of the row before, and stamps whose rows carried different
+    they repeat the stamp and the pose of another row, and stamps whose rows carried different
     poses and were averaged into one."""
 
     times: np.ndarray
@@ -54,7 +54,7 @@ class StampedPoses:
         parts = []
         if self.collapsed:
             parts.append(f"{self.collapsed} row{'s' if self.collapsed > 1 else ''} repeating the time stamp and pose "
-                         "before dropped")
+                         "of another dropped")
         if self.averaged:
             parts.append(f"{self.averaged} time stamp{'s' if self.averaged > 1 else ''} carrying different poses "
                          "averaged (chordal mean of the rotations, mean of the translations)")
@@ -79,13 +79,13 @@ def merge_repeated_stamps(source: str, times: np.ndarray, poses: np.ndarray,
     merged = poses[starts].copy()
     collapsed = averaged = 0
     for k in np.flatnonzero(ends - starts > 1):
-        group = poses[starts[k]:ends[k]]
-        if np.all(group == group[0]):
-            collapsed += len(group) - 1
-        else:
-            merged[k] = chordal_mean(group)
+        # A row repeating another exactly is one measurement recorded twice: it counts once.
+        distinct = np.unique(poses[starts[k]:ends[k]].reshape(-1, 16), axis=0).reshape(-1, 4, 4)
+        collapsed += ends[k] - starts[k] - len(distinct)
+        if len(distinct) > 1:
+            merged[k] = chordal_mean(distinct)
             averaged += 1
-    return StampedPoses(times[starts], merged, collapsed, averaged)
+    return StampedPoses(times[starts], merged, int(collapsed), averaged)
 
 
 def read_stamped_poses(path: Union[str, Path], *, units: str, quaternion_order: str = "xyzw",
