@@ -45,6 +45,7 @@ STUDIES = [
     "seed000_recalibration",
     "seed000_repeatability",
     "kinhec_eval",
+    "fuzz",
 ]
 ARGS = ["--write-docs"]
 RESULTS = ROOT / "docs" / "results.md"

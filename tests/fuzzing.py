@@ -16,7 +16,7 @@ import os
 import re
 import warnings
 from collections import Counter, defaultdict
-from typing import Any, Callable, Dict
+from typing import Any, Callable, Dict, Optional
 
 import handeye
 import numpy as np
@@ -50,7 +50,6 @@ def outcome(target: str, call: Callable[[], Any], names: str = "") -> Any:
     """Runs one input: a HandEyeError (whose message must contain `names`, e.g. the file) is the
     expected refusal and gives None; anything else that is raised fails the test; a result is
     returned for the caller's checks."""
-    COUNTS[target] += 1
     try:
         with warnings.catch_warnings():
             # A complex value dropped to its real part, or numpy overflowing into inf or NaN, is a
@@ -60,10 +59,16 @@ def outcome(target: str, call: Callable[[], Any], names: str = "") -> Any:
             result = call()
     except handeye.HandEyeError as exc:
         assert names in str(exc), f"the error does not name {names!r}: {exc}"
-        OUTCOMES[target][_kind(str(exc).replace(names, ""))] += 1
+        record(target, str(exc).replace(names, "") if names else str(exc))
         return None
-    OUTCOMES[target]["read"] += 1
+    record(target)
     return result
+
+
+def record(target: str, refusal: Optional[str] = None) -> None:
+    """Counts one input of a target: read (no refusal), or refused with that message."""
+    COUNTS[target] += 1
+    OUTCOMES[target]["read" if refusal is None else _kind(refusal)] += 1
 
 
 def _kind(message: str) -> str:
@@ -134,12 +139,27 @@ def reencoded(draw: Callable, base: bytes) -> bytes:
         return base
 
 
+@st.composite
+def numbers_changed(draw: Callable, base: bytes) -> bytes:
+    """A valid file with 1-3 of its numbers replaced by specials (NaN, 1e999, a 5000-digit
+    integer, another type...): mostly still parseable, so the readers' value checks run."""
+    data = bytearray(base)
+    for _ in range(draw(st.integers(1, 3))):
+        numbers = list(NUMBER.finditer(bytes(data)))
+        if not numbers:
+            break
+        m = numbers[draw(st.integers(0, len(numbers) - 1))]
+        data[m.start():m.end()] = draw(st.sampled_from(SPECIALS[:22]))
+    return bytes(data)
+
+
 def malformed(base: bytes) -> st.SearchStrategy:
     """Random bytes, an empty file, a mutated or re-encoded valid file, or both."""
     return st.one_of(
         st.binary(max_size=600),
         st.just(b""),
         mutated(base), mutated(base), mutated(base),
+        numbers_changed(base), numbers_changed(base),
         reencoded(base),
         reencoded(base).flatmap(mutated),
     )

@@ -6,7 +6,9 @@ from __future__ import annotations
 import handeye
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from fuzzing import budget
+from fuzzing import record as count
+from hypothesis import event, given
 from hypothesis import strategies as st
 from rigs import SETUPS, frobenius, make_rig, transform
 from scipy.spatial.transform import Rotation
@@ -329,17 +331,21 @@ def test_solve_axxb_errors():
 SPECIAL = [np.nan, np.inf, -np.inf, 1e308, -1e308, 1e-308, 5e-324, 0.0, -0.0, 1.0, -1.0, 1e150]
 
 
-def _assert_sane(call, record=False):
+def _assert_sane(call, record=False, target=None):
     """Either a finite rigid X, or a HandEyeError; anything else (PanicException, TypeError,
-    OverflowError, ...) fails."""
+    OverflowError, ...) fails. `target` counts the input for benchmarks/fuzz.py."""
     try:
         cal = call()
     except handeye.HandEyeError as exc:
         if record:
             event(type(exc).__name__)
+        if target:
+            count(target, str(exc))
         return
     if record:
         event("result")
+    if target:
+        count(target)
     X = cal.X
     assert X.shape == (4, 4)
     assert np.all(np.isfinite(X)), X
@@ -391,22 +397,27 @@ def calibrate_inputs(draw):
     return draw(pose_arrays(n)), draw(pose_arrays(n2))
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.fuzz
+@budget(300)
 @given(data=calibrate_inputs(), setup=st.sampled_from(SETUPS), method=st.sampled_from(handeye.METHODS),
        pairs=st.sampled_from(["all", "consecutive"]))
 def test_calibrate_never_panics_or_returns_nan(data, setup, method, pairs):
     robot, camera = data
-    _assert_sane(lambda: handeye.calibrate(robot, camera, setup=setup, method=method, pairs=pairs), record=True)
+    _assert_sane(lambda: handeye.calibrate(robot, camera, setup=setup, method=method, pairs=pairs), record=True,
+                 target="calibrate (pose arrays, tests/test_errors.py)")
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.fuzz
+@budget(300)
 @given(data=calibrate_inputs(), method=st.sampled_from(handeye.METHODS))
 def test_solve_axxb_never_panics_or_returns_nan(data, method):
     a, b = data
-    _assert_sane(lambda: handeye.solve_axxb(a, b, method=method), record=True)
+    _assert_sane(lambda: handeye.solve_axxb(a, b, method=method), record=True,
+                 target="solve_axxb (motion arrays, tests/test_errors.py)")
 
 
-@settings(max_examples=100, deadline=None)
+@pytest.mark.fuzz
+@budget(100)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(3, 8), setup=st.sampled_from(SETUPS),
        method=st.sampled_from(handeye.METHODS), scale=st.sampled_from([1e-6, 1e-3, 1.0, 1e3, 1e6]))
 def test_unrelated_valid_poses_give_finite_x_or_an_error(seed, n, setup, method, scale):
@@ -421,7 +432,8 @@ def test_unrelated_valid_poses_give_finite_x_or_an_error(seed, n, setup, method,
         return p
 
     robot, camera = poses(), poses()
-    _assert_sane(lambda: handeye.calibrate(robot, camera, setup=setup, method=method), record=True)
+    _assert_sane(lambda: handeye.calibrate(robot, camera, setup=setup, method=method), record=True,
+                 target="calibrate (unrelated valid poses, tests/test_errors.py)")
 
 
 @pytest.mark.parametrize("method", handeye.METHODS)

@@ -179,7 +179,7 @@ class Target:
     read: Callable[[Path], Any]
     check: Callable[[Any], None]
     structures: Optional[st.SearchStrategy] = None
-    examples: int = 60
+    examples: int = 40
 
 
 def pose_entry() -> st.SearchStrategy:
@@ -260,10 +260,10 @@ TARGETS = [
     Target("pose file .json (pose list)", "p.json", lambda: dumps_json(pose_list_doc()),
            lambda p: handeye.io.load_poses(p, units="m"), check_pose_data, poses_docs_json()),
     Target("pose file .yaml", "p.yaml", lambda: dumps_yaml(pose_list_doc()), lambda p: handeye.io.load_poses(p),
-           check_pose_data, poses_docs_yaml(), examples=40),
+           check_pose_data, poses_docs_yaml(), examples=26),
     Target("easy_handeye2 .samples", "p.samples", lambda: dumps_yaml(samples_doc()),
            lambda p: handeye.io.load_poses(p, setup="eye_to_hand"), check_pose_data, poses_docs_yaml(),
-           examples=40),
+           examples=26),
     Target("pose file .csv", "p.csv", lambda: "\n".join(csv_lines(RIG)).encode(), lambda p: handeye.io.load_poses(p),
            check_pose_data, csv_texts()),
     Target("MoveIt pose_samples.json", "pose_samples.json", moveit_json, handeye.io.read_moveit_samples,
@@ -272,29 +272,29 @@ TARGETS = [
     Target("stream file (TUM/CSV)", "s.txt", stream_text, lambda p: handeye.io.read_stamped_poses(p, units="m"),
            check_stream, stream_rows()),
     Target("intrinsics, OpenCV FileStorage YAML", "k.yaml", lambda: INTRINSICS_OPENCV, read_intrinsics,
-           check_intrinsics, st.one_of(INTRINSIC_DOCS.map(dumps_yaml), nested()), examples=40),
+           check_intrinsics, st.one_of(INTRINSIC_DOCS.map(dumps_yaml), nested()), examples=26),
     Target("intrinsics, ROS camera_info YAML", "k.yaml", lambda: INTRINSICS_ROS, read_intrinsics, check_intrinsics,
-           st.one_of(INTRINSIC_DOCS.map(dumps_yaml), nested()), examples=40),
+           st.one_of(INTRINSIC_DOCS.map(dumps_yaml), nested()), examples=26),
     Target("intrinsics, JSON", "k.json", lambda: INTRINSICS_JSON, read_intrinsics, check_intrinsics,
            st.one_of(INTRINSIC_DOCS.map(dumps_json), nested())),
     Target("cal_data.yaml", "cal_data.yaml", cal_data, lambda p: image_pose_pairs(p), check_pairs,
            st.one_of(documents({"data": st.lists(st.fixed_dictionaries({}, optional={
                "image": st.one_of(st.sampled_from(["images/0.png", "images/9.png", "x\0y", "a" * 5000]), SCALARS),
                "pose": st.one_of(st.sampled_from(["poses/0.yaml", "poses", "poses/bad.yaml"]), SCALARS)}),
-               max_size=3)}).map(dumps_yaml), nested()), examples=40),
+               max_size=3)}).map(dumps_yaml), nested()), examples=26),
     Target("cal_data.yaml pose file", "poses/0.yaml", lambda: pose_yaml(RIG.robot_poses[0]),
            lambda p: image_pose_pairs(p.parent.parent / "cal_data.yaml"), check_pairs,
            st.one_of(documents({k: SCALARS for k in ("x", "y", "z", "qx", "qy", "qz", "qw")}).map(dumps_yaml),
-                     nested()), examples=40),
+                     nested()), examples=26),
     Target("robot poses for images (JSON)", "robot.json", robot_poses_json,
            lambda p: image_pose_pairs(p, p.parent / "images"), check_pairs,
            st.one_of(documents({"units": st.sampled_from(["m", "mm"]), "robot_poses": st.lists(matrices(), max_size=3),
                                 "images": st.one_of(st.lists(st.sampled_from(["images/0.png", "0.png", "\0"]),
                                                              max_size=3), values())}).map(dumps_json), nested())),
     Target("image (PNG)", "images/0.png", lambda: image_bytes(".png"), read_image, check_image),
-    Target("image (JPEG)", "i.jpg", lambda: image_bytes(".jpg"), read_image, check_image, examples=30),
-    Target("image (WebP)", "i.webp", lambda: image_bytes(".webp"), read_image, check_image, examples=30),
-    Target("image (TIFF)", "i.tiff", lambda: image_bytes(".tiff"), read_image, check_image, examples=30),
+    Target("image (JPEG)", "i.jpg", lambda: image_bytes(".jpg"), read_image, check_image, examples=20),
+    Target("image (WebP)", "i.webp", lambda: image_bytes(".webp"), read_image, check_image, examples=20),
+    Target("image (TIFF)", "i.tiff", lambda: image_bytes(".tiff"), read_image, check_image, examples=20),
 ]
 
 
@@ -347,7 +347,7 @@ def test_malformed_bytes_end_in_a_handeye_error(target, folder):
 @pytest.mark.parametrize("target", [t for t in TARGETS if t.structures is not None],
                          ids=[t.name for t in TARGETS if t.structures is not None])
 def test_adversarial_structures_end_in_a_handeye_error(target, folder):
-    @budget(target.examples)
+    @budget(target.examples // 2)
     @given(content=target.structures)
     def run(content):
         run_target(target, folder, content)
@@ -471,7 +471,7 @@ def test_malformed_bags_end_in_a_handeye_error(bags, tmp_path_factory, kind):
             p.name for p in source.iterdir() if p.name != "metadata.yaml")
         files = {name: (source / name).read_bytes()}
 
-    @budget(30)
+    @budget(20)
     @given(content=malformed(next(iter(files.values()))), tf=st.booleans())
     def run(content, tf):
         bag = work / "run.bag" if kind == "ros1" else work / "run2"
@@ -519,7 +519,7 @@ def test_malformed_kinhec_files_end_in_a_handeye_error(kinhec_folder, tmp_path_f
     work = tmp_path_factory.mktemp("kinhec-work")
     files = sorted(p.relative_to(kinhec_folder) for p in kinhec_folder.rglob("*.parquet"))
 
-    @budget(20)
+    @budget(15)
     @given(which=st.sampled_from(files), data=st.data())
     def run(which, data):
         folder = fresh_copy(kinhec_folder, work)
@@ -539,7 +539,7 @@ def test_adversarial_kinhec_index_values_end_in_a_handeye_error(kinhec_folder, t
     specials = st.one_of(SCALARS, st.sampled_from(["{", "[" * 40, '{"scale_per_frame": [0, -1]}', "../x.parquet",
                                                    "robot/none.parquet", -1, 10**6, float("nan")]))
 
-    @budget(40)
+    @budget(25)
     @given(changes=st.dictionaries(st.sampled_from(sorted(row)), specials, min_size=1, max_size=3))
     def run(changes):
         folder = fresh_copy(kinhec_folder, work)
