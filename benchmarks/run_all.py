@@ -13,7 +13,7 @@ one is missing, nothing runs unless those studies are left out with --skip, sinc
 their sections without it. The KinHEC studies generate their data into ~/.cache/handeye/kinhec
 on the first run and reuse it after.
 
-    python benchmarks/run_all.py                          # every study, about 10 minutes on 2 cores
+    python benchmarks/run_all.py                          # every study, about 20 minutes on 2 cores
     python benchmarks/run_all.py --only real_heldout,seed001_table1
     python benchmarks/run_all.py --skip speed_vs_opencv
 """
