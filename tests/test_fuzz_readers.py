@@ -7,6 +7,7 @@ Budget and longer runs: tests/fuzzing.py.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -391,16 +392,29 @@ def test_byte_order_marks_are_read(tmp_path):
 
 def test_size_limits_are_checked_before_reading(tmp_path, monkeypatch):
     from handeye.io import textfile
+    from handeye.vision import detect
 
-    monkeypatch.setattr(textfile, "JSON", textfile.Limits("JSON", 1000, 16))
-    monkeypatch.setattr(handeye.io.poses, "load_json", lambda p: textfile.load_json(p, textfile.JSON))
     path = _write(tmp_path / "big.json", pose_json())
-    with pytest.raises(handeye.PoseFileError, match=r"is \d+\.\d kB, over the 1000-byte limit for JSON files"):
+    assert handeye.io.load_poses(path).robot_poses.shape == (4, 4, 4)
+    monkeypatch.setattr(textfile, "JSON", textfile.Limits("JSON", 1000, 16))
+    with pytest.raises(handeye.PoseFileError, match=r"big.json: is \d+\.\d kB, over the 1000-byte limit for JSON"):
         handeye.io.load_poses(path)
-    # The real limits are stated in the messages and in docs/file_formats.md.
-    assert textfile.YAML.max_bytes == 8 << 20 and textfile.CSV.max_bytes == 256 << 20
+    monkeypatch.setattr(textfile, "YAML", dataclasses.replace(textfile.YAML, max_bytes=3 << 20))
+    huge = _write(tmp_path / "big.yaml", b"# " + b"x" * (4 << 20) + b"\n")
+    with pytest.raises(handeye.PoseFileError, match=r"is 4.0 MiB, over the 3 MiB limit for YAML files; PyYAML is slow"):
+        handeye.io.load_poses(huge)
+    monkeypatch.setattr(detect, "MAX_IMAGE_BYTES", 100)
+    image = _write(tmp_path / "i.png", image_bytes(".png"))
+    with pytest.raises(handeye.PoseFileError, match=r"i.png: is 0.\d kB, over the 100-byte limit for image files"):
+        read_image(image)
+    # The real limits, as docs/file_formats.md states them.
+    monkeypatch.undo()
+    assert (textfile.JSON.max_bytes, textfile.CSV.max_bytes, textfile.STREAM.max_bytes) == (256 << 20,) * 3
+    assert textfile.YAML.max_bytes == 8 << 20 and textfile.MAX_DEPTH == 16 and detect.MAX_IMAGE_BYTES == 512 << 20
     docs = (Path(__file__).resolve().parent.parent / "docs" / "file_formats.md").read_text()
-    assert "8 MiB" in docs and "256 MiB" in docs and "16 levels" in docs
+    for stated in ("| JSON, CSV and stream files | 256 MiB |", "| YAML files | 8 MiB |", "| 16 levels |",
+                   "| image files | 512 MiB |"):
+        assert stated in docs
 
 
 def test_a_yaml_alias_bomb_is_refused(tmp_path):

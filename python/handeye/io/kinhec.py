@@ -131,12 +131,10 @@ def _columns(table, path: str, where: str, names) -> Dict[str, np.ndarray]:
         except Exception:  # noqa: BLE001 -- pyarrow's and numpy's errors for a column of another type
             raise PoseFileError(path, f"{where}, column {n}", f"holds {table[n].type}, not numbers",
                                 "the file is corrupt") from None
-    for n, kind in (("frame", "whole numbers"), ("outlier", "booleans (0 or 1)")):
-        v = out.get(n)
-        allowed = np.isin(v, (0.0, 1.0)) if n == "outlier" else (np.isfinite(v) & (v == np.round(v))) \
-            if v is not None else None
-        if v is not None and not np.all(allowed):
-            raise PoseFileError(path, f"{where}, column {n}", f"must hold {kind}", "the file is corrupt")
+    if "frame" in out and not np.all(np.isfinite(out["frame"]) & (out["frame"] == np.round(out["frame"]))):
+        raise PoseFileError(path, f"{where}, column frame", "must hold whole numbers", "the file is corrupt")
+    if "outlier" in out and not np.all(np.isin(out["outlier"], (0.0, 1.0))):
+        raise PoseFileError(path, f"{where}, column outlier", "must hold booleans", "the file is corrupt")
     return out
 
 

@@ -96,9 +96,8 @@ def _finite(path: str, key: str, arr: np.ndarray) -> None:
 
 def _rotation(path: str, where: str, q: np.ndarray, order: str) -> np.ndarray:
     """The rotation matrix of a quaternion read from a file, its norm 1 within QUATERNION_TOLERANCE."""
-    err = float(norm_error(q))
-    if not err <= QUATERNION_TOLERANCE:
-        raise PoseFileError(path, where, f"quaternion norm is {err + 1:.6f}, not 1",
+    if not float(norm_error(q)) <= QUATERNION_TOLERANCE:
+        raise PoseFileError(path, where, f"quaternion norm is {float(np.linalg.norm(q)):.6f}, not 1",
                             "check the component order (wxyz vs xyzw) and that all four components are given")
     return rotation_matrices(q, order)
 

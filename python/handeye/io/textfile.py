@@ -105,14 +105,19 @@ def read_text(path: Union[str, Path], limits: Limits) -> str:
     return text
 
 
-def _size(n: float) -> str:
+def size_text(n: float) -> str:
+    """A file size in words: "4.0 MiB", "2.3 kB"."""
     return f"{n / MIB:.1f} MiB" if n >= MIB else f"{n / 1000:.1f} kB"
 
 
+def limit_text(n: int) -> str:
+    """A size limit in words: "256 MiB", or "1000-byte" below a MiB."""
+    return f"{n // MIB} MiB" if n % MIB == 0 else f"{n}-byte"
+
+
 def _too_big(path: str, size: int, limits: Limits) -> PoseFileError:
-    m = limits.max_bytes
-    limit = f"{m // MIB} MiB" if m % MIB == 0 else f"{m}-byte"
-    return PoseFileError(path, "", f"is {_size(size)}, over the {limit} limit for {limits.name} files", limits.remedy)
+    return PoseFileError(path, "", f"is {size_text(size)}, over the {limit_text(limits.max_bytes)} limit for "
+                         f"{limits.name} files", limits.remedy)
 
 
 def _too_deep(path: str, where: str, max_depth: int) -> PoseFileError:
@@ -147,12 +152,13 @@ def _json_depth_exceeded(text: str, max_depth: int) -> Optional[int]:
     return None
 
 
-def parse_json(text: str, path: str, limits: Limits = JSON, where: str = "") -> Any:
-    """A JSON document, after the nesting limit; syntax errors name the line (within `where`, e.g.
-    a column holding JSON text)."""
+def parse_json(text: str, path: str, limits: Optional[Limits] = None, where: str = "") -> Any:
+    """A JSON document, after the nesting limit (`limits`, default JSON's); syntax errors name the
+    line (within `where`, e.g. a column holding JSON text)."""
     def at(line: str) -> str:
         return f"{where}, {line}" if where else line
 
+    limits = limits or JSON
     max_depth = limits.max_depth if limits.max_depth is not None else MAX_DEPTH
     deep = _json_depth_exceeded(text, max_depth)
     if deep is not None:
@@ -165,8 +171,9 @@ def parse_json(text: str, path: str, limits: Limits = JSON, where: str = "") -> 
         raise PoseFileError(path, where, f"is not valid JSON ({exc})") from None
 
 
-def load_json(path: Union[str, Path], limits: Limits = JSON) -> Any:
-    """The parsed JSON document of a file, through every check above."""
+def load_json(path: Union[str, Path], limits: Optional[Limits] = None) -> Any:
+    """The parsed JSON document of a file, through every check above (`limits`: default JSON's)."""
+    limits = limits or JSON
     return parse_json(read_text(path, limits), str(path), limits)
 
 
@@ -244,10 +251,11 @@ def syntax_error(path: str, exc: Exception) -> PoseFileError:
 
 
 def parse_yaml(text: str, path: str, what: str = "reading YAML files", loader: Any = None,
-               limits: Limits = YAML) -> Any:
+               limits: Optional[Limits] = None) -> Any:
     """A YAML document (PyYAML's safe loader, or `loader`, a subclass of yaml.SafeLoader) within
-    the nesting and alias limits; errors name the line."""
+    the nesting and alias limits (`limits`, default YAML's); errors name the line."""
     yaml = yaml_module(what)
+    limits = limits or YAML
     max_depth = limits.max_depth if limits.max_depth is not None else MAX_DEPTH
     reader = _limited_loader(yaml, loader or yaml.SafeLoader, max_depth)(text)
     try:
@@ -271,4 +279,4 @@ def parse_yaml(text: str, path: str, what: str = "reading YAML files", loader: A
 def load_yaml(path: Union[str, Path], what: str = "reading YAML pose files", loader: Any = None) -> Any:
     """The parsed YAML document of a file, through every check above."""
     yaml_module(what)  # the install hint before any reading
-    return parse_yaml(read_text(path, YAML), str(path), what, loader)
+    return parse_yaml(read_text(path, YAML), str(path), what, loader, YAML)

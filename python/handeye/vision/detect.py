@@ -31,6 +31,7 @@ from typing import Any, List, Optional, Tuple, Union
 import numpy as np
 
 from ..errors import InvalidInputError, PoseFileError
+from ..io.textfile import limit_text, size_text
 from ._cv import aruco_module, cv2_module
 from .board import Board
 
@@ -71,8 +72,8 @@ def read_image(path: Union[str, Path]) -> np.ndarray:
     try:
         size = file.stat().st_size
         if size > MAX_IMAGE_BYTES:
-            raise PoseFileError(p, "", f"is {size / 2**20:.0f} MiB, over the {MAX_IMAGE_BYTES >> 20} MiB limit for "
-                                "image files", "is it an image? Convert it to PNG or JPEG")
+            raise PoseFileError(p, "", f"is {size_text(size)}, over the {limit_text(MAX_IMAGE_BYTES)} limit for image "
+                                "files", "is it an image? Convert it to PNG or JPEG")
         raw = np.fromfile(p, dtype=np.uint8)  # also works for non-ASCII paths, unlike cv2.imread
     except OSError as exc:
         raise PoseFileError(p, "", f"image cannot be read ({exc.strerror or exc})") from None
