@@ -1,5 +1,6 @@
 """Readers and writers of pose files, and exports of the answer. Units and quaternion orders are
-always explicit."""
+always explicit. Every text reader goes through textfile.py (size, encoding and nesting limits,
+docs/file_formats.md "Limits and encodings"); quaternions become matrices in quaternions.py only."""
 
 from .export import FORMATS as EXPORT_FORMATS
 from .export import export, export_text, rpy_from_matrix, transform_record
