@@ -42,7 +42,7 @@ import numpy as np
 
 from ..api import SETUPS
 from ..errors import InvalidInputError, PoseFileError
-from .quaternions import rotation_matrices
+from .quaternions import norms, rotation_matrices
 from .textfile import parse_json
 
 POSE_FIELDS = ("px", "py", "pz", "qw", "qx", "qy", "qz")
@@ -95,13 +95,13 @@ def _pyarrow():
 
 def _unit_quaternions(q: np.ndarray, path: str, where: str, prefix: str, frames: np.ndarray) -> np.ndarray:
     """Normalises (N, 4) quaternions; refuses norms off 1 by more than QUATERNION_TOLERANCE."""
-    norms = np.linalg.norm(q, axis=1)
-    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_TOLERANCE)
+    n = norms(q)
+    bad = np.flatnonzero(~(np.abs(n - 1.0) <= QUATERNION_TOLERANCE))
     if len(bad):
         i = bad[0]
         raise PoseFileError(path, f"{where}, frame {int(frames[i])}",
-                            f"quaternion {prefix}_q* has norm {norms[i]:.6g}, not 1", "the file is corrupt")
-    return q / norms[:, None]
+                            f"quaternion {prefix}_q* has norm {n[i]:.6g}, not 1", "the file is corrupt")
+    return q / n[:, None]
 
 
 def _poses(values: np.ndarray, path: str, where: str, prefix: str, frames: np.ndarray) -> np.ndarray:

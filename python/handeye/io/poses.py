@@ -32,7 +32,7 @@ import numpy as np
 
 from ..api import SETUPS
 from ..errors import PoseFileError
-from .quaternions import norm_error, rotation_matrices
+from .quaternions import norm_error, norms, rotation_matrices
 from .textfile import CSV, load_json, load_yaml, read_text
 
 UNITS = {"m": 1.0, "mm": 1e-3}
@@ -97,7 +97,7 @@ def _finite(path: str, key: str, arr: np.ndarray) -> None:
 def _rotation(path: str, where: str, q: np.ndarray, order: str) -> np.ndarray:
     """The rotation matrix of a quaternion read from a file, its norm 1 within QUATERNION_TOLERANCE."""
     if not float(norm_error(q)) <= QUATERNION_TOLERANCE:
-        raise PoseFileError(path, where, f"quaternion norm is {float(np.linalg.norm(q)):.6f}, not 1",
+        raise PoseFileError(path, where, f"quaternion norm is {float(norms(q)):.6f}, not 1",
                             "check the component order (wxyz vs xyzw) and that all four components are given")
     return rotation_matrices(q, order)
 

@@ -21,9 +21,16 @@ def as_wxyz(q: Any, order: str) -> np.ndarray:
     return q[..., [3, 0, 1, 2]] if order == "xyzw" else q
 
 
+def norms(q: Any) -> np.ndarray:
+    """The norms of (..., 4) quaternions; inf where the squares overflow (components near 1e154
+    and beyond: a corrupt file, which the norm check then refuses), NaN for non-finite ones."""
+    with np.errstate(over="ignore"):
+        return np.linalg.norm(np.asarray(q, dtype=np.float64), axis=-1)
+
+
 def norm_error(q: Any) -> np.ndarray:
     """|norm - 1| of (..., 4) quaternions (NaN for non-finite ones): what the readers check."""
-    return np.abs(np.linalg.norm(np.asarray(q, dtype=np.float64), axis=-1) - 1.0)
+    return np.abs(norms(q) - 1.0)
 
 
 def rotation_matrices(q: Any, order: str) -> np.ndarray:

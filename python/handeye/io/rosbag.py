@@ -15,7 +15,7 @@ from typing import List, Optional, Set, Tuple, Union
 import numpy as np
 
 from ..errors import InvalidInputError, PoseFileError
-from .quaternions import norm_error, rotation_matrices
+from .quaternions import norm_error, norms, rotation_matrices
 from .timesync import QUATERNION_TOLERANCE, StampedPoses, invert_poses, merge_repeated_stamps
 
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
@@ -112,7 +112,7 @@ def read_bag_poses(path: Union[str, Path], *, topic: Optional[str] = None, paren
     off = np.flatnonzero(norm_error(values[:, 3:]) > QUATERNION_TOLERANCE)
     if off.size:
         k = int(off[0])
-        raise PoseFileError(str(p), place(k), f"quaternion norm is {np.linalg.norm(values[k, 3:]):.4f}, not 1",
+        raise PoseFileError(str(p), place(k), f"quaternion norm is {float(norms(values[k, 3:])):.4f}, not 1",
                             "the recording is corrupt, or its publisher does not normalise its quaternions")
     poses = np.tile(np.eye(4), (len(values), 1, 1))
     poses[:, :3, :3] = rotation_matrices(values[:, 3:], "xyzw")

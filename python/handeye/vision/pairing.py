@@ -17,7 +17,7 @@ from typing import List, Optional, Tuple, Union
 import numpy as np
 
 from ..errors import PoseFileError
-from ..io.quaternions import norm_error, rotation_matrices
+from ..io.quaternions import norm_error, norms, rotation_matrices
 from ..io.textfile import load_json, load_yaml
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
@@ -78,7 +78,7 @@ def _pose_yaml(path: Path, where: str, pose_file: str) -> np.ndarray:
     if not np.all(np.isfinite(values)):
         raise PoseFileError(str(path), "", "contains NaN or infinity")
     if not norm_error(values[3:]) < 0.1:
-        raise PoseFileError(str(path), "", f"quaternion norm is {np.linalg.norm(values[3:]):.4f}, not 1")
+        raise PoseFileError(str(path), "", f"quaternion norm is {float(norms(values[3:])):.4f}, not 1")
     m = np.eye(4)
     m[:3, :3] = rotation_matrices(values[3:], "xyzw")
     m[:3, 3] = values[:3]
