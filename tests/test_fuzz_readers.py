@@ -599,3 +599,16 @@ def test_json_text_in_kinhec_columns_is_checked(kinhec_folder, tmp_path):
         pq.write_table(index.set_column(i, column, [[text]]), tmp_path / "data" / "sequences.parquet")
         with pytest.raises(handeye.PoseFileError, match=needle):
             handeye.io.read_kinhec_sequence(tmp_path / "data", "t-000000")
+
+
+def test_image_folders_sort_any_file_names(tmp_path):
+    """Natural order (2 before 10) for every name a folder may hold: digit runs compare as numbers
+    (also Unicode ones), other characters, such as a superscript two, as text."""
+    from handeye.vision.pairing import images_in
+
+    names = ["10.png", "2.png", "a\u00b2b.png", "1\u00b2.png", "1\u00b22.png", "\u0663.png", "x.png"]
+    for name in names:
+        (tmp_path / name).write_bytes(b"")
+    # ("1\u00b22" once failed: the superscript is no decimal digit, but str.isdigit said it was)
+    assert [p.name for p in images_in(tmp_path)] == ["1\u00b22.png", "1\u00b2.png", "2.png", "\u0663.png", "10.png",
+                                                     "a\u00b2b.png", "x.png"]
