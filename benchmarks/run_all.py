@@ -13,7 +13,7 @@ one is missing, nothing runs unless those studies are left out with --skip, sinc
 their sections without it. The KinHEC studies generate their data into ~/.cache/handeye/kinhec
 on the first run and reuse it after.
 
-    python benchmarks/run_all.py                          # every study, about 10 minutes on 2 cores
+    python benchmarks/run_all.py                          # every study, about 20 minutes on 2 cores
     python benchmarks/run_all.py --only real_heldout,seed001_table1
     python benchmarks/run_all.py --skip speed_vs_opencv
 """
@@ -39,18 +39,20 @@ STUDIES = [
     "robust_vs_peers",
     "seed001_table1",
     "real_heldout",
+    "image_heldout",
     "covariance_validation",
     "kinhec_degeneracy",
     "seed000_table1",
     "seed000_recalibration",
     "seed000_repeatability",
     "kinhec_eval",
+    "fuzz",
 ]
 ARGS = ["--write-docs"]
 RESULTS = ROOT / "docs" / "results.md"
 #: The studies that read the real recordings (_common.RECORDINGS, outside the repository); without
 #: them a study skips the recording and would write its section without it.
-NEEDS_RECORDINGS = ["real_heldout", "seed001_table1", "seed000_repeatability"]
+NEEDS_RECORDINGS = ["real_heldout", "image_heldout", "seed001_table1", "seed000_repeatability"]
 
 
 def names(text: str) -> list:

@@ -354,10 +354,26 @@ impl PyCalibration {
         py.import("json")?.call_method("dumps", (self.to_dict(py)?,), kwargs)?.extract()
     }
 
-    /// Inverse of `to_json`.
+    /// Inverse of `to_json`. Text that is not JSON (json.loads' ValueError, or its RecursionError
+    /// on absurdly nested brackets) is an InvalidInputError like any other malformed document.
     #[staticmethod]
     fn from_json(py: Python<'_>, text: &str) -> PyResult<PyCalibration> {
-        let d = py.import("json")?.call_method1("loads", (text,))?;
+        let d = py.import("json")?.call_method1("loads", (text,)).map_err(|e| {
+            let malformed = e.is_instance_of::<pyo3::exceptions::PyValueError>(py)
+                || e.is_instance_of::<pyo3::exceptions::PyRecursionError>(py);
+            if !malformed {
+                return e;
+            }
+            let reason = format!("is not valid JSON ({})", e.value(py));
+            crate::errors::to_py(
+                py,
+                handeye::Error::invalid(
+                    handeye::Location::whole("text"),
+                    reason,
+                    "pass the text Calibration.to_json wrote",
+                ),
+            )
+        })?;
         PyCalibration::from_dict(py, &d)
     }
 

@@ -33,17 +33,19 @@ pyarrow (which KinHEC itself requires) is imported only when a sequence is read.
 
 from __future__ import annotations
 
-import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
 
 import numpy as np
 
-from ..errors import PoseFileError
+from ..api import SETUPS
+from ..errors import InvalidInputError, PoseFileError
+from .quaternions import norms, rotation_matrices
+from .textfile import parse_json
 
 POSE_FIELDS = ("px", "py", "pz", "qw", "qx", "qy", "qz")
-SETUPS = ("eye_in_hand", "eye_to_hand")
 INDEX = "sequences.parquet"
 MANIFEST_KEY = b"kinhec_manifest"  # shard metadata: the index rows of the shard's sequences
 QUATERNION_TOLERANCE = 1e-3  # as the project's CSV reader: |q| must be 1 within this
@@ -86,29 +88,20 @@ def _pyarrow():
     try:
         import pyarrow.parquet as pq
     except ImportError:
-        raise ImportError("reading KinHEC files needs pyarrow: pip install pyarrow (kinhec installs it)") from None
+        raise InvalidInputError("reading KinHEC files needs pyarrow: pip install pyarrow (kinhec installs it)") \
+            from None
     return pq
-
-
-def _rotation_matrices(q: np.ndarray) -> np.ndarray:
-    """(N, 4) unit Hamilton quaternions, w first -> (N, 3, 3)."""
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=1)
 
 
 def _unit_quaternions(q: np.ndarray, path: str, where: str, prefix: str, frames: np.ndarray) -> np.ndarray:
     """Normalises (N, 4) quaternions; refuses norms off 1 by more than QUATERNION_TOLERANCE."""
-    norms = np.linalg.norm(q, axis=1)
-    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_TOLERANCE)
+    n = norms(q)
+    bad = np.flatnonzero(~(np.abs(n - 1.0) <= QUATERNION_TOLERANCE))
     if len(bad):
         i = bad[0]
         raise PoseFileError(path, f"{where}, frame {int(frames[i])}",
-                            f"quaternion {prefix}_q* has norm {norms[i]:.6g}, not 1", "the file is corrupt")
-    return q / norms[:, None]
+                            f"quaternion {prefix}_q* has norm {n[i]:.6g}, not 1", "the file is corrupt")
+    return q / n[:, None]
 
 
 def _poses(values: np.ndarray, path: str, where: str, prefix: str, frames: np.ndarray) -> np.ndarray:
@@ -123,7 +116,7 @@ def _poses(values: np.ndarray, path: str, where: str, prefix: str, frames: np.nd
     out[ok] = 0.0
     out[ok, 3, 3] = 1.0
     out[ok, :3, 3] = values[ok, :3]
-    out[ok, :3, :3] = _rotation_matrices(_unit_quaternions(values[ok, 3:], path, where, prefix, frames[ok]))
+    out[ok, :3, :3] = rotation_matrices(_unit_quaternions(values[ok, 3:], path, where, prefix, frames[ok]), "wxyz")
     return out
 
 
@@ -131,15 +124,28 @@ def _columns(table, path: str, where: str, names) -> Dict[str, np.ndarray]:
     missing = [n for n in names if n not in table.column_names]
     if missing:
         raise PoseFileError(path, where, f"lacks columns {', '.join(missing)}", "is it a KinHEC 1.x file?")
-    return {n: table[n].to_numpy(zero_copy_only=False) for n in names}
+    out = {}
+    for n in names:
+        try:
+            out[n] = np.asarray(table[n].to_numpy(zero_copy_only=False), dtype=np.float64)
+        except Exception:  # noqa: BLE001 -- pyarrow's and numpy's errors for a column of another type
+            raise PoseFileError(path, f"{where}, column {n}", f"holds {table[n].type}, not numbers",
+                                "the file is corrupt") from None
+    if "frame" in out and not np.all(np.isfinite(out["frame"]) & (out["frame"] == np.round(out["frame"]))):
+        raise PoseFileError(path, f"{where}, column frame", "must hold whole numbers", "the file is corrupt")
+    if "outlier" in out and not np.all(np.isin(out["outlier"], (0.0, 1.0))):
+        raise PoseFileError(path, f"{where}, column outlier", "must hold booleans", "the file is corrupt")
+    return out
 
 
 def _stream_poses(cols: Dict[str, np.ndarray], prefix: str, path: str, where: str, frames) -> np.ndarray:
-    return _poses(np.stack([cols[f"{prefix}_{c}"].astype(float) for c in POSE_FIELDS], axis=1),
+    return _poses(np.stack([cols[f"{prefix}_{c}"] for c in POSE_FIELDS], axis=1),
                   path, where, prefix, frames)
 
 
 def _increasing(t: np.ndarray, path: str, where: str, what: str) -> None:
+    if len(t) < 2:
+        raise PoseFileError(path, where, f"the {what} stream has {len(t)} samples; a sequence needs at least 2")
     if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
         raise PoseFileError(path, where, f"{what} time stamps are not finite and strictly increasing")
 
@@ -159,9 +165,50 @@ def _interpolate(times: np.ndarray, q: np.ndarray, t: np.ndarray, query: np.ndar
     qi = a * q0 + b * q1
     out = np.zeros((len(query), 4, 4))
     out[:, 3, 3] = 1.0
-    out[:, :3, :3] = _rotation_matrices(qi / np.linalg.norm(qi, axis=1, keepdims=True))
+    out[:, :3, :3] = rotation_matrices(qi, "wxyz")
     out[:, :3, 3] = (1 - s) * t[i] + s * t[i + 1]
     return out
+
+
+#: The index columns read, by the type of value each must hold (optional ones may be null).
+TEXT_COLUMNS = ("sequence_id", "track", "configuration", "sync", "world_frame", "robot_file", "camera_file")
+NUMBER_COLUMNS = ("time_offset_s", "scale", *(f"{p}_{c}" for p in "XY" for c in POSE_FIELDS))
+INTEGER_COLUMNS = ("robot_row_group", "camera_row_group")
+OPTIONAL_TEXT = ("level", "generator_version", "config_json", "extra_json")
+OPTIONAL_NUMBER = ("scale_drift_std",)
+
+
+def _check_row(row: Any, path: str) -> Dict[str, Any]:
+    """The index row, its values of the types the reader needs (KinHEC's schema), else a
+    PoseFileError naming the column."""
+    if not isinstance(row, dict):
+        raise PoseFileError(path, "", "lists a sequence that is not a record", "the file is corrupt")
+    sid = row.get("sequence_id")
+    where = f"sequence {sid!r}" if isinstance(sid, str) else "a sequence"
+
+    def fail(column: str, kind: str) -> PoseFileError:
+        return PoseFileError(path, f"{where}, column {column}", f"is {str(row.get(column))[:40]!r}, not {kind}",
+                             "the index is corrupt; rebuild it with `kinhec index`")
+
+    for c in TEXT_COLUMNS + OPTIONAL_TEXT:
+        if not isinstance(row.get(c), str) and not (c in OPTIONAL_TEXT and row.get(c) is None):
+            raise fail(c, "text")
+    for c in NUMBER_COLUMNS + OPTIONAL_NUMBER:
+        v = row.get(c)
+        if v is None and c in OPTIONAL_NUMBER:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise fail(c, "a finite number")
+    for c in INTEGER_COLUMNS:
+        if isinstance(row.get(c), bool) or not isinstance(row.get(c), int) or row[c] < 0:
+            raise fail(c, "a row-group number")
+    return row
+
+
+def _json_column(row: Dict[str, Any], column: str, path: str, sid: str) -> Any:
+    """The decoded JSON of an optional text column, or None (through io.textfile's nesting limit)."""
+    text = row.get(column)
+    return parse_json(text, path, where=f"sequence {sid!r}, column {column}") if text else None
 
 
 def _pose7(row: Dict[str, Any], name: str, path: str, sid: str) -> np.ndarray:
@@ -200,12 +247,20 @@ def _locate(path: Union[str, Path], sequence_id: Optional[str]):
             meta = pq.read_schema(index).metadata or {}
             if MANIFEST_KEY not in meta:
                 raise PoseFileError(str(index), "", "carries no KinHEC manifest metadata")
-            rows = json.loads(meta[MANIFEST_KEY].decode("utf-8"))
-            rows = [r for r in rows if sequence_id is None or r.get("sequence_id") == sequence_id]
+            manifest = meta[MANIFEST_KEY]
     except PoseFileError:
         raise
     except Exception as exc:  # pyarrow's own errors for a file that is not Parquet
         raise PoseFileError(str(index), "", f"cannot be read as Parquet ({type(exc).__name__}: {exc})") from None
+    if index.name != INDEX:
+        try:
+            text = manifest.decode("utf-8")
+        except UnicodeDecodeError:
+            raise PoseFileError(str(index), "metadata kinhec_manifest", "is not UTF-8 text") from None
+        rows = parse_json(text, str(index), where="metadata kinhec_manifest")
+        if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+            raise PoseFileError(str(index), "metadata kinhec_manifest", "is not a list of sequence records")
+        rows = [r for r in rows if sequence_id is None or r.get("sequence_id") == sequence_id]
     if not rows:
         what = f"has no sequence {sequence_id!r}" if sequence_id is not None else "lists no sequences"
         raise PoseFileError(str(index), "", what, "see kinhec_sequence_ids() for the ids it holds")
@@ -257,9 +312,13 @@ def read_kinhec_sequence(path_or_dir: Union[str, Path], sequence_id: Optional[st
     time_offset: clock offset [s] used to pair asynchronous streams; default KinHEC's true offset.
     rescale: divide monocular camera translations by KinHEC's true per-frame scale (an oracle).
     """
+    if time_offset is not None and not (isinstance(time_offset, (int, float)) and math.isfinite(time_offset)):
+        raise InvalidInputError(f"read_kinhec_sequence: time_offset must be a finite number of seconds, got "
+                                f"{time_offset!r}")
     root, index, row = _locate(path_or_dir, sequence_id)
-    sid = str(row["sequence_id"])
     ipath = str(index)
+    row = _check_row(row, ipath)
+    sid = row["sequence_id"]
     version = str(row.get("generator_version") or "1")
     if not version.startswith("1."):
         raise PoseFileError(ipath, f"sequence {sid!r}", f"was written by KinHEC {version}; this reader knows 1.x",
@@ -277,7 +336,7 @@ def read_kinhec_sequence(path_or_dir: Union[str, Path], sequence_id: Optional[st
     rc = _columns(rtable, rpath, rwhere, ["frame", "t", *(f"base_ee_meas_{c}" for c in POSE_FIELDS)])
     cc = _columns(ctable, cpath, cwhere, ["frame", "t", "outlier", *(
         f"{p}_{c}" for p in ("base_ee_gt", "cam_target_gt", "cam_target_meas") for c in POSE_FIELDS)])
-    robot_times, camera_times = rc["t"].astype(float), cc["t"].astype(float)
+    robot_times, camera_times = rc["t"], cc["t"]
     _increasing(robot_times, rpath, rwhere, "robot")
     _increasing(camera_times, cpath, cwhere, "camera")
     robot_stream = _stream_poses(rc, "base_ee_meas", rpath, rwhere, rc["frame"])
@@ -306,10 +365,21 @@ def read_kinhec_sequence(path_or_dir: Union[str, Path], sequence_id: Optional[st
             robot[keep] = _interpolate(robot_times, q, robot_stream[:, :3, 3], instants[keep])
 
     scale, drift = float(row["scale"]), float(row.get("scale_drift_std") or 0.0)
-    extra = json.loads(row["extra_json"]) if row.get("extra_json") else {}
+    if not (scale > 0 and drift >= 0):
+        raise PoseFileError(ipath, f"sequence {sid!r}", f"scale {scale} and scale_drift_std {drift} must be positive "
+                            "and non-negative", "the index is corrupt")
+    extra = _json_column(row, "extra_json", ipath, sid) or {}
+    if not isinstance(extra, dict):
+        raise PoseFileError(ipath, f"sequence {sid!r}, column extra_json", "is not a JSON object")
     per_frame = None
     if "scale_per_frame" in extra:  # KinHEC lists it for the frames that carry a measurement
-        s = np.asarray(extra["scale_per_frame"], dtype=float)
+        try:
+            s = np.asarray(extra["scale_per_frame"], dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            s = np.array([np.nan])
+        if s.ndim != 1 or not np.all(np.isfinite(s) & (s > 0)):
+            raise PoseFileError(ipath, f"sequence {sid!r}, extra_json", "scale_per_frame is not a list of positive "
+                                "numbers")
         has = np.isfinite(measured).all(axis=(1, 2))
         if len(s) != has.sum():
             raise PoseFileError(ipath, f"sequence {sid!r}",
@@ -323,7 +393,7 @@ def read_kinhec_sequence(path_or_dir: Union[str, Path], sequence_id: Optional[st
         metric = True
 
     manifest = dict(row)
-    manifest["config_json"] = json.loads(row["config_json"]) if row.get("config_json") else None
+    manifest["config_json"] = _json_column(row, "config_json", ipath, sid)
     manifest["extra_json"] = extra
     return KinhecSequence(
         sequence_id=sid, track=str(row["track"]), level=str(row.get("level", "")), setup=setup,

@@ -31,12 +31,15 @@ from typing import Any, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ..errors import InvalidInputError, PoseFileError
+from ..io.textfile import limit_text, size_text
 from ..progress import progress
 from ._cv import aruco_module, cv2_module
 from .board import Board
 
 #: Fewest board points an image must show to give a pose.
 MIN_POINTS = 6
+#: Image files larger than this are refused before reading (a 100-megapixel 16-bit TIFF is 200 MiB).
+MAX_IMAGE_BYTES = 512 << 20
 
 
 class BoardNotFoundError(InvalidInputError):
@@ -70,10 +73,18 @@ def read_image(path: Union[str, Path]) -> np.ndarray:
     if file.is_dir():
         raise PoseFileError(p, "", "is a directory, not an image")
     try:
+        size = file.stat().st_size
+        if size > MAX_IMAGE_BYTES:
+            raise PoseFileError(p, "", f"is {size_text(size)}, over the {limit_text(MAX_IMAGE_BYTES)} limit for image "
+                                "files", "is it an image? Convert it to PNG or JPEG")
         raw = np.fromfile(p, dtype=np.uint8)  # also works for non-ASCII paths, unlike cv2.imread
     except OSError as exc:
         raise PoseFileError(p, "", f"image cannot be read ({exc.strerror or exc})") from None
-    image = cv2.imdecode(raw, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH) if raw.size else None
+    try:
+        image = cv2.imdecode(raw, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH) if raw.size else None
+    except cv2.error as exc:  # a corrupt image OpenCV's decoder gives up on (rather than returning None)
+        raise PoseFileError(p, "", f"is not a readable image ({str(exc).strip().splitlines()[-1]})",
+                            "use PNG, JPEG, TIFF, BMP or WebP") from None
     if image is None:
         raise PoseFileError(p, "", f"is not a readable image ({raw.size} bytes, format not recognised by OpenCV)",
                             "use PNG, JPEG, TIFF, BMP or WebP")
