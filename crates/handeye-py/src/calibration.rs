@@ -449,8 +449,8 @@ impl PyCalibration {
     /// (8,) singular values of Daniilidis' system T for these motions, largest first.
     #[getter]
     fn singular_values<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
-        let s = self
-            .lazy(py, &self.singular_values, |c| Ok(Some(handeye::solvers::daniilidis::singular_values(&c.motions))))?;
+        let s =
+            self.lazy(py, &self.singular_values, |c| Ok(Some(handeye::conditioning::singular_values(&c.motions))))?;
         Ok(s.as_ref().map(|v| convert::vector_to_py(py, v.clone())))
     }
     /// What the data say about X, in words (`Diagnostics`): observability, uncertainty, weak
@@ -459,7 +459,7 @@ impl PyCalibration {
     #[getter]
     fn diagnostics(&self, py: Python<'_>) -> PyResult<Py<PyDiagnostics>> {
         let singular = self
-            .lazy(py, &self.singular_values, |c| Ok(Some(handeye::solvers::daniilidis::singular_values(&c.motions))))?
+            .lazy(py, &self.singular_values, |c| Ok(Some(handeye::conditioning::singular_values(&c.motions))))?
             .clone();
         let made = self.diagnostics.get_or_try_init(py, || {
             let d = match &self.live {

@@ -7,7 +7,7 @@ use handeye::diagnostics::{check_observability, ObservabilityOptions};
 use handeye::motion::{motions_from_poses, poses_from_matrices};
 use handeye::residuals::motion_residuals;
 use handeye::sim::{exact_rig, perturb, Rng};
-use handeye::solvers::{daniilidis, solve, Method, SolveOptions};
+use handeye::solvers::{solve, Method, SolveOptions};
 use handeye::{calibrate, CalibrateOptions, PairSelection, Setup};
 use std::hint::black_box;
 use std::time::Instant;
@@ -42,7 +42,7 @@ fn main() {
         black_box(check_observability(black_box(&motions), &ObservabilityOptions::default()).unwrap());
     });
     time("daniilidis gram", || {
-        black_box(daniilidis::system_gram(black_box(&motions)));
+        black_box(handeye::conditioning::system_gram(black_box(&motions)));
     });
     // The robot-world methods (shah, li) need absolute poses; `calibrate (all)` below times the rest.
     for m in Method::ALL.into_iter().filter(|m| !m.is_robot_world()) {

@@ -23,6 +23,7 @@
 //! ```
 
 pub mod calibrate;
+pub mod conditioning;
 pub mod diagnostics;
 pub mod doctor;
 pub mod error;
@@ -31,6 +32,7 @@ pub mod geometry;
 pub mod motion;
 pub mod refine;
 pub mod residuals;
+pub mod rng;
 pub mod robust;
 pub mod sim;
 pub mod solvers;

@@ -4,10 +4,11 @@
 
 mod common;
 
+use handeye::conditioning::{singular_values, system_gram};
 use handeye::geometry::DualQuat;
 use handeye::motion::motions_from_poses;
 use handeye::sim::exact_rig;
-use handeye::solvers::daniilidis::{motion_block, singular_values, system_gram, system_matrix};
+use handeye::solvers::daniilidis::{motion_block, system_matrix};
 use handeye::solvers::zhang::{h_blocks, Normal};
 use handeye::{Motion, PairSelection, Setup};
 use nalgebra::{DMatrix, Matrix4, Vector4};

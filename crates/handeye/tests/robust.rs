@@ -2,13 +2,14 @@
 //! data built here (random poses with noise and corrupted robot poses; a continuous trajectory).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use handeye::conditioning::condition_number;
 use handeye::geometry::quat::angle_between;
 use handeye::geometry::se3::isometry;
 use handeye::motion::motions_from_poses;
 use handeye::robust::ransac::{ransac, RansacOptions};
 use handeye::robust::selection::{
-    condition_number, count_for_fraction, preselect, rating, select_exhaustive, select_scalable, select_scalable_with,
-    DEFAULT_MAX_ANGLE, DEFAULT_MIN_ANGLE,
+    count_for_fraction, preselect, rating, select_exhaustive, select_scalable, select_scalable_with, DEFAULT_MAX_ANGLE,
+    DEFAULT_MIN_ANGLE,
 };
 use handeye::sim::{perturb, Rng};
 use handeye::{Error, Method, Motion, PairSelection, Setup};

@@ -11,8 +11,8 @@
 use crate::error::{Error, Result};
 use crate::motion::Motion;
 use crate::residuals::{motion_residuals, Residuals};
+use crate::rng::Rng;
 use crate::robust::selection::camera_axis;
-use crate::sim::Rng;
 use crate::solvers::{length_scale, solve, Method, SolveOptions};
 use nalgebra::{Isometry3, Matrix3, Quaternion};
 
@@ -75,7 +75,7 @@ pub struct RansacOptions {
     /// the rotation threshold, with floor `TRANSLATION_FLOOR x` the mean robot
     /// translation.
     pub translation_threshold: f64,
-    /// Seed of the sampling ([`crate::sim::Rng`]); the same seed gives the same result.
+    /// Seed of the sampling ([`crate::rng::Rng`]); the same seed gives the same result.
     pub seed: u64,
 }
 

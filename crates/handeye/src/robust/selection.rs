@@ -11,9 +11,9 @@
 //! of movements (stratified by direction, seeded), then searches those exactly, for recordings of
 //! thousands of frames.
 
+use crate::conditioning::condition_number;
 use crate::motion::Motion;
-use crate::sim::Rng;
-use crate::solvers::daniilidis::singular_values_of;
+use crate::rng::Rng;
 use nalgebra::Vector3;
 use std::cmp::Ordering;
 
@@ -93,19 +93,6 @@ pub fn count_for_fraction(candidates: usize, fraction: f64) -> usize {
         return 0;
     }
     ((total as f64 * fraction.min(1.0)).round() as usize).clamp(1, total)
-}
-
-/// `sigma_1 / sigma_6` of the Daniilidis system (seed 001 sec. 4.1) for the motions `indices`;
-/// `f64::INFINITY` when there are none or `sigma_6 <= eps * sigma_1` (numerically rank < 6).
-pub fn condition_number(motions: &[Motion], indices: &[usize]) -> f64 {
-    if !indices.iter().any(|&k| k < motions.len()) {
-        return f64::INFINITY;
-    }
-    let sv = singular_values_of(indices.iter().filter_map(|&k| motions.get(k)));
-    match (sv.first(), sv.get(5)) {
-        (Some(&s1), Some(&s6)) if s1.is_finite() && s6 > f64::EPSILON * s1 => s1 / s6,
-        _ => f64::INFINITY,
-    }
 }
 
 /// A rated pair, ordered by (rating, i, j) so that ties break the same way everywhere.
