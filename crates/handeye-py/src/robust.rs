@@ -23,6 +23,11 @@ pub const ROBUST_KEYS: &[(&str, &str)] = &[
     ("translation_threshold_mm", "RANSAC: consensus threshold on translation, None = from the data"),
     ("seed", "RANSAC and subsampling seed (0)"),
     ("refit", "final solve on 'consensus' (every movement between good poses) or 'selected'"),
+    (
+        "max_motions",
+        "most movements formed from the poses: every pair up to this many, else a sample of at least 32 \
+         partners per pose stratified by time; None = every pair (1000000)",
+    ),
 ];
 
 fn bad(key: &str, what: &str, remedy: &str) -> Error {
@@ -97,6 +102,9 @@ pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions,
                 o.ransac_options.seed =
                     value.extract::<u64>().map_err(|_| bad(&key, "is not a non-negative integer", "give one"))?
             }
+            "max_motions" => {
+                o.max_motions = if value.is_none() { None } else { Some(count(&key, &value)?) };
+            }
             "refit" => {
                 let s: String = value.extract().map_err(|_| bad(&key, "is not a string", "give 'consensus'"))?;
                 o.refit = Refit::from_str(&s)?;
@@ -123,6 +131,8 @@ pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions,
 /// Attributes:
 ///     inner_method: the solver used for the samples and the final solve.
 ///     formed, candidates: movements formed; movements left by the angle pre-selection.
+///     partners: for a long recording, the partners each pose drew in the sample of movements
+///         (stratified by time; robust={"max_motions": ...}); None when every pair was formed.
 ///     angle_range_deg: the pre-selection range used (widened to [1, 180] when the requested one
 ///         kept under a quarter of the rotating movements or RANSAC failed on it; see note).
 ///     exhaustive: whether the pairs were found by the exhaustive search (else the scalable one).
@@ -147,6 +157,8 @@ pub struct PyRobustReport {
     inner_method: String,
     #[pyo3(get)]
     formed: usize,
+    #[pyo3(get)]
+    partners: Option<usize>,
     #[pyo3(get)]
     candidates: usize,
     #[pyo3(get)]
@@ -185,6 +197,7 @@ impl PyRobustReport {
         Self {
             inner_method: inner.to_owned(),
             formed: r.formed,
+            partners: r.partners,
             candidates: r.candidates,
             angle_range_deg: (r.angle_range.0.to_degrees(), r.angle_range.1.to_degrees()),
             exhaustive: r.exhaustive,
@@ -251,6 +264,8 @@ impl PyRobustReport {
         Ok(Self {
             inner_method: get(d, "inner_method").ok_or_else(|| bad("inner_method"))?,
             formed: get(d, "formed").ok_or_else(|| bad("formed"))?,
+            // Older dicts have no "partners": they predate the sample, and formed every pair.
+            partners: get(d, "partners").unwrap_or(None),
             candidates: get(d, "candidates").ok_or_else(|| bad("candidates"))?,
             angle_range_deg: (*lo, *hi),
             exhaustive: get(d, "exhaustive").ok_or_else(|| bad("exhaustive"))?,
@@ -327,6 +342,7 @@ impl PyRobustReport {
         let d = PyDict::new(py);
         d.set_item("inner_method", &self.inner_method)?;
         d.set_item("formed", self.formed)?;
+        d.set_item("partners", self.partners)?;
         d.set_item("candidates", self.candidates)?;
         d.set_item("angle_range_deg", vec![self.angle_range_deg.0, self.angle_range_deg.1])?;
         d.set_item("exhaustive", self.exhaustive)?;

@@ -5,10 +5,12 @@ use crate::diagnostics::{check_determined, check_observability, Observability, O
 use crate::error::{Error, Location, Result};
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
-    motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion, PairSelection, Setup,
+    motions_for_pairs, motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion,
+    PairSelection, Setup,
 };
 use crate::refine::{mean_y, refine, refine_motions, RefineOptions, Refinement};
 use crate::residuals::{pose_residuals, scaled_motion_residuals, Residuals};
+use crate::robust::sample::{partners_for, sample_pairs};
 use crate::robust::{calibrate_robust, RobustOptions, RobustReport};
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
@@ -61,7 +63,9 @@ pub struct Calibration {
     pub solution: Solution,
     /// The relative motions formed from the poses (for robot-world methods too: they are what
     /// the observability check and the singular values are about). With the robust pipeline
-    /// too: every motion formed, outliers included (see [`RobustReport::motion_inliers`]).
+    /// too: every motion formed, outliers included (see [`RobustReport::motion_inliers`]); for a
+    /// long recording that is the sample of [`crate::robust::sample`]
+    /// ([`RobustReport::partners`]), so that they stay linear in the poses.
     pub motions: Vec<Motion>,
     /// The absolute pairs `(M_i, C_i)` of `M_i X C_i = Y`, for robot-world methods; else empty.
     pub poses: Vec<(Isometry3<f64>, Isometry3<f64>)>,
@@ -206,7 +210,18 @@ pub fn calibrate(
             remedy: "record at least three robot/camera pose pairs (two relative motions)".into(),
         });
     }
-    let motions = motions_from_poses(&robot, &camera, setup, options.pairs)?;
+    // The robust pipeline forms a sample of the movements of a long recording (linear in the
+    // frames); the plain solvers take the pairs as asked.
+    let partners = match (&options.robust, options.pairs) {
+        (Some(r), PairSelection::All) => partners_for(robot.len(), r.max_motions),
+        _ => None,
+    };
+    let motions = match (partners, &options.robust) {
+        (Some(k), Some(r)) => {
+            motions_for_pairs(&robot, &camera, setup, &sample_pairs(robot.len(), k, r.ransac_options.seed))?
+        }
+        _ => motions_from_poses(&robot, &camera, setup, options.pairs)?,
+    };
     // Degeneracy first: it is the more basic finding, and would mislead the unit check.
     let observability = check_observability(&motions, &options.observability)?;
     if options.robust.is_some() {
@@ -219,6 +234,9 @@ pub fn calibrate(
         Vec::new()
     };
     let mut cal = run(motions, observability, poses, Some(setup), options)?;
+    if let Some(report) = cal.robust.as_mut() {
+        report.partners = partners;
+    }
     if let Some(refine_options) = &options.refine {
         refuse_unscaled(&cal)?;
         // From the closed-form start, over the poses the robust pipeline kept (all otherwise).

@@ -11,6 +11,7 @@
 
 pub mod pipeline;
 pub mod ransac;
+pub mod sample;
 pub mod selection;
 
 pub use pipeline::{calibrate_robust, PairCount, Refit, RobustOptions, RobustReport};

@@ -13,6 +13,7 @@ use crate::error::{Error, Location, Result};
 use crate::motion::Motion;
 use crate::residuals::motion_residuals;
 use crate::robust::ransac::{self, RansacOptions, SAMPLE_SIZE};
+use crate::robust::sample;
 use crate::robust::selection::{
     count_for_fraction, preselect, select_exhaustive, select_scalable, Selection, DEFAULT_MAX_ANGLE, DEFAULT_MIN_ANGLE,
 };
@@ -108,6 +109,11 @@ pub struct RobustOptions {
     pub ransac_options: RansacOptions,
     /// Which movements the final solve uses (after RANSAC; without it, the selected ones).
     pub refit: Refit,
+    /// Most movements to form from absolute poses ([`crate::calibrate`]): every pair while
+    /// `n (n - 1) / 2` fit, else a sample stratified by time with at least
+    /// [`sample::MIN_PARTNERS`] partners per pose ([`sample`]); `None`: every pair, whatever the
+    /// length (quadratic in time and memory).
+    pub max_motions: Option<usize>,
 }
 
 impl Default for RobustOptions {
@@ -121,6 +127,7 @@ impl Default for RobustOptions {
             ransac: true,
             ransac_options: RansacOptions::default(),
             refit: Refit::Consensus,
+            max_motions: Some(sample::DEFAULT_MAX_MOTIONS),
         }
     }
 }
@@ -188,6 +195,16 @@ impl RobustOptions {
                 ),
             ));
         }
+        if self.max_motions == Some(0) {
+            return Err(Error::invalid(
+                Location::whole("robust[\"max_motions\"]"),
+                "is 0",
+                format!(
+                    "give a positive number of movements (the default is {}), or None for every pair",
+                    sample::DEFAULT_MAX_MOTIONS
+                ),
+            ));
+        }
         for (name, t) in [
             ("robust[\"rotation_threshold_deg\"]", o.rotation_threshold),
             ("robust[\"translation_threshold_mm\"]", o.translation_threshold),
@@ -207,8 +224,11 @@ impl RobustOptions {
 /// What the robust pipeline did; indices are into the movements the pipeline was given.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobustReport {
-    /// Movements given (all formed from the poses).
+    /// Movements given (formed from the poses: every pair, or the sample of `partners`).
     pub formed: usize,
+    /// Partners each pose drew when the movements are a sample ([`sample`], set by
+    /// [`crate::calibrate`]); `None` when they are every pair (or were given directly).
+    pub partners: Option<usize>,
     /// Movements left after the pre-selection.
     pub candidates: usize,
     /// The angle range of the pre-selection actually used, radians (widened to
@@ -390,6 +410,7 @@ pub fn calibrate_robust(
     let report = RobustReport {
         note: join(&notes),
         formed: motions.len(),
+        partners: None,
         candidates: candidates.len(),
         angle_range,
         exhaustive,
@@ -414,6 +435,7 @@ fn nothing_rejected(
 ) -> RobustReport {
     RobustReport {
         formed: motions.len(),
+        partners: None,
         candidates,
         angle_range,
         exhaustive,
