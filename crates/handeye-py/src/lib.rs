@@ -13,6 +13,8 @@ use diagnostics::PyDiagnostics;
 use robust::PyRobustReport;
 
 use handeye::motion::pose_from_matrix;
+use handeye::robust::sample::{partners_for, sample_pairs, DEFAULT_MAX_MOTIONS};
+use handeye::robust::RobustOptions;
 use handeye::{CalibrateOptions, Error, Location, Method, PairSelection, Setup};
 use nalgebra::Matrix4;
 use numpy::PyReadonlyArrayDyn;
@@ -338,7 +340,8 @@ fn rotation_vector_to_matrix<'py>(
 
 /// The checks of the default path without calibrating (`handeye doctor`): raises
 /// InvalidInputError naming the fix when the poses look inverted, the setup swapped or the units
-/// mixed; returns per relative motion (all pairs i < j) the screw congruence defects
+/// mixed; returns per relative motion (all pairs i < j; for a recording of more than 1000 poses the
+/// sample of movements the default calibration forms) the screw congruence defects
 /// `(|angle_A - angle_B| deg, |pitch_A - pitch_B| mm or NaN)` and the motions' (i, j).
 #[pyfunction]
 #[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", rotation_tolerance=1e-2))]
@@ -356,7 +359,13 @@ fn check_poses(
         let camera = convert::batch(py, camera_poses, "camera_poses")?;
         let (robot, camera) = handeye::calibrate::absolute_poses(&robot, &camera, rotation_tolerance)?;
         handeye::doctor::check_conventions(&robot, &camera, setup)?;
-        let motions = handeye::motion::motions_from_poses(&robot, &camera, setup, PairSelection::All)?;
+        // Every pair, or for a long recording the sample the default calibration forms (linear).
+        let n = robot.len();
+        let pairs = match partners_for(n, Some(DEFAULT_MAX_MOTIONS)) {
+            Some(k) => sample_pairs(n, k, RobustOptions::default().ransac_options.seed),
+            None => handeye::motion::pair_indices(n, PairSelection::All),
+        };
+        let motions = handeye::motion::motions_for_pairs(&robot, &camera, setup, &pairs)?;
         let defects =
             handeye::doctor::screw_congruence(&motions).into_iter().map(|(a, d)| (a.to_degrees(), d * 1e3)).collect();
         Ok((defects, motions.iter().map(|m| (m.from, m.to)).collect()))

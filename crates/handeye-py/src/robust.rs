@@ -26,7 +26,7 @@ pub const ROBUST_KEYS: &[(&str, &str)] = &[
     (
         "max_motions",
         "most movements formed from the poses: every pair up to this many, else a sample of at least 32 \
-         partners per pose stratified by time; None = every pair (1000000)",
+         partners per pose stratified by time; None = every pair (500000)",
     ),
 ];
 

@@ -44,6 +44,27 @@ pub fn motion_residuals(motions: &[Motion], x: &Isometry3<f64>) -> Residuals {
     scaled_motion_residuals(motions, x, 1.0)
 }
 
+/// Per motion: whether `x` explains it within `rotation` (radians) and `translation` (the data's
+/// units), the verdict of thresholding [`motion_residuals`] (`angle <= rotation` and
+/// `distance <= translation`) without its arctangent and square root per motion: the angle
+/// `2 atan2(|v|, |w|)` of the quotient quaternion is within `rotation < pi` exactly when
+/// `|v|^2 <= tan^2(rotation / 2) w^2`, and distances compare squared. For the long recordings'
+/// millions of movements.
+pub fn within(motions: &[Motion], x: &Isometry3<f64>, rotation: f64, translation: f64) -> Vec<bool> {
+    let half = 0.5 * rotation;
+    let tan2 = if half < std::f64::consts::FRAC_PI_2 { half.tan().powi(2) } else { f64::INFINITY };
+    let trans2 = translation * translation;
+    motions
+        .iter()
+        .map(|m| {
+            let (ax, xb) = (m.a * x, x * m.b);
+            let d = ax.rotation.quaternion().conjugate() * xb.rotation.quaternion();
+            let angle_ok = tan2.is_infinite() || d.imag().norm_squared() <= tan2 * d.w * d.w;
+            angle_ok && (ax.translation.vector - xb.translation.vector).norm_squared() <= trans2
+        })
+        .collect()
+}
+
 /// Residuals of every motion for the estimate `x`, with the camera translations multiplied by
 /// `camera_scale` first (the scale `andreff_scale` finds: metric = scale x given).
 pub fn scaled_motion_residuals(motions: &[Motion], x: &Isometry3<f64>, camera_scale: f64) -> Residuals {
@@ -70,4 +91,40 @@ pub fn pose_residuals(poses: &[(Isometry3<f64>, Isometry3<f64>)], x: &Isometry3<
         out.translation.push((predicted.translation.vector - y.translation.vector).norm());
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    #[test]
+    fn within_is_thresholding_the_residuals() {
+        let mut rng = Rng::new(4);
+        let x = rng.isometry(0.2);
+        // Motions that X explains up to errors of every size, half turns included.
+        let motions: Vec<Motion> = (0..4000)
+            .map(|k| {
+                let a = rng.isometry(0.3);
+                let (size_r, size_t) = (0.5 * rng.uniform(), 0.05 * rng.uniform());
+                let error = crate::geometry::se3::isometry(
+                    nalgebra::UnitQuaternion::from_scaled_axis(rng.normal_vector(size_r)),
+                    rng.normal_vector(size_t),
+                );
+                Motion { a, b: x.inverse() * a * x * error, from: k, to: k }
+            })
+            .collect();
+        let r = motion_residuals(&motions, &x);
+        let pi = std::f64::consts::PI;
+        for (rot, trans) in [(0.0, 0.0), (0.1, 10.0), (0.4, 10.0), (pi, 0.05), (3.0, 0.1), (0.3, 0.1)] {
+            let expected: Vec<bool> =
+                r.rotation.iter().zip(&r.translation).map(|(a, t)| *a <= rot && *t <= trans).collect();
+            let got = within(&motions, &x, rot, trans);
+            let differ = expected.iter().zip(&got).filter(|(e, g)| e != g).count();
+            assert_eq!(differ, 0, "thresholds {rot} rad, {trans}");
+            // Not vacuous: the thresholds split the motions (but for zero).
+            let kept = got.iter().filter(|&&b| b).count();
+            assert!(rot == 0.0 || (kept > 100 && kept < 3900), "{rot} {trans}: {kept}");
+        }
+    }
 }

@@ -77,14 +77,14 @@ fn sampled_pose_verdicts_agree_with_every_pair_outside_the_hoeffding_band() {
         let bad = disagreeing(&sampled, &x, rot, trans);
         let verdicts = pose_mask(&sampled, &bad.iter().map(|b| !b).collect::<Vec<_>>());
         let part = counts(&sampled, &bad, n);
-        // The bound, summed over the poses outside the band: the expected number of disagreements.
-        let expected: f64 =
-            (0..n).filter(|&i| outside[i]).map(|i| 2.0 * (-2.0 * part[i].1 as f64 * EPS * EPS).exp()).sum();
-        assert!(expected < 0.05, "the bound is too loose to test: {expected}");
         for i in (0..n).filter(|&i| outside[i]) {
             let truth = 2 * full[i].0 <= full[i].1;
             assert_eq!(verdicts[i], truth, "seed {seed} pose {i}: {:?} of all, {:?} sampled", full[i], part[i]);
         }
+        // The bound, summed over the poses outside the band: the expected number of disagreements.
+        let expected: f64 =
+            (0..n).filter(|&i| outside[i]).map(|i| 2.0 * (-2.0 * part[i].1 as f64 * EPS * EPS).exp()).sum();
+        assert!(expected < 0.05, "the bound is too loose to test: {expected}");
         // Each pose judged on at least its own draws.
         assert!(part.iter().all(|&(_, m)| m >= PARTNERS));
     }

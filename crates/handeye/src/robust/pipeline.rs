@@ -11,7 +11,7 @@
 
 use crate::error::{Error, Location, Result};
 use crate::motion::Motion;
-use crate::residuals::motion_residuals;
+use crate::residuals::within;
 use crate::robust::ransac::{self, RansacOptions, SAMPLE_SIZE};
 use crate::robust::sample;
 use crate::robust::selection::{
@@ -500,5 +500,5 @@ fn pose_count(motions: &[Motion]) -> usize {
 
 /// Per movement: whether `x` explains it within the thresholds (radians, the data's units).
 fn agreement(motions: &[Motion], x: &nalgebra::Isometry3<f64>, rot: f64, trans: f64) -> Vec<bool> {
-    ransac::consensus(&motion_residuals(motions, x), rot, trans)
+    within(motions, x, rot, trans)
 }

@@ -21,8 +21,8 @@
 use crate::rng::Rng;
 
 /// Default most movements the robust pipeline forms from absolute poses: every pair up to
-/// 1414 frames (999,991 pairs), a sample of about this many above.
-pub const DEFAULT_MAX_MOTIONS: usize = 1_000_000;
+/// 1000 frames (499,500 pairs), a sample of about this many above.
+pub const DEFAULT_MAX_MOTIONS: usize = 500_000;
 /// Fewest partners each pose draws, whatever the budget: a pose's verdict rests on at least
 /// this many of its movements (Hoeffding: a bad share 0.25 from the boundary is misjudged with
 /// probability at most `2 exp(-2 * 32 * 0.25^2) = 3.4e-2`; in practice the pose also takes part
@@ -103,7 +103,8 @@ mod tests {
     fn the_budget_decides_between_all_pairs_and_a_sample() {
         assert_eq!(partners_for(1000, Some(DEFAULT_MAX_MOTIONS)), None);
         assert_eq!(partners_for(100_000, None), None);
-        assert_eq!(partners_for(10_000, Some(DEFAULT_MAX_MOTIONS)), Some(100));
+        assert_eq!(partners_for(1001, Some(DEFAULT_MAX_MOTIONS)), None);
+        assert_eq!(partners_for(10_000, Some(DEFAULT_MAX_MOTIONS)), Some(50));
         assert_eq!(partners_for(100_000, Some(DEFAULT_MAX_MOTIONS)), Some(MIN_PARTNERS));
         // A budget too small for the frames still gives every pose its minimum of partners...
         assert_eq!(partners_for(1000, Some(10)), Some(MIN_PARTNERS));
