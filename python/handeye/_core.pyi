@@ -5,6 +5,8 @@ from typing import Any, Dict, List, Optional, Tuple, Union
 import numpy as np
 import numpy.typing as npt
 
+from .errors import HandEyeError
+
 __version__: str
 DEFAULT_METHOD: str
 ROBUST_KEYS: List[Tuple[str, str]]
@@ -204,6 +206,23 @@ def calibrate(
     keep_trace: bool = True,
     refine: Union[None, bool, Dict[str, Any]] = None,
 ) -> Calibration: ...
+def calibrate_many(
+    robot_poses: Any,
+    camera_poses: Optional[Any] = None,
+    *,
+    setup: str = "eye_in_hand",
+    method: str = "robust",
+    inner_method: str = "daniilidis",
+    robust: Optional[Dict[str, Any]] = None,
+    pairs: str = "all",
+    x0: Optional[Any] = None,
+    max_iterations: Optional[int] = None,
+    tolerance: float = 1e-10,
+    rotation_tolerance: float = 1e-2,
+    keep_trace: bool = True,
+    refine: Union[None, bool, Dict[str, Any]] = None,
+    threads: Optional[int] = None,
+) -> List[Union[Calibration, HandEyeError]]: ...
 def solve_axxb(
     A: Any,
     B: Any,

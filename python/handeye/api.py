@@ -5,7 +5,8 @@ Conventions (docs/conventions.md): `T_a_b` maps points in frame b to frame a; ar
 base_T_flange[i] @ X @ camera_T_target[i] is constant. Eye-to-hand: X = base_T_camera and
 inv(base_T_flange[i]) @ X @ camera_T_target[i] is constant.
 
-`calibrate`, `solve_axxb` and the result classes live in the Rust extension (`handeye._core`):
+`calibrate`, `calibrate_many` (many recordings at once, on every core), `solve_axxb` and the result
+classes live in the Rust extension (`handeye._core`):
 the call from Python to the answer crosses the language boundary once, and everything but X is
 computed only when asked for.
 """
@@ -25,6 +26,7 @@ from ._core import (
     Residuals,
     RobustReport,
     calibrate,
+    calibrate_many,
     solve_axxb,
 )
 from .errors import InvalidInputError
@@ -78,6 +80,7 @@ __all__ = [
     "Observability",
     "Residuals",
     "calibrate",
+    "calibrate_many",
     "solve_axxb",
     "transform_difference",
     "method_descriptions",

@@ -5,6 +5,7 @@ mod calibration;
 mod convert;
 mod diagnostics;
 mod errors;
+mod many;
 mod refine;
 mod robust;
 
@@ -23,7 +24,7 @@ use std::str::FromStr;
 
 /// Options as the Python API passes them, checked.
 #[allow(clippy::too_many_arguments)]
-fn options(
+pub(crate) fn options(
     py: Python<'_>,
     method: &str,
     inner_method: &str,
@@ -88,7 +89,7 @@ pub const DEFAULT_METHOD: &str = "robust";
 pub const ROBUST: &str = "robust";
 
 /// A warm start only means something to an iterative method; say so rather than drop it silently.
-fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
+pub(crate) fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
     if opts.solve.initial_rotation.is_some() && !opts.method.is_iterative() {
         let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
         PyErr::warn(
@@ -459,6 +460,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("REFINE_KEYS", refine::REFINE_KEYS.to_vec())?;
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(solve_axxb, m)?)?;
+    m.add_function(wrap_pyfunction!(many::calibrate_many, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_quaternion_wxyz, m)?)?;
     m.add_function(wrap_pyfunction!(quaternion_wxyz_to_rotation, m)?)?;
