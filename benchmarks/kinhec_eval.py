@@ -21,7 +21,9 @@ handeye.io.read_kinhec_sequence and evaluated under KinHEC's benchmark protocol
    * handeye: `handeye.calibrate(robot, camera, setup=..., method=m)` for every m in
      handeye.METHODS (the default "robust", the AX = XB solvers, andreff_scale, and the
      robot-world solvers shah and li), each with its defaults (all pairs i < j, the refinement
-     where it applies); WeakDataWarning is silenced and counted;
+     where it applies); WeakDataWarning is silenced and counted. The calls run as one
+     `handeye.calibrate_many` per method and setup over every sequence, on every core (each
+     answer, error and warning is the one calibrate gives);
    * OpenCV: cv2.calibrateHandEye, all five methods (OpenCV forms all pairs itself), with
      gripper2base = base_T_flange (eye_in_hand) or its inverse (eye_to_hand), target2cam =
      camera_T_target;
@@ -128,15 +130,37 @@ def outcome(call) -> dict:
     return out
 
 
-def run_methods(robot: np.ndarray, camera: np.ndarray, setup: str, rng_seed: int) -> dict:
-    """{label: outcome} for every method on the same keyframe poses; every X is handeye's X."""
+def handeye_outcomes(inputs) -> list:
+    """[{label: outcome}] of every handeye method on each (robot, camera, setup) of inputs: one
+    handeye.calibrate_many call per method and setup, on every core; each answer is what calibrate gives."""
+    out = [{} for _ in inputs]
+    for setup in handeye.SETUPS:
+        group = [k for k, (_, _, s) in enumerate(inputs) if s == setup]
+        if not group:
+            continue
+        pairs = [inputs[k][:2] for k in group]
+        for label, method in HANDEYE.items():
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                results = handeye.calibrate_many(pairs, setup=setup, method=method)
+            # Each warning names its input ("calibrate_many input B: ..."), as calibrate would have warned it.
+            weak = Counter(int(str(w.message).split(":", 1)[0].rsplit(" ", 1)[1]) for w in caught
+                           if issubclass(w.category, handeye.WeakDataWarning))
+            for b, (k, r) in enumerate(zip(group, results)):
+                if isinstance(r, Exception):
+                    result = {"fail": type(r).__name__, "message": str(r), "weak": weak[b]}
+                else:
+                    result = {"X": r.X, "Y": r.Y, "scale": r.scale, "weak": weak[b]}
+                    if not rigid(result["X"]):
+                        result = {"fail": "non-rigid X", "message": "non-finite X or not a rotation", "weak": weak[b]}
+                out[k][label] = result
+    return out
+
+
+def peer_outcomes(robot: np.ndarray, camera: np.ndarray, setup: str, rng_seed: int) -> dict:
+    """{label: outcome} for OpenCV's and KinHEC's methods on the keyframe poses; every X is handeye's X."""
     flange = robot if setup == "eye_in_hand" else np.linalg.inv(robot)
     results = {}
-    for label, method in HANDEYE.items():
-        def call(method=method):
-            cal = handeye.calibrate(robot, camera, setup=setup, method=method)
-            return {"X": cal.X, "Y": cal.Y, "scale": cal.scale}
-        results[label] = outcome(call)
     for label, flag in OPENCV.items():
         results[label] = outcome(lambda flag=flag: {
             "X": as_pose(*cv2.calibrateHandEye(*split(flange), *split(camera), method=flag))})
@@ -153,6 +177,11 @@ def run_methods(robot: np.ndarray, camera: np.ndarray, setup: str, rng_seed: int
             return {"X": out["X"], "Y": out.get("Y"), "scale": None if lam is None else 1.0 / lam}
         results[label] = outcome(call)
     return results
+
+
+def run_methods(robot: np.ndarray, camera: np.ndarray, setup: str, rng_seed: int) -> dict:
+    """{label: outcome} for every method on the same keyframe poses."""
+    return {**handeye_outcomes([(robot, camera, setup)])[0], **peer_outcomes(robot, camera, setup, rng_seed)}
 
 
 def check_sequence(cfg: SequenceConfig):
@@ -243,11 +272,17 @@ def evaluate(data: Path, tracks) -> list:
             else:
                 idx = keyframes(seq.robot_poses)
                 row["n_keyframes"] = len(idx)
-                row["results"] = run_methods(seq.robot_poses[idx], seq.camera_poses[idx], seq.setup, k)
-            for r in row["results"].values():
-                if "X" in r:
-                    r["err"] = handeye.transform_difference(r["X"], seq.X)
+                row["inputs"] = (seq.robot_poses[idx], seq.camera_poses[idx], seq.setup)
+                row["results"] = peer_outcomes(*row["inputs"], k)
             rows.append(row)
+    # The handeye methods on every sequence at once (calibrate_many), first in each row as before.
+    solved = [r for r in rows if "inputs" in r]
+    for row, ours in zip(solved, handeye_outcomes([r.pop("inputs") for r in solved])):
+        row["results"] = {**ours, **row["results"]}
+    for row in rows:
+        for r in row["results"].values():
+            if "X" in r:
+                r["err"] = handeye.transform_difference(r["X"], row["seq"].X)
     return rows
 
 

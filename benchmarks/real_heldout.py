@@ -11,6 +11,9 @@ truth. Two scores, lower is better:
   its robot pose, C = X^-1 M^-1 Y, scored against the measured one; median over poses. Methods
   without a Y get the chordal mean of M_i X C_i over the training poses.
 
+The handeye methods calibrate every fold (and every leave-one-out training set) in one
+handeye.calibrate_many call, on every core.
+
     python benchmarks/real_heldout.py [--write-docs]
 """
 
@@ -59,6 +62,18 @@ def estimate(spec, robot, camera, setup):
     return x, None
 
 
+def estimates(spec, robot, camera, setup, trainings):
+    """[(X, Y or None)] from the poses of each index set in trainings: handeye.calibrate_many(**spec) on all of
+    them at once (every core), or cv2.calibrateHandEye(method=spec) on each in turn."""
+    if not isinstance(spec, dict):
+        return [estimate(spec, robot[t], camera[t], setup) for t in trainings]
+    results = handeye.calibrate_many([(robot[t], camera[t]) for t in trainings], setup=setup, **spec)
+    for r in results:
+        if isinstance(r, Exception):
+            raise r  # as calibrate would have raised it
+    return [(r.X, r.Y) for r in results]
+
+
 def motions(robot, camera, setup, idx):
     """A X = X B motions between the poses idx (all pairs)."""
     a, b = [], []
@@ -82,10 +97,9 @@ def pairs_of(robot, setup):
 def prediction_scores(robot, camera, setup, kwargs):
     """Leave-one-out: (rotation deg, translation mm) between each pose's measured and predicted camera pose."""
     m = pairs_of(robot, setup)
+    trains = [np.delete(np.arange(len(robot)), i) for i in range(len(robot))]
     out = []
-    for i in range(len(robot)):
-        train = np.delete(np.arange(len(robot)), i)
-        x, y = estimate(kwargs, robot[train], camera[train], setup)
+    for i, (train, (x, y)) in enumerate(zip(trains, estimates(kwargs, robot, camera, setup, trains))):
         y = y if y is not None else chordal_mean(m[train] @ x @ camera[train])
         predicted = np.linalg.inv(x) @ np.linalg.inv(m[i]) @ y
         out.append(handeye.transform_difference(predicted, camera[i]))
@@ -109,13 +123,12 @@ def main() -> int:
         k = 5 if n > 20 else 3
         order = np.random.default_rng(0).permutation(n)
         scores = {m: [] for m, _ in METHODS}
-        with Progress(k + len(METHODS), f"real_heldout: {folder} (folds, then leave-one-out per method)") as bar:
-            for fold in range(k):
-                test = np.sort(order[fold::k])
-                train = np.setdiff1d(np.arange(n), test)
-                a, b = motions(robot, camera, setup, test)
-                for m, kwargs in METHODS:
-                    x = estimate(kwargs, robot[train], camera[train], setup)[0]
+        with Progress(2 * len(METHODS), f"real_heldout: {folder} (folds, then leave-one-out, per method)") as bar:
+            tests = [np.sort(order[fold::k]) for fold in range(k)]
+            trains = [np.setdiff1d(np.arange(n), test) for test in tests]
+            held_out = [motions(robot, camera, setup, test) for test in tests]
+            for m, kwargs in METHODS:
+                for (a, b), (x, _) in zip(held_out, estimates(kwargs, robot, camera, setup, trains)):
                     scores[m].append(held_out_score(a, b, x))
                 bar.update()
             means = {m: np.mean(v, axis=0) for m, v in scores.items()}
