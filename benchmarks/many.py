@@ -8,7 +8,7 @@ Run (from the repository root, with the package importable):
     python benchmarks/many.py --write-docs  # and replace its section of docs/results.md
 
 Input: B seeded recordings of N poses each (handeye.sim.continuous_sequence, eye-in-hand, 20% bad robot
-poses), for two workloads: many short recordings and fewer longer ones. What runs, on the same list of
+poses, 15 deg steps), for two workloads: many short recordings and fewer longer ones. What runs, on the same list of
 (robot, camera) pairs, each with the defaults (the robust pipeline and the refinement):
   * loop over calibrate: handeye.calibrate(r, c) for each pair, keeping the HandEyeError of a recording
     that cannot determine X (as calibrate_many does);
@@ -53,7 +53,7 @@ LOOP, MANY, ONE, OPENCV = "loop over calibrate", "calibrate_many", "calibrate_ma
 def recordings(count: int, frames: int, seed: int) -> list:
     out = []
     for k in range(count):
-        s = handeye.sim.continuous_sequence(seed + k, frames=frames, outlier_fraction=0.2, step_rotation_deg=6.0)
+        s = handeye.sim.continuous_sequence(seed + k, frames=frames, outlier_fraction=0.2, step_rotation_deg=15.0)
         out.append((s.robot_poses, s.camera_poses))
     return out
 
@@ -120,7 +120,7 @@ def report(info: dict, rows: list, args, load: tuple, seconds: float) -> str:
         f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}, handeye {info['handeye']}; "
         f"{info['date']}  ",
         f"benchmarks/many.py{' --quick' if args.quick else ''}, {seconds:.0f} s. Input: B seeded recordings of N "
-        "poses (handeye.sim.continuous_sequence, eye-in-hand, 20% bad robot poses, 6 deg steps), the defaults "
+        "poses (handeye.sim.continuous_sequence, eye-in-hand, 20% bad robot poses, 15 deg steps), the defaults "
         "(robust pipeline and refinement) on each. calibrate_many's answers equal the loop's (checked first). "
         f"Median wall time over {QUICK_REPEATS if args.quick else REPEATS} interleaved rounds; in brackets the "
         "loop's time over each (above 1: faster than the loop).",
@@ -145,6 +145,7 @@ def main(argv=None) -> int:
     parser.add_argument("--write-docs", action="store_true", help="replace the marked section in docs/results.md")
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore", handeye.WeakDataWarning)  # the same warnings either way; not timed
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)  # its refusals are printed otherwise
     load = os.getloadavg()
     t0 = time.perf_counter()
     rows = measure(args)

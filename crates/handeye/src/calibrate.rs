@@ -212,15 +212,13 @@ pub fn calibrate(
     }
     // The robust pipeline forms a sample of the movements of a long recording (linear in the
     // frames); the plain solvers take the pairs as asked.
-    let partners = match (&options.robust, options.pairs) {
-        (Some(r), PairSelection::All) => partners_for(robot.len(), r.max_motions),
+    let sample = match (&options.robust, options.pairs) {
+        (Some(r), PairSelection::All) => partners_for(robot.len(), r.max_motions).map(|k| (k, r.ransac_options.seed)),
         _ => None,
     };
-    let motions = match (partners, &options.robust) {
-        (Some(k), Some(r)) => {
-            motions_for_pairs(&robot, &camera, setup, &sample_pairs(robot.len(), k, r.ransac_options.seed))?
-        }
-        _ => motions_from_poses(&robot, &camera, setup, options.pairs)?,
+    let motions = match sample {
+        Some((k, seed)) => motions_for_pairs(&robot, &camera, setup, &sample_pairs(robot.len(), k, seed))?,
+        None => motions_from_poses(&robot, &camera, setup, options.pairs)?,
     };
     // Degeneracy first: it is the more basic finding, and would mislead the unit check.
     let observability = check_observability(&motions, &options.observability)?;
@@ -235,7 +233,7 @@ pub fn calibrate(
     };
     let mut cal = run(motions, observability, poses, Some(setup), options)?;
     if let Some(report) = cal.robust.as_mut() {
-        report.partners = partners;
+        report.partners = sample.map(|(k, _)| k);
     }
     if let Some(refine_options) = &options.refine {
         refuse_unscaled(&cal)?;

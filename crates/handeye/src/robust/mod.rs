@@ -3,7 +3,9 @@
 //! (sec. 4.2, [`mod@ransac`]), put together in [`pipeline`].
 //!
 //! The pipeline: form all relative movements from the poses
-//! ([`crate::motion::motions_from_poses`] with [`crate::PairSelection::All`]), pre-select them by
+//! ([`crate::motion::motions_from_poses`] with [`crate::PairSelection::All`]; for long recordings
+//! a sample of them stratified by time, [`sample`], so that everything stays linear in the
+//! frames), pre-select them by
 //! camera rotation angle ([`selection::preselect`]), select the best-rated pairs
 //! ([`selection::select_exhaustive`] up to about 150 frames, [`selection::select_scalable`]
 //! beyond), run [`ransac::ransac`] on the selected movements, and solve again on the consistent ones

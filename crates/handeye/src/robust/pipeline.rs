@@ -109,7 +109,7 @@ pub struct RobustOptions {
     pub ransac_options: RansacOptions,
     /// Which movements the final solve uses (after RANSAC; without it, the selected ones).
     pub refit: Refit,
-    /// Most movements to form from absolute poses ([`crate::calibrate`]): every pair while
+    /// Most movements to form from absolute poses ([`crate::calibrate()`]): every pair while
     /// `n (n - 1) / 2` fit, else a sample stratified by time with at least
     /// [`sample::MIN_PARTNERS`] partners per pose ([`sample`]); `None`: every pair, whatever the
     /// length (quadratic in time and memory).
@@ -227,7 +227,7 @@ pub struct RobustReport {
     /// Movements given (formed from the poses: every pair, or the sample of `partners`).
     pub formed: usize,
     /// Partners each pose drew when the movements are a sample ([`sample`], set by
-    /// [`crate::calibrate`]); `None` when they are every pair (or were given directly).
+    /// [`crate::calibrate()`]); `None` when they are every pair (or were given directly).
     pub partners: Option<usize>,
     /// Movements left after the pre-selection.
     pub candidates: usize,
@@ -360,7 +360,7 @@ pub fn calibrate_robust(
     let mut solution = Solution::closed_form(found.x);
     let mut used = found.inlier_count();
     let mut refit = Refit::Selected; // until a final solve succeeds, RANSAC's own refit stands
-    let mut motion_inliers = agreement(motions, &found.x, rot, trans);
+    let mut motion_inliers = within(motions, &found.x, rot, trans);
     let mut pose_inliers = ransac::pose_mask(motions, &motion_inliers);
     if let Some(reason) = incredible(&pose_inliers) {
         return fallback(format!("RANSAC's verdict {reason}"), notes, selection, Some(found));
@@ -397,7 +397,7 @@ pub fn calibrate_robust(
         solution = next;
         used = chosen.len();
         refit = options.refit;
-        motion_inliers = agreement(motions, &solution.x, rot, trans);
+        motion_inliers = within(motions, &solution.x, rot, trans);
         let next_poses = ransac::pose_mask(motions, &motion_inliers);
         if next_poses == pose_inliers {
             break;
@@ -496,9 +496,4 @@ fn select(motions: &[Motion], candidates: &[usize], options: &RobustOptions) -> 
 fn pose_count(motions: &[Motion]) -> usize {
     // As `ransac::pose_mask` counts them.
     ransac::pose_mask(motions, &vec![true; motions.len()]).len()
-}
-
-/// Per movement: whether `x` explains it within the thresholds (radians, the data's units).
-fn agreement(motions: &[Motion], x: &nalgebra::Isometry3<f64>, rot: f64, trans: f64) -> Vec<bool> {
-    within(motions, x, rot, trans)
 }

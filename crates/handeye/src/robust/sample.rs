@@ -24,9 +24,11 @@ use crate::rng::Rng;
 /// 1000 frames (499,500 pairs), a sample of about this many above.
 pub const DEFAULT_MAX_MOTIONS: usize = 500_000;
 /// Fewest partners each pose draws, whatever the budget: a pose's verdict rests on at least
-/// this many of its movements (Hoeffding: a bad share 0.25 from the boundary is misjudged with
-/// probability at most `2 exp(-2 * 32 * 0.25^2) = 3.4e-2`; in practice the pose also takes part
-/// in the movements of the poses that drew it, about as many again, which squares that bound).
+/// this many of its movements, and in practice on about twice as many (it also takes part in
+/// the movements of the poses that drew it). Hoeffding: with 64 movements, a pose whose bad
+/// share is 0.25 from the 1/2 boundary is misjudged with probability at most
+/// `2 exp(-2 * 64 * 0.25^2) = 6.7e-4`; a good pose of a recording with 20% bad poses (0.3 from
+/// it) with at most `2e-5`.
 pub const MIN_PARTNERS: usize = 32;
 
 /// Number of pairs `i < j` of `n` poses.
