@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -130,12 +131,13 @@ def duration(s: float) -> str:
     return f"{s * 1e3:.0f} ms" if s < 1 else f"{s:.2f} s"
 
 
-def report(info: dict, rows: list, args, seconds: float) -> str:
+def report(info: dict, rows: list, args, load: tuple, seconds: float) -> str:
     import handeye
 
     every = {r["frames"]: r for r in rows if r["path"] == EVERY}
     lines = [
-        f"Machine: {info['cpu']}, {info['cores']} cores, {info['os']}  ",
+        f"Machine: {info['cpu']}, {info['cores']} cores, {info['os']}; load average before the run "
+        f"{load[0]:.2f} (1 min), {load[1]:.2f} (5 min)  ",
         f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}, handeye {info['handeye']}; "
         f"{info['date']}  ",
         f"benchmarks/long_recordings.py{' --quick' if args.quick else ''}, {seconds:.0f} s. Input: "
@@ -197,9 +199,10 @@ def main(argv=None) -> int:
     if args.child:
         print(json.dumps(child(int(args.child[0]), args.child[1], args.seed)))
         return 0
+    load = os.getloadavg()  # other processes take cores from the runs: said beside the times
     t0 = time.perf_counter()
     rows = measure(args)
-    text = report(machine(), rows, args, time.perf_counter() - t0)
+    text = report(machine(), rows, args, load, time.perf_counter() - t0)
     print(text)
     if args.write_docs:
         replace_section(ROOT / "docs" / "results.md", START, END, text, HEADING, create=True)
