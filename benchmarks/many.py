@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import gc
 import os
+import resource
 import sys
 import time
 import warnings
@@ -88,6 +89,12 @@ def check_same(pairs: list) -> None:
         raise SystemExit("calibrate_many differs from a loop over calibrate")
 
 
+def cpu_seconds() -> float:
+    """CPU time of this process so far, all its threads, user and system."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def measure(args) -> list:
     from handeye.progress import Progress
 
@@ -99,17 +106,21 @@ def measure(args) -> list:
             check_same(pairs)
             run = runners(pairs)
             times = {label: [] for label in run}
+            cores = {label: [] for label in run}
             gc.disable()
             try:
                 for _ in range(repeats):
                     for label, call in run.items():
-                        t0 = time.perf_counter()
+                        c0, t0 = cpu_seconds(), time.perf_counter()
                         call()
-                        times[label].append(time.perf_counter() - t0)
+                        wall = time.perf_counter() - t0
+                        times[label].append(wall)
+                        cores[label].append((cpu_seconds() - c0) / wall)
                     bar.update()
             finally:
                 gc.enable()
-            rows.append((count, frames, {label: float(np.median(v)) for label, v in times.items()}))
+            rows.append((count, frames, {label: float(np.median(v)) for label, v in times.items()},
+                         {label: float(np.median(v)) for label, v in cores.items()}))
     return rows
 
 
@@ -128,13 +139,20 @@ def report(info: dict, rows: list, args, load: tuple, seconds: float) -> str:
         "| recordings x poses | " + " | ".join([LOOP, MANY, ONE, OPENCV]) + " |",
         "|---|---:|---:|---:|---:|",
     ]
-    for count, frames, t in rows:
+    for count, frames, t, c in rows:
         cells = [f"{t[label] * 1e3:.0f} ms" + ("" if label == LOOP else f" [{t[LOOP] / t[label]:.2f}x]")
                  for label in (LOOP, MANY, ONE, OPENCV)]
         lines.append(f"| {count} x {frames} | " + " | ".join(cells) + " |")
-    worst = min(t[LOOP] / t[MANY] for _, _, t in rows)
+        lines.append("| (cores used: CPU time / wall time) | " + " | ".join(f"{c[label]:.2f}" for label in
+                                                                            (LOOP, MANY, ONE, OPENCV)) + " |")
+    worst = min(t[LOOP] / t[MANY] for _, _, t, _ in rows)
     lines += ["", f"Target \"calibrate_many at least {TARGET}x faster than a loop over calibrate on "
               f"{info['cores']} cores\": {worst:.2f}x at worst, {'MET' if worst >= TARGET else 'NOT MET'}."]
+    if load[0] >= info["cores"] / 2:
+        lines.append(f"The machine was busy (load average {load[0]:.2f} on {info['cores']} cores): where other "
+                     "sessions keep the cores busy, Linux's scheduler (autogroup) gives this process its share of "
+                     "the CPU whatever its number of threads (the cores-used row), so the ratio above measures the "
+                     "machine's load, not calibrate_many; run it on an idle machine.")
     return "\n".join(lines)
 
 
