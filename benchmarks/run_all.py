@@ -47,6 +47,8 @@ STUDIES = [
     "seed000_repeatability",
     "kinhec_eval",
     "fuzz",
+    "long_recordings",
+    "many",
 ]
 ARGS = ["--write-docs"]
 RESULTS = ROOT / "docs" / "results.md"

@@ -5,6 +5,7 @@ mod calibration;
 mod convert;
 mod diagnostics;
 mod errors;
+mod many;
 mod observability;
 mod pixels;
 mod refine;
@@ -20,6 +21,8 @@ use residuals::PyResiduals;
 use robust::PyRobustReport;
 
 use handeye::motion::pose_from_matrix;
+use handeye::robust::sample::{partners_for, sample_pairs, DEFAULT_MAX_MOTIONS};
+use handeye::robust::RobustOptions;
 use handeye::{CalibrateOptions, Error, Location, Method, PairSelection, Setup};
 use nalgebra::Matrix4;
 use numpy::PyReadonlyArrayDyn;
@@ -93,7 +96,7 @@ pub const DEFAULT_METHOD: &str = "robust";
 pub const ROBUST: &str = "robust";
 
 /// A warm start only means something to an iterative method; say so rather than drop it silently.
-fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
+pub(crate) fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
     if opts.solve.initial_rotation.is_some() && !opts.method.is_iterative() {
         let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
         PyErr::warn(
@@ -110,17 +113,23 @@ fn warn_if_x0_unused(py: Python<'_>, opts: &CalibrateOptions) -> PyResult<()> {
 /// for a refinement that did not converge, `handeye.WeakDataWarning` for weak but usable data;
 /// then hands the result on.
 pub(crate) fn warned(py: Python<'_>, cal: PyCalibration) -> PyResult<PyCalibration> {
+    issue_warnings(py, &cal, "")?;
+    Ok(cal)
+}
+
+/// The warnings of [`warned`], each message after `prefix`.
+pub(crate) fn issue_warnings(py: Python<'_>, cal: &PyCalibration, prefix: &str) -> PyResult<()> {
     if cal.warnings().next().is_none() {
-        return Ok(cal); // the common case: no import, no lookup
+        return Ok(()); // the common case: no import, no lookup
     }
     let errors = py.import("handeye.errors")?;
     for (code, message) in cal.warnings() {
         let name = if code == "not_converged" { "ConvergenceWarning" } else { "WeakDataWarning" };
         let category = errors.getattr(name)?;
-        let text = std::ffi::CString::new(message.replace('\0', " ")).unwrap_or_default();
+        let text = std::ffi::CString::new(format!("{prefix}{message}").replace('\0', " ")).unwrap_or_default();
         PyErr::warn(py, &category, &text, 1)?;
     }
-    Ok(cal)
+    Ok(())
 }
 
 /// `max_iterations` as given from Python (None means the default, 100), checked.
@@ -348,7 +357,8 @@ fn rotation_vector_to_matrix<'py>(
 
 /// The checks of the default path without calibrating (`handeye doctor`): raises
 /// InvalidInputError naming the fix when the poses look inverted, the setup swapped or the units
-/// mixed; returns per relative motion (all pairs i < j) the screw congruence defects
+/// mixed; returns per relative motion (all pairs i < j; for a recording of more than 1000 poses the
+/// sample of movements the default calibration forms) the screw congruence defects
 /// `(|angle_A - angle_B| deg, |pitch_A - pitch_B| mm or NaN)` and the motions' (i, j).
 #[pyfunction]
 #[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", rotation_tolerance=1e-2))]
@@ -366,7 +376,13 @@ fn check_poses(
         let camera = convert::batch(py, camera_poses, "camera_poses")?;
         let (robot, camera) = handeye::calibrate::absolute_poses(&robot, &camera, rotation_tolerance)?;
         handeye::doctor::check_conventions(&robot, &camera, setup)?;
-        let motions = handeye::motion::motions_from_poses(&robot, &camera, setup, PairSelection::All)?;
+        // Every pair, or for a long recording the sample the default calibration forms (linear).
+        let n = robot.len();
+        let pairs = match partners_for(n, Some(DEFAULT_MAX_MOTIONS)) {
+            Some(k) => sample_pairs(n, k, RobustOptions::default().ransac_options.seed),
+            None => handeye::motion::pair_indices(n, PairSelection::All),
+        };
+        let motions = handeye::motion::motions_for_pairs(&robot, &camera, setup, &pairs)?;
         let defects =
             handeye::doctor::screw_congruence(&motions).into_iter().map(|(a, d)| (a.to_degrees(), d * 1e3)).collect();
         Ok((defects, motions.iter().map(|m| (m.from, m.to)).collect()))
@@ -462,6 +478,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pixels::calibrate_pixels, m)?)?;
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(solve_axxb, m)?)?;
+    m.add_function(wrap_pyfunction!(many::calibrate_many, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_quaternion_wxyz, m)?)?;
     m.add_function(wrap_pyfunction!(quaternion_wxyz_to_rotation, m)?)?;

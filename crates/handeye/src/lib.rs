@@ -24,6 +24,7 @@
 
 pub mod calibrate;
 pub mod camera;
+pub mod conditioning;
 pub mod diagnostics;
 pub mod doctor;
 pub mod error;
@@ -33,6 +34,7 @@ pub mod motion;
 pub mod pixels;
 pub mod refine;
 pub mod residuals;
+pub mod rng;
 pub mod robust;
 pub mod sim;
 pub mod solvers;
