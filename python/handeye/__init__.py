@@ -28,6 +28,8 @@ from .api import (
     solve_axxb,
     transform_difference,
 )
+from .plan import Suggestion, candidate_poses, easy_handeye_poses, suggest_poses
+from .stream import Calibrator, DriftCheck, Update
 from .errors import (
     ConvergenceError,
     DegenerateMotionError,
@@ -63,4 +65,11 @@ __all__ = [
     "PoseFileError",
     "WeakDataWarning",
     "Diagnostics",
+    "Calibrator",
+    "Update",
+    "DriftCheck",
+    "suggest_poses",
+    "Suggestion",
+    "candidate_poses",
+    "easy_handeye_poses",
 ]

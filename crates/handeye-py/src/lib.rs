@@ -5,8 +5,10 @@ mod calibration;
 mod convert;
 mod diagnostics;
 mod errors;
+mod plan;
 mod refine;
 mod robust;
+mod stream;
 
 use calibration::{PyCalibration, PyObservability, PyResiduals};
 use diagnostics::PyDiagnostics;
@@ -445,6 +447,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyObservability>()?;
     m.add_class::<PyRobustReport>()?;
     m.add_class::<PyDiagnostics>()?;
+    m.add_class::<stream::PyCalibrator>()?;
+    m.add_class::<plan::PyPoseModel>()?;
+    m.add_function(wrap_pyfunction!(plan::pose_model, m)?)?;
+    m.add_function(wrap_pyfunction!(plan::candidate_poses, m)?)?;
     m.add("DEFAULT_METHOD", DEFAULT_METHOD)?;
     m.add("ROBUST_KEYS", robust::ROBUST_KEYS.to_vec())?;
     m.add("REFINE_KEYS", refine::REFINE_KEYS.to_vec())?;

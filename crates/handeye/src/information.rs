@@ -4,9 +4,10 @@
 //! new ones against it ([`crate::stream`]); the planner scores candidate poses with it
 //! ([`crate::plan`]).
 
+use crate::calibrate::Calibration;
 use crate::error::{Error, Result};
-use crate::motion::Setup;
-use crate::refine::{residual_and_jacobian, robot_noise_jacobian, NoiseModel, Refinement};
+use crate::motion::{robot_world_pairs, Setup};
+use crate::refine::{mean_y, refine, residual_and_jacobian, robot_noise_jacobian, NoiseModel, RefineOptions, Refinement};
 use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, SVector, Vector3};
 
 /// 12 x 12: the parameters of X and Y together.
@@ -110,6 +111,34 @@ impl PoseModel {
         };
         let covariance = Matrix12::from_fn(|i, j| r.covariance[(i, j)]);
         Ok(Self { setup, x: r.x, y, covariance, noise: r.noise, noise_dof: r.noise_dof })
+    }
+
+    /// The model of a calibration of the absolute poses `base_t_flange`, `camera_t_target`: its
+    /// refinement's, or, when it was calibrated without one, that of a default refinement over the
+    /// poses it kept, from its X.
+    ///
+    /// Errors: those of [`refine`]; [`Error::DegenerateMotion`] for a calibration without a setup
+    /// (from motions).
+    pub fn from_calibration(
+        cal: &Calibration,
+        base_t_flange: &[Isometry3<f64>],
+        camera_t_target: &[Isometry3<f64>],
+    ) -> Result<Self> {
+        let Some(setup) = cal.setup else {
+            return Err(Error::DegenerateMotion {
+                reason: "a calibration from relative motions has no target pose to plan or stream with; calibrate \
+                         from absolute poses"
+                    .into(),
+            });
+        };
+        if let Some(r) = &cal.refinement {
+            return Self::from_refinement(setup, r);
+        }
+        let keep = |i: usize| cal.robust.as_ref().is_none_or(|r| r.pose_inliers.get(i).copied().unwrap_or(true));
+        let all = robot_world_pairs(base_t_flange, camera_t_target, setup);
+        let pairs: Vec<_> = all.iter().enumerate().filter(|(i, _)| keep(*i)).map(|(_, p)| *p).collect();
+        let y0 = cal.solution.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
+        Self::from_refinement(setup, &refine(&pairs, setup, &cal.x, &y0, &RefineOptions::default())?)
     }
 
     /// The term of a measured pose pair (`base_T_flange`, `camera_T_target`).

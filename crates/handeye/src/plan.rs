@@ -17,11 +17,13 @@
 //! submodular in the information added, so greedy selection is within `1 - 1/e` of the best set
 //! of `k` (Nemhauser, Wolsey, Fisher 1978) for the total gain.
 
+use crate::calibrate::{absolute_poses, calibrate, CalibrateOptions};
 use crate::error::{Error, Location, Result};
+use crate::motion::Setup;
 use crate::geometry::rotation::so3_exp;
 use crate::information::{spd_inverse, Matrix12, PoseModel};
 use crate::sim::Rng;
-use nalgebra::{Isometry3, Matrix6, Translation3, Vector3};
+use nalgebra::{Isometry3, Matrix4, Matrix6, Translation3, Vector3};
 
 /// The poses [`suggest`] picks, best first, and what it predicts for each.
 #[derive(Debug, Clone, PartialEq)]
@@ -36,6 +38,22 @@ pub struct Suggestion {
     pub gains: Vec<f64>,
     /// X's covariance now, before any suggested pose.
     pub current_covariance_x: Matrix6<f64>,
+}
+
+/// The model to plan from: the calibration of the poses so far (`base_T_flange`,
+/// `camera_T_target`, 4x4 row-major, metres) with `options`, and its refinement's X, Y,
+/// covariance and noise model.
+///
+/// Errors: those of [`crate::calibrate`] (bad poses, data that cannot determine X yet).
+pub fn model_from_poses(
+    base_t_flange: &[Matrix4<f64>],
+    camera_t_target: &[Matrix4<f64>],
+    setup: Setup,
+    options: &CalibrateOptions,
+) -> Result<PoseModel> {
+    let cal = calibrate(base_t_flange, camera_t_target, setup, options)?;
+    let (robot, camera) = absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance)?;
+    PoseModel::from_calibration(&cal, &robot, &camera)
 }
 
 /// `log det` of X's block of `H^-1`, or `None` when `H` is not positive definite.
@@ -176,7 +194,6 @@ pub fn candidate_poses(
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::motion::Setup;
     use crate::refine::NoiseModel;
 
     fn model(seed: u64, setup: Setup) -> PoseModel {

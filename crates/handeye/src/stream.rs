@@ -32,8 +32,8 @@
 use crate::calibrate::{calibrate, CalibrateOptions, Calibration};
 use crate::error::{Error, Location, Result};
 use crate::information::{spd_inverse, worst_directions, Matrix12, PoseModel, PoseTerm, Vector12};
-use crate::motion::{pose_from_matrix, robot_world_pairs, Setup};
-use crate::refine::{apply, mean_y, refine, RefineOptions};
+use crate::motion::{pose_from_matrix, Setup};
+use crate::refine::{apply, RefineOptions};
 use crate::robust::RobustOptions;
 use crate::stats::{chi2_quantile, f_quantile};
 use nalgebra::{Isometry3, Matrix4, Matrix6, SMatrix, Vector3, Vector6};
@@ -534,7 +534,7 @@ impl Calibrator {
             Some(r) => r.pose_inliers.clone(),
             None => vec![true; n],
         };
-        let model = match self.model_of(&cal, &inliers) {
+        let model = match PoseModel::from_calibration(&cal, &self.robot_poses, &self.camera_poses) {
             Ok(model) => model,
             Err(e) => {
                 self.blocker = Some(e.to_string());
@@ -556,18 +556,6 @@ impl Calibrator {
             self.blocker = None;
         }
         Ok(())
-    }
-
-    /// The pose model of a full run: its refinement, or one run here when its options had none.
-    fn model_of(&self, cal: &Calibration, inliers: &[bool]) -> Result<PoseModel> {
-        if let Some(r) = &cal.refinement {
-            return PoseModel::from_refinement(self.setup, r);
-        }
-        let all = robot_world_pairs(&self.robot_poses, &self.camera_poses, self.setup);
-        let pairs: Vec<_> = all.iter().zip(inliers).filter(|(_, &ok)| ok).map(|(p, _)| *p).collect();
-        let y0 = cal.solution.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
-        let refined = refine(&pairs, self.setup, &cal.x, &y0, &RefineOptions::default())?;
-        PoseModel::from_refinement(self.setup, &refined)
     }
 
     /// The frame X's translation is expressed in.
