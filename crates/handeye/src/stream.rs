@@ -23,15 +23,28 @@
 //! (block diagonal), P the covariance of `(X, Y)` and J the stacked Jacobians. A moved camera
 //! changes X alone, by `delta`, so `r ~ -J_x delta + noise`; the generalised likelihood-ratio
 //! statistic for `delta = 0` is `T = g^T F^-1 g` with `g = J_x^T C^-1 r` and
-//! `F = J_x^T C^-1 J_x`, chi-square with 6 degrees of freedom when the noise is known. When the
-//! noise was estimated from `nu` degrees of freedom ([`crate::refine::Refinement::noise_dof`]),
-//! `T / 6` is taken as F(6, nu), whose quantile is the threshold: that keeps the false-alarm rate
-//! at the stated level where a chi-square threshold would exceed it. `C^-1` is applied by the
-//! Woodbury identity, so the cost is linear in K.
+//! `F = J_x^T C^-1 J_x`, chi-square with 6 degrees of freedom when the noise model is exact.
+//! `C^-1` is applied by the Woodbury identity, so the cost is linear in K.
+//!
+//! The noise model is not exact: its variances are estimated, camera and robot noise trade off
+//! in that estimate, and real pose noise has correlations it does not model (docs/methods.md).
+//! So the stream calibrates the test on its own poses: each new pose, before it is folded in, is
+//! a prediction the model makes (prequential, Dawid 1984); its residual standardised by the
+//! predicted covariance, `z = L^-1 r` with `L L^T = Sigma + J P J^T`, has covariance I when the
+//! model is right. Their mean outer product M over the n poses accepted (outliers left out)
+//! measures how the model errs, and each pose's noise block becomes `L_i M L_i^T` (`L_i` the
+//! Cholesky factor of its modelled covariance). The single-pose statistic is then Hotelling's
+//! T^2 of a new observation against n previous ones (Hotelling 1931), so
+//! `(n - 5) / (6 n) T ~ F(6, n - 5)` gives the threshold whatever the model missed. Only
+//! predictions from estimates of more than [`SPREAD_FROM_POSES`] poses count (earlier ones have
+//! covariances widened for their few degrees of freedom, which would bias M low). Before
+//! [`MIN_SPREAD`] predictions exist, the threshold is `6 F(6, nu)` with `nu` the noise
+//! estimate's degrees of freedom ([`crate::refine::Refinement::noise_dof`]; chi-square when the
+//! noise was stated).
 
 use crate::calibrate::{calibrate, CalibrateOptions, Calibration};
 use crate::error::{Error, Location, Result};
-use crate::information::{spd_inverse, worst_directions, Matrix12, PoseModel, PoseTerm, Vector12};
+use crate::information::{spd_inverse, worst_directions, Matrix12, PoseModel, Vector12};
 use crate::motion::{pose_from_matrix, Setup};
 use crate::refine::{apply, RefineOptions};
 use crate::robust::RobustOptions;
@@ -54,6 +67,11 @@ const FOLD_ITERATIONS: usize = 3;
 /// the warm start (one sigma per axis: rotation in radians, translation in metres): wide enough
 /// for a knock, narrow enough that one new pose pins X down.
 pub const RESTART_PRIOR: (f64, f64) = (0.1745, 0.05);
+/// Predictions needed before the drift test is calibrated on them (module documentation); with
+/// fewer, the sample covariance of 6-vectors is too uncertain to lean on.
+pub const MIN_SPREAD: usize = 20;
+/// Predictions count towards the spread only when made from an estimate of more poses than this.
+pub const SPREAD_FROM_POSES: usize = FULL_EVERY_POSE_UNTIL;
 
 /// Settings of a [`Calibrator`].
 #[derive(Debug, Clone, PartialEq)]
@@ -179,40 +197,57 @@ pub struct DriftCheck {
     pub poses: usize,
 }
 
-/// The estimate the stream keeps, with the thresholds that go with its noise model.
+/// The estimate the stream keeps, with the thresholds its own noise model gives.
 #[derive(Debug, Clone)]
 struct Estimate {
     model: PoseModel,
-    /// Drift threshold at `false_alarm` and outlier threshold at `outlier_probability`.
-    threshold: f64,
-    outlier_threshold: f64,
+    /// Drift threshold at `false_alarm` and outlier threshold at `outlier_probability`, from
+    /// `6 F(6, nu)` (used until the stream's predictions calibrate the test).
+    model_thresholds: (f64, f64),
     /// Built from [`Calibrator::restart`]'s prior (not yet replaced by a full run).
     from_prior: bool,
 }
 
+/// `d1 F(d1, d2)` at `1 - p`, chi-square when `d2` is infinite.
+fn scaled_f(p: f64, d2: f64) -> f64 {
+    if d2.is_finite() && d2 > 0.0 {
+        6.0 * f_quantile(1.0 - p, 6.0, d2.max(1.0))
+    } else {
+        chi2_quantile(1.0 - p, 6.0)
+    }
+}
+
+/// The covariance `L M L^T` of a pose's noise corrected by the predictions' spread M.
+fn corrected(sigma: &Matrix6<f64>, spread: Option<&Matrix6<f64>>) -> Option<Matrix6<f64>> {
+    let Some(m) = spread else { return Some(*sigma) };
+    let l = sigma.cholesky()?.l();
+    Some(l * m * l.transpose())
+}
+
 impl Estimate {
     fn new(model: PoseModel, options: &StreamOptions, from_prior: bool) -> Self {
-        let quantile = |p: f64| {
-            let nu = model.noise_dof;
-            if nu.is_finite() && nu > 0.0 {
-                6.0 * f_quantile(1.0 - p, 6.0, nu.max(1.0))
-            } else {
-                chi2_quantile(1.0 - p, 6.0)
-            }
-        };
-        let threshold = quantile(options.false_alarm);
-        let outlier_threshold = quantile(options.outlier_probability);
-        Self { model, threshold, outlier_threshold, from_prior }
+        let nu = model.noise_dof;
+        let model_thresholds = (scaled_f(options.false_alarm, nu), scaled_f(options.outlier_probability, nu));
+        Self { model, model_thresholds, from_prior }
     }
 
-    /// The drift statistic of one measured pose: `r^T (Sigma + J P J^T)^-1 r`.
-    fn statistic(&self, robot: &Isometry3<f64>, camera: &Isometry3<f64>) -> Option<(PoseTerm, f64)> {
+    /// One measured pose's drift statistic `r^T (Sigma' + J P J^T)^-1 r` (Sigma' the noise block
+    /// corrected by `spread`), and its residual standardised by the model's own predicted
+    /// covariance (what the spread is estimated from).
+    fn statistic(
+        &self,
+        robot: &Isometry3<f64>,
+        camera: &Isometry3<f64>,
+        spread: Option<&Matrix6<f64>>,
+    ) -> Option<(f64, Vector6<f64>)> {
         let term = self.model.term(robot, camera);
         let j = term.jacobian;
-        let s = term.covariance + j * self.model.covariance * j.transpose();
-        let s_inv = spd_inverse(&s)?;
-        let t = (term.residual.transpose() * s_inv * term.residual)[(0, 0)];
-        t.is_finite().then_some((term, t))
+        let predicted = j * self.model.covariance * j.transpose();
+        let s = corrected(&term.covariance, spread)? + predicted;
+        let t = (term.residual.transpose() * spd_inverse(&s)? * term.residual)[(0, 0)];
+        let l = (term.covariance + predicted).cholesky()?.l();
+        let z = l.solve_lower_triangular(&term.residual)?;
+        (t.is_finite() && z.iter().all(|v| v.is_finite())).then_some((t, z))
     }
 
     /// Folds one pose in: Gauss-Newton on `d^T H0 d + r(d)^T W r(d)` from the current estimate,
@@ -255,6 +290,37 @@ struct Snapshot {
     since_full: usize,
     since_full_flagged: usize,
     scales: Option<(f64, f64)>,
+    spread: Spread,
+}
+
+/// The running mean outer product of the standardised prediction residuals (module
+/// documentation), with the Hotelling thresholds for the current count.
+#[derive(Debug, Clone, Default)]
+struct Spread {
+    sum: Matrix6<f64>,
+    n: usize,
+    /// `(n, drift threshold, outlier threshold)` when last computed.
+    thresholds: Option<(usize, f64, f64)>,
+}
+
+impl Spread {
+    fn add(&mut self, z: &Vector6<f64>, options: &StreamOptions) {
+        self.sum += z * z.transpose();
+        self.n += 1;
+        // The quantiles change by under 0.1% while n grows by 5%: recompute only then.
+        let stale = self.thresholds.is_none_or(|(at, _, _)| self.n * 20 > at * 21);
+        if self.n >= MIN_SPREAD && stale {
+            let h = |p: f64| {
+                let n = self.n as f64;
+                6.0 * n / (n - 5.0) * f_quantile(1.0 - p, 6.0, n - 5.0)
+            };
+            self.thresholds = Some((self.n, h(options.false_alarm), h(options.outlier_probability)));
+        }
+    }
+
+    fn matrix(&self) -> Option<Matrix6<f64>> {
+        (self.n >= MIN_SPREAD).then(|| self.sum / self.n as f64)
+    }
 }
 
 /// A calibrator fed one pose pair at a time (see the module documentation).
@@ -280,6 +346,8 @@ pub struct Calibrator {
     scales: Option<(f64, f64)>,
     /// The warm start of [`Calibrator::restart`], passed to iterative solvers.
     warm_start: Option<Isometry3<f64>>,
+    /// The spread of the predictions so far (kept across restarts: the camera's noise is the same).
+    spread: Spread,
     offered: usize,
     refused: usize,
     last_refusal: Option<String>,
@@ -307,6 +375,7 @@ impl Calibrator {
             since_full_flagged: 0,
             scales: None,
             warm_start: None,
+            spread: Spread::default(),
             offered: 0,
             refused: 0,
             last_refusal: None,
@@ -403,9 +472,10 @@ impl Calibrator {
         self.check_units(&robot, &camera, offered)?;
 
         // The new pose against the estimate so far.
-        let assessed = self.estimate.as_ref().and_then(|e| e.statistic(&robot, &camera).map(|(_, t)| (t, e)));
+        let spread = self.spread.matrix();
+        let assessed = self.estimate.as_ref().and_then(|e| e.statistic(&robot, &camera, spread.as_ref()));
         let statistic = assessed.map(|(t, _)| t);
-        let disagrees = assessed.is_some_and(|(t, e)| t > e.outlier_threshold);
+        let disagrees = statistic.is_some_and(|t| t > self.thresholds().1);
 
         let n = self.robot.len() + 1;
         let recent_outliers = self.since_full_flagged + usize::from(disagrees);
@@ -423,6 +493,13 @@ impl Calibrator {
         self.cached = None;
         self.since_full += 1;
         self.since_full_flagged += usize::from(disagrees);
+        // A prediction from a restart's wide prior, or from an estimate of few poses (whose
+        // covariance is widened for its few degrees of freedom, and whose noise model is the
+        // coarse one), says little about how the model errs later.
+        let informative = self.robot.len() > SPREAD_FROM_POSES && self.estimate.as_ref().is_some_and(|e| !e.from_prior);
+        if let (Some((_, z)), false, true) = (assessed, disagrees, informative) {
+            self.spread.add(&z, &self.options);
+        }
         if !disagrees {
             if let Some(e) = &mut self.estimate {
                 e.fold_in(&robot, &camera);
@@ -452,6 +529,7 @@ impl Calibrator {
             since_full: self.since_full,
             since_full_flagged: self.since_full_flagged,
             scales: self.scales,
+            spread: self.spread.clone(),
         }
     }
 
@@ -463,6 +541,17 @@ impl Calibrator {
         self.since_full = s.since_full;
         self.since_full_flagged = s.since_full_flagged;
         self.scales = s.scales;
+        self.spread = s.spread;
+    }
+
+    /// The drift and outlier thresholds: Hotelling's once the predictions calibrate the test,
+    /// the noise model's before (infinite without an estimate).
+    fn thresholds(&self) -> (f64, f64) {
+        match (self.spread.matrix().and(self.spread.thresholds), &self.estimate) {
+            (Some((_, t, o)), Some(_)) => (t, o),
+            (None, Some(e)) => e.model_thresholds,
+            _ => (f64::INFINITY, f64::INFINITY),
+        }
     }
 
     /// Refuses a pose whose translation is [`UNIT_RATIO_LIMIT`] times off the median of the
@@ -628,7 +717,7 @@ impl Calibrator {
             } else {
                 String::new()
             };
-            let s = statistic.map_or(String::new(), |t| format!(" (statistic {t:.1} > {:.1})", e.outlier_threshold));
+            let s = statistic.map_or(String::new(), |t| format!(" (statistic {t:.1} > {:.1})", self.thresholds().1));
             message = format!("this pose disagrees with X and the other poses{s}; it is left out{recent}. {message}");
         }
         Update {
@@ -640,7 +729,7 @@ impl Calibrator {
             sigma_translation: Some(per_axis(3)),
             outlier,
             statistic,
-            threshold: e.threshold,
+            threshold: self.thresholds().0,
             message,
             full_run,
         }
@@ -718,7 +807,7 @@ impl Calibrator {
                      noise"
                 .into(),
         };
-        drift_test(&e.model, &robot, &camera, e.threshold).ok_or_else(singular)
+        drift_test(&e.model, &robot, &camera, self.thresholds().0, self.spread.matrix().as_ref()).ok_or_else(singular)
     }
 
     /// Starts over after the camera was knocked: forgets every pose and warm-starts from `x0`
@@ -760,7 +849,8 @@ impl Calibrator {
             None
         };
         let options = self.options.clone();
-        *self = Self { warm_start: Some(x0), estimate: prior, ..Self::new(self.setup, options)? };
+        let spread = std::mem::take(&mut self.spread);
+        *self = Self { warm_start: Some(x0), estimate: prior, spread, ..Self::new(self.setup, options)? };
         Ok(())
     }
 }
@@ -786,13 +876,14 @@ fn drift_test(
     robot: &[Isometry3<f64>],
     camera: &[Isometry3<f64>],
     threshold: f64,
+    spread: Option<&Matrix6<f64>>,
 ) -> Option<DriftCheck> {
     let p_inv = spd_inverse(&model.covariance)?;
     let mut b = Matrix12::zeros(); // J^T D^-1 J
     let mut u = Vector12::zeros(); // J^T D^-1 r
     for (r, c) in robot.iter().zip(camera) {
         let term = model.term(r, c);
-        let w = spd_inverse(&term.covariance)?;
+        let w = spd_inverse(&corrected(&term.covariance, spread)?)?;
         let jt_w = term.jacobian.transpose() * w;
         b += jt_w * term.jacobian;
         u += jt_w * term.residual;
