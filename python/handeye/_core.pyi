@@ -316,5 +316,11 @@ def pose_model(
     refine: Union[None, bool, Dict[str, Any]] = None,
 ) -> PoseModel: ...
 def candidate_poses(
-    start: Any, *, rotation_deg: float = 25.0, translation_mm: float = 100.0, count: int = 500, seed: int = 0
+    start: Any,
+    *,
+    rotation_deg: float = 25.0,
+    translation_mm: float = 100.0,
+    count: int = 500,
+    seed: int = 0,
+    pivot: Optional[List[float]] = None,
 ) -> npt.NDArray[np.float64]: ...

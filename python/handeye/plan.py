@@ -43,13 +43,31 @@ class Suggestion:
 
 
 def candidate_poses(start: Any, *, rotation_deg: float = 25.0, translation_mm: float = 100.0, count: int = 500,
-                    seed: int = 0) -> np.ndarray:
+                    seed: int = 0, pivot: Any = None) -> np.ndarray:
     """(count, 4, 4) seeded robot poses around `start` (base_T_flange, (4, 4)): each rotated about
-    a random axis of the flange frame by up to `rotation_deg` and shifted in the base frame by up
-    to `translation_mm` along each axis. The region easy_handeye's fixed pattern samples
-    (+-25 deg, +-10 cm), for `suggest_poses` to choose from."""
+    a random axis of the flange frame by an angle uniform from 0 to `rotation_deg` and shifted in
+    the base frame by up to `translation_mm` along each axis: the region easy_handeye's fixed
+    pattern samples (+-25 deg, +-10 cm), for `suggest_poses` to choose from. With `pivot` (a point
+    in the flange frame, metres; e.g. `target_pivot(...)`), the rotations turn the flange about it,
+    so that a target there stays in view."""
+    if pivot is not None:
+        try:
+            pivot = [float(v) for v in np.asarray(pivot, dtype=float).reshape(3)]
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"pivot: expected a point (x, y, z) in the flange frame, got {pivot!r}") from None
     return _core.candidate_poses(start, rotation_deg=float(rotation_deg), translation_mm=float(translation_mm),
-                                 count=int(count), seed=int(seed))
+                                 count=int(count), seed=int(seed), pivot=pivot)
+
+
+def target_pivot(setup: str, X: Any, camera_T_target: Any) -> np.ndarray:
+    """(3,) the target's origin in the flange frame, as a pivot for `candidate_poses`: seen in the
+    view camera_T_target with X (eye-in-hand, X = flange_T_camera: X @ camera_T_target's origin),
+    or carried by the flange (eye-to-hand: pass Y = flange_T_target as camera_T_target and None
+    as X)."""
+    c = np.asarray(camera_T_target, dtype=float)
+    if setup == "eye_to_hand":
+        return c[:3, 3].copy()
+    return (np.asarray(X, dtype=float) @ c)[:3, 3].copy()
 
 
 def easy_handeye_poses(start: Any, *, rotation_deg: float = 25.0, translation_m: float = 0.1) -> np.ndarray:
@@ -232,5 +250,5 @@ def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup
                            max_view_angle_deg=max_view_angle_deg, recorded_camera_poses=camera_poses)
 
 
-__all__ = ["Suggestion", "suggest_poses", "plan_from_model", "candidate_poses", "easy_handeye_poses",
+__all__ = ["Suggestion", "suggest_poses", "plan_from_model", "candidate_poses", "easy_handeye_poses", "target_pivot",
            "visible_views", "board_outline", "facing_of", "CRITERION"]

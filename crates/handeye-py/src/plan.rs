@@ -165,10 +165,11 @@ pub fn pose_model(
     Ok(PyPoseModel::new(model))
 }
 
-/// `count` seeded robot poses around `start` (4, 4): rotated about the flange's axes by up to
-/// `rotation_deg`, shifted in the base frame by up to `translation_mm` per axis.
+/// `count` seeded robot poses around `start` (4, 4): rotated about the flange's axes (about
+/// `pivot`, a flange-frame point in metres, when given) by up to `rotation_deg`, shifted in the
+/// base frame by up to `translation_mm` per axis.
 #[pyfunction]
-#[pyo3(signature = (start, *, rotation_deg=25.0, translation_mm=100.0, count=500, seed=0))]
+#[pyo3(signature = (start, *, rotation_deg=25.0, translation_mm=100.0, count=500, seed=0, pivot=None))]
 pub fn candidate_poses<'py>(
     py: Python<'py>,
     start: &Bound<'py, PyAny>,
@@ -176,11 +177,14 @@ pub fn candidate_poses<'py>(
     translation_mm: f64,
     count: usize,
     seed: u64,
+    pivot: Option<[f64; 3]>,
 ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
     let run = || -> Result<Vec<Matrix4<f64>>, Error> {
         let m = convert::matrix(&convert::float_array(py, start, "start")?, "start")?;
         let start = pose_from_matrix(&m, Location::whole("start"), 1e-2)?;
-        let poses = handeye::plan::candidate_poses(&start, rotation_deg.to_radians(), translation_mm * 1e-3, count, seed)?;
+        let pivot = pivot.map(nalgebra::Vector3::from);
+        let poses =
+            handeye::plan::candidate_poses(&start, rotation_deg.to_radians(), translation_mm * 1e-3, count, seed, pivot)?;
         Ok(poses.iter().map(|p| p.to_homogeneous()).collect())
     };
     let poses = run().map_err(|e| errors::to_py(py, e))?;

@@ -140,19 +140,24 @@ pub fn suggest(
 }
 
 /// `count` robot poses around `start` (`base_T_flange`), seeded: each rotated about an axis of
-/// the flange frame drawn uniformly, by an angle up to `max_rotation` (uniform in the ball of
-/// rotation vectors), and shifted in the base frame uniformly within `+-max_translation` per
-/// axis: the region easy_handeye's fixed pattern samples (+-25 deg, +-10 cm by default), for
-/// [`suggest`] to choose from.
+/// the flange frame drawn uniformly, by an angle drawn uniformly from 0 to `max_rotation`, and
+/// shifted in the base frame uniformly within `+-max_translation` per axis: the region
+/// easy_handeye's fixed pattern samples (+-25 deg, +-10 cm by default), with its angles spread
+/// as the pattern spreads them (none, half and full angle), for [`suggest`] to choose from.
+///
+/// With a `pivot` (a point in the flange frame, metres), each rotation turns the flange about that
+/// point instead of its origin: with the pivot on the target (eye-in-hand: where the camera looks
+/// at it; eye-to-hand: the target's centre on the flange) the target stays in view.
 ///
 /// Errors: [`Error::InvalidInput`] for a non-finite or negative range, a rotation range over
-/// 180 deg, or no poses asked for.
+/// 180 deg, a non-finite pivot, or no poses asked for.
 pub fn candidate_poses(
     start: &Isometry3<f64>,
     max_rotation: f64,
     max_translation: f64,
     count: usize,
     seed: u64,
+    pivot: Option<Vector3<f64>>,
 ) -> Result<Vec<Isometry3<f64>>> {
     if !(max_rotation.is_finite() && (0.0..=std::f64::consts::PI).contains(&max_rotation)) {
         return Err(Error::invalid(
@@ -171,6 +176,14 @@ pub fn candidate_poses(
     if count == 0 {
         return Err(Error::invalid(Location::whole("count"), "is 0", "ask for at least one candidate, e.g. 500"));
     }
+    if pivot.is_some_and(|p| !p.iter().all(|v| v.is_finite())) {
+        return Err(Error::invalid(
+            Location::whole("pivot"),
+            "contains NaN or infinity",
+            "give a point in the flange frame in metres, or None",
+        ));
+    }
+    let pivot = pivot.unwrap_or_else(Vector3::zeros);
     let mut rng = Rng::new(seed);
     Ok((0..count)
         .map(|_| {
@@ -180,11 +193,14 @@ pub fn candidate_poses(
                     break v.normalize();
                 }
             };
-            let angle = max_rotation * rng.uniform().cbrt();
+            let angle = max_rotation * rng.uniform();
             let shift = Vector3::from_fn(|_, _| (2.0 * rng.uniform() - 1.0) * max_translation);
+            // Turning about the pivot p (flange frame): the flange moves by (I - R) p in its frame.
+            let turn = so3_exp(&(axis * angle));
+            let moved = start.rotation * (pivot - turn * pivot);
             Isometry3::from_parts(
-                Translation3::from(start.translation.vector + shift),
-                start.rotation * so3_exp(&(axis * angle)),
+                Translation3::from(start.translation.vector + moved + shift),
+                start.rotation * turn,
             )
         })
         .collect())
@@ -224,7 +240,7 @@ mod tests {
     fn the_greedy_choice_is_the_brute_force_best_single_pose_and_gains_shrink() {
         for setup in [Setup::EyeInHand, Setup::EyeToHand] {
             let m = model(4, setup);
-            let cands = candidate_poses(&m.x, 0.5, 0.1, 60, 9).unwrap();
+            let cands = candidate_poses(&m.x, 0.5, 0.1, 60, 9, None).unwrap();
             let s = suggest(&m, &cands, 3, None).unwrap();
             let h = spd_inverse(&m.covariance).unwrap();
             let best = (0..cands.len())
@@ -245,7 +261,7 @@ mod tests {
     #[test]
     fn excluded_candidates_are_never_chosen_and_too_few_is_an_error() {
         let m = model(5, Setup::EyeInHand);
-        let cands = candidate_poses(&m.x, 0.5, 0.1, 10, 1).unwrap();
+        let cands = candidate_poses(&m.x, 0.5, 0.1, 10, 1, None).unwrap();
         let mut allowed = vec![false; 10];
         allowed[3] = true;
         allowed[7] = true;
@@ -260,14 +276,20 @@ mod tests {
     #[test]
     fn candidates_stay_within_their_ranges() {
         let start = Rng::new(3).isometry(0.5);
-        let cands = candidate_poses(&start, 25f64.to_radians(), 0.1, 500, 2).unwrap();
+        let cands = candidate_poses(&start, 25f64.to_radians(), 0.1, 500, 2, None).unwrap();
         for c in &cands {
             let d = start.inverse() * c;
             assert!(d.rotation.angle() <= 25f64.to_radians() + 1e-12);
             let shift = c.translation.vector - start.translation.vector;
             assert!(shift.amax() <= 0.1 + 1e-12);
         }
-        assert!(candidate_poses(&start, 4.0, 0.1, 5, 0).is_err());
-        assert!(candidate_poses(&start, 0.4, f64::NAN, 5, 0).is_err());
+        // About a pivot without shifts, the pivot stays where it was.
+        let p = Vector3::new(0.0, 0.02, 0.5);
+        for c in candidate_poses(&start, 0.6, 0.0, 50, 3, Some(p)).unwrap() {
+            assert!((c * nalgebra::Point3::from(p) - start * nalgebra::Point3::from(p)).norm() < 1e-12);
+        }
+        assert!(candidate_poses(&start, 4.0, 0.1, 5, 0, None).is_err());
+        assert!(candidate_poses(&start, 0.4, f64::NAN, 5, 0, None).is_err());
+        assert!(candidate_poses(&start, 0.4, 0.1, 5, 0, Some(Vector3::new(f64::NAN, 0.0, 0.0))).is_err());
     }
 }
