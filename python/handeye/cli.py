@@ -16,7 +16,7 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
-from . import __version__, cli_io
+from . import __version__, cli_io, cli_suggest
 from .api import (
     DEFAULT_METHOD,
     INNER_METHODS,
@@ -417,6 +417,8 @@ def build_parser() -> argparse.ArgumentParser:
     doc.add_argument("--setup", choices=SETUPS, help="overrides the file's setup")
     doc.add_argument("--units", choices=("m", "mm"), help="translation units when the file does not state them")
     doc.set_defaults(run=_doctor)
+
+    cli_suggest.add_parser(sub)
 
     met = sub.add_parser("methods", help="list the calibration methods with their references")
     met.set_defaults(run=_methods)
