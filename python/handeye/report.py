@@ -18,6 +18,7 @@ from . import __version__
 from .api import Calibration, transform_difference
 from .chain import chain_transforms, fixed_transform
 from .io.export import transform_record, write_atomic
+from .report_plots import axes, drift_plot, nice_ticks, rig_view
 
 X_NAMES = {"eye_in_hand": "flange_T_camera", "eye_to_hand": "base_T_camera"}
 WIDTH, HEIGHT, PAD = 640, 220, 40
@@ -32,25 +33,29 @@ def pose_residuals(cal: Calibration, robot_poses: np.ndarray, camera_poses: np.n
 
 
 def _svg(body: List[str], width: int = WIDTH, height: int = HEIGHT) -> str:
+    """One SVG element of the given size (px)."""
     return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
             f'viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="11">' + "".join(body) + "</svg>")
 
 
-def _bars(values: np.ndarray, flagged: np.ndarray, label: str) -> str:
-    """Bar per pose; rejected poses in red."""
+def _bars(values: np.ndarray, flagged: np.ndarray, label: str, unit: str = "", item: str = "pose") -> str:
+    """Bar per pose; rejected poses in red; value axis with ticks in `unit`, index axis below."""
     n = len(values)
     top = float(np.max(values)) if n and np.max(values) > 0 else 1.0
-    w = (WIDTH - 2 * PAD) / max(n, 1)
-    body = [f'<text x="{PAD}" y="14">{html.escape(label)} (max {top:.3g})</text>',
-            f'<line x1="{PAD}" y1="{HEIGHT - PAD}" x2="{WIDTH - PAD}" y2="{HEIGHT - PAD}" stroke="#888"/>']
+    top = max(nice_ticks(0.0, top)[-1], top)
+    left = PAD + 16  # room for the value axis' ticks and title
+    w = (WIDTH - left - PAD) / max(n, 1)
+    index_ticks = [v for v in nice_ticks(0, max(n - 1, 1), 6) if v == int(v) and v < n]
+    body = [f'<text x="{left}" y="14">{html.escape(label)} (max {float(np.max(values)) if n else 0:.3g})</text>']
+    body += axes(left, PAD, WIDTH - left - PAD, HEIGHT - 2 * PAD, (-0.5, n - 0.5), (0.0, top), f"{item} index",
+                 unit or "value", xticks=index_ticks, fmt="{:g}")
     for i, (v, bad) in enumerate(zip(values, flagged)):
         h = (HEIGHT - 2 * PAD) * v / top
         colour = "#c0392b" if bad else "#2e86c1"
-        body.append(f'<rect x="{PAD + i * w:.1f}" y="{HEIGHT - PAD - h:.1f}" width="{max(w - 1, 1):.1f}" '
-                    f'height="{h:.1f}" fill="{colour}"><title>pose {i}: {v:.4g}</title></rect>')
-    body.append(f'<text x="{PAD}" y="{HEIGHT - 12}">pose index 0 to {n - 1}; red: left out by the robust '
-                "pipeline</text>")
-    return _svg(body)
+        body.append(f'<rect x="{left + i * w:.1f}" y="{HEIGHT - PAD - h:.1f}" width="{max(w - 1, 1):.1f}" '
+                    f'height="{h:.1f}" fill="{colour}"><title>{item} {i}: {v:.4g}</title></rect>')
+    body.append(f'<text x="{WIDTH - PAD}" y="14" text-anchor="end">red: left out by the robust pipeline</text>')
+    return _svg(body, WIDTH, HEIGHT + 12)
 
 
 def _axes_plot(axes: np.ndarray) -> str:
@@ -76,11 +81,14 @@ def _convergence(trace: np.ndarray) -> str:
     logs = np.log10(steps)
     lo, hi = float(np.min(logs)), float(np.max(logs))
     span = max(hi - lo, 1e-9)
-    pts = " ".join(f"{PAD + (WIDTH - 2 * PAD) * i / max(len(logs) - 1, 1):.1f},"
+    left = PAD + 16  # room for the value axis' ticks and title
+    pts = " ".join(f"{left + (WIDTH - left - PAD) * i / max(len(logs) - 1, 1):.1f},"
                    f"{HEIGHT - PAD - (HEIGHT - 2 * PAD) * (v - lo) / span:.1f}" for i, v in enumerate(logs))
-    body = [f'<text x="{PAD}" y="14">change of X per iteration (log10, {lo:.1f} to {hi:.1f})</text>',
+    body = [f'<text x="{left}" y="14">change of X per iteration (log10, {lo:.1f} to {hi:.1f})</text>',
             f'<polyline points="{pts}" fill="none" stroke="#2e86c1" stroke-width="2"/>']
-    return _svg(body)
+    body += axes(left, PAD, WIDTH - left - PAD, HEIGHT - 2 * PAD, (1, max(len(logs), 2)), (lo, lo + span),
+                 "iteration", "log10 change", fmt="{:g}")
+    return _svg(body, WIDTH, HEIGHT + 12)
 
 
 def _motion_axes(camera_poses: np.ndarray, limit: int = 400) -> np.ndarray:
@@ -135,19 +143,43 @@ def _image_section(views: Sequence[Any]) -> str:
     note = ("<p>PnP: the image's own pose fit; chain: the board projected with the camera pose that the robot "
             "pose, X and Y predict. The difference is what robot, X and Y add to the camera's own error.</p>")
     return ("<h2>Board reprojection through the chain</h2>" + note + table
-            + _bars(rms, flagged, "chain reprojection RMS per image used (px)") + _overlay(worst))
+            + _bars(rms, flagged, "chain reprojection RMS per image used (px)", "px", "image") + _overlay(worst))
 
 
 def _table(rows: Sequence[Tuple[str, str]]) -> str:
     return "<table>" + "".join(f"<tr><th>{html.escape(a)}</th><td>{b}</td></tr>" for a, b in rows) + "</table>"
 
 
+def _rig_section(cal: Calibration, robot_poses: Any, camera_poses: Any) -> str:
+    """The rig from three orthographic directions (report_plots.rig_view)."""
+    robot = np.asarray(robot_poses, dtype=float)
+    fixed = fixed_transform(cal, robot, camera_poses)
+    flagged = ~cal.pose_inliers if cal.pose_inliers is not None else None
+    return ("<h2>The rig</h2><p>Base, flange poses, camera and target as the calibration places them (base frame, "
+            "one scale in all three views). The camera should look at the target; if it looks away, or the "
+            "target sits behind it, a convention is flipped.</p>" + rig_view(cal.setup, cal.X, fixed, robot, flagged))
+
+
+def _stream_section(stream: Any) -> str:
+    """A Calibrator run: its drift statistic per pose and its checks."""
+    history = list(getattr(stream, "history", []))
+    checks = list(getattr(stream, "checks", []))
+    restarts = list(getattr(stream, "restarts", []))
+    last = history[-1] if history else None
+    moved = sum(1 for c in checks if c.moved)
+    text = (f"<p>{len(history)} poses added, {sum(1 for u in history if u.outlier)} flagged as outliers, "
+            f"{len(restarts)} restarts; {len(checks)} drift checks, {moved} said the camera moved."
+            + (f" Last: {html.escape(last.message)}" if last is not None else "") + "</p>")
+    return "<h2>Live calibration</h2>" + text + drift_plot(history, checks, restarts)
+
+
 def html_report(cal: Calibration, robot_poses: Optional[Any] = None, camera_poses: Optional[Any] = None,
                 title: str = "Hand-eye calibration", source: str = "", images: Optional[Sequence[Any]] = None,
-                notes: Sequence[str] = ()) -> str:
+                notes: Sequence[str] = (), stream: Any = None) -> str:
     """The report as one HTML document (the plots of poses need the poses). `images`: the
     handeye.vision.chain_reprojection of image data, for the board reprojection plots; `notes`:
-    lines of text about the input (e.g. rejected images)."""
+    lines of text about the input (e.g. rejected images); `stream`: a handeye.Calibrator whose
+    run to plot (its drift statistic per pose and its checks)."""
     rec = transform_record(cal)
     t, q, rpy = rec["translation_m"], rec["quaternion_xyzw"], rec["rpy_deg"]
     rows = [
@@ -170,8 +202,8 @@ def html_report(cal: Calibration, robot_poses: Optional[Any] = None, camera_pose
     if robot_poses is not None and camera_poses is not None:
         res = pose_residuals(cal, robot_poses, camera_poses)
         flagged = ~cal.pose_inliers if cal.pose_inliers is not None else np.zeros(len(res), dtype=bool)
-        plots += [_bars(res[:, 0], flagged, "rotation residual per pose (deg)"),
-                  _bars(res[:, 1], flagged, "translation residual per pose (mm)"),
+        plots += [_bars(res[:, 0], flagged, "rotation residual per pose (deg)", "deg"),
+                  _bars(res[:, 1], flagged, "translation residual per pose (mm)", "mm"),
                   _axes_plot(_motion_axes(np.asarray(camera_poses, dtype=float)))]
     if cal.trace is not None and len(cal.trace) > 1:
         plots.append(_convergence(np.asarray(cal.trace)))
@@ -184,6 +216,9 @@ def html_report(cal: Calibration, robot_poses: Optional[Any] = None, camera_pose
         f"{_table(rows)}<h2>X (4x4, metres)</h2>{matrix}<h2>Diagnostics</h2><ul>{findings}</ul>"
         + ("<h2>Input</h2><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in notes) + "</ul>" if notes else "")
         + ("<h2>Plots</h2>" + "".join(plots) if plots else "")
+        + (_rig_section(cal, robot_poses, camera_poses) if robot_poses is not None and camera_poses is not None
+           and cal.setup is not None else "")
+        + (_stream_section(stream) if stream is not None else "")
         + _image_section(images or [])
         + "</body></html>\n"
     )

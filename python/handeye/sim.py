@@ -116,7 +116,8 @@ class Cell:
                            [0.6, rng.uniform(-0.1, 0.1), 0.0])
         else:
             # The camera 1.2 m in front of the base at 0.5 m height, looking back along -x.
-            look = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]).T
+            # Columns: image x along base y, image y down, optical axis along -x.
+            look = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
             self.X = _pose(look @ _rotation(_unit(rng) * math.radians(rng.uniform(0, 10))), [1.2, 0.0, 0.5])
             self.Y = _pose(_rotation(_unit(rng) * math.radians(rng.uniform(0, 20))), [0.0, 0.0, 0.06])
 
