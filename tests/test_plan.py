@@ -1,0 +1,162 @@
+"""handeye.suggest_poses (python/handeye/plan.py, crates/handeye/src/plan.rs): its shapes and
+errors, that its predicted sigma is what calibrating with the pose gives, that the visibility
+filter keeps exactly the views that hold the board, the candidate generators, and that guided
+poses beat random ones on a small seeded set."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import handeye
+import numpy as np
+import pytest
+from handeye.plan import board_outline, target_pivot, visible_views
+
+BOARD = "charuco:5x7:0.04:0.02:DICT_6X6_250"
+K = np.array([[800.0, 0, 640], [0, 800.0, 480], [0, 0, 1]])
+SIZE = (1280, 960)
+
+
+def recorded(seed, setup, n):
+    cell = handeye.sim.Cell(seed, setup)
+    robot, camera = cell.record(n)
+    return cell, robot, camera
+
+
+def test_shapes_and_order(setup):
+    cell, robot, camera = recorded(21, setup, 8)
+    candidates = handeye.candidate_poses(robot[-1], count=80, seed=2)
+    s = handeye.suggest_poses(robot, camera, candidates, setup=setup, k=4)
+    assert s.indices.shape == (4,) and len(set(s.indices.tolist())) == 4
+    assert np.array_equal(s.poses, candidates[s.indices])
+    assert s.predicted_sigma_rotation_deg.shape == (4, 3) == s.predicted_sigma_translation_mm.shape
+    assert s.camera_poses.shape == (4, 4, 4) and s.gains.shape == (4,)
+    assert np.all(np.diff(s.gains) <= 1e-9) and np.all(s.gains > 0)
+    # Each pose adds information: no sigma grows.
+    sigmas = np.vstack([s.sigma_rotation_deg, s.predicted_sigma_rotation_deg])
+    assert np.all(np.diff(sigmas, axis=0) <= 1e-12)
+    assert s.criterion.startswith("D-optimal")
+
+
+def test_the_predicted_sigma_is_what_calibrating_with_the_pose_gives(setup):
+    # With the noise stated, the weights are fixed: measuring the suggested pose exactly where X and Y
+    # predict it gives the covariance the planner predicted (to first order).
+    cell, robot, camera = recorded(22, setup, 10)
+    refine = {"camera_noise_deg_mm": (0.05, 0.5), "robot_noise_deg_mm": (0.0, 0.0)}
+    candidates = handeye.candidate_poses(robot[-1], count=60, seed=3)
+    s = handeye.suggest_poses(robot, camera, candidates, setup=setup, k=2, refine=refine)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", handeye.WeakDataWarning)
+        now = handeye.calibrate(robot, camera, setup=setup, refine=refine)
+        assert np.allclose(s.sigma_rotation_deg, now.sigma_rotation_deg)
+        r2 = np.concatenate([robot, s.poses])
+        c2 = np.concatenate([camera, s.camera_poses])
+        after = handeye.calibrate(r2, c2, setup=setup, refine=refine)
+    assert np.allclose(after.sigma_rotation_deg, s.predicted_sigma_rotation_deg[-1], rtol=0.02)
+    assert np.allclose(after.sigma_translation_mm, s.predicted_sigma_translation_mm[-1], rtol=0.02)
+
+
+def test_the_visibility_filter_keeps_the_views_that_hold_the_board():
+    cell, robot, camera = recorded(23, "eye_in_hand", 8)
+    # Views around the board, and the same flange poses turned half a turn away from it.
+    views = [cell.view() for _ in range(30)]
+    good = np.array([cell.base_T_flange(v) for v in views])
+    away = good.copy()
+    turn = np.diag([1.0, -1.0, -1.0, 1.0])
+    away = away @ turn
+    candidates = np.concatenate([good, away])
+    s = handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand", k=3, intrinsics=K, image_size=SIZE,
+                              board=BOARD)
+    assert s.visible is not None and not np.any(s.visible[30:])
+    assert np.all(s.visible[s.indices])
+    # Against a direct projection of the board's corners through the true views.
+    corners = board_outline(BOARD)
+    for j in range(30):
+        c = cell.camera_T_target(good[j])
+        p = (c[:3, :3] @ corners.T).T + c[:3, 3]
+        px = (p @ K.T)[:, :2] / p[:, 2:3]
+        inside = np.all((px >= 0) & (px <= SIZE))
+        angle = math.degrees(math.acos(abs(c[:3, 2] @ (p.mean(axis=0) / np.linalg.norm(p.mean(axis=0))))))
+        expected = inside and angle <= 60
+        # The filter uses the estimated X and Y: borderline views may differ.
+        margin = np.min(np.concatenate([px.ravel(), (np.array(SIZE) - px).ravel()]))
+        if abs(margin) > 15 and abs(angle - 60) > 2:
+            assert bool(s.visible[j]) == expected, (j, margin, angle)
+    # A view whose board lies partly outside the image is refused.
+    wide = np.eye(4)
+    wide[:3, 3] = [0.3, 0.0, 0.5]
+    assert not visible_views(wide[None], K, SIZE, BOARD)[0]
+    centred = np.eye(4)
+    centred[:3, 3] = [-0.1, -0.14, 0.6]
+    assert visible_views(centred[None], K, SIZE, BOARD)[0]
+
+
+def test_errors_name_what_is_wrong():
+    cell, robot, camera = recorded(24, "eye_in_hand", 6)
+    candidates = handeye.candidate_poses(robot[-1], count=5)
+    with pytest.raises(handeye.InvalidInputError, match="k: expected a positive integer"):
+        handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand", k=0)
+    with pytest.raises(handeye.InvalidInputError, match="5 of the 5 candidates are usable, fewer than k = 6"):
+        handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand", k=6)
+    with pytest.raises(handeye.InvalidInputError, match="candidates"):
+        handeye.suggest_poses(robot, camera, candidates[:, :3], setup="eye_in_hand")
+    with pytest.raises(handeye.InvalidInputError, match="needs intrinsics=, image_size="):
+        handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand", intrinsics=K)
+    with pytest.raises(handeye.InvalidInputError, match="image size"):
+        handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand", intrinsics=K, board=BOARD)
+    with pytest.raises(handeye.DegenerateMotionError):
+        handeye.suggest_poses(robot[:2], camera[:2], candidates, setup="eye_in_hand")
+    bad = candidates.copy()
+    bad[2, 0, 0] = np.nan
+    with pytest.raises(handeye.InvalidInputError, match=r"candidates\[2\]: contains NaN"):
+        handeye.suggest_poses(robot, camera, bad, setup="eye_in_hand")
+
+
+def test_the_candidate_generators():
+    start = handeye.sim.Cell(25).start()
+    a = handeye.candidate_poses(start, rotation_deg=25, translation_mm=100, count=300, seed=4)
+    assert np.array_equal(a, handeye.candidate_poses(start, rotation_deg=25, translation_mm=100, count=300, seed=4))
+    angles = [handeye.transform_difference(start, p)[0] for p in a]
+    assert max(angles) <= 25 + 1e-9 and np.median(angles) == pytest.approx(12.5, abs=2.5)  # uniform in angle
+    assert np.max(np.abs(a[:, :3, 3] - start[:3, 3])) <= 0.1 + 1e-12
+    pivot = [0.0, 0.0, 0.5]
+    b = handeye.candidate_poses(start, count=20, translation_mm=0, pivot=pivot)
+    p = start @ np.array([*pivot, 1.0])
+    assert np.allclose(b @ np.array([*pivot, 1.0]), p)
+    e = handeye.easy_handeye_poses(start)
+    assert e.shape == (17, 4, 4)
+    angles = sorted(round(handeye.transform_difference(start, q)[0], 6) for q in e)
+    assert angles == [0.0] * 5 + [12.5] * 6 + [25.0] * 6
+    shifts = sorted(round(float(np.linalg.norm(q[:3, 3] - start[:3, 3])) * 1000, 3) for q in e[12:])
+    assert shifts == [33.333, 50.0, 50.0, 100.0, 100.0]
+    x = np.eye(4)
+    x[:3, 3] = [0, 0, 0.1]
+    c = np.eye(4)
+    c[:3, 3] = [0, 0, 0.4]
+    assert np.allclose(target_pivot("eye_in_hand", x, c), [0, 0, 0.5])
+
+
+def test_guided_poses_beat_random_ones():
+    guided, random = [], []
+    for t in range(8):
+        cell = handeye.sim.Cell(300 + t, "eye_in_hand")
+        pool = handeye.candidate_poses(cell.start(), count=150, seed=t)
+        order = np.random.default_rng(t).permutation(len(pool))
+        first = [cell.measure(pool[i]) for i in order[:4]]
+        extra = [cell.measure(pool[i]) for i in order[4:7]]
+        chosen = list(first)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", handeye.WeakDataWarning)
+            while len(chosen) < 7:
+                r = np.array([m[0] for m in chosen])
+                c = np.array([m[1] for m in chosen])
+                i = handeye.suggest_poses(r, c, pool, setup="eye_in_hand").indices[0]
+                chosen.append(cell.measure(pool[i]))
+            for picks, out in ((chosen, guided), (first + extra, random)):
+                r = np.array([m[0] for m in picks])
+                c = np.array([m[1] for m in picks])
+                out.append(handeye.transform_difference(handeye.calibrate(r, c).X, cell.X))
+    guided, random = np.array(guided), np.array(random)
+    assert np.median(guided[:, 0]) < np.median(random[:, 0])
+    assert np.median(guided[:, 1]) < np.median(random[:, 1])
