@@ -78,8 +78,8 @@ class Calibrator:
             max_iterations, tolerance, rotation_tolerance, refine); `result()` returns exactly what
             `calibrate` returns with them on the poses accepted.
 
-    Between runs of the full pipeline (every pose up to 20, then each time the count has grown by
-    half), each pose is folded into the estimate in O(1); `result()` runs the full pipeline.
+    Between runs of the full pipeline (on every pose up to 20, then each time the count has doubled),
+    each pose is folded into the estimate in O(1); `result()` runs the full pipeline.
     """
 
     def __init__(self, *, setup: str = "eye_in_hand", ready_sigma_deg_mm: Tuple[float, float] = (0.1, 1.0),

@@ -55,7 +55,7 @@ use nalgebra::{Isometry3, Matrix4, Matrix6, SMatrix, Vector3, Vector6};
 /// and the noise model is still settling).
 pub const FULL_EVERY_POSE_UNTIL: usize = 20;
 /// Beyond that, it runs again once the pose count has grown by this factor since its last run.
-pub const FULL_RUN_GROWTH: f64 = 1.5;
+pub const FULL_RUN_GROWTH: f64 = 2.0;
 /// A pose whose translation is this many times larger (or smaller) than the median of the poses
 /// accepted so far is taken for a unit mix-up (millimetres among metres are 1000 times larger; no
 /// real robot or camera pose varies by a factor of 100 within one recording).
