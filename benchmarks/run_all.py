@@ -45,6 +45,8 @@ STUDIES = [
     "seed000_recalibration",
     "seed000_repeatability",
     "kinhec_eval",
+    "streaming",
+    "next_pose",
 ]
 ARGS = ["--write-docs"]
 RESULTS = ROOT / "docs" / "results.md"
