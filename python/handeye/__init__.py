@@ -28,8 +28,6 @@ from .api import (
     solve_axxb,
     transform_difference,
 )
-from .plan import Suggestion, candidate_poses, easy_handeye_poses, suggest_poses
-from .stream import Calibrator, DriftCheck, Update
 from .errors import (
     ConvergenceError,
     DegenerateMotionError,
@@ -38,6 +36,8 @@ from .errors import (
     PoseFileError,
     WeakDataWarning,
 )
+from .plan import Suggestion, candidate_poses, easy_handeye_poses, suggest_poses
+from .stream import Calibrator, DriftCheck, Update
 
 __all__ = [
     "__version__",

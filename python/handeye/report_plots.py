@@ -190,7 +190,7 @@ def drift_plot(history: Sequence[Any], checks: Sequence[Any] = (), restarts: Seq
     if thr:
         body.append('<polyline points="' + " ".join(f"{x:.1f},{y:.1f}" for x, y in thr)
                     + '" fill="none" stroke="#a04000" stroke-dasharray="5,3"/>')
-    for i, v, t, bad in pts:
+    for i, v, _, bad in pts:
         colour = "#c0392b" if bad else "#2e86c1"
         body.append(f'<circle cx="{sx(i):.1f}" cy="{sy(v):.1f}" r="2.2" fill="{colour}"><title>pose {i}: '
                     f"{v:.3g}</title></circle>")

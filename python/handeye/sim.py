@@ -5,8 +5,8 @@ next-pose planner (docs/streaming.md, docs/next_pose.md)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 from typing import Optional, Tuple
 
 import numpy as np

@@ -183,8 +183,14 @@ pub fn candidate_poses<'py>(
         let m = convert::matrix(&convert::float_array(py, start, "start")?, "start")?;
         let start = pose_from_matrix(&m, Location::whole("start"), 1e-2)?;
         let pivot = pivot.map(nalgebra::Vector3::from);
-        let poses =
-            handeye::plan::candidate_poses(&start, rotation_deg.to_radians(), translation_mm * 1e-3, count, seed, pivot)?;
+        let poses = handeye::plan::candidate_poses(
+            &start,
+            rotation_deg.to_radians(),
+            translation_mm * 1e-3,
+            count,
+            seed,
+            pivot,
+        )?;
         Ok(poses.iter().map(|p| p.to_homogeneous()).collect())
     };
     let poses = run().map_err(|e| errors::to_py(py, e))?;

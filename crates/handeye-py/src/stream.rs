@@ -122,7 +122,8 @@ impl PyCalibrator {
                 refine,
             )?;
             let (ready_rotation, ready_translation) = pair(ready_sigma_deg_mm);
-            let options = StreamOptions { calibrate, ready_rotation, ready_translation, false_alarm, outlier_probability };
+            let options =
+                StreamOptions { calibrate, ready_rotation, ready_translation, false_alarm, outlier_probability };
             Calibrator::new(setup, options)
         };
         Ok(Self { inner: build().map_err(|e| errors::to_py(py, e))? })

@@ -7,7 +7,9 @@
 use crate::calibrate::Calibration;
 use crate::error::{Error, Result};
 use crate::motion::{robot_world_pairs, Setup};
-use crate::refine::{mean_y, refine, residual_and_jacobian, robot_noise_jacobian, NoiseModel, RefineOptions, Refinement};
+use crate::refine::{
+    mean_y, refine, residual_and_jacobian, robot_noise_jacobian, NoiseModel, RefineOptions, Refinement,
+};
 use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, SVector, Vector3};
 
 /// 12 x 12: the parameters of X and Y together.

@@ -43,5 +43,5 @@ pub use calibrate::{calibrate, solve_axxb, CalibrateOptions, Calibration};
 pub use error::{Error, Location, Result};
 pub use motion::{Motion, PairSelection, Setup};
 pub use plan::{suggest, Suggestion};
-pub use stream::{Calibrator, DriftCheck, StreamOptions, Update};
 pub use solvers::{Method, Solution, SolveOptions};
+pub use stream::{Calibrator, DriftCheck, StreamOptions, Update};

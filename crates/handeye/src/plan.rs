@@ -19,9 +19,9 @@
 
 use crate::calibrate::{absolute_poses, calibrate, CalibrateOptions};
 use crate::error::{Error, Location, Result};
-use crate::motion::Setup;
 use crate::geometry::rotation::so3_exp;
 use crate::information::{spd_inverse, Matrix12, PoseModel};
+use crate::motion::Setup;
 use crate::sim::Rng;
 use nalgebra::{Isometry3, Matrix4, Matrix6, Translation3, Vector3};
 
@@ -109,7 +109,8 @@ pub fn suggest(
             "give more candidate poses (e.g. from candidate_poses), relax the visibility filter, or ask for fewer",
         ));
     }
-    let mut current = log_det_x(&h).ok_or_else(|| Error::invalid(Location::whole("model"), "singular", "recalibrate"))?;
+    let mut current =
+        log_det_x(&h).ok_or_else(|| Error::invalid(Location::whole("model"), "singular", "recalibrate"))?;
     let current_covariance_x = model.covariance_x();
     let mut chosen = vec![false; candidates.len()];
     let mut out = Suggestion {
@@ -198,10 +199,7 @@ pub fn candidate_poses(
             // Turning about the pivot p (flange frame): the flange moves by (I - R) p in its frame.
             let turn = so3_exp(&(axis * angle));
             let moved = start.rotation * (pivot - turn * pivot);
-            Isometry3::from_parts(
-                Translation3::from(start.translation.vector + moved + shift),
-                start.rotation * turn,
-            )
+            Isometry3::from_parts(Translation3::from(start.translation.vector + moved + shift), start.rotation * turn)
         })
         .collect())
 }

@@ -136,8 +136,11 @@ pub fn beta_i(a: f64, b: f64, x: f64) -> f64 {
     }
     let log_front = ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln();
     let front = log_front.exp();
-    let value =
-        if x < (a + 1.0) / (a + b + 2.0) { front * beta_fraction(a, b, x) / a } else { 1.0 - front * beta_fraction(b, a, 1.0 - x) / b };
+    let value = if x < (a + 1.0) / (a + b + 2.0) {
+        front * beta_fraction(a, b, x) / a
+    } else {
+        1.0 - front * beta_fraction(b, a, 1.0 - x) / b
+    };
     value.clamp(0.0, 1.0)
 }
 

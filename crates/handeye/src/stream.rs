@@ -558,8 +558,7 @@ impl Calibrator {
     /// accepted ones on the same side.
     fn check_units(&self, robot: &Isometry3<f64>, camera: &Isometry3<f64>, offered: usize) -> Result<()> {
         let Some((robot_scale, camera_scale)) = self.scales else { return Ok(()) };
-        for (name, pose, median) in [("base_T_flange", robot, robot_scale), ("camera_T_target", camera, camera_scale)]
-        {
+        for (name, pose, median) in [("base_T_flange", robot, robot_scale), ("camera_T_target", camera, camera_scale)] {
             if median < 1e-3 {
                 continue; // too little translation to compare with
             }
@@ -799,7 +798,10 @@ impl Calibrator {
                 need: 3,
                 got: self.len(),
                 what: "pose pairs added before a drift check".into(),
-                remedy: self.blocker.clone().unwrap_or_else(|| "add poses until the calibrator has an estimate of X".into()),
+                remedy: self
+                    .blocker
+                    .clone()
+                    .unwrap_or_else(|| "add poses until the calibrator has an estimate of X".into()),
             });
         };
         let singular = || Error::DegenerateMotion {
@@ -945,7 +947,8 @@ mod tests {
             let c = crate::information::predicted_camera(&m, &self.x, &self.y);
             let tilt = Vector3::new(self.rng.normal() * 1e-3, self.rng.normal() * 1e-3, self.rng.normal() * 3e-4);
             let shift = Vector3::new(self.rng.normal() * 3e-4, self.rng.normal() * 3e-4, self.rng.normal() * 1.5e-3);
-            let c = Isometry3::from_parts(Translation3::from(c.translation.vector + shift), so3_exp(&tilt) * c.rotation);
+            let c =
+                Isometry3::from_parts(Translation3::from(c.translation.vector + shift), so3_exp(&tilt) * c.rotation);
             // Robot noise in the flange frame, as the refinement models it.
             let (phi, rho) = (self.rng.normal_vector(2e-4), self.rng.normal_vector(2e-4));
             let b = b * Isometry3::from_parts(Translation3::from(rho), so3_exp(&phi));
@@ -984,7 +987,10 @@ mod tests {
         c[(1, 3)] *= 1000.0;
         c[(2, 3)] *= 1000.0;
         let e = cal.add(&r, &c, None).unwrap_err();
-        assert!(e.to_string().contains("camera_T_target[26]: translation is") && e.to_string().contains("metres"), "{e}");
+        assert!(
+            e.to_string().contains("camera_T_target[26]: translation is") && e.to_string().contains("metres"),
+            "{e}"
+        );
         assert_eq!(cal.status(), before);
         assert_eq!((cal.len(), cal.refused()), (25, 2));
     }
