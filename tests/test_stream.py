@@ -28,18 +28,22 @@ def fill(stream, robot, camera):
 @pytest.mark.parametrize("options", [{}, {"inner_method": "zhang", "refine": {"loss": "huber"}}])
 def test_result_is_calibrate_on_the_same_poses(setup, options):
     cell = handeye.sim.Cell(11, setup)
-    robot, camera = cell.record(45)
+    robot, camera = cell.record(79)  # the full pipeline last ran at 40 poses, next at 80
     stream = handeye.Calibrator(setup=setup, **options)
     updates = fill(stream, robot, camera)
+    assert not updates[-1].full_run
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
         direct = handeye.calibrate(robot, camera, setup=setup, **options)
+        at_40 = handeye.calibrate(robot[:40], camera[:40], setup=setup, **options)
         result = stream.result()
     assert np.array_equal(result.X, direct.X)
     assert np.array_equal(result.covariance, direct.covariance)
-    # The incremental estimate between full runs stays within the tolerance of it.
+    # The streamed estimate, 39 poses after the last full run, stays within the tolerance
+    # of calibrate, and far closer to it than that run's X.
     rot, trans = handeye.transform_difference(updates[-1].X, direct.X)
     assert rot < 0.02 and trans < 0.2, (rot, trans)
+    assert rot < 0.5 * handeye.transform_difference(at_40.X, direct.X)[0]
     assert [u.stamp for u in updates[:3]] == [0.0, 0.1, 0.2]
 
 
@@ -93,6 +97,25 @@ def test_bad_poses_are_refused_one_at_a_time_and_change_nothing(setup):
     assert stream.n_poses == 25 and len(stream.history) == 25
     u = stream.add(robot[25], camera[25])
     assert u.index == 25 and not u.outlier
+
+
+def test_poses_that_contradict_the_setup_are_refused_from_when_that_shows():
+    cell = handeye.sim.Cell(18, "eye_in_hand")
+    robot, camera = cell.record(8)
+    stream = handeye.Calibrator(setup="eye_in_hand")
+    inverted = np.linalg.inv(camera)  # target_T_camera given as camera_T_target
+    accepted = []
+    for k, (r, c) in enumerate(zip(robot, inverted)):
+        try:
+            stream.add(r, c)
+            accepted.append(k)
+            last = stream.status()
+        except handeye.InvalidInputError as e:
+            assert same(stream.status(), last)
+            assert str(e).startswith(f"camera_T_target[{k}]: with this pose, the poses so far say"), str(e)
+            assert "invert the camera poses" in str(e)
+    assert accepted == list(range(len(accepted))) and len(accepted) < 8
+    assert stream.n_poses == len(accepted) and stream.refused == 8 - len(accepted)
 
 
 def test_nothing_but_bad_poses_says_so_and_never_reports_nan():

@@ -513,7 +513,7 @@ impl Calibrator {
                 self.camera_poses.pop();
                 self.stamps.pop();
                 self.restore(snapshot);
-                return Err(e);
+                return Err(refusal_of_pose(e, offered));
             }
         }
         let outlier = self.flagged.last().copied().unwrap_or(false);
@@ -854,6 +854,26 @@ impl Calibrator {
         let spread = std::mem::take(&mut self.spread);
         *self = Self { warm_start: Some(x0), estimate: prior, spread, ..Self::new(self.setup, options)? };
         Ok(())
+    }
+}
+
+/// A refusal by the full pipeline (about all the poses, as `calibrate` names them) restated for
+/// the pose that was offered: `camera_T_target[k]: with this pose, ...`.
+fn refusal_of_pose(e: Error, offered: usize) -> Error {
+    match e {
+        Error::InvalidInput { location, reason, remedy } => {
+            let argument = match location.argument.as_str() {
+                "camera_poses" => "camera_T_target",
+                "robot_poses" => "base_T_flange",
+                other => other,
+            };
+            Error::InvalidInput {
+                location: Location::at(argument, offered),
+                reason: format!("with this pose, the poses so far say: {reason}"),
+                remedy,
+            }
+        }
+        other => other,
     }
 }
 
