@@ -33,14 +33,15 @@
 //! predicted covariance, `z = L^-1 r` with `L L^T = Sigma + J P J^T`, has covariance I when the
 //! model is right. Their mean outer product M over the n poses accepted (outliers left out)
 //! measures how the model errs, and each pose's noise block becomes `L_i M L_i^T` (`L_i` the
-//! Cholesky factor of its modelled covariance). The single-pose statistic is then Hotelling's
-//! T^2 of a new observation against n previous ones (Hotelling 1931), so
+//! Cholesky factor of its modelled covariance) in the test of a run. The single-pose statistic is
+//! `z^T M^-1 z`, Hotelling's T^2 of a new observation against n previous ones (Hotelling 1931), so
 //! `(n - 5) / (6 n) T ~ F(6, n - 5)` gives the threshold whatever the model missed. Only
 //! predictions from estimates of more than [`SPREAD_FROM_POSES`] poses count (earlier ones have
 //! covariances widened for their few degrees of freedom, which would bias M low). Before
-//! [`MIN_SPREAD`] predictions exist, the threshold is `6 F(6, nu)` with `nu` the noise
-//! estimate's degrees of freedom ([`crate::refine::Refinement::noise_dof`]; chi-square when the
-//! noise was stated).
+//! [`MIN_SPREAD`] predictions exist, the threshold is `6 F(6, nu)` with `nu` the fewer of the
+//! noise estimate's degrees of freedom ([`crate::refine::Refinement::noise_dof`]) and those each
+//! of the noise model's five variances rests on, `(6 N - 12) / 5` (chi-square when the noise was
+//! stated).
 
 use crate::calibrate::{calibrate, CalibrateOptions, Calibration};
 use crate::error::{Error, Location, Result};
@@ -206,6 +207,8 @@ struct Estimate {
     model_thresholds: (f64, f64),
     /// Built from [`Calibrator::restart`]'s prior (not yet replaced by a full run).
     from_prior: bool,
+    /// Poses the noise model was estimated from.
+    poses: usize,
 }
 
 /// `d1 F(d1, d2)` at `1 - p`, chi-square when `d2` is infinite.
@@ -224,16 +227,25 @@ fn corrected(sigma: &Matrix6<f64>, spread: Option<&Matrix6<f64>>) -> Option<Matr
     Some(l * m * l.transpose())
 }
 
+/// Noise variances the pose model estimates at most (docs/methods.md: camera rotation across and
+/// about the optical axis, translation across and along it, robot rotation).
+const NOISE_VARIANCES: f64 = 5.0;
+
 impl Estimate {
-    fn new(model: PoseModel, options: &StreamOptions, from_prior: bool) -> Self {
-        let nu = model.noise_dof;
+    /// `poses`: how many the model was fitted to. Before the predictions calibrate the test, its
+    /// threshold takes the fewer of the refinement's degrees of freedom for the noise and those
+    /// each of the model's variances rests on, `(6 N - 12) / 5`: the estimated split between
+    /// camera and robot noise is less certain than X's variance, which the former is about.
+    fn new(model: PoseModel, options: &StreamOptions, from_prior: bool, poses: usize) -> Self {
+        let per_variance = (6.0 * poses as f64 - 12.0) / NOISE_VARIANCES;
+        let nu = if model.noise_dof.is_finite() { model.noise_dof.min(per_variance.max(1.0)) } else { f64::INFINITY };
         let model_thresholds = (scaled_f(options.false_alarm, nu), scaled_f(options.outlier_probability, nu));
-        Self { model, model_thresholds, from_prior }
+        Self { model, model_thresholds, from_prior, poses }
     }
 
-    /// One measured pose's drift statistic `r^T (Sigma' + J P J^T)^-1 r` (Sigma' the noise block
-    /// corrected by `spread`), and its residual standardised by the model's own predicted
-    /// covariance (what the spread is estimated from).
+    /// One measured pose's residual standardised by the model's predicted covariance,
+    /// `z = L^-1 r` with `L L^T = Sigma + J P J^T`, and its drift statistic `z^T M^-1 z` (M the
+    /// spread of the predictions so far, I without): Hotelling's T^2 of the new observation.
     fn statistic(
         &self,
         robot: &Isometry3<f64>,
@@ -242,11 +254,12 @@ impl Estimate {
     ) -> Option<(f64, Vector6<f64>)> {
         let term = self.model.term(robot, camera);
         let j = term.jacobian;
-        let predicted = j * self.model.covariance * j.transpose();
-        let s = corrected(&term.covariance, spread)? + predicted;
-        let t = (term.residual.transpose() * spd_inverse(&s)? * term.residual)[(0, 0)];
-        let l = (term.covariance + predicted).cholesky()?.l();
+        let l = (term.covariance + j * self.model.covariance * j.transpose()).cholesky()?.l();
         let z = l.solve_lower_triangular(&term.residual)?;
+        let t = match spread {
+            Some(m) => (z.transpose() * spd_inverse(m)? * z)[(0, 0)],
+            None => z.norm_squared(),
+        };
         (t.is_finite() && z.iter().all(|v| v.is_finite())).then_some((t, z))
     }
 
@@ -629,7 +642,7 @@ impl Calibrator {
                 return Ok(());
             }
         };
-        let fresh = Estimate::new(model, &self.options, false);
+        let fresh = Estimate::new(model, &self.options, false, n);
         // A restart's prior-based estimate gives way once the new poses alone do as well.
         let take = match &self.estimate {
             Some(current) if current.from_prior => {
@@ -809,7 +822,7 @@ impl Calibrator {
                      noise"
                 .into(),
         };
-        drift_test(&e.model, &robot, &camera, self.thresholds().0, self.spread.matrix().as_ref()).ok_or_else(singular)
+        drift_test(e, &robot, &camera, self.thresholds().0, self.spread.matrix().as_ref()).ok_or_else(singular)
     }
 
     /// Starts over after the camera was knocked: forgets every pose and warm-starts from `x0`
@@ -845,7 +858,7 @@ impl Calibrator {
                 let y_block = e.model.covariance.fixed_view::<6, 6>(6, 6).into_owned();
                 covariance.fixed_view_mut::<6, 6>(6, 6).copy_from(&y_block);
                 let model = PoseModel { x: x0, covariance, ..e.model.clone() };
-                Estimate::new(model, &self.options, true)
+                Estimate::new(model, &self.options, true, e.poses)
             })
         } else {
             None
@@ -894,12 +907,13 @@ fn sigmas(model: &PoseModel) -> (f64, f64) {
 /// residuals' covariance `D + J P J^T` inverted by Woodbury:
 /// `C^-1 = D^-1 - D^-1 J A^-1 J^T D^-1`, `A = P^-1 + J^T D^-1 J`.
 fn drift_test(
-    model: &PoseModel,
+    estimate: &Estimate,
     robot: &[Isometry3<f64>],
     camera: &[Isometry3<f64>],
     threshold: f64,
     spread: Option<&Matrix6<f64>>,
 ) -> Option<DriftCheck> {
+    let model = &estimate.model;
     let p_inv = spd_inverse(&model.covariance)?;
     let mut b = Matrix12::zeros(); // J^T D^-1 J
     let mut u = Vector12::zeros(); // J^T D^-1 r
@@ -917,7 +931,12 @@ fn drift_test(
     let g = u_x - b_x * a_inv * u;
     let f: Matrix6<f64> = b.fixed_view::<6, 6>(0, 0).into_owned() - b_x * a_inv * b_x.transpose();
     let f_inv = spd_inverse(&f)?;
-    let statistic = (g.transpose() * f_inv * g)[(0, 0)];
+    // One pose: its Hotelling statistic, as `add` reports it (the likelihood ratio with the noise
+    // blocks corrected differs from it only by where M is applied).
+    let statistic = match (robot, camera) {
+        ([r], [c]) => estimate.statistic(r, c, spread)?.0,
+        _ => (g.transpose() * f_inv * g)[(0, 0)],
+    };
     // r ~ -J_x delta: the change of X that explains the residuals.
     let delta = -(f_inv * g);
     let (w, v) = (delta.fixed_rows::<3>(0).into_owned(), delta.fixed_rows::<3>(3).into_owned());
