@@ -28,22 +28,22 @@ def fill(stream, robot, camera):
 @pytest.mark.parametrize("options", [{}, {"inner_method": "zhang", "refine": {"loss": "huber"}}])
 def test_result_is_calibrate_on_the_same_poses(setup, options):
     cell = handeye.sim.Cell(11, setup)
-    robot, camera = cell.record(79)  # the full pipeline last ran at 40 poses, next at 80
+    robot, camera = cell.record(119)  # the full pipeline last ran at 60 poses, next at 120
     stream = handeye.Calibrator(setup=setup, **options)
     updates = fill(stream, robot, camera)
     assert not updates[-1].full_run
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
         direct = handeye.calibrate(robot, camera, setup=setup, **options)
-        at_40 = handeye.calibrate(robot[:40], camera[:40], setup=setup, **options)
+        at_60 = handeye.calibrate(robot[:60], camera[:60], setup=setup, **options)
         result = stream.result()
     assert np.array_equal(result.X, direct.X)
     assert np.array_equal(result.covariance, direct.covariance)
-    # The streamed estimate, 39 poses after the last full run, stays within the tolerance
+    # The streamed estimate, 59 poses after the last full run, stays within the tolerance
     # of calibrate, and far closer to it than that run's X.
     rot, trans = handeye.transform_difference(updates[-1].X, direct.X)
     assert rot < 0.02 and trans < 0.2, (rot, trans)
-    assert rot < 0.5 * handeye.transform_difference(at_40.X, direct.X)[0]
+    assert rot < 0.5 * handeye.transform_difference(at_60.X, direct.X)[0]
     assert [u.stamp for u in updates[:3]] == [0.0, 0.1, 0.2]
 
 

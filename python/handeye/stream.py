@@ -78,7 +78,7 @@ class Calibrator:
             max_iterations, tolerance, rotation_tolerance, refine); `result()` returns exactly what
             `calibrate` returns with them on the poses accepted.
 
-    Between runs of the full pipeline (on every pose up to 20, then each time the count has doubled),
+    Between runs of the full pipeline (on every pose up to 30, then each time the count has doubled),
     each pose is folded into the estimate in O(1); `result()` runs the full pipeline.
     """
 

@@ -53,8 +53,9 @@ use crate::stats::{chi2_quantile, f_quantile};
 use nalgebra::{Isometry3, Matrix4, Matrix6, SMatrix, Vector3, Vector6};
 
 /// The full pipeline runs on every new pose while there are at most this many (it is cheap there,
-/// and the noise model is still settling).
-pub const FULL_EVERY_POSE_UNTIL: usize = 20;
+/// and the noise model and the robust pipeline's verdicts are still settling, which the folded-in
+/// estimate could not follow).
+pub const FULL_EVERY_POSE_UNTIL: usize = 30;
 /// Beyond that, it runs again once the pose count has grown by this factor since its last run.
 pub const FULL_RUN_GROWTH: f64 = 2.0;
 /// A pose whose translation is this many times larger (or smaller) than the median of the poses
@@ -72,7 +73,7 @@ pub const RESTART_PRIOR: (f64, f64) = (0.1745, 0.05);
 /// fewer, the sample covariance of 6-vectors is too uncertain to lean on.
 pub const MIN_SPREAD: usize = 20;
 /// Predictions count towards the spread only when made from an estimate of more poses than this.
-pub const SPREAD_FROM_POSES: usize = FULL_EVERY_POSE_UNTIL;
+pub const SPREAD_FROM_POSES: usize = 20;
 
 /// Settings of a [`Calibrator`].
 #[derive(Debug, Clone, PartialEq)]
