@@ -49,6 +49,8 @@ STUDIES = [
     "fuzz",
     "long_recordings",
     "many",
+    "streaming",
+    "next_pose",
 ]
 ARGS = ["--write-docs"]
 RESULTS = ROOT / "docs" / "results.md"

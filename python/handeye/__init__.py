@@ -38,6 +38,8 @@ from .errors import (
     PoseFileError,
     WeakDataWarning,
 )
+from .plan import Suggestion, candidate_poses, easy_handeye_poses, suggest_poses
+from .stream import Calibrator, DriftCheck, Update
 
 __all__ = [
     "__version__",
@@ -67,4 +69,11 @@ __all__ = [
     "WeakDataWarning",
     "ConvergenceWarning",
     "Diagnostics",
+    "Calibrator",
+    "Update",
+    "DriftCheck",
+    "suggest_poses",
+    "Suggestion",
+    "candidate_poses",
+    "easy_handeye_poses",
 ]

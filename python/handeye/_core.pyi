@@ -262,3 +262,86 @@ def continuous_sequence(
     outlier_fraction: float = 0.0,
     outlier_error: Tuple[float, float] = (3.0, 10.0),
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], List[bool]]: ...
+
+class PoseModel:
+    """X and Y with their covariance and the noise model, to plan the next pose from."""
+
+    @property
+    def X(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def Y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def setup(self) -> str: ...
+    @property
+    def covariance(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def sigma_rotation_deg(self) -> List[float]: ...
+    @property
+    def sigma_translation_mm(self) -> List[float]: ...
+    def predicted_camera_poses(self, candidates: Any) -> npt.NDArray[np.float64]: ...
+    def suggest(self, candidates: Any, k: int = 1, allowed: Optional[List[bool]] = None) -> Dict[str, Any]: ...
+
+class Calibrator:
+    """The streaming calibrator (crates/handeye/src/stream.rs); use handeye.Calibrator."""
+
+    def __init__(
+        self,
+        *,
+        setup: str = "eye_in_hand",
+        method: str = "robust",
+        inner_method: str = "daniilidis",
+        robust: Optional[Dict[str, Any]] = None,
+        pairs: str = "all",
+        max_iterations: Optional[int] = None,
+        tolerance: float = 1e-10,
+        rotation_tolerance: float = 1e-2,
+        refine: Union[None, bool, Dict[str, Any]] = None,
+        ready_sigma_deg_mm: Tuple[float, float] = (0.1, 1.0),
+        false_alarm: float = 0.01,
+        outlier_probability: float = 1e-3,
+    ) -> None: ...
+    def add(self, base_T_flange: Any, camera_T_target: Any, stamp: Optional[float] = None) -> Dict[str, Any]: ...
+    def status(self) -> Dict[str, Any]: ...
+    def result(self) -> Calibration: ...
+    def check(self, base_T_flange: Any, camera_T_target: Any) -> Dict[str, Any]: ...
+    def restart(self, x0: Optional[Any] = None, keep_target: bool = True) -> None: ...
+    def model(self) -> Optional[PoseModel]: ...
+    def settings(self) -> Dict[str, Any]: ...
+    @property
+    def n_poses(self) -> int: ...
+    @property
+    def refused(self) -> int: ...
+    @property
+    def setup(self) -> str: ...
+    @property
+    def robot_poses(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def camera_poses(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def flagged(self) -> List[bool]: ...
+    @property
+    def stamps(self) -> List[Optional[float]]: ...
+
+def pose_model(
+    robot_poses: Any,
+    camera_poses: Any,
+    *,
+    setup: str = "eye_in_hand",
+    method: str = "robust",
+    inner_method: str = "daniilidis",
+    robust: Optional[Dict[str, Any]] = None,
+    pairs: str = "all",
+    max_iterations: Optional[int] = None,
+    tolerance: float = 1e-10,
+    rotation_tolerance: float = 1e-2,
+    refine: Union[None, bool, Dict[str, Any]] = None,
+) -> PoseModel: ...
+def candidate_poses(
+    start: Any,
+    *,
+    rotation_deg: float = 25.0,
+    translation_mm: float = 100.0,
+    count: int = 500,
+    seed: int = 0,
+    pivot: Optional[List[float]] = None,
+) -> npt.NDArray[np.float64]: ...

@@ -8,11 +8,13 @@ mod errors;
 mod many;
 mod observability;
 mod pixels;
+mod plan;
 mod refine;
 mod refined;
 mod residuals;
 mod robust;
 mod stored;
+mod stream;
 
 use calibration::PyCalibration;
 use diagnostics::PyDiagnostics;
@@ -471,6 +473,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyObservability>()?;
     m.add_class::<PyRobustReport>()?;
     m.add_class::<PyDiagnostics>()?;
+    m.add_class::<stream::PyCalibrator>()?;
+    m.add_class::<plan::PyPoseModel>()?;
+    m.add_function(wrap_pyfunction!(plan::pose_model, m)?)?;
+    m.add_function(wrap_pyfunction!(plan::candidate_poses, m)?)?;
     m.add("DEFAULT_METHOD", DEFAULT_METHOD)?;
     m.add("ROBUST_KEYS", robust::ROBUST_KEYS.to_vec())?;
     m.add("REFINE_KEYS", refine::REFINE_KEYS.to_vec())?;

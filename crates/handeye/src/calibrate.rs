@@ -324,7 +324,7 @@ fn agreeing(
         .filter(|i| !kept.contains(i))
         .filter(|&i| {
             let (m, c) = &all[i];
-            let (r, cov) = crate::refine::poses::prediction(refined, setup, m, c);
+            let (r, cov) = crate::refine::prediction(refined, setup, m, c);
             cov.cholesky().is_some_and(|ch| r.dot(&ch.solve(&r)) <= limit)
         })
         .collect()

@@ -117,7 +117,6 @@ impl Variances {
 
     fn noise(&self, chi2_per_dof: f64) -> NoiseModel {
         let axes = self.camera_axes();
-        let camera_covariance = Matrix6::from_diagonal(&Vector6::from_fn(|k, _| axes[k] * axes[k]));
         let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
         NoiseModel {
             camera_rotation: rms(&axes[..3]),
@@ -125,7 +124,6 @@ impl Variances {
             camera_axes: axes,
             robot_rotation: self.b.sqrt(),
             robot_translation: self.d.sqrt(),
-            camera_covariance,
             estimated: self.estimated(),
             chi2_per_dof,
         }

@@ -17,7 +17,7 @@ pub mod quantile;
 pub mod reprojection;
 
 pub use motions::{motion_residual_and_jacobian, refine_motions};
-pub use poses::{apply, mean_y, refine, residual_and_jacobian, robot_noise_jacobian};
+pub use poses::{apply, mean_y, pose_covariance, prediction, refine, residual_and_jacobian, robot_noise_jacobian};
 
 use crate::error::{Error, Location, Result};
 use crate::geometry::quat::skew;
@@ -172,9 +172,6 @@ pub struct NoiseModel {
     pub robot_rotation: f64,
     /// Robot translation noise as stated (0 when estimated: counted in `camera_translation`).
     pub robot_translation: f64,
-    /// The camera part of each residual's covariance (camera frame, rotation then translation;
-    /// diagonal, from `camera_axes`).
-    pub camera_covariance: Matrix6<f64>,
     /// Whether any part was estimated from the residuals.
     pub estimated: bool,
     /// Weighted sum of squared Mahalanobis distances over its degrees of freedom: near 1 when the

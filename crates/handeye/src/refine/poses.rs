@@ -16,7 +16,7 @@
 //! Parameters: `R_X <- R_X exp([w_x])`, `t_X <- t_X + v_x`, the same for Y (12 in all).
 
 use super::lm::{fit, Problem};
-use super::{right_jacobian_inverse, RefineOptions, Refinement};
+use super::{right_jacobian_inverse, NoiseModel, RefineOptions, Refinement};
 use crate::error::{Error, Result};
 use crate::geometry::quat::skew;
 use crate::geometry::rotation::{so3_exp, so3_log};
@@ -206,11 +206,27 @@ pub fn refine(
     Ok(Refinement::from_fit(x, Some(y), fit, options.loss, residuals, length))
 }
 
+/// The residual covariance the pose refinement assigns to a pose with robot-noise Jacobian `g`
+/// ([`robot_noise_jacobian`]): the camera's per-axis variances, the robot's rotation variance
+/// through the lever arm `G_rot G_rot^T`, and its translation variance on the translation block
+/// (docs/methods.md, "Weights: both poses are noisy").
+pub fn pose_covariance(noise: &NoiseModel, g: &Matrix6<f64>) -> Matrix6<f64> {
+    let g_rot = g.fixed_columns::<3>(0).into_owned();
+    let mut s = g_rot * g_rot.transpose() * noise.robot_rotation.powi(2);
+    for k in 0..6 {
+        s[(k, k)] += noise.camera_axes[k].powi(2);
+    }
+    for k in 3..6 {
+        s[(k, k)] += noise.robot_translation.powi(2);
+    }
+    s
+}
+
 /// The residual of a pose pair against what a refinement predicts for it, and the residual's
-/// predicted covariance: the pose noise of the refinement's model (camera part, and the robot's
-/// through the pose's lever arm) plus X's and Y's uncertainty carried to it, `J Cov J^T`. For a
-/// pose not in the fit, `r^T S^-1 r` is chi-square with 6 degrees of freedom under the model:
-/// the test of a pose against the others, and the spread of a held-out prediction.
+/// predicted covariance: the pose noise of the refinement's model ([`pose_covariance`]) plus X's
+/// and Y's uncertainty carried to it, `J Cov J^T`. For a pose not in the fit, `r^T S^-1 r` is
+/// chi-square with 6 degrees of freedom under the model: the test of a pose against the others,
+/// and the spread of a held-out prediction.
 pub fn prediction(
     refinement: &Refinement,
     setup: Setup,
@@ -219,18 +235,8 @@ pub fn prediction(
 ) -> (SVector<f64, 6>, Matrix6<f64>) {
     let y = refinement.y.unwrap_or_else(Isometry3::identity);
     let (r, j) = residual_and_jacobian(m, c, &refinement.x, &y);
-    let noise = &refinement.noise;
-    let g = robot_noise_jacobian(m, c, &refinement.x, &y, setup);
-    let robot = Matrix6::from_diagonal(&SVector::<f64, 6>::new(
-        noise.robot_rotation.powi(2),
-        noise.robot_rotation.powi(2),
-        noise.robot_rotation.powi(2),
-        noise.robot_translation.powi(2),
-        noise.robot_translation.powi(2),
-        noise.robot_translation.powi(2),
-    ));
+    let noise = pose_covariance(&refinement.noise, &robot_noise_jacobian(m, c, &refinement.x, &y, setup));
     let jd = DMatrix::from_column_slice(6, 12, j.as_slice());
     let spread = &jd * &refinement.covariance * jd.transpose();
-    let cov = noise.camera_covariance + g * robot * g.transpose() + Matrix6::from_fn(|a, b| spread[(a, b)]);
-    (r, cov)
+    (r, noise + Matrix6::from_fn(|a, b| spread[(a, b)]))
 }

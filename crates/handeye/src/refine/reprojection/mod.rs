@@ -616,16 +616,12 @@ fn check(views: &[View], options: &PixelOptions) -> Result<()> {
     Ok(())
 }
 
-/// The chi-square quantile with 6 degrees of freedom (Wilson-Hilferty; within 1% from 0.5 to
-/// 0.9999, close enough for a rejection threshold); 1 gives infinity.
+/// The chi-square quantile with 6 degrees of freedom (the test of one pose); 1 gives infinity.
 pub fn chi2_6_quantile(probability: f64) -> f64 {
     if probability >= 1.0 {
         return f64::INFINITY;
     }
-    let z = super::quantile::normal_quantile(probability);
-    let k: f64 = 6.0;
-    let a = 2.0 / (9.0 * k);
-    k * (1.0 - a + z * a.sqrt()).powi(3)
+    crate::stats::chi2_quantile(probability, 6.0)
 }
 
 /// The residual of one point and its Jacobians with respect to the globals `(w_x, v_x, w_y, v_y,
@@ -657,15 +653,6 @@ mod tests {
     use super::*;
     use crate::camera::LensModel;
     use nalgebra::Matrix3;
-
-    #[test]
-    fn chi2_quantiles_are_close_to_the_tables() {
-        // scipy.stats.chi2.ppf(p, 6)
-        for (p, exact) in [(0.5, 5.3481), (0.95, 12.5916), (0.99, 16.8119), (0.999, 22.4577)] {
-            let q = chi2_6_quantile(p);
-            assert!((q - exact).abs() < 0.01 * exact, "{p}: {q} vs {exact}");
-        }
-    }
 
     /// The residual after a parameter step, for the finite differences.
     #[allow(clippy::too_many_arguments)]
