@@ -34,9 +34,11 @@ fn rotation(block: &[f64]) -> Result<UnitQuaternion<f64>> {
     Ok(UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)))
 }
 
-/// Solves the stacked system by SVD (not its normal equations, which would square the condition
-/// number: in millimetres that cost the exact-data answer 1e-8), refusing one that is singular to
-/// rounding.
+/// Solves the stacked system by Householder QR (not its normal equations, which would square the
+/// condition number: in millimetres that cost the exact-data answer 1e-8), refusing one that is
+/// singular to rounding by its singular values. The solve itself is not taken from nalgebra's SVD:
+/// on some well-conditioned systems (condition number about 20) its least-squares solution moved
+/// by 2e-4 under input changes of one rounding unit, so that Li's X missed exact data by 1e-4 deg.
 fn solve_stacked(k: DMatrix<f64>, b: DVector<f64>) -> Result<DVector<f64>> {
     let singular = || Error::DegenerateMotion {
         reason: "the Li system is singular to rounding: the robot rotations do not vary enough, or the \
@@ -45,12 +47,18 @@ fn solve_stacked(k: DMatrix<f64>, b: DVector<f64>) -> Result<DVector<f64>> {
                  solves the rotations first, needs none of this"
             .into(),
     };
-    let svd = k.svd(true, true);
-    let largest = svd.singular_values.iter().copied().fold(0.0, f64::max);
-    if !svd.singular_values.iter().all(|&s| s > largest * 1e-12) {
+    let sv = k.singular_values();
+    let largest = sv.iter().copied().fold(0.0, f64::max);
+    if !sv.iter().all(|&s| s > largest * 1e-12) {
         return Err(singular());
     }
-    svd.solve(&b, 0.0).map_err(|_| singular())
+    let (q, r) = k.qr().unpack();
+    let z = r.solve_upper_triangular(&(q.tr_mul(&b))).ok_or_else(singular)?;
+    if z.iter().all(|v| v.is_finite()) {
+        Ok(z)
+    } else {
+        Err(singular())
+    }
 }
 
 impl RobotWorldSolver for Li {
