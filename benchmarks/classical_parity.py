@@ -54,6 +54,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -185,7 +186,9 @@ def rig_seed(seed: int, rig: Rig, trial: int, extra: int = 1) -> np.random.Gener
 
 def run_handeye(name: str, robot_world: bool, rig: Rig, robot, camera):
     """(X, Y or None) of handeye's method on the poses."""
-    cal = handeye.calibrate(robot, camera, setup=rig.setup, method=name, pairs="all")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", handeye.WeakDataWarning)  # advice; the study measures it
+        cal = handeye.calibrate(robot, camera, setup=rig.setup, method=name, pairs="all")
     return cal.X, (cal.Y if robot_world else None)
 
 
@@ -281,7 +284,14 @@ class Row:
         return tuple(a / b for a, b in zip(self.ours[1:], self.theirs[1:]))
 
     @property
+    def opencv_failed(self) -> bool:
+        """OpenCV failed in every trial (and handeye did not): no ratio, handeye is the better."""
+        return self.theirs[0] > self.ours[0] and not np.isfinite(self.theirs[1])
+
+    @property
     def median_ok(self) -> bool:
+        if self.opencv_failed:
+            return True
         r = self.ratios
         return r[0] <= RATIO_LIMIT and r[2] <= RATIO_LIMIT and self.ours[0] <= self.theirs[0]  # NaN is False
 
@@ -324,7 +334,7 @@ def ratio_matrix(rows: List[Row]) -> List[str]:
             if r is None:
                 cells.append("-")
                 continue
-            text = f"{r.ratios[0]:.2f} / {r.ratios[2]:.2f}"
+            text = "OpenCV fails" if r.opencv_failed else f"{r.ratios[0]:.2f} / {r.ratios[2]:.2f}"
             cells.append(text if r.median_ok else f"**{text}**")
         lines.append(f"| {rig.setup} | {rig.name} | " + " | ".join(cells) + " |")
     return lines
@@ -337,11 +347,12 @@ def summary_table(rows: List[Row]) -> List[str]:
     for name, ocv, robot_world in PAIRS:
         for which in ("XY" if robot_world else "X"):
             mine = [r for r in rows if r.name == name and r.which == which]
-            if not mine:
+            compared = [r for r in mine if not r.opencv_failed]
+            if not compared:
                 continue
-            rot = max(mine, key=lambda r: np.nan_to_num(r.ratios[0], nan=np.inf))
-            trans = max(mine, key=lambda r: np.nan_to_num(r.ratios[2], nan=np.inf))
-            p95 = (max(r.ratios[1] for r in mine), max(r.ratios[3] for r in mine))
+            rot = max(compared, key=lambda r: np.nan_to_num(r.ratios[0], nan=np.inf))
+            trans = max(compared, key=lambda r: np.nan_to_num(r.ratios[2], nan=np.inf))
+            p95 = (max(r.ratios[1] for r in compared), max(r.ratios[3] for r in compared))
             fails = (sum(r.ours[0] for r in mine), sum(r.theirs[0] for r in mine))
             holds = all(r.median_ok for r in mine)
             label = name if which == "X" else f"{name} (Y)"

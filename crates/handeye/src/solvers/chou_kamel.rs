@@ -1,12 +1,27 @@
 //! Chou and Kamel, "Finding the position and orientation of a sensor on a robot manipulator using
 //! quaternions", IJRR 10(3), 1991.
 //!
-//! The vector part of `q_A q_X - q_X q_B = 0` for a congruent pair (`a_0 = b_0`) is
-//! `x_0 (a - b) + [a + b]x x_v = 0` (three homogeneous equations per motion in `q_X`, wxyz);
-//! stacked, `q_X` is the right singular vector of the smallest singular value, here the
-//! eigenvector of the smallest eigenvalue of the 4x4 normal matrix. The scalar-part equation,
-//! which the congruence makes redundant, is left out (unlike Horaud and Dornaika).
-//! Translation as Tsai and Lenz.
+//! For a congruent pair (`a_0 = b_0`, equal rotation angles) `q_A q_X - q_X q_B = 0` is linear and
+//! homogeneous in `q_X` (wxyz): `G q_X = 0` with the antisymmetric 4x4
+//!
+//! ```text
+//! G = [ 0        -(a - b)^T ]
+//!     [ a - b    [a + b]x   ]
+//! ```
+//!
+//! (scalar row `-(a - b) . x_v = 0`, vector rows `x_0 (a - b) + [a + b]x x_v = 0`), `a`, `b` the
+//! vector parts of the sign-aligned unit quaternions. Stacked over the motions, `q_X` is the right
+//! singular vector of the smallest singular value, here the eigenvector of the smallest
+//! eigenvalue of the 4x4 normal matrix `sum G^T G`. Translation as Tsai and Lenz.
+//!
+//! Two choices, both measured (benchmarks/classical_parity.py, against OpenCV's HORAUD, whose
+//! matrix is this `G` with `a_0 - b_0` kept on its diagonal):
+//! - the scalar row is kept. An earlier version left it out as redundant on exact data; with noise
+//!   it is not, and without it the rotation was 10-24% less accurate on the family of rigs;
+//! - `a` and `b` keep their length `sin(theta/2)`, so that a motion weighs by how well its
+//!   rotation fixes its axis. Dividing the common `sin(theta/2)` out (unit axes, as the
+//!   congruence allows) weighs every motion alike, small noisy ones too, and was 10-60% less
+//!   accurate in the same study.
 
 use super::translation::translation_least_squares;
 use super::{solve_with_signs, Solution, SolveOptions, Solver};
@@ -15,7 +30,7 @@ use crate::geometry::quat::{from_vec4_wxyz, skew};
 use crate::geometry::se3::isometry;
 use crate::geometry::DualQuat;
 use crate::motion::Motion;
-use nalgebra::{Matrix4, SMatrix, SymmetricEigen, UnitQuaternion};
+use nalgebra::{Matrix4, SymmetricEigen, UnitQuaternion};
 
 /// The method; stateless.
 #[derive(Debug, Clone, Copy, Default)]
@@ -25,10 +40,11 @@ fn rotation(pairs: &[(DualQuat, DualQuat)]) -> Result<UnitQuaternion<f64>> {
     let mut normal = Matrix4::zeros();
     for (qa, qb) in pairs {
         let (a, b) = (qa.real.imag(), qb.real.imag());
-        let mut p = SMatrix::<f64, 3, 4>::zeros();
-        p.fixed_view_mut::<3, 1>(0, 0).copy_from(&(a - b));
-        p.fixed_view_mut::<3, 3>(0, 1).copy_from(&skew(&(a + b)));
-        normal += p.tr_mul(&p);
+        let mut g = Matrix4::zeros();
+        g.fixed_view_mut::<1, 3>(0, 1).copy_from(&(b - a).transpose());
+        g.fixed_view_mut::<3, 1>(1, 0).copy_from(&(a - b));
+        g.fixed_view_mut::<3, 3>(1, 1).copy_from(&skew(&(a + b)));
+        normal += g.tr_mul(&g);
     }
     let eig = SymmetricEigen::new(normal);
     let smallest = (0..4)
