@@ -2,7 +2,7 @@
 
 Run (from the repository root, with the package importable):
 
-    python benchmarks/classical_parity.py                # 200 trials per rig
+    python benchmarks/classical_parity.py                # 300 trials per rig
     python benchmarks/classical_parity.py --quick        # 40 trials per rig
     python benchmarks/classical_parity.py --write-docs   # and replace its section of docs/results.md
 
@@ -80,6 +80,9 @@ PAIRS = [
     ("andreff", "ANDREFF", False), ("daniilidis", "DANIILIDIS", False), ("chou_kamel", "HORAUD", False),
     ("shah", "SHAH", True), ("li", "LI", True),
 ]
+#: Methods that differ from OpenCV's only by the direction of the motions (direction_probe).
+DIRECTION_ONLY = [("park_martin", "PARK"), ("horaud_dornaika", "HORAUD"), ("daniilidis", "DANIILIDIS")]
+MATCH = 1e-6  # "gives OpenCV's X": within this many deg and mm
 
 
 @dataclass(frozen=True)
@@ -170,7 +173,8 @@ def generate(rig: Rig, rng, noise: bool = True):
     robot, camera = np.empty((rig.poses, 4, 4)), np.empty((rig.poses, 4, 4))
     for i in range(rig.poses):
         turn = exp_so3(random_unit(rng) * np.radians(rng.uniform(-rig.rotation_deg, rig.rotation_deg)))
-        flange = transform(turn @ flange0[:3, :3], flange0[:3, 3] + rng.uniform(-rig.translation_m, rig.translation_m, 3))
+        shift = rng.uniform(-rig.translation_m, rig.translation_m, 3)
+        flange = transform(turn @ flange0[:3, :3], flange0[:3, 3] + shift)
         cam = inv(X) @ inv(flange) @ Y if rig.setup == "eye_in_hand" else inv(X) @ flange @ Y
         if noise:
             cam, flange = perturb(rng, cam, rig.camera_noise), perturb(rng, flange, rig.robot_noise)
@@ -206,28 +210,49 @@ def run_opencv(ocv: str, robot_world: bool, cv_in: dict):
     return X, None
 
 
-def errors_of(run, truth_x, truth_y) -> np.ndarray:
-    """[[X rot deg, X trans mm], [Y rot, Y trans]] of one run; NaN for a failure or no Y."""
+def errors_of(run, args: tuple, truth_x, truth_y, estimates: Optional[dict] = None, key=None) -> np.ndarray:
+    """[[X rot deg, X trans mm], [Y rot, Y trans]] of run(*args); NaN for a failure or no Y. The estimate of X
+    goes to estimates[key] if given."""
     out = np.full((2, 2), np.nan)
     try:
-        X, Y = run()
+        X, Y = run(*args)
     except Exception:  # noqa: BLE001 -- a failure is counted, whatever it is
         return out
     out[0] = error(X, truth_x)
     if Y is not None:
         out[1] = error(Y, truth_y)
+    if estimates is not None:
+        estimates[key] = X
     return out
 
 
-def run_trial(rig: Rig, robot, camera, X, Y) -> Dict[Tuple[str, str], np.ndarray]:
-    """{(library, handeye name): errors_of(...)} for every pair of PAIRS."""
+def run_trial(rig: Rig, robot, camera, X, Y, estimates: Optional[dict] = None) -> Dict[Tuple[str, str], np.ndarray]:
+    """{(library, handeye name): errors_of(...)} for every pair of PAIRS; estimates (if given) receives
+    {(library, handeye name): X estimate} of the runs that did not fail."""
     cv_in = opencv_inputs(rig.setup, robot, camera)
-    out, opencv_done = {}, {}
+    out, opencv_done, opencv_x = {}, {}, {}
     for name, ocv, robot_world in PAIRS:
-        out[("handeye", name)] = errors_of(lambda: run_handeye(name, robot_world, rig, robot, camera), X, Y)
+        out[("handeye", name)] = errors_of(run_handeye, (name, robot_world, rig, robot, camera), X, Y,
+                                           estimates, ("handeye", name))
         if ocv not in opencv_done:  # HORAUD serves two rows; run it once
-            opencv_done[ocv] = errors_of(lambda: run_opencv(ocv, robot_world, cv_in), X, Y)
+            opencv_done[ocv] = errors_of(run_opencv, (ocv, robot_world, cv_in), X, Y, opencv_x, ocv)
         out[("OpenCV", name)] = opencv_done[ocv]
+        if estimates is not None and ocv in opencv_x:
+            estimates[("OpenCV", name)] = opencv_x[ocv]
+    return out
+
+
+def direction_probe(rig: Rig, robot, camera, estimates: dict) -> Dict[str, bool]:
+    """{name: handeye's method on the poses in reverse order gives OpenCV's X} for DIRECTION_ONLY (reversed,
+    handeye's motions inv(T_i) T_j are OpenCV's inv(T_j) T_i); estimates are run_trial's."""
+    out = {}
+    for name, _ in DIRECTION_ONLY:
+        theirs = estimates.get(("OpenCV", name))
+        try:
+            ours = run_handeye(name, False, rig, robot[::-1].copy(), camera[::-1].copy())[0]
+        except Exception:  # noqa: BLE001
+            ours = None
+        out[name] = ours is not None and theirs is not None and max(handeye.transform_difference(ours, theirs)) <= MATCH
     return out
 
 
@@ -362,7 +387,54 @@ def summary_table(rows: List[Row]) -> List[str]:
     return lines
 
 
-def report(info: dict, rows: List[Row], args, seconds: float) -> str:
+def ratio_range(rows: List[Row], names, k: int) -> Tuple[float, float]:
+    """(lowest, highest) ratio k (0 rotation median, 2 translation median) of X over rows of the named solvers."""
+    values = [r.ratios[k] for r in rows if r.name in names and r.which == "X" and not r.opencv_failed]
+    return min(values), max(values)
+
+
+def notes(rows: List[Row], probes: Dict[str, List[bool]]) -> List[str]:
+    """What each solver does differently from OpenCV's, every figure from this run."""
+    out = ["Notes (every figure measured in this run):", ""]
+    same = [f"{name} {sum(v)} of {len(v)}" for name, v in probes.items()]
+    first = [n for n, _ in DIRECTION_ONLY]
+    lo, hi = ratio_range(rows, first[:2], 2)
+    out.append(
+        "- Motions: both libraries form every pair i < j of the poses they are given, handeye A = inv(T_i) T_j, "
+        "OpenCV the inverse motion inv(T_j) T_i. Given the poses in reverse order (which turns one direction into "
+        f"the other), handeye gives OpenCV's X within {MATCH:g} deg / {MATCH:g} mm in " + ", ".join(same) + " trials. "
+        "The direction moves only the translation least squares of the rotation-first methods (not daniilidis, "
+        "whose system is invariant); with the poses drawn independently, reversing their order does not change "
+        "their distribution, so neither direction is the more accurate, and the translation ratios of "
+        f"{' and '.join(first[:2])} ({lo:.2f} to {hi:.2f} over the family) are sampling spread of that kind.")
+    tsai = [r for r in rows if r.name == "tsai_lenz"]
+    failed = sum(r.theirs[0] for r in tsai)
+    where = sorted({f"{r.rig.setup} {r.rig.name}" for r in tsai if r.theirs[0] > 0})
+    out.append(
+        "- tsai_lenz / TSAI: OpenCV 5.1's TSAI leaves out every motion whose robot or camera rotation has "
+        "2 sin(theta/2) outside [0.3, 1.7] (about 17 to 116 deg); handeye keeps them all. OpenCV's TSAI failed in "
+        f"{failed} trials (fewer than two motions left; it returns its initial identity)"
+        + (f", on {'; '.join(where)}" if where else "") + ".")
+    lo_r, hi_r = ratio_range(rows, ["chou_kamel"], 0)
+    out.append(
+        "- chou_kamel / HORAUD: OpenCV has no Chou-Kamel; HORAUD is the nearest, its per-motion matrix "
+        "L(q_A) - R(q_B) being chou_kamel's antisymmetric one with a_0 - b_0 (zero for a congruent pair) on its "
+        f"diagonal, and the same translation step. Rotation ratios {lo_r:.2f} to {hi_r:.2f}.")
+    lo_r, hi_r = ratio_range(rows, ["andreff"], 0)
+    lo_t, hi_t = ratio_range(rows, ["andreff"], 2)
+    out.append(
+        "- andreff / ANDREFF: the same joint Kronecker system, weighted differently. OpenCV solves it in the "
+        "caller's units; handeye weighs the rotation rows and the translation rows each by the inverse of its "
+        "own residual noise (per degree of freedom, re-weighted until the weight settles), then refits the "
+        f"translation with the projected rotation. Ratios over the family: rotation {lo_r:.2f} to {hi_r:.2f}, "
+        f"translation {lo_t:.2f} to {hi_t:.2f}.")
+    out.append(
+        "- shah / SHAH, li / LI: the same computation on the same absolute poses (handeye hands them the "
+        "equation in OpenCV's orientation); the ratios are 1.00 to rounding.")
+    return out
+
+
+def report(info: dict, rows: List[Row], args, seconds: float, probes: Dict[str, List[bool]]) -> str:
     lines = [
         f"Machine: {info['cpu']}, {info['cores']} cores, {info['os']}  ",
         f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}, handeye {info['handeye']}; "
@@ -386,6 +458,8 @@ def report(info: dict, rows: List[Row], args, seconds: float) -> str:
         "",
         *ratio_matrix(rows),
         "",
+        *notes(rows, probes),
+        "",
         "The base rig and OpenCV's protocol in full (handeye / OpenCV (ratio)):",
         "",
         *detail_table([r for r in rows if r.rig.name in (BASE.name, "opencv protocol")]),
@@ -395,7 +469,7 @@ def report(info: dict, rows: List[Row], args, seconds: float) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    parser.add_argument("--trials", type=int, default=200, help="trials per rig (default 200)")
+    parser.add_argument("--trials", type=int, default=300, help="trials per rig (default 300)")
     parser.add_argument("--quick", action="store_true", help="40 trials per rig")
     parser.add_argument("--seed", type=int, default=2024, help="seed (default 2024)")
     parser.add_argument("--rigs", default=None, help="only rigs whose name contains this text")
@@ -409,19 +483,22 @@ def main(argv=None) -> int:
     check_exact(args.seed)
     chosen = [rig for rig in RIGS if not args.rigs or args.rigs in rig.name]
     t0 = time.perf_counter()
-    results = {}
+    results, probes = {}, {}
     for rig in progress(chosen, label="classical_parity: rigs"):
         per = {}
         for trial in range(args.trials):
             robot, camera, X, Y = generate(rig, rig_seed(args.seed, rig, trial))
-            for key, errs in run_trial(rig, robot, camera, X, Y).items():
+            estimates = {}
+            for key, errs in run_trial(rig, robot, camera, X, Y, estimates).items():
                 per.setdefault(key, np.empty((args.trials, 2, 2)))[trial] = errs
+            for name, same in direction_probe(rig, robot, camera, estimates).items():
+                probes.setdefault(name, []).append(same)
         results[rig] = per
     seconds = time.perf_counter() - t0
     rows = collect(results)
     print("\n".join(detail_table(rows)))
     print()
-    text = report(machine(), rows, args, seconds)
+    text = report(machine(), rows, args, seconds, probes)
     print(text)
     if args.write_docs:
         replace_section(ROOT / "docs" / "results.md", START, END, text, "Classical solvers against OpenCV on a family "

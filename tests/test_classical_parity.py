@@ -1,0 +1,63 @@
+"""Issue 13, item 3, on a few rigs of benchmarks/classical_parity.py's family: every classical solver's
+median error of X (and Y) is within 10% of OpenCV's same method (chou_kamel: HORAUD), in rotation and
+in translation, with no more failures; both libraries solve every noise-free rig of the family; and
+for park_martin, horaud_dornaika and daniilidis the motion direction is the only difference from
+OpenCV. Seeded Monte-Carlo (the benchmark's own generator and harness), no timing."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))  # not a package
+import classical_parity as cp  # noqa: E402
+
+TRIALS = 100
+SEED = 13
+#: The base rig of issue 13 in both setups, and the rigs where the earlier andreff (fixed rescaling
+#: by the mean translations: 9x OpenCV's rotation error at +-0.05 m) and chou_kamel (no scalar
+#: equation: 1.2x HORAUD's) lost most.
+CASES = [("eye_in_hand", "base"), ("eye_to_hand", "base"), ("eye_in_hand", "translation 0.05 m"),
+         ("eye_to_hand", "rotation 10 deg, translation 1 m")]
+
+
+def rig_named(setup: str, name: str) -> cp.Rig:
+    (rig,) = [r for r in cp.RIGS if r.setup == setup and r.name == name]
+    return rig
+
+
+@pytest.mark.parametrize("setup, name", CASES)
+def test_every_classical_solver_is_within_ten_percent_of_opencv(setup, name):
+    rig = rig_named(setup, name)
+    per = {}
+    for trial in range(TRIALS):
+        robot, camera, X, Y = cp.generate(rig, cp.rig_seed(SEED, rig, trial))
+        for key, errs in cp.run_trial(rig, robot, camera, X, Y).items():
+            per.setdefault(key, np.empty((TRIALS, 2, 2)))[trial] = errs
+    rows = cp.collect({rig: per})
+    assert len(rows) == len(cp.PAIRS) + 2  # every pair, and Y of shah and li
+    bad = [f"{r.name} {r.which}: ratios {np.round(r.ratios, 3)}, failures {r.ours[0]} / {r.theirs[0]}"
+           for r in rows if not r.median_ok]
+    assert not bad, f"{setup} {name}: " + "; ".join(bad)
+
+
+def test_both_libraries_solve_every_noise_free_rig():
+    try:
+        cp.check_exact(SEED)
+    except SystemExit as exc:  # the benchmark aborts with the list of methods that missed
+        pytest.fail(str(exc))
+
+
+@pytest.mark.parametrize("setup", ["eye_in_hand", "eye_to_hand"])
+def test_reversed_poses_give_opencvs_answer(setup):
+    """Reversed, handeye's motions inv(T_i) T_j are OpenCV's inv(T_j) T_i: the direction is all that
+    differs, so the comparison on the same poses is fair (docs/methods.md)."""
+    rig = rig_named(setup, "base")
+    for trial in range(5):
+        robot, camera, X, Y = cp.generate(rig, cp.rig_seed(SEED, rig, trial))
+        estimates = {}
+        cp.run_trial(rig, robot, camera, X, Y, estimates)
+        assert cp.direction_probe(rig, robot, camera, estimates) == {n: True for n, _ in cp.DIRECTION_ONLY}
