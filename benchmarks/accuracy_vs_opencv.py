@@ -457,9 +457,9 @@ def notes(results, probe_data, literal, flipped, args) -> list:
     if a_own and a_s and per_setup:
         out.append(
             "- andreff / ANDREFF: both solve the joint 12-unknown Kronecker system and project its rotation "
-            "block; handeye measures robot and camera translations in units of their own mean lengths "
-            "(OpenCV in the caller's units), which weighs the translation rows against the rotation rows "
-            f"differently: handeye's andreff gives ANDREFF's X in {a_own[0]} of {a_own[1]} trials "
+            "block; handeye weighs the rotation rows and the translation rows each by its own residual noise "
+            "and refits the translation with the projected rotation (OpenCV solves in the caller's units, "
+            f"docs/methods.md): handeye's andreff gives ANDREFF's X in {a_own[0]} of {a_own[1]} trials "
             f"({median_text(a_own)}; andreff_scale on OpenCV's motions: {a_s[0]} of {a_s[1]}). Ratios to "
             "ANDREFF (rotation median, p95, translation median, p95): " + "; ".join(per_setup) + ".")
 

@@ -36,6 +36,7 @@ HERE = Path(__file__).resolve().parent
 STUDIES = [
     "speed_vs_opencv",
     "accuracy_vs_opencv",
+    "classical_parity",
     "robust_vs_peers",
     "seed001_table1",
     "real_heldout",

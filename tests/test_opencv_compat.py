@@ -250,8 +250,8 @@ def test_calibrate_hand_eye_daniilidis_equals_opencv_on_noisy_data(setup, n):
 @pytest.mark.parametrize("setup", SETUPS)
 def test_calibrate_hand_eye_andreff_on_noisy_data_is_close_to_opencv(setup):
     """By design not identical: both solve the joint 12-unknown Kronecker system, but handeye
-    measures robot and camera translations in units of their own mean lengths, OpenCV in metres,
-    which weighs the translation rows differently. Required here: close to OpenCV's answer and about
+    weighs its rotation and translation rows by their residual noise, OpenCV by the unit (metres),
+    and handeye refits the translation with the projected rotation. Required here: close to OpenCV's answer and about
     as close to the truth (the accuracy benchmark measures the difference on OpenCV's protocol)."""
     ours_err, theirs_err = [], []
     for n in NS:

@@ -248,15 +248,17 @@ def calibrate_hand_eye(R_gripper2base: Any, t_gripper2base: Any, R_target2cam: A
     Differences from OpenCV: malformed input raises :class:`handeye.InvalidInputError` (naming the
     argument and index) and data that cannot determine the result raises
     :class:`handeye.DegenerateMotionError`, where OpenCV raises ``cv2.error`` or returns an
-    arbitrary matrix. ``"andreff"`` solves the same joint Kronecker system as OpenCV's, but with
-    robot and camera translations in units of their own mean lengths, so on noisy data it differs
-    slightly from OpenCV's Andreff (identical on exact data; on OpenCV's own test protocol it is
-    the more accurate, see docs/results.md). OpenCV (since 4.10, PR #24897) leaves out of its
-    Tsai-Lenz solution every motion that rotates by less than about 17.3 or more than about 116.4
-    degrees; to give OpenCV's answer this function does the same for ``CALIB_HAND_EYE_TSAI``
-    (``handeye.calibrate(..., method="tsai_lenz")`` uses every motion). When fewer than two motions
-    survive, OpenCV logs an error and returns an arbitrary matrix; this function then uses all of
-    them. Park-Martin, Horaud and Daniilidis give OpenCV's answer on noisy data too.
+    arbitrary matrix. ``"andreff"`` solves the same joint Kronecker system as OpenCV's, but weighs
+    its rotation and translation rows each by its own residual noise (OpenCV: by the caller's
+    length unit) and refits the translation with the projected rotation, so on noisy data it
+    differs slightly from OpenCV's Andreff (identical on exact data; within 10% of it or better on
+    every rig of benchmarks/classical_parity.py, see docs/methods.md and docs/results.md). OpenCV
+    (since 4.10, PR #24897) leaves out of its Tsai-Lenz solution every motion that rotates by less
+    than about 17.3 or more than about 116.4 degrees; to give OpenCV's answer this function does
+    the same for ``CALIB_HAND_EYE_TSAI`` (``handeye.calibrate(..., method="tsai_lenz")`` uses every
+    motion). When fewer than two motions survive, OpenCV logs an error and returns an arbitrary
+    matrix; this function then uses all of them. Park-Martin, Horaud and Daniilidis give OpenCV's
+    answer on noisy data too.
     """
     name = _method(method, HAND_EYE_METHODS, _OPENCV_HAND_EYE_NAMES, METHODS)
     r_g = _rotations(R_gripper2base, "R_gripper2base")

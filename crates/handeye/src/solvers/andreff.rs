@@ -18,7 +18,7 @@
 //! their relative weight decides how much the rotation is taken from the translations. OpenCV
 //! solves in the caller's units (a result that changes with the unit). A fixed rescaling by the
 //! data's mean translations (an earlier version) helped where the translations are long against
-//! their noise and was up to 10x less accurate than OpenCV where they are short. Here each block
+//! their noise and was about 9x less accurate than OpenCV where they are short. Here each block
 //! is weighted by the inverse of its own noise level, estimated from its residuals
 //! ([`noise_levels`]): per motion the nine rotation residuals carry three degrees of freedom
 //! (`R_X - R_A R_X R_B^T` is a small rotation's skew matrix times `R_X`) and the three

@@ -14,14 +14,14 @@
 //! singular vector of the smallest singular value, here the eigenvector of the smallest
 //! eigenvalue of the 4x4 normal matrix `sum G^T G`. Translation as Tsai and Lenz.
 //!
-//! Two choices, both measured (benchmarks/classical_parity.py, against OpenCV's HORAUD, whose
-//! matrix is this `G` with `a_0 - b_0` kept on its diagonal):
+//! Two choices (docs/methods.md; OpenCV's HORAUD, the nearest method, has this `G` with
+//! `a_0 - b_0` kept on its diagonal):
 //! - the scalar row is kept. An earlier version left it out as redundant on exact data; with noise
-//!   it is not, and without it the rotation was 10-24% less accurate on the family of rigs;
+//!   it is not, and without it the rotation was 1.1x to 1.24x HORAUD's error on the rigs of
+//!   benchmarks/classical_parity.py;
 //! - `a` and `b` keep their length `sin(theta/2)`, so that a motion weighs by how well its
-//!   rotation fixes its axis. Dividing the common `sin(theta/2)` out (unit axes, as the
-//!   congruence allows) weighs every motion alike, small noisy ones too, and was 10-60% less
-//!   accurate in the same study.
+//!   rotation fixes its axis; dividing the common `sin(theta/2)` out (unit axes, as the
+//!   congruence allows) would weigh small, noisy motions like large ones.
 
 use super::translation::translation_least_squares;
 use super::{solve_with_signs, Solution, SolveOptions, Solver};
