@@ -230,19 +230,20 @@ impl Solver for Andreff {
                 break;
             }
             previous = Some(weight);
-            // Singular (no robot translation to carry a scale, which the start has already
-            // refused for andreff_scale; or a weight at its bounds on noise-free data): keep the
-            // estimate so far, for andreff the rotation of the rotation rows alone.
+            // A singular system (no robot translation to carry a scale, which the start has
+            // already refused for andreff_scale; or a weight at its bounds on noise-free data) or
+            // a block that is no scaled rotation: keep the estimate so far, at first the rotation
+            // of the rotation rows alone. The final fit below judges the scale.
             let Ok(z) = normal.solve(weight) else { break };
-            let (r_new, block_scale) = rotation_and_scale(&Matrix3::from_row_slice(&z.as_slice()[..9]))?;
+            let Ok((r_new, block_scale)) = rotation_and_scale(&Matrix3::from_row_slice(&z.as_slice()[..9])) else {
+                break;
+            };
+            if self.free_scale && (block_scale.is_nan() || block_scale <= 0.0) {
+                break;
+            }
             r = r_new;
             s = if self.free_scale { block_scale } else { 1.0 };
             t = Vector3::new(z[9], z[10], z[11]);
-            if s.is_nan() || s <= 0.0 {
-                return Err(Error::DegenerateMotion {
-                    reason: "the camera translation scale came out negative: the data are inconsistent".into(),
-                });
-            }
         }
         let (s, t) = fit_translation(motions, &r, self.free_scale)?;
         let x = isometry(r, t);
