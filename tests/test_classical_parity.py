@@ -61,3 +61,20 @@ def test_reversed_poses_give_opencvs_answer(setup):
         estimates = {}
         cp.run_trial(rig, robot, camera, X, Y, estimates)
         assert cp.direction_probe(rig, robot, camera, estimates) == {n: True for n, _ in cp.DIRECTION_ONLY}
+
+
+@pytest.mark.parametrize("setup", ["eye_in_hand", "eye_to_hand"])
+@pytest.mark.parametrize("camera_unit", [0.5, 3.0])
+def test_andreff_tolerates_a_camera_in_other_units_as_opencvs_does(setup, camera_unit):
+    """Andreff's joint system absorbs a camera scale into its rotation block, so OpenCV's ANDREFF gives a
+    metric X from camera translations in another unit (OpenCV's refuses millimetres against metres: its
+    block's determinant falls below its threshold); andreff refits the translation with a unit scale only
+    where the data do not reject it (docs/methods.md)."""
+    rig = rig_named(setup, "base")
+    robot, camera, X, _ = cp.generate(rig, cp.rig_seed(SEED, rig, 0), noise=False)
+    camera = camera.copy()
+    camera[:, :3, 3] *= camera_unit
+    cv_in = cp.opencv_inputs(setup, robot, camera)
+    for X_est in (cp.run_handeye("andreff", False, rig, robot, camera)[0], cp.run_opencv("ANDREFF", False, cv_in)[0]):
+        rot, trans = cp.handeye.transform_difference(X_est, X)
+        assert rot < 1e-6 and trans < 1e-6, (rot, trans)

@@ -31,7 +31,9 @@
 //! block's departure from a rotation (its scale above all, which the homogeneous rotation rows
 //! pull towards zero the more they weigh). So once the rotation is projected, the translation
 //! (with `andreff_scale`, also the scale) is fitted again with the rotation fixed, by the same
-//! translation rows: the step of Tsai and Lenz (eq. 15).
+//! translation rows: the step of Tsai and Lenz (eq. 15). For `andreff` the scale stays 1 unless
+//! the rows reject a metric camera ([`fit_translation`]); then, like the joint system, it returns
+//! the translation of the free-scale fit, so that a camera in other units still gives a metric X.
 //!
 //! Where the joint system is singular because the robot translations carry no scale (pure
 //! rotations about the flange origin), `andreff` keeps the rotation of the rotation rows alone,
@@ -164,35 +166,61 @@ fn rotation_and_scale(block: &Matrix3<f64>) -> Result<(UnitQuaternion<f64>, f64)
     Ok((UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)), det.cbrt()))
 }
 
-/// The camera scale and the translation for a fixed rotation `r`, by least squares on the
-/// translation rows `s R t_B + (I - R_A) t = t_A` (scale fixed at 1 unless `free_scale`).
-fn fit_translation(motions: &[Motion], r: &UnitQuaternion<f64>, free_scale: bool) -> Result<(f64, Vector3<f64>)> {
-    if !free_scale {
-        return Ok((1.0, translation_least_squares(motions, r)?));
-    }
-    let mut normal = Matrix4::zeros();
-    let mut rhs = Vector4::zeros();
-    for m in motions {
+/// A camera that is not metric in the robot's unit, for `andreff`: the scale fitted with the
+/// rotation fixed departs from 1 by more than this fraction and by more than this many standard
+/// errors.
+const NOT_METRIC: (f64, f64) = (0.05, 5.0);
+
+/// The least-squares fit of the translation rows `s R t_B + (I - R_A) t = t_A` for a fixed
+/// rotation `r` with the camera scale `s` free: `(s, t, standard error of s)` (the error from the
+/// residuals, infinite without spare equations); `None` when the scale is undetermined.
+fn scaled_fit(motions: &[Motion], r: &UnitQuaternion<f64>) -> Option<(f64, Vector3<f64>, f64)> {
+    let rows = |m: &Motion| {
         let mut c = SMatrix::<f64, 3, 4>::zeros();
         c.fixed_view_mut::<3, 1>(0, 0).copy_from(&(r * m.b.translation.vector));
         c.fixed_view_mut::<3, 3>(0, 1)
             .copy_from(&(Matrix3::identity() - m.a.rotation.to_rotation_matrix().into_inner()));
+        c
+    };
+    let mut normal = Matrix4::zeros();
+    let mut rhs = Vector4::zeros();
+    for m in motions {
+        let c = rows(m);
         normal += c.tr_mul(&c);
         rhs += c.tr_mul(&m.a.translation.vector);
     }
-    let undetermined = || Error::DegenerateMotion {
+    let z = solve_equilibrated(&normal, &rhs)?;
+    let inverse_first = solve_equilibrated(&normal, &Vector4::x())?; // first column of normal^-1
+    let rss: f64 = motions.iter().map(|m| (rows(m) * z - m.a.translation.vector).norm_squared()).sum();
+    let spare = 3.0 * motions.len() as f64 - 4.0;
+    let error = if spare > 0.0 { (rss / spare * inverse_first[0].max(0.0)).sqrt() } else { f64::INFINITY };
+    Some((z[0], Vector3::new(z[1], z[2], z[3]), error))
+}
+
+/// The camera scale and the translation for a fixed rotation `r`, from the translation rows.
+/// `andreff_scale` fits both. `andreff` fixes the scale at 1 (a metric camera), unless the rows
+/// reject that ([`NOT_METRIC`]): then it keeps the translation of the free-scale fit, as the
+/// joint system of Andreff and OpenCV, whose block absorbs the scale, would give it.
+fn fit_translation(motions: &[Motion], r: &UnitQuaternion<f64>, free_scale: bool) -> Result<(f64, Vector3<f64>)> {
+    if !free_scale {
+        let metric = translation_least_squares(motions, r)?;
+        return Ok(match scaled_fit(motions, r) {
+            Some((s, t, error)) if s > 0.0 && (s - 1.0).abs() > NOT_METRIC.0.max(NOT_METRIC.1 * error) => (1.0, t),
+            _ => (1.0, metric),
+        });
+    }
+    let (s, t, _) = scaled_fit(motions, r).ok_or_else(|| Error::DegenerateMotion {
         reason: "the camera translation scale is undetermined: the robot motions carry no translation that the \
                  camera's could be compared with (e.g. pure rotations about the flange origin); record motions \
                  that also translate the flange"
             .into(),
-    };
-    let z = solve_equilibrated(&normal, &rhs).ok_or_else(undetermined)?;
-    if z[0] <= 0.0 {
+    })?;
+    if s.is_nan() || s <= 0.0 {
         return Err(Error::DegenerateMotion {
             reason: "the camera translation scale came out negative: the data are inconsistent".into(),
         });
     }
-    Ok((z[0], Vector3::new(z[1], z[2], z[3])))
+    Ok((s, t))
 }
 
 /// The noise levels of the two blocks at an estimate (rotation `r`, camera scale `s`,
