@@ -18,8 +18,9 @@ import numpy as np
 from handeye.io.export import write_atomic
 
 ROOT = Path(__file__).resolve().parent.parent
-#: The real recordings (outside the repository, each with a converted.json) the real-data studies read.
-DATASETS = ROOT.parent / "shared" / "datasets"
+#: The real recordings (outside the repository, each with a converted.json) the real-data studies read:
+#: ../shared/datasets beside the checkout, or where HANDEYE_DATASETS says.
+DATASETS = Path(os.environ.get("HANDEYE_DATASETS", ROOT.parent / "shared" / "datasets"))
 RECORDINGS = ["moveit_calibration", "hand_eye_calibration/robot_arm_real", "industrial_calibration/test_set_charuco"]
 MACHINE_START, MACHINE_END = "<!-- machine:start -->", "<!-- machine:end -->"
 

@@ -8,7 +8,7 @@ truth. Two scores, lower is better:
   mean over folds;
 - leave-one-out prediction: each pose is left out in turn; X and Y (the target's pose in the base,
   eye-in-hand; the target on the flange, eye-to-hand) from the rest predict its camera pose from
-  its robot pose, C = X^-1 M^-1 Y, scored against the measured one; median over poses. Methods
+  its robot pose, C = X^-1 M^-1 Y, scored against the measured one; median and RMS over poses. Methods
   without a Y get the chordal mean of M_i X C_i over the training poses.
 
 The handeye methods calibrate every fold (and every leave-one-out training set) in one
@@ -134,12 +134,15 @@ def main() -> int:
             means = {m: np.mean(v, axis=0) for m, v in scores.items()}
             cells = [f"{means[m][0]:.4f} deg / {means[m][1]:.3f} mm" for m, _ in METHODS]
             lines.append(f"| {folder} ({n} poses) | {k} | " + " | ".join(cells) + " |")
-            medians = {}
+            medians, rms = {}, {}
             for m, kw in METHODS:
-                medians[m] = np.median(prediction_scores(robot, camera, setup, kw), axis=0)
+                errors = np.asarray(prediction_scores(robot, camera, setup, kw))
+                medians[m], rms[m] = np.median(errors, axis=0), np.sqrt(np.mean(errors ** 2, axis=0))
                 bar.update()
         cells = [f"{medians[m][0]:.4f} deg / {medians[m][1]:.3f} mm" for m, _ in METHODS]
-        loo.append(f"| {folder} ({n} poses) | " + " | ".join(cells) + " |")
+        loo.append(f"| {folder} ({n} poses), median | " + " | ".join(cells) + " |")
+        cells = [f"{rms[m][0]:.4f} deg / {rms[m][1]:.3f} mm" for m, _ in METHODS]
+        loo.append(f"| {folder} ({n} poses), RMS | " + " | ".join(cells) + " |")
     info = machine()
     body = "\n".join([
         f"Measured {info['date']}, handeye {info['handeye']}; `python benchmarks/real_heldout.py`.",
@@ -149,8 +152,9 @@ def main() -> int:
         "",
         *lines,
         "",
-        "Leave-one-out prediction: median over poses of the difference between each left-out camera pose and "
-        "the one X and Y from the other poses predict from its robot pose; lower is better.",
+        "Leave-one-out prediction: median and RMS over poses of the difference between each left-out camera "
+        "pose and the one X and Y from the other poses predict from its robot pose (the RMS counts every pose, "
+        "bad ones too); lower is better.",
         "",
         *loo,
     ])

@@ -42,6 +42,7 @@ STUDIES = [
     "real_heldout",
     "image_heldout",
     "covariance_validation",
+    "real_uncertainty",
     "kinhec_degeneracy",
     "seed000_table1",
     "seed000_recalibration",
@@ -57,7 +58,7 @@ ARGS = ["--write-docs"]
 RESULTS = ROOT / "docs" / "results.md"
 #: The studies that read the real recordings (_common.RECORDINGS, outside the repository); without
 #: them a study skips the recording and would write its section without it.
-NEEDS_RECORDINGS = ["real_heldout", "image_heldout", "seed001_table1", "seed000_repeatability"]
+NEEDS_RECORDINGS = ["real_heldout", "image_heldout", "real_uncertainty", "seed001_table1", "seed000_repeatability"]
 
 
 def names(text: str) -> list:

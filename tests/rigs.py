@@ -199,4 +199,6 @@ def as_version_1(d: dict) -> dict:
     if old["refinement"] is not None:
         old["refinement"]["covariance_x"] = [v for row in old["refinement"]["covariance_x"] for v in row]
         del old["refinement"]["converged"]
+        del old["refinement"]["covariance"]
+        del old["refinement"]["misfit"]
     return old

@@ -111,8 +111,9 @@ def test_stated_noise_is_used_and_checked():
                                           "robot_noise_deg_mm": (0, 0)})
     assert too_small.refinement["chi2_per_dof"] > 50
     # Stating the noise ten times too small shrinks the reported sigma tenfold: it is the caller's
-    # claim, and chi2_per_dof is what shows it is wrong.
+    # claim (no misfit widening for a stated noise), and chi2_per_dof is what shows it is wrong.
     assert np.all(too_small.sigma_rotation_deg < 0.2 * stated.sigma_rotation_deg)
+    assert too_small.refinement["misfit"] == [1.0] * 4
 
 
 def test_robust_losses_discount_a_bad_pose_the_pipeline_kept():

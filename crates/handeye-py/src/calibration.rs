@@ -37,6 +37,11 @@ use pyo3::types::PyDict;
 ///
 /// Everything but X is computed on first access. `to_dict` / `to_json` and `from_dict` /
 /// `from_json` round-trip it exactly.
+/// One predicted camera pose and the covariance of a measured one's residual against it.
+type PredictedPose = (Matrix4<f64>, Matrix6<f64>);
+/// Predicted camera poses (N, 4, 4) and their residual covariances (N, 6, 6).
+type Predictions<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
+
 #[pyclass(frozen, module = "handeye", name = "Calibration")]
 pub struct PyCalibration {
     pub(crate) x: Matrix4<f64>,
@@ -194,10 +199,60 @@ impl PyCalibration {
     /// stated noise is too small), `weights` (per pose, or motion for `solve_axxb`, in the order
     /// given: its weight, below 1 where a robust loss discounted it, None where the robust
     /// pipeline left it out), `small_sample_factor` (how much the covariance was widened because the
-    /// noise was estimated from few residuals) and `covariance_x` (36 numbers, row-major).
+    /// noise was estimated from few residuals), `misfit` (per block: X's rotation, X's translation,
+    /// then Y's, the factor on its sigma because the residuals spread more than the noise model
+    /// says; 1 where they agree), `noise_dof` (degrees of freedom behind an estimated noise, None
+    /// when stated), `covariance_x` (X's 6 x 6) and `covariance` (X then Y, 12 x 12;
+    /// 6 x 6 for motions).
     #[getter]
     fn refinement<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         self.refinement.as_ref().map(|r| r.to_dict(py)).transpose()
+    }
+    /// The camera's view of the target that X and Y predict for each robot pose, with its
+    /// uncertainty: `(camera_T_target (N, 4, 4), covariance (N, 6, 6))` for `robot_poses`
+    /// (N, 4, 4) base_T_flange. The covariance is that of a measured camera pose's residual
+    /// against the prediction (rotation `log(R_measured R_predicted^T)` in radians, then the
+    /// translation difference in metres, camera frame): the pose noise of the refinement's model
+    /// (times Student's predictive factor `nu / (nu - 2)` when it was estimated with `nu` degrees
+    /// of freedom) plus X's and Y's uncertainty carried through the chain. Needs a refinement over poses
+    /// (the default); use it to check a new pose, or to plan where the target will appear.
+    fn predict<'py>(&self, py: Python<'py>, robot_poses: &Bound<'py, PyAny>) -> PyResult<Predictions<'py>> {
+        let run = || -> Result<Vec<PredictedPose>, handeye::Error> {
+            let none = || {
+                handeye::Error::invalid(
+                    handeye::Location::whole("predict"),
+                    "this calibration has no refinement over poses with Y and its covariance",
+                    "calibrate with the default (refine on) from absolute poses",
+                )
+            };
+            let r = self.refinement.as_ref().filter(|r| r.covariance.len() == 144).ok_or_else(none)?;
+            let (y, setup) = match (self.y, self.setup.as_deref()) {
+                (Some(y), Some(s)) => (y, s.parse::<handeye::Setup>()?),
+                _ => return Err(none()),
+            };
+            let tol = 1e-6;
+            let model = handeye::information::PoseModel {
+                setup,
+                x: handeye::motion::pose_from_matrix(&self.x, handeye::Location::whole("X"), tol)?,
+                y: handeye::motion::pose_from_matrix(&y, handeye::Location::whole("Y"), tol)?,
+                covariance: handeye::information::Matrix12::from_row_slice(&r.covariance),
+                noise: r.noise_model(),
+                noise_dof: r.noise_dof,
+            };
+            let robot = convert::batch(py, robot_poses, "robot_poses")?;
+            let robot = handeye::motion::poses_from_matrices(&robot, "robot_poses", 1e-2)?;
+            Ok(robot
+                .iter()
+                .map(|b| {
+                    let (c, s) = model.predict(b);
+                    (c.to_homogeneous(), s)
+                })
+                .collect())
+        };
+        let (poses, covs): (Vec<_>, Vec<_>) = run().map_err(|e| crate::errors::to_py(py, e))?.into_iter().unzip();
+        let n = covs.len();
+        let covs = numpy::ndarray::Array3::from_shape_fn((n, 6, 6), |(k, i, j)| covs[k][(i, j)]);
+        Ok((convert::matrices_to_py(py, &poses), PyArray3::from_owned_array(py, covs)))
     }
     /// What the pixel refinement did, for a calibration from images
     /// (`handeye.vision.calibrate_from_images`), else None: `pixel_sigma_px` and

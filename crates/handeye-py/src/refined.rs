@@ -10,6 +10,9 @@ use pyo3::types::{PyDict, PyList};
 #[derive(Clone, Debug)]
 pub(crate) struct Refined {
     pub(crate) covariance_x: Vec<f64>,
+    /// The covariance of every parameter, row-major: 12 x 12 over poses (X then Y), 6 x 6 over
+    /// motions (empty when stored before it was recorded).
+    pub(crate) covariance: Vec<f64>,
     pub(crate) noise_rotation_deg: f64,
     pub(crate) noise_translation_mm: f64,
     /// Per axis: rotation about x, y, z (deg), translation along x, y, z (mm).
@@ -26,6 +29,11 @@ pub(crate) struct Refined {
     /// Per pose (or motion) of the caller: its weight in the refinement, None if left out.
     pub(crate) weights: Vec<Option<f64>>,
     pub(crate) small_sample_factor: f64,
+    /// Per block (X's rotation, X's translation, Y's rotation, Y's translation): how much its
+    /// sigma was widened because the residuals spread more than the noise model says.
+    pub(crate) misfit: Vec<f64>,
+    /// Degrees of freedom behind the estimated noise (infinite when stated or not recorded).
+    pub(crate) noise_dof: f64,
 }
 
 impl Refined {
@@ -38,8 +46,10 @@ impl Refined {
             }
         }
         let c = r.covariance_x();
+        let n = r.covariance.nrows();
         Refined {
             covariance_x: (0..36).map(|k| c[(k / 6, k % 6)]).collect(),
+            covariance: (0..n * n).map(|k| r.covariance[(k / n, k % n)]).collect(),
             noise_rotation_deg: r.noise.camera_rotation.to_degrees(),
             noise_translation_mm: r.noise.camera_translation * 1e3,
             noise_axes: r
@@ -58,6 +68,29 @@ impl Refined {
             converged: Some(r.converged),
             weights,
             small_sample_factor: r.small_sample_factor,
+            misfit: r.misfit.clone(),
+            noise_dof: r.noise_dof,
+        }
+    }
+
+    /// The noise model in the core's units, as the prediction of a pose needs it.
+    pub(crate) fn noise_model(&self) -> handeye::refine::NoiseModel {
+        let axes: [f64; 6] = std::array::from_fn(|k| {
+            let v = self.noise_axes.get(k).copied().unwrap_or(0.0);
+            if k < 3 {
+                v.to_radians()
+            } else {
+                v * 1e-3
+            }
+        });
+        handeye::refine::NoiseModel {
+            camera_rotation: self.noise_rotation_deg.to_radians(),
+            camera_translation: self.noise_translation_mm * 1e-3,
+            camera_axes: axes,
+            robot_rotation: self.robot_noise_rotation_deg.to_radians(),
+            robot_translation: self.robot_noise_translation_mm * 1e-3,
+            estimated: self.noise_estimated,
+            chi2_per_dof: self.chi2_per_dof.unwrap_or(1.0),
         }
     }
 
@@ -69,6 +102,9 @@ impl Refined {
         let rd = PyDict::new(py);
         let rows: Vec<&[f64]> = self.covariance_x.chunks(6).collect();
         rd.set_item("covariance_x", PyList::new(py, rows)?)?;
+        let n = (self.covariance.len() as f64).sqrt().round() as usize;
+        let rows: Vec<&[f64]> = self.covariance.chunks(n.max(1)).collect();
+        rd.set_item("covariance", PyList::new(py, rows)?)?;
         rd.set_item("noise_rotation_deg", self.noise_rotation_deg)?;
         rd.set_item("noise_translation_mm", self.noise_translation_mm)?;
         rd.set_item("noise_axes_deg_mm", PyList::new(py, &self.noise_axes)?)?;
@@ -81,6 +117,8 @@ impl Refined {
         rd.set_item("converged", self.converged)?;
         rd.set_item("weights", PyList::new(py, &self.weights)?)?;
         rd.set_item("small_sample_factor", self.small_sample_factor)?;
+        rd.set_item("misfit", PyList::new(py, &self.misfit)?)?;
+        rd.set_item("noise_dof", Some(self.noise_dof).filter(|v| v.is_finite()))?;
         Ok(rd)
     }
 }

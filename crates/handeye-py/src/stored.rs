@@ -145,8 +145,24 @@ pub(crate) fn from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCali
             if weights.iter().flatten().any(|w| !w.is_finite()) {
                 return Err(bad("refinement", "weights contains NaN or infinity"));
             }
+            // Every parameter's covariance too (12 x 12 over poses), since after version 2's first files.
+            let full = match present("covariance") {
+                Some(v) => {
+                    let (values, shape) = floats(py, &v, "refinement.covariance")?;
+                    if shape.len() != 2 || shape[0] != shape[1] || !(shape[0] == 6 || shape[0] == 12) {
+                        return Err(bad(
+                            "refinement",
+                            &format!("covariance has shape {shape:?}, expected 12 x 12 or 6 x 6"),
+                        ));
+                    }
+                    values
+                }
+                // Written before it was recorded: the calibration cannot predict poses.
+                None => Vec::new(),
+            };
             Some(Refined {
                 covariance_x: cov,
+                covariance: full,
                 noise_rotation_deg: number("noise_rotation_deg")?,
                 noise_translation_mm: number("noise_translation_mm")?,
                 noise_axes,
@@ -168,6 +184,17 @@ pub(crate) fn from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCali
                     .map_err(|_| bad("refinement", "converged is not a bool"))?,
                 weights,
                 small_sample_factor: optional_number("small_sample_factor", 1.0)?,
+                misfit: match present("misfit") {
+                    Some(v) => {
+                        let values = floats(py, &v, "refinement.misfit")?.0;
+                        if values.iter().any(|f| !(f.is_finite() && *f >= 1.0)) {
+                            return Err(bad("refinement", "misfit holds a factor below 1 or not finite"));
+                        }
+                        values
+                    }
+                    None => Vec::new(),
+                },
+                noise_dof: optional_number("noise_dof", f64::INFINITY)?,
             })
         }
     };

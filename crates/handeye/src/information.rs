@@ -138,6 +138,19 @@ impl PoseModel {
         predicted_camera(&chain_robot(base_t_flange, self.setup), &self.x, &self.y)
     }
 
+    /// The camera pose X and Y predict for a robot pose, and the covariance of a measured camera
+    /// pose's residual against it (rotation `log(R_measured R_predicted^T)`, then the translation
+    /// difference; camera frame): the pose noise (times Student's predictive factor for an
+    /// estimated noise, [`crate::refine::predictive_factor`]) plus X's and Y's covariance
+    /// carried through the chain.
+    pub fn predict(&self, base_t_flange: &Isometry3<f64>) -> (Isometry3<f64>, Matrix6<f64>) {
+        let m = chain_robot(base_t_flange, self.setup);
+        let c = predicted_camera(&m, &self.x, &self.y);
+        let (_, j) = residual_and_jacobian(&m, &c, &self.x, &self.y);
+        let noise = pose_covariance(&self.noise, &robot_noise_jacobian(&m, &c, &self.x, &self.y, self.setup));
+        (c, noise * crate::refine::predictive_factor(self.noise_dof) + j * self.covariance * j.transpose())
+    }
+
     /// The information a new pose at `base_t_flange` would add, evaluated at the camera pose the
     /// model predicts for it (`None` when its covariance is singular).
     pub fn candidate_information(&self, base_t_flange: &Isometry3<f64>) -> Option<Matrix12> {

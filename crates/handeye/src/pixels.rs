@@ -133,5 +133,6 @@ fn as_refinement(fit: &PixelFit, pairs: &[(Isometry3<f64>, Isometry3<f64>)], opt
         length: if length.is_finite() && length > 0.0 { length } else { 1.0 },
         noise_dof: f64::INFINITY,
         small_sample_factor: 1.0,
+        misfit: vec![1.0; 4],
     }
 }

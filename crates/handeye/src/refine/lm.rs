@@ -140,11 +140,16 @@ pub(crate) struct Fit<S> {
     pub weights: Vec<f64>,
     pub noise_dof: f64,
     pub small_sample_factor: f64,
+    /// Per block of three parameters, the factor on its sigma from the misfit (1: none).
+    pub misfit: Vec<f64>,
 }
 
 /// Fewest observations for the detailed noise model (per-axis camera groups, the robot's rotation
 /// noise): with fewer, each extra variance would rest on a handful of residuals.
 pub(crate) const MIN_DETAILED: usize = 12;
+
+/// How many standard errors the robot's rotation variance must stand above zero to be kept.
+const ROBOT_IDENTIFIED: f64 = 2.0;
 
 /// Inverse of a symmetric positive definite 6 x 6 matrix, or `None`.
 fn spd_inverse(m: &Matrix6<f64>) -> Option<Matrix6<f64>> {
@@ -267,7 +272,7 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
         }
         let sub = DMatrix::from_fn(idx.len(), idx.len(), |i, j| gram[(idx[i], idx[j])]);
         let sub_rhs = DVector::from_fn(idx.len(), |i, _| known[idx[i]]);
-        let solved = if well_conditioned(&sub) { sub.cholesky().map(|c| c.solve(&sub_rhs)) } else { None };
+        let solved = if well_conditioned(&sub) { sub.clone().cholesky().map(|c| c.solve(&sub_rhs)) } else { None };
         let Some(x) = solved else {
             // Robot rotation indistinguishable from the rest (no distinct lever arm): drop it.
             if free[groups] {
@@ -283,6 +288,20 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
                 value[k] = floors[k];
             }
             None => {
+                // The robot's rotation noise trades off against the camera's (issue 13): keep it
+                // only where the residuals tell it from zero, its estimate at least
+                // ROBOT_IDENTIFIED standard errors (var = 2 (G^-1)_bb, MINQUE under Gaussian
+                // noise). Else its weight would swing with every pose added or left out.
+                let robot_slot = idx.iter().position(|&k| k == groups);
+                let unidentified = robot_slot.is_some_and(|slot| {
+                    let se = sub.clone().try_inverse().map(|g| (2.0 * g[(slot, slot)]).max(0.0).sqrt());
+                    se.is_none_or(|se| x[slot].is_nan() || x[slot] < ROBOT_IDENTIFIED * se)
+                });
+                if unidentified {
+                    free[groups] = false;
+                    value[groups] = 0.0;
+                    continue;
+                }
                 for (slot, &k) in idx.iter().enumerate() {
                     value[k] = (x[slot] * dof_scale).max(floors[k]);
                 }
@@ -380,6 +399,65 @@ fn widen<P: Problem>(
     (widened, nu_min, factor_max)
 }
 
+/// The cluster-robust (sandwich) covariance of the parameters, each observation (a pose, or a
+/// motion) one cluster: `H^-1 (sum_i J_i^T W_i^(1/2) A_i e_i e_i^T A_i W_i^(1/2) J_i) H^-1` with
+/// whitened residuals `e_i = W_i^(1/2) r_i` and `A_i = (I - P_ii)^(-1/2)`, `P_ii` the observation's
+/// 6 x 6 block of the hat matrix: Bell and McCaffrey's bias-reduced linearisation (CR2, Survey
+/// Methodology 28(2), 2002), unbiased when the model is right and consistent whatever it gets
+/// wrong about each observation's noise (level, shape, correlations between its six components),
+/// as long as observations are independent. `None` when one observation alone decides a parameter.
+fn cluster_robust<P: Problem>(
+    p: &P,
+    s: &P::State,
+    info: &[Matrix6<f64>],
+    weights: &[f64],
+    h_inv: &DMatrix<f64>,
+) -> Option<DMatrix<f64>> {
+    let params = p.params();
+    let mut meat = DMatrix::zeros(params, params);
+    for i in 0..p.len() {
+        let (r, j) = p.residual_and_jacobian(s, i);
+        let root = DMatrix::from_column_slice(6, 6, (info[i] * weights[i]).cholesky()?.l().as_slice());
+        let jw = root.transpose() * &j;
+        let e = root.transpose() * DVector::from_column_slice(r.as_slice());
+        let hat = &jw * h_inv * jw.transpose();
+        let rest =
+            nalgebra::SymmetricEigen::try_new(DMatrix::identity(6, 6) - (&hat + hat.transpose()) * 0.5, 1e-14, 200)?;
+        if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
+            return None;
+        }
+        let a = &rest.eigenvectors
+            * DMatrix::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
+            * rest.eigenvectors.transpose();
+        let score = jw.transpose() * (a * e);
+        meat += &score * score.transpose();
+    }
+    Some(h_inv * meat * h_inv)
+}
+
+/// `model` widened where the residuals spread more than it says: per block of three parameters
+/// (a rotation, a translation: of X, then of Y), the mean ratio `f = tr(M^-1 S) / 3` of the robust
+/// covariance `S` to the model's `M` scales the block's rows and columns by `sqrt(f)` when `f > 1`.
+/// Blocks keep the model's correlations; only their size changes. Returns the widened covariance
+/// and each block's factor on its sigma.
+fn widen_to_misfit(model: &DMatrix<f64>, robust: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
+    let n = model.nrows();
+    let factors: Vec<f64> = (0..n / 3)
+        .map(|b| {
+            let m = model.view((3 * b, 3 * b), (3, 3)).clone_owned();
+            let s = robust.view((3 * b, 3 * b), (3, 3)).clone_owned();
+            let f = m.cholesky().map(|c| c.solve(&s).trace() / 3.0).unwrap_or(1.0);
+            if f.is_finite() {
+                f.max(1.0).sqrt()
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let scale = |a: usize| factors.get(a / 3).copied().unwrap_or(1.0);
+    (DMatrix::from_fn(n, n, |a, b| model[(a, b)] * scale(a) * scale(b)), factors)
+}
+
 /// Levenberg-Marquardt from `start`. Rounds: fit with the current weights, then re-estimate the
 /// free noise variances (the first round is plain least squares when any are free, so that
 /// distances mean something before a robust loss reads them).
@@ -453,7 +531,15 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     }
     let dof = ((6 * p.len()) as f64 - p.params() as f64).max(1.0);
     let plain = h.clone().try_inverse().ok_or_else(singular)?;
-    let (covariance, noise_dof, small_sample_factor) = widen(p, &state, &var, &info, &u, &plain);
+    let (model, noise_dof, small_sample_factor) = widen(p, &state, &var, &info, &u, &plain);
+    // Real poses break the noise model in ways the data cannot identify (issue 18: kinematic and
+    // intrinsics errors, a confounded camera/robot split); the sandwich sees what the model misses.
+    // A stated noise is the caller's claim and keeps its covariance (chi2_per_dof tests it).
+    let robust = if var.estimated() { cluster_robust(p, &state, &info, &u, &plain) } else { None };
+    let (covariance, misfit) = match robust {
+        Some(robust) => widen_to_misfit(&model, &robust),
+        None => (model, vec![1.0; p.params() / 3]),
+    };
     let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
     Ok(Fit {
         state,
@@ -464,5 +550,6 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
         weights: u,
         noise_dof,
         small_sample_factor,
+        misfit,
     })
 }

@@ -17,7 +17,9 @@ pub mod quantile;
 pub mod reprojection;
 
 pub use motions::{motion_residual_and_jacobian, refine_motions};
-pub use poses::{apply, mean_y, pose_covariance, prediction, refine, residual_and_jacobian, robot_noise_jacobian};
+pub use poses::{
+    apply, mean_y, pose_covariance, prediction, predictive_factor, refine, residual_and_jacobian, robot_noise_jacobian,
+};
 
 use crate::error::{Error, Location, Result};
 use crate::geometry::quat::skew;
@@ -217,6 +219,10 @@ pub struct Refinement {
     /// `noise_dof` degrees of freedom: `(t_nu(Phi(3)) / 3)^2`, so that 3 sigma keeps the
     /// coverage of a Gaussian 3 sigma (1 when stated, near 1 for many poses).
     pub small_sample_factor: f64,
+    /// Per block of three parameters (X's rotation, X's translation, then Y's), the factor the
+    /// sigma was widened by because the residuals spread more than the noise model says (the
+    /// cluster-robust covariance against the model's, docs/methods.md); 1 where they agree.
+    pub misfit: Vec<f64>,
 }
 
 impl Refinement {
@@ -245,6 +251,7 @@ impl Refinement {
             length,
             noise_dof: fit.noise_dof,
             small_sample_factor: fit.small_sample_factor,
+            misfit: fit.misfit,
         }
     }
 

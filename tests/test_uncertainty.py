@@ -1,0 +1,81 @@
+"""The default's error bars beyond the model (issue 18): the misfit widening, the 12 x 12
+covariance of X and Y, and the prediction of a camera pose with its covariance
+(`Calibration.predict`), checked against held-out poses."""
+
+import handeye
+import numpy as np
+import pytest
+from rigs import SETUPS, make_rig
+from scipy.spatial.transform import Rotation
+
+
+def _residual(measured: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+    rot = Rotation.from_matrix(measured[:3, :3] @ predicted[:3, :3].T).as_rotvec()
+    return np.concatenate([rot, measured[:3, 3] - predicted[:3, 3]])
+
+
+@pytest.mark.parametrize("setup", SETUPS)
+def test_exact_poses_are_predicted_exactly(setup):
+    rig = make_rig(3, 12, setup)
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=setup)
+    predicted, cov = cal.predict(rig.robot_poses)
+    assert predicted.shape == (12, 4, 4) and cov.shape == (12, 6, 6)
+    np.testing.assert_allclose(predicted, rig.camera_poses, atol=1e-8)
+    assert np.all(np.linalg.eigvalsh(cov) >= 0)
+
+
+@pytest.mark.parametrize("setup", SETUPS)
+def test_held_out_poses_fall_within_their_predicted_covariance(setup):
+    # Leave each pose out, predict it from the rest: z^2 = r^T S^-1 r / 6 averages 1 when S is the
+    # residual's covariance (the pose noise plus X's and Y's uncertainty carried through).
+    z2 = []
+    for seed in (1, 2, 3):
+        rig = make_rig(seed, 20, setup, noisy=True)
+        for k in range(20):
+            keep = np.delete(np.arange(20), k)
+            cal = handeye.calibrate(rig.robot_poses[keep], rig.camera_poses[keep], setup=setup)
+            predicted, cov = cal.predict(rig.robot_poses[k:k + 1])
+            r = _residual(rig.camera_poses[k], predicted[0])
+            z2.append(r @ np.linalg.solve(cov[0], r) / 6)
+    rms = np.sqrt(np.mean(z2))
+    assert 0.8 < rms < 1.25, rms
+
+
+def test_covariance_and_misfit_are_stored_and_predictions_survive_a_round_trip():
+    rig = make_rig(5, 15, "eye_in_hand", noisy=True)
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand")
+    r = cal.refinement
+    full = np.array(r["covariance"])
+    assert full.shape == (12, 12)
+    np.testing.assert_allclose(full[:6, :6], cal.covariance)
+    assert len(r["misfit"]) == 4 and all(f >= 1.0 for f in r["misfit"])
+    back = handeye.Calibration.from_json(cal.to_json())
+    for a, b in zip(cal.predict(rig.robot_poses), back.predict(rig.robot_poses)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+
+
+def test_predict_needs_a_refinement_over_poses():
+    rig = make_rig(5, 10, "eye_in_hand", noisy=True)
+    plain = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method="daniilidis")
+    with pytest.raises(handeye.InvalidInputError, match="refine"):
+        plain.predict(rig.robot_poses)
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand")
+    with pytest.raises(handeye.InvalidInputError, match="robot_poses"):
+        cal.predict(np.full((2, 4, 4), np.nan))
+
+
+def test_misfit_widens_an_estimated_noise_model_only():
+    # A fifth of the poses ten times noisier: one estimated noise level fits none of them, and the
+    # residuals show it (misfit above 1 on X); a stated noise keeps the caller's covariance.
+    rig = make_rig(6, 25, "eye_in_hand")
+    rng = np.random.default_rng(0)
+    camera = rig.camera_poses.copy()
+    for i, c in enumerate(camera):
+        s = 10.0 if i % 5 == 0 else 1.0
+        c[:3, :3] = Rotation.from_rotvec(rng.normal(0, 1e-3 * s, 3)).as_matrix() @ c[:3, :3]
+        c[:3, 3] += rng.normal(0, 1e-3 * s, 3)
+    estimated = handeye.calibrate(rig.robot_poses, camera, setup="eye_in_hand", robust={"ransac": False})
+    assert max(estimated.refinement["misfit"][:2]) > 1.05, estimated.refinement["misfit"]
+    stated = handeye.calibrate(rig.robot_poses, camera, setup="eye_in_hand", robust={"ransac": False},
+                               refine={"camera_noise_deg_mm": (0.06, 1.0), "robot_noise_deg_mm": (0, 0)})
+    assert stated.refinement["misfit"] == [1.0] * 4
