@@ -65,8 +65,8 @@ def runners(pairs: list) -> dict:
              for r, c in pairs]
     return {
         LOOP: lambda: [calibrate_or_error(r, c) for r, c in pairs],
-        MANY: lambda: handeye.calibrate_many(pairs),
-        ONE: lambda: handeye.calibrate_many(pairs, threads=1),
+        MANY: lambda: handeye.calibrate_many(pairs, setup="eye_in_hand"),
+        ONE: lambda: handeye.calibrate_many(pairs, setup="eye_in_hand", threads=1),
         OPENCV: lambda: [cv2.calibrateHandEye(*a, method=cv2.CALIB_HAND_EYE_TSAI) for a in split],
     }
 
@@ -74,7 +74,7 @@ def runners(pairs: list) -> dict:
 def calibrate_or_error(robot, camera):
     """What a loop keeps per recording: the calibration, or the error it raised."""
     try:
-        return handeye.calibrate(robot, camera)
+        return handeye.calibrate(robot, camera, setup="eye_in_hand")
     except handeye.HandEyeError as exc:
         return exc
 
@@ -84,7 +84,7 @@ def check_same(pairs: list) -> None:
     def comparable(x):
         return (type(x).__name__, str(x)) if isinstance(x, Exception) else x.to_dict()
     loop = [comparable(calibrate_or_error(r, c)) for r, c in pairs]
-    many = [comparable(x) for x in handeye.calibrate_many(pairs)]
+    many = [comparable(x) for x in handeye.calibrate_many(pairs, setup="eye_in_hand")]
     if loop != many:
         raise SystemExit("calibrate_many differs from a loop over calibrate")
 

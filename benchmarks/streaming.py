@@ -54,7 +54,7 @@ def cost(n: int, seed: int) -> dict:
     t_cal = {}
     for k in sizes:
         t0 = time.perf_counter()
-        direct = handeye.calibrate(robot[:k], camera[:k])
+        direct = handeye.calibrate(robot[:k], camera[:k], setup="eye_in_hand")
         t_cal[k] = time.perf_counter() - t0
     fit = np.polyfit(sizes, [t_cal[k] for k in sizes], 2)
     naive = float(np.sum(np.clip(np.polyval(fit, np.arange(3, n + 1)), 0, None)))

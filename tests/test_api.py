@@ -264,7 +264,7 @@ def test_robot_world_methods_return_y(setup, method):
 
 def test_other_methods_have_no_y():
     rig = make_rig(4, 8, "eye_in_hand")
-    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, method="tsai_lenz")
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=rig.setup, method="tsai_lenz")
     assert cal.Y is None and cal.pose_residuals is None and cal.scale is None
 
 

@@ -35,7 +35,7 @@ def cone_rig(seed: int, n: int, cone_deg: float, angles=(20.0, 40.0), noise: flo
 def calibrate_quietly(*args, **kwargs):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        cal = handeye.calibrate(*args, **kwargs)
+        cal = handeye.calibrate(*args, **{"setup": "eye_in_hand", **kwargs})  # cone_rig is eye-in-hand
     return cal, [w for w in caught if issubclass(w.category, handeye.WeakDataWarning)]
 
 
@@ -63,7 +63,7 @@ def test_weak_data_warn_and_say_what_to_record():
 def test_nearly_parallel_axes_with_noise_raise_naming_the_direction():
     robot, camera, _ = cone_rig(3, 12, 2.0, noise=2e-3)
     with pytest.raises(handeye.DegenerateMotionError, match=r"cannot determine X.*perpendicular"):
-        handeye.calibrate(robot, camera)
+        handeye.calibrate(robot, camera, setup="eye_in_hand")
 
 
 def test_a_bad_pose_is_pointed_at_by_the_screw_check():
@@ -157,4 +157,4 @@ def test_noise_can_be_stated_as_any_pair():
         assert cal.refinement["robot_noise_rotation_deg"] == 0.0
     for bad in ["0.1,0.2", (0.1,), (0.1, 0.2, 0.3)]:
         with pytest.raises(handeye.InvalidInputError, match="camera_noise_deg_mm"):
-            handeye.calibrate(robot, camera, refine={"camera_noise_deg_mm": bad})
+            handeye.calibrate(robot, camera, setup="eye_in_hand", refine={"camera_noise_deg_mm": bad})

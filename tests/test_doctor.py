@@ -1,4 +1,4 @@
-"""The convention and unit checks of the default (robust) path (crates/handeye/src/doctor.rs)."""
+"""The convention and unit checks that run before every method (crates/handeye/src/doctor.rs)."""
 
 from __future__ import annotations
 
@@ -48,11 +48,12 @@ def test_millimetres_against_metres(data, side):
         handeye.calibrate(robot, camera, setup=setup)
 
 
-def test_plain_solvers_do_not_run_the_checks(data):
-    # The checks belong to the default path; a named solver answers as asked (and its residuals
-    # show the misfit).
+def test_named_solvers_run_the_checks_unless_told_not_to(data):
+    # Every method is checked; check=False answers as asked (and the residuals show the misfit).
     robot, camera, setup = data
-    cal = handeye.calibrate(robot, inv(camera), setup=setup, method="daniilidis")
+    with pytest.raises(handeye.InvalidInputError, match="do not fit the stated convention"):
+        handeye.calibrate(robot, inv(camera), setup=setup, method="daniilidis")
+    cal = handeye.calibrate(robot, inv(camera), setup=setup, method="daniilidis", check=False)
     assert cal.residuals.rotation_deg_median > 1.0
 
 
@@ -60,7 +61,7 @@ def test_inverting_both_sides_cannot_be_told_and_gives_the_target_pose():
     # inv(C_i) inv(X) inv(M_i) = inv(Y): with both sides inverted the data are again consistent,
     # with Y (base_T_target) in the place of X. No check can see it; the docs say so.
     rig = make_rig(2, 12, "eye_in_hand", noisy=False)
-    cal = handeye.calibrate(inv(rig.robot_poses), inv(rig.camera_poses))
+    cal = handeye.calibrate(inv(rig.robot_poses), inv(rig.camera_poses), setup="eye_in_hand")
     y = rig.robot_poses[0] @ rig.X @ rig.camera_poses[0]
     assert np.allclose(cal.X, y, atol=1e-8)
 
@@ -94,9 +95,9 @@ def test_doctor_command_reports_and_catches(tmp_path, capsys, data):
 
 def test_check_poses_gives_screw_defects():
     rig = make_rig(6, 8, "eye_in_hand", noisy=False)
-    defects, pairs = handeye._core.check_poses(rig.robot_poses, rig.camera_poses)
+    defects, pairs = handeye._core.check_poses(rig.robot_poses, rig.camera_poses, setup="eye_in_hand")
     assert len(defects) == len(pairs) == 28
     assert max(a for a, _ in defects) < 1e-6
     assert all(np.isnan(p) or p < 1e-6 for _, p in defects)
     with pytest.raises(handeye.InvalidInputError, match="as many poses"):
-        handeye._core.check_poses(rig.robot_poses, rig.camera_poses[:5])
+        handeye._core.check_poses(rig.robot_poses, rig.camera_poses[:5], setup="eye_in_hand")

@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 @pytest.fixture(scope="module")
 def cal():
     rig = make_rig(3, 12, "eye_in_hand", noisy=True)
-    return handeye.calibrate(rig.robot_poses, rig.camera_poses)
+    return handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=rig.setup)
 
 
 def from_rpy_xyz(rpy, xyz):

@@ -144,11 +144,14 @@ OPTIONS = {
     "tolerance": NUMBER,
     "rotation_tolerance": NUMBER,
     "keep_trace": st.booleans(),
+    "check": st.booleans(),
 }
 
 
 @budget(150)
-@given(options=st.fixed_dictionaries({}, optional=OPTIONS), noisy=st.booleans())
+@given(options=st.fixed_dictionaries({"setup": OPTIONS["setup"]}, optional={k: v for k, v in OPTIONS.items()
+                                                                           if k != "setup"}),
+       noisy=st.booleans())
 def test_calibrate_takes_any_options(options, noisy):
     rig = make_rig(9, 6, "eye_in_hand", noisy=noisy)
     cal = outcome("calibrate (options)", lambda: handeye.calibrate(rig.robot_poses, rig.camera_poses, **options))
@@ -157,7 +160,8 @@ def test_calibrate_takes_any_options(options, noisy):
 
 
 @budget(60)
-@given(options=st.fixed_dictionaries({}, optional={k: v for k, v in OPTIONS.items() if k not in ("setup", "pairs")}))
+@given(options=st.fixed_dictionaries({}, optional={k: v for k, v in OPTIONS.items() if k not in ("setup", "pairs",
+                                                                                                "check")}))
 def test_solve_axxb_takes_any_options(options):
     a = np.array([RIG.robot_motion(0, k) for k in range(1, 6)])
     b = np.array([RIG.camera_motion(0, k) for k in range(1, 6)])

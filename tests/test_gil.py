@@ -25,7 +25,7 @@ def _rig(n: int, seed: int = 5):
 def test_other_threads_run_during_a_long_solve():
     robot, camera = _rig(400)  # 79800 motions: tens of milliseconds of work in Rust
     start = time.perf_counter()
-    handeye.calibrate(robot, camera)
+    handeye.calibrate(robot, camera, setup="eye_in_hand")
     solo = time.perf_counter() - start
 
     ticks = []
@@ -40,7 +40,7 @@ def test_other_threads_run_during_a_long_solve():
     worker.start()
     time.sleep(0.005)
     t0 = time.perf_counter()
-    handeye.calibrate(robot, camera)
+    handeye.calibrate(robot, camera, setup="eye_in_hand")
     t1 = time.perf_counter()
     stop.set()
     worker.join()

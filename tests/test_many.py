@@ -36,6 +36,7 @@ def _same(a, b):
      {"setup": "eye_in_hand", "refine": {"loss": "huber"}}],
 )
 def test_the_answers_of_a_loop_over_calibrate(kwargs, recordings):
+    kwargs = {"setup": "eye_in_hand", **kwargs}  # the recordings' setup
     pairs = [(s.robot_poses, s.camera_poses) for s in recordings]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
@@ -64,7 +65,7 @@ def test_one_bad_input_never_stops_the_rest(recordings):
     ]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
-        out = handeye.calibrate_many(inputs)
+        out = handeye.calibrate_many(inputs, setup="eye_in_hand")
     kinds = [type(r).__name__ for r in out]
     assert kinds == ["Calibration", "DegenerateMotionError", "InvalidInputError", "InvalidInputError",
                      "InvalidInputError", "InvalidInputError", "Calibration"]
@@ -74,31 +75,32 @@ def test_one_bad_input_never_stops_the_rest(recordings):
     for k in (1, 3, 4, 5):
         robot, camera = inputs[k]
         with pytest.raises(handeye.HandEyeError) as raised:
-            handeye.calibrate(robot, camera)
+            handeye.calibrate(robot, camera, setup="eye_in_hand")
         assert _same(raised.value, out[k])
     assert out[3].argument == "robot_poses" and out[3].index == 4
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
-        assert _same(out[0], handeye.calibrate(*good[0])) and _same(out[6], handeye.calibrate(*good[2]))
+        assert _same(out[0], handeye.calibrate(*good[0], setup="eye_in_hand")) and _same(
+            out[6], handeye.calibrate(*good[2], setup="eye_in_hand"))
 
 
 def test_errors_that_apply_to_every_input_are_raised(recordings):
     pairs = [(s.robot_poses, s.camera_poses) for s in recordings[:2]]
     with pytest.raises(handeye.InvalidInputError, match="method"):
-        handeye.calibrate_many(pairs, method="nonsense")
+        handeye.calibrate_many(pairs, setup="eye_in_hand", method="nonsense")
     with pytest.raises(handeye.InvalidInputError, match="seed"):
-        handeye.calibrate_many(pairs, robust={"seed": -1})
+        handeye.calibrate_many(pairs, setup="eye_in_hand", robust={"seed": -1})
     with pytest.raises(handeye.InvalidInputError, match="setup"):
         handeye.calibrate_many(pairs, setup="eye_on_hand")
     with pytest.raises(handeye.InvalidInputError, match="threads"):
-        handeye.calibrate_many(pairs, threads=0)
+        handeye.calibrate_many(pairs, setup="eye_in_hand", threads=0)
     robot = np.stack([r for r, _ in pairs])
     camera = np.stack([c for _, c in pairs])
     with pytest.raises(handeye.InvalidInputError, match="camera_poses"):
-        handeye.calibrate_many(robot, camera[:1])
+        handeye.calibrate_many(robot, camera[:1], setup="eye_in_hand")
     with pytest.raises(handeye.InvalidInputError, match="sequence"):
-        handeye.calibrate_many(3.0)
-    assert handeye.calibrate_many([]) == []
+        handeye.calibrate_many(3.0, setup="eye_in_hand")
+    assert handeye.calibrate_many([], setup="eye_in_hand") == []
 
 
 def test_warnings_name_their_input():
@@ -106,10 +108,10 @@ def test_warnings_name_their_input():
     s = handeye.sim.continuous_sequence(4, frames=40, step_rotation_deg=0.5)
     with warnings.catch_warnings(record=True) as single:
         warnings.simplefilter("always")
-        handeye.calibrate(s.robot_poses, s.camera_poses)
+        handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup)
     with warnings.catch_warnings(record=True) as many:
         warnings.simplefilter("always")
-        handeye.calibrate_many([(s.robot_poses, s.camera_poses)] * 2)
+        handeye.calibrate_many([(s.robot_poses, s.camera_poses)] * 2, setup="eye_in_hand")
     assert single, "the fixture must give a warning"
     texts = [str(w.message) for w in many if issubclass(w.category, handeye.WeakDataWarning)]
     assert len(texts) == 2 * len(single)
@@ -121,7 +123,7 @@ def test_other_threads_run_while_it_works():
     s = handeye.sim.continuous_sequence(6, frames=300)
     pairs = [(s.robot_poses, s.camera_poses)] * 4
     start = time.perf_counter()
-    handeye.calibrate_many(pairs)
+    handeye.calibrate_many(pairs, setup="eye_in_hand")
     solo = time.perf_counter() - start
     ticks = []
     stop = threading.Event()
@@ -135,7 +137,7 @@ def test_other_threads_run_while_it_works():
     worker.start()
     time.sleep(0.005)
     t0 = time.perf_counter()
-    handeye.calibrate_many(pairs)
+    handeye.calibrate_many(pairs, setup="eye_in_hand")
     t1 = time.perf_counter()
     stop.set()
     worker.join()

@@ -88,8 +88,12 @@ def test_andreff_scale_recovers_x_and_the_scale(setup, seed):
     assert abs(cal.scale - s) < 1e-9, (s, cal.scale)
     assert cal.residuals.rotation_deg_max < 1e-6
     # A rotation-first method that assumes a metric camera does not recover X from the same data
-    # (the joint Kronecker solve of plain andreff absorbs the scale, as OpenCV's does).
-    plain = handeye.calibrate(rig.robot_poses, cameras, setup=setup, method="tsai_lenz")
+    # (the joint Kronecker solve of plain andreff absorbs the scale, as OpenCV's does): the checks
+    # refuse it, naming andreff_scale (or the unit, beyond a factor of 30); unchecked, X is off.
+    if abs(np.log(s)) > np.log(1.25):
+        with pytest.raises(handeye.InvalidInputError, match="andreff_scale|one length unit"):
+            handeye.calibrate(rig.robot_poses, cameras, setup=setup, method="tsai_lenz")
+    plain = handeye.calibrate(rig.robot_poses, cameras, setup=setup, method="tsai_lenz", check=False)
     if abs(s - 1.0) > 0.05:
         assert frobenius(plain.X, rig.X) > 1e-4
 

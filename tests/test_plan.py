@@ -156,7 +156,7 @@ def test_guided_poses_beat_random_ones():
             for picks, out in ((chosen, guided), (first + extra, random)):
                 r = np.array([m[0] for m in picks])
                 c = np.array([m[1] for m in picks])
-                out.append(handeye.transform_difference(handeye.calibrate(r, c).X, cell.X))
+                out.append(handeye.transform_difference(handeye.calibrate(r, c, setup="eye_in_hand").X, cell.X))
     guided, random = np.array(guided), np.array(random)
     assert np.median(guided[:, 0]) < np.median(random[:, 0])
     assert np.median(guided[:, 1]) < np.median(random[:, 1])

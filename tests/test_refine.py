@@ -10,7 +10,7 @@ from rigs import as_version_1, make_rig
 
 def test_refined_answer_and_uncertainty_on_exact_and_noisy_data():
     exact = make_rig(3, 12, "eye_in_hand", noisy=False)
-    cal = handeye.calibrate(exact.robot_poses, exact.camera_poses, refine=True)
+    cal = handeye.calibrate(exact.robot_poses, exact.camera_poses, setup=exact.setup, refine=True)
     assert np.allclose(cal.X, exact.X, atol=1e-9)
     noisy = make_rig(3, 12, "eye_to_hand", noisy=True)
     cal = handeye.calibrate(noisy.robot_poses, noisy.camera_poses, setup="eye_to_hand", refine=True)
@@ -30,7 +30,7 @@ def test_reported_sigma_matches_the_spread_over_repetitions():
     errors, sigmas = [], []
     for seed in range(40):
         s = handeye.sim.continuous_sequence(seed, frames=40)
-        cal = handeye.calibrate(s.robot_poses, s.camera_poses, refine=True)
+        cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, refine=True)
         errors.append(cal.X[:3, 3] - s.X[:3, 3])
         sigmas.append(cal.sigma_translation_mm / 1e3)
     ratio = np.sqrt(np.mean(np.square(sigmas), axis=0)) / np.sqrt(np.mean(np.square(errors), axis=0))
@@ -39,7 +39,7 @@ def test_reported_sigma_matches_the_spread_over_repetitions():
 
 def test_refinement_uses_the_poses_robust_kept():
     s = handeye.sim.continuous_sequence(5, frames=60, outlier_fraction=0.2)
-    cal = handeye.calibrate(s.robot_poses, s.camera_poses, refine=True)
+    cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, refine=True)
     assert np.array_equal(~cal.pose_inliers, s.outliers)
     rot, trans = handeye.transform_difference(cal.X, s.X)
     assert rot < 0.2 and trans < 3.0
@@ -47,10 +47,10 @@ def test_refinement_uses_the_poses_robust_kept():
 
 def test_without_refinement_there_is_no_covariance_and_round_trips_keep_it():
     s = handeye.sim.continuous_sequence(6, frames=30)
-    plain = handeye.calibrate(s.robot_poses, s.camera_poses, refine=False)
+    plain = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, refine=False)
     assert plain.covariance is None and plain.sigma_rotation_deg is None and plain.noise_estimate is None
     assert plain.refinement is None
-    cal = handeye.calibrate(s.robot_poses, s.camera_poses)
+    cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup)
     back = handeye.Calibration.from_json(cal.to_json())
     assert np.array_equal(back.covariance, cal.covariance)
     assert back.to_dict() == cal.to_dict()
@@ -61,9 +61,9 @@ def test_without_refinement_there_is_no_covariance_and_round_trips_keep_it():
 
 def test_refinement_is_on_by_default_for_the_robust_method_only():
     s = handeye.sim.continuous_sequence(2, frames=30)
-    assert handeye.calibrate(s.robot_poses, s.camera_poses).covariance is not None
-    assert handeye.calibrate(s.robot_poses, s.camera_poses, method="daniilidis").covariance is None
-    named = handeye.calibrate(s.robot_poses, s.camera_poses, method="tsai_lenz", refine=True)
+    assert handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup).covariance is not None
+    assert handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, method="daniilidis").covariance is None
+    named = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, method="tsai_lenz", refine=True)
     assert named.covariance.shape == (6, 6)
 
 
@@ -94,19 +94,19 @@ def test_refinement_settings_are_checked_key_by_key():
     ]
     for settings, needle in bad:
         with pytest.raises(handeye.InvalidInputError, match=needle):
-            handeye.calibrate(s.robot_poses, s.camera_poses, refine=settings)
+            handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, refine=settings)
     assert set(handeye.REFINE_KEYS) == {"loss", "loss_scale", "camera_noise_deg_mm", "robot_noise_deg_mm",
                                         "max_iterations"}
 
 
 def test_stated_noise_is_used_and_checked():
     s = handeye.sim.continuous_sequence(5, frames=40, camera_noise=(1e-3, 1e-3), robot_noise=(0.0, 0.0))
-    stated = handeye.calibrate(s.robot_poses, s.camera_poses,
+    stated = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup,
                                refine={"camera_noise_deg_mm": (np.degrees(1e-3), 1.0), "robot_noise_deg_mm": (0, 0)})
     r = stated.refinement
     assert r["noise_estimated"] is False
     assert 0.6 < r["chi2_per_dof"] < 1.6
-    too_small = handeye.calibrate(s.robot_poses, s.camera_poses,
+    too_small = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup,
                                   refine={"camera_noise_deg_mm": (np.degrees(1e-4), 0.1),
                                           "robot_noise_deg_mm": (0, 0)})
     assert too_small.refinement["chi2_per_dof"] > 50
@@ -121,8 +121,8 @@ def test_robust_losses_discount_a_bad_pose_the_pipeline_kept():
     # A moderate error on one pose, below what RANSAC is asked to catch here.
     camera[13][:3, 3] += [0.008, -0.006, 0.004]
     off = {"ransac": False}
-    cauchy = handeye.calibrate(s.robot_poses, camera, robust=off, refine={"loss": "cauchy"})
-    squared = handeye.calibrate(s.robot_poses, camera, robust=off)
+    cauchy = handeye.calibrate(s.robot_poses, camera, setup=s.setup, robust=off, refine={"loss": "cauchy"})
+    squared = handeye.calibrate(s.robot_poses, camera, setup=s.setup, robust=off)
     assert cauchy.refinement["loss"] == "cauchy"
     w = np.array(cauchy.refinement["weights"])
     assert w[13] < 0.1 and np.all(np.delete(w, 13) > 0.3)
@@ -132,4 +132,4 @@ def test_robust_losses_discount_a_bad_pose_the_pipeline_kept():
 def test_refine_refuses_an_unknown_camera_scale():
     rig = make_rig(4, 10, "eye_in_hand", noisy=True)
     with pytest.raises(handeye.InvalidInputError, match="andreff_scale"):
-        handeye.calibrate(rig.robot_poses, rig.camera_poses, method="andreff_scale", refine=True)
+        handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=rig.setup, method="andreff_scale", refine=True)

@@ -20,7 +20,7 @@ def test_report_is_self_contained_and_complete(tmp_path):
     s = sequence_with_bad_poses()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
-        cal = handeye.calibrate(s.robot_poses, s.camera_poses)
+        cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup)
     text = html_report(cal, s.robot_poses, s.camera_poses, source="test")
     assert "<script" not in text and "http" not in text.replace("http://www.w3.org/2000/svg", "")
     for f in cal.diagnostics.findings:
@@ -41,7 +41,7 @@ def test_pose_residuals_single_out_the_bad_poses():
     s = sequence_with_bad_poses()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
-        cal = handeye.calibrate(s.robot_poses, s.camera_poses)
+        cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup)
     res = pose_residuals(cal, s.robot_poses, s.camera_poses)
     bad = np.asarray(s.outliers, dtype=bool)
     assert np.min(res[bad, 0]) > np.max(res[~bad, 0])
@@ -49,7 +49,7 @@ def test_pose_residuals_single_out_the_bad_poses():
 
 def test_iterative_methods_show_their_convergence():
     s = handeye.sim.continuous_sequence(5, frames=30)
-    cal = handeye.calibrate(s.robot_poses, s.camera_poses, method="zhang")
+    cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, method="zhang")
     text = html_report(cal)
     assert "change of X per iteration" in text
 
@@ -58,7 +58,7 @@ def test_bar_plots_have_labelled_axes():
     s = sequence_with_bad_poses()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
-        cal = handeye.calibrate(s.robot_poses, s.camera_poses)
+        cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup)
     svgs = re.findall(r"<svg.*?</svg>", html_report(cal, s.robot_poses, s.camera_poses), flags=re.S)
     rotation, translation = svgs[0], svgs[1]
     for svg, unit in ((rotation, "deg"), (translation, "mm")):
@@ -108,7 +108,7 @@ def test_the_drift_plot_marks_outliers_checks_and_restarts():
         stream.add(r2[1], c2[1])  # disagrees: flagged
         stream.restart()
         stream.add(r2[2], c2[2])
-    cal = stream.result() if stream.n_poses >= 3 else handeye.calibrate(robot, camera)
+    cal = stream.result() if stream.n_poses >= 3 else handeye.calibrate(robot, camera, setup="eye_in_hand")
     text = html_report(cal, stream=stream)
     svg = re.findall(r'<svg[^>]*aria-label="drift statistic".*?</svg>', text, flags=re.S)[0]
     ET.fromstring(svg)

@@ -104,25 +104,26 @@ def test_inner_solvers_it_cannot_use(inner, bad_sequence):
 def test_settings_are_used(bad_sequence):
     s = bad_sequence
     args = (s.robot_poses, s.camera_poses)
-    no_ransac = handeye.calibrate(*args, robust={"ransac": False})
+    no_ransac = handeye.calibrate(*args, setup=s.setup, robust={"ransac": False})
     assert not no_ransac.robust.ransac and no_ransac.robust.samples is None
     assert no_ransac.pose_inliers.all() and no_ransac.robust.refit == "selected"
-    counted = handeye.calibrate(*args, robust={"pairs": 25, "max_pairs": 0})
+    counted = handeye.calibrate(*args, setup=s.setup, robust={"pairs": 25, "max_pairs": 0})
     assert len(counted.robust.selected_pairs) == 25
-    numpy_count = handeye.calibrate(*args, robust={"pairs": np.int64(25), "max_pairs": 0})
+    numpy_count = handeye.calibrate(*args, setup=s.setup, robust={"pairs": np.int64(25), "max_pairs": 0})
     assert len(numpy_count.robust.selected_pairs) == 25
-    narrow = handeye.calibrate(*args, robust={"min_angle_deg": 20, "max_angle_deg": 40})
+    narrow = handeye.calibrate(*args, setup=s.setup, robust={"min_angle_deg": 20, "max_angle_deg": 40})
     assert narrow.robust.angle_range_deg == pytest.approx((20, 40))
     assert narrow.robust.candidates < counted.robust.candidates
-    fixed = handeye.calibrate(*args, robust={"rotation_threshold_deg": 0.5, "translation_threshold_mm": 5})
+    fixed = handeye.calibrate(*args, setup=s.setup,
+                              robust={"rotation_threshold_deg": 0.5, "translation_threshold_mm": 5})
     assert fixed.robust.rotation_threshold_deg == pytest.approx(0.5)
     assert fixed.robust.translation_threshold_mm == pytest.approx(5)
-    paper = handeye.calibrate(*args, robust={"refit": "selected"})
+    paper = handeye.calibrate(*args, setup=s.setup, robust={"refit": "selected"})
     assert paper.robust.refit == "selected" and paper.robust.used < counted.robust.formed
-    scalable = handeye.calibrate(*args, robust={"exhaustive_frames": 10})
+    scalable = handeye.calibrate(*args, setup=s.setup, robust={"exhaustive_frames": 10})
     assert not scalable.robust.exhaustive
-    a = handeye.calibrate(*args, robust={"seed": 7})
-    b = handeye.calibrate(*args, robust={"seed": 7})
+    a = handeye.calibrate(*args, setup=s.setup, robust={"seed": 7})
+    b = handeye.calibrate(*args, setup=s.setup, robust={"seed": 7})
     assert np.array_equal(a.X, b.X) and a.to_dict() == b.to_dict()
 
 
@@ -153,13 +154,13 @@ def test_settings_are_used(bad_sequence):
 def test_bad_settings_name_what_is_wrong(settings_, match, bad_sequence):
     s = bad_sequence
     with pytest.raises(handeye.InvalidInputError, match=match):
-        handeye.calibrate(s.robot_poses, s.camera_poses, robust=settings_)
+        handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, robust=settings_)
 
 
 def test_settings_with_another_method_are_refused(bad_sequence):
     s = bad_sequence
     with pytest.raises(handeye.InvalidInputError, match="robust"):
-        handeye.calibrate(s.robot_poses, s.camera_poses, method="daniilidis", robust={"seed": 1})
+        handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, method="daniilidis", robust={"seed": 1})
 
 
 @settings(max_examples=60, deadline=None)
@@ -173,7 +174,7 @@ def test_settings_with_another_method_are_refused(bad_sequence):
 def test_any_settings_give_an_answer_or_a_clear_error(settings_):
     s = handeye.sim.continuous_sequence(2, frames=15, outlier_fraction=0.2)
     try:
-        cal = handeye.calibrate(s.robot_poses, s.camera_poses, robust=settings_)
+        cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, robust=settings_)
     except handeye.HandEyeError as exc:
         assert str(exc)
         return
@@ -182,7 +183,7 @@ def test_any_settings_give_an_answer_or_a_clear_error(settings_):
 
 def test_solve_axxb_robust_rejects_bad_motions():
     s = handeye.sim.continuous_sequence(8, frames=30)
-    cal = handeye.calibrate(s.robot_poses, s.camera_poses, method="daniilidis")
+    cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, method="daniilidis")
     pairs = cal.motion_pairs
     a = np.array([np.linalg.inv(s.robot_poses[i]) @ s.robot_poses[j] for i, j in pairs])
     b = np.array([s.camera_poses[i] @ np.linalg.inv(s.camera_poses[j]) for i, j in pairs])

@@ -199,16 +199,16 @@ def test_a_run_of_poses_estimates_the_knock_and_restart_recovers_from_two_poses(
     stream.restart(check.X_moved, keep_target=False)
     assert fill(stream, robot[:2], camera[:2])[-1].X is None
     with pytest.raises(handeye.InvalidInputError, match="x0: is not given"):
-        handeye.Calibrator().restart()
+        handeye.Calibrator(setup="eye_in_hand").restart()
 
 
 def test_options_and_check_inputs_are_checked():
     with pytest.raises(handeye.InvalidInputError, match="unknown option 'x0'"):
-        handeye.Calibrator(x0=np.eye(4))
+        handeye.Calibrator(setup="eye_in_hand", x0=np.eye(4))
     with pytest.raises(handeye.InvalidInputError, match="ready_sigma_deg_mm"):
-        handeye.Calibrator(ready_sigma_deg_mm=(0.1, -1))
+        handeye.Calibrator(setup="eye_in_hand", ready_sigma_deg_mm=(0.1, -1))
     with pytest.raises(handeye.InvalidInputError, match="false_alarm"):
-        handeye.Calibrator(false_alarm=0.7)
+        handeye.Calibrator(setup="eye_in_hand", false_alarm=0.7)
     with pytest.raises(handeye.InvalidInputError, match="setup"):
         handeye.Calibrator(setup="eye_on_hand")
     cell = handeye.sim.Cell(16, "eye_in_hand")

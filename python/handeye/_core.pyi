@@ -194,7 +194,7 @@ def calibrate(
     robot_poses: Any,
     camera_poses: Any,
     *,
-    setup: str = "eye_in_hand",
+    setup: str,
     method: str = "robust",
     inner_method: str = "daniilidis",
     robust: Optional[Dict[str, Any]] = None,
@@ -205,12 +205,13 @@ def calibrate(
     rotation_tolerance: float = 1e-2,
     keep_trace: bool = True,
     refine: Union[None, bool, Dict[str, Any]] = None,
+    check: bool = True,
 ) -> Calibration: ...
 def calibrate_many(
     robot_poses: Any,
     camera_poses: Optional[Any] = None,
     *,
-    setup: str = "eye_in_hand",
+    setup: str,
     method: str = "robust",
     inner_method: str = "daniilidis",
     robust: Optional[Dict[str, Any]] = None,
@@ -221,6 +222,7 @@ def calibrate_many(
     rotation_tolerance: float = 1e-2,
     keep_trace: bool = True,
     refine: Union[None, bool, Dict[str, Any]] = None,
+    check: bool = True,
     threads: Optional[int] = None,
 ) -> List[Union[Calibration, HandEyeError]]: ...
 def solve_axxb(
@@ -243,7 +245,7 @@ def quaternion_wxyz_to_rotation(
     quaternion: List[float], argument: str = "quaternion", tolerance: float = 1e-3
 ) -> npt.NDArray[np.float64]: ...
 def check_poses(
-    robot_poses: Any, camera_poses: Any, *, setup: str = "eye_in_hand", rotation_tolerance: float = 1e-2
+    robot_poses: Any, camera_poses: Any, *, setup: str, rotation_tolerance: float = 1e-2
 ) -> Tuple[List[Tuple[float, float]], List[Tuple[int, int]]]: ...
 def transform_difference(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> Tuple[float, float]: ...
 def rotation_vector_to_matrix(
@@ -287,7 +289,7 @@ class Calibrator:
     def __init__(
         self,
         *,
-        setup: str = "eye_in_hand",
+        setup: str,
         method: str = "robust",
         inner_method: str = "daniilidis",
         robust: Optional[Dict[str, Any]] = None,
@@ -296,6 +298,7 @@ class Calibrator:
         tolerance: float = 1e-10,
         rotation_tolerance: float = 1e-2,
         refine: Union[None, bool, Dict[str, Any]] = None,
+        check: bool = True,
         ready_sigma_deg_mm: Tuple[float, float] = (0.1, 1.0),
         false_alarm: float = 0.01,
         outlier_probability: float = 1e-3,
@@ -326,7 +329,7 @@ def pose_model(
     robot_poses: Any,
     camera_poses: Any,
     *,
-    setup: str = "eye_in_hand",
+    setup: str,
     method: str = "robust",
     inner_method: str = "daniilidis",
     robust: Optional[Dict[str, Any]] = None,
@@ -335,6 +338,7 @@ def pose_model(
     tolerance: float = 1e-10,
     rotation_tolerance: float = 1e-2,
     refine: Union[None, bool, Dict[str, Any]] = None,
+    check: bool = True,
 ) -> PoseModel: ...
 def candidate_poses(
     start: Any,

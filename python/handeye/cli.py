@@ -196,7 +196,7 @@ def _run(args: argparse.Namespace) -> Run:
     data, setup, source, reference = _inputs(args)
     refine = False if args.no_refine else _settings(args.refine, "--refine")
     kwargs = dict(method=args.method, pairs=args.pairs, inner_method=args.inner_method,
-                  robust=_settings(args.robust, "--robust"), refine=refine)
+                  robust=_settings(args.robust, "--robust"), refine=refine, check=not args.no_check)
     start = time.perf_counter()
     image_report = None
     with warnings.catch_warnings():
@@ -399,6 +399,8 @@ def add_input_arguments(cal: argparse.ArgumentParser) -> None:
     cal.add_argument("--robust", action="append", metavar="KEY=VALUE",
                      help="a setting of 'robust' (repeatable): " + ", ".join(ROBUST_KEYS))
     cal.add_argument("--pairs", choices=PAIRS, default="all", help="relative motions: every i<j, or i, i+1")
+    cal.add_argument("--no-check", action="store_true",
+                     help="skip the convention, unit and target-size checks (for data known to be right but unusual)")
     cal.add_argument("--units", choices=("m", "mm"), help="translation units when the file does not state them")
     cli_io.add_image_arguments(cal)
     cli_io.add_stream_arguments(cal)

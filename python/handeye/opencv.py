@@ -248,7 +248,11 @@ def calibrate_hand_eye(R_gripper2base: Any, t_gripper2base: Any, R_target2cam: A
     Differences from OpenCV: malformed input raises :class:`handeye.InvalidInputError` (naming the
     argument and index) and data that cannot determine the result raises
     :class:`handeye.DegenerateMotionError`, where OpenCV raises ``cv2.error`` or returns an
-    arbitrary matrix. ``"andreff"`` solves the same joint Kronecker system as OpenCV's, but with
+    arbitrary matrix; poses that fit OpenCV's convention (eye-in-hand by its definition, with the
+    inverted robot poses for eye-to-hand as above) far worse than an inverted reading, or
+    translations in different units, raise :class:`handeye.InvalidInputError` naming the fix,
+    where OpenCV answers silently (the checks of ``handeye.calibrate``). ``"andreff"``
+    solves the same joint Kronecker system as OpenCV's, but with
     robot and camera translations in units of their own mean lengths, so on noisy data it differs
     slightly from OpenCV's Andreff (identical on exact data; on OpenCV's own test protocol it is
     the more accurate, see docs/results.md). OpenCV (since 4.10, PR #24897) leaves out of its

@@ -22,7 +22,7 @@ from .errors import InvalidInputError
 
 #: The keyword arguments of `calibrate` that a Calibrator passes on to its full runs.
 CALIBRATE_OPTIONS = ("method", "inner_method", "robust", "pairs", "max_iterations", "tolerance",
-                     "rotation_tolerance", "refine")
+                     "rotation_tolerance", "refine", "check")
 
 
 @dataclass(frozen=True)
@@ -75,14 +75,14 @@ class Calibrator:
         outlier_probability: a new pose is flagged as an outlier (and left out of the estimate until
             the next full run) when it is this unlikely under the estimate.
         **options: the options of `handeye.calibrate` (method, inner_method, robust, pairs,
-            max_iterations, tolerance, rotation_tolerance, refine); `result()` returns exactly what
+            max_iterations, tolerance, rotation_tolerance, refine, check); `result()` returns exactly what
             `calibrate` returns with them on the poses accepted.
 
     Between runs of the full pipeline (on every pose up to 30, then each time the count has doubled),
     each pose is folded into the estimate in O(1); `result()` runs the full pipeline.
     """
 
-    def __init__(self, *, setup: str = "eye_in_hand", ready_sigma_deg_mm: Tuple[float, float] = (0.1, 1.0),
+    def __init__(self, *, setup: str, ready_sigma_deg_mm: Tuple[float, float] = (0.1, 1.0),
                  false_alarm: float = 0.01, outlier_probability: float = 1e-3, **options: Any) -> None:
         unknown = sorted(set(options) - set(CALIBRATE_OPTIONS))
         if unknown:

@@ -67,8 +67,7 @@ pub(crate) fn options(
         })?;
         (solver, None)
     };
-    let mut o =
-        CalibrateOptions { method, pairs: PairSelection::from_str(pairs)?, robust, ..CalibrateOptions::default() };
+    let mut o = CalibrateOptions { pairs: PairSelection::from_str(pairs)?, robust, ..CalibrateOptions::plain(method) };
     if !(rotation_tolerance.is_finite() && rotation_tolerance > 0.0) {
         return Err(Error::invalid(
             Location::whole("rotation_tolerance"),
@@ -153,8 +152,8 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///     robot_poses: (N, 4, 4) base_T_flange, metres (the robot's forward kinematics).
 ///     camera_poses: (N, 4, 4) camera_T_target, metres (the target seen by the camera, e.g. from
 ///         solvePnP: OpenCV's rvec/tvec is camera_T_target).
-///     setup: "eye_in_hand" (camera on the flange; X = flange_T_camera) or "eye_to_hand" (camera
-///         fixed, target on the flange; X = base_T_camera). Never invert inputs by hand.
+///     setup: required: "eye_in_hand" (camera on the flange; X = flange_T_camera) or "eye_to_hand"
+///         (camera fixed, target on the flange; X = base_T_camera). Never invert inputs by hand.
 ///     method: one of handeye.METHODS. "robust" (the default) is seed 001's pipeline: movements
 ///         pre-selected by camera rotation angle, the best-rated movement pairs selected by their
 ///         rotation axes, RANSAC against bad robot poses, and a final solve with `inner_method` on
@@ -177,15 +176,20 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///         with the target's pose, from the closed-form answer, weighting each pose by its
 ///         camera and robot noise (stated or estimated); gives Calibration.covariance, the
 ///         sigma_* attributes and Calibration.refinement.
+///     check: check conventions, units and the target size before solving, whatever the method
+///         (default True): inverted camera or robot poses, the other setup, millimetres against
+///         metres raise InvalidInputError naming the fix. False skips the checks, for callers who
+///         know their data are right but unusual.
 /// Returns:
 ///     Calibration.
 ///
 /// Raises:
-///     InvalidInputError: bad shapes, NaN/Inf, non-rotations, unknown options.
+///     InvalidInputError: bad shapes, NaN/Inf, non-rotations, unknown options, poses that fit
+///         another convention, setup or length unit better than the stated one.
 ///     DegenerateMotionError: the motions cannot determine X (says which part, and what to record).
 ///     ConvergenceError: an iterative method hit max_iterations.
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None))]
+#[pyo3(signature = (robot_poses, camera_poses, *, setup, method="robust", inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None, check=true))]
 #[allow(clippy::too_many_arguments)]
 fn calibrate(
     py: Python<'_>,
@@ -202,10 +206,11 @@ fn calibrate(
     rotation_tolerance: f64,
     keep_trace: bool,
     refine: Option<&Bound<'_, PyAny>>,
+    check: bool,
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let opts = options(
+        let mut opts = options(
             py,
             method,
             inner_method,
@@ -218,6 +223,7 @@ fn calibrate(
             keep_trace,
             refine,
         )?;
+        opts.check = check;
         Ok((
             setup,
             opts,
@@ -236,7 +242,7 @@ fn calibrate(
 ///
 /// Same methods, options and errors as `calibrate`; the result has setup None.
 #[pyfunction]
-#[pyo3(name = "solve_axxb", signature = (A, B, *, method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None))]
+#[pyo3(name = "solve_axxb", signature = (A, B, *, method="robust", inner_method="daniilidis", robust=None, x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None))]
 #[allow(clippy::too_many_arguments, non_snake_case)]
 fn solve_axxb(
     py: Python<'_>,
@@ -357,13 +363,13 @@ fn rotation_vector_to_matrix<'py>(
     Ok(numpy::PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_fn((3, 3), |(i, j)| r[(i, j)])))
 }
 
-/// The checks of the default path without calibrating (`handeye doctor`): raises
+/// The checks that run before every method, without calibrating (`handeye doctor`): raises
 /// InvalidInputError naming the fix when the poses look inverted, the setup swapped or the units
 /// mixed; returns per relative motion (all pairs i < j; for a recording of more than 1000 poses the
 /// sample of movements the default calibration forms) the screw congruence defects
 /// `(|angle_A - angle_B| deg, |pitch_A - pitch_B| mm or NaN)` and the motions' (i, j).
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", rotation_tolerance=1e-2))]
+#[pyo3(signature = (robot_poses, camera_poses, *, setup, rotation_tolerance=1e-2))]
 #[allow(clippy::type_complexity)]
 fn check_poses(
     py: Python<'_>,

@@ -7,7 +7,7 @@
 
 use crate::calibration::PyCalibration;
 use crate::convert;
-use crate::{errors, options, warn_if_x0_unused, DEFAULT_METHOD};
+use crate::{errors, options, warn_if_x0_unused};
 use handeye::{CalibrateOptions, Error, Location, Setup};
 use nalgebra::Matrix4;
 use pyo3::prelude::*;
@@ -113,7 +113,8 @@ fn run_all(
 ///         list of B (N, 4, 4) arrays).
 ///     camera_poses: the camera poses stacked like `robot_poses`, or None for a list of pairs.
 ///     setup, method, inner_method, robust, pairs, x0, max_iterations, tolerance,
-///         rotation_tolerance, keep_trace, refine: as for `calibrate`, the same for every input.
+///         rotation_tolerance, keep_trace, refine, check: as for `calibrate`, the same for every
+///         input (`setup` is required).
 ///     threads: threads to use (None: one per core).
 /// Returns:
 ///     One entry per input, in order: its `Calibration`, or the `HandEyeError` (an exception
@@ -125,7 +126,7 @@ fn run_all(
 ///     InvalidInputError: bad options (these apply to every input), or containers that are not
 ///         sequences or whose lengths differ.
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses=None, *, setup="eye_in_hand", method=DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None, threads=None))]
+#[pyo3(signature = (robot_poses, camera_poses=None, *, setup, method="robust", inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None, check=true, threads=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn calibrate_many(
     py: Python<'_>,
@@ -142,11 +143,12 @@ pub fn calibrate_many(
     rotation_tolerance: f64,
     keep_trace: bool,
     refine: Option<&Bound<'_, PyAny>>,
+    check: bool,
     threads: Option<usize>,
 ) -> PyResult<Vec<Py<PyAny>>> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let opts = options(
+        let mut opts = options(
             py,
             method,
             inner_method,
@@ -159,6 +161,7 @@ pub fn calibrate_many(
             keep_trace,
             refine,
         )?;
+        opts.check = check;
         if threads == Some(0) {
             return Err(Error::invalid(Location::whole("threads"), "is 0", "give a positive number, or None"));
         }

@@ -161,7 +161,7 @@ fn camera(
 /// Returns:
 ///     Calibration with X, Y, covariance and `reprojection` (the pixel refinement's report).
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses, board_points, image_points, camera_matrix, distortion, *, setup, camera_model="pinhole", pixels=None, method=crate::DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", refine=None, rotation_tolerance=1e-2))]
+#[pyo3(signature = (robot_poses, camera_poses, board_points, image_points, camera_matrix, distortion, *, setup, camera_model="pinhole", pixels=None, method="robust", inner_method="daniilidis", robust=None, pairs="all", refine=None, rotation_tolerance=1e-2, check=true))]
 #[allow(clippy::too_many_arguments)]
 pub fn calibrate_pixels(
     py: Python<'_>,
@@ -180,10 +180,11 @@ pub fn calibrate_pixels(
     pairs: &str,
     refine: Option<&Bound<'_, PyAny>>,
     rotation_tolerance: f64,
+    check: bool,
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let options = crate::options(
+        let mut options = crate::options(
             py,
             method,
             inner_method,
@@ -196,6 +197,7 @@ pub fn calibrate_pixels(
             false,
             refine,
         )?;
+        options.check = check;
         let board = points::<3>(py, board_points, "board_points")?;
         let image = points::<2>(py, image_points, "image_points")?;
         if board.len() != image.len() {

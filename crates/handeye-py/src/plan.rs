@@ -120,7 +120,7 @@ impl PyPoseModel {
 
 /// The planning model of poses (N, 4, 4) calibrated with `calibrate`'s options.
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses, *, setup="eye_in_hand", method=crate::DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, refine=None))]
+#[pyo3(signature = (robot_poses, camera_poses, *, setup, method="robust", inner_method="daniilidis", robust=None, pairs="all", max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, refine=None, check=true))]
 #[allow(clippy::too_many_arguments)]
 pub fn pose_model(
     py: Python<'_>,
@@ -135,10 +135,11 @@ pub fn pose_model(
     tolerance: f64,
     rotation_tolerance: f64,
     refine: Option<&Bound<'_, PyAny>>,
+    check: bool,
 ) -> PyResult<PyPoseModel> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let opts = crate::options(
+        let mut opts = crate::options(
             py,
             method,
             inner_method,
@@ -151,6 +152,7 @@ pub fn pose_model(
             false,
             refine,
         )?;
+        opts.check = check;
         Ok((
             setup,
             opts,

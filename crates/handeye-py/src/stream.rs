@@ -89,7 +89,7 @@ pub struct PyCalibrator {
 #[pymethods]
 impl PyCalibrator {
     #[new]
-    #[pyo3(signature = (*, setup="eye_in_hand", method=crate::DEFAULT_METHOD, inner_method="daniilidis", robust=None, pairs="all", max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, refine=None, ready_sigma_deg_mm=(0.1, 1.0), false_alarm=0.01, outlier_probability=1e-3))]
+    #[pyo3(signature = (*, setup, method="robust", inner_method="daniilidis", robust=None, pairs="all", max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, refine=None, check=true, ready_sigma_deg_mm=(0.1, 1.0), false_alarm=0.01, outlier_probability=1e-3))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -102,13 +102,14 @@ impl PyCalibrator {
         tolerance: f64,
         rotation_tolerance: f64,
         refine: Option<&Bound<'_, PyAny>>,
+        check: bool,
         ready_sigma_deg_mm: (f64, f64),
         false_alarm: f64,
         outlier_probability: f64,
     ) -> PyResult<Self> {
         let build = || -> Result<Calibrator, Error> {
             let setup = Setup::from_str(setup)?;
-            let calibrate = crate::options(
+            let mut calibrate = crate::options(
                 py,
                 method,
                 inner_method,
@@ -121,6 +122,7 @@ impl PyCalibrator {
                 true,
                 refine,
             )?;
+            calibrate.check = check;
             let (ready_rotation, ready_translation) = pair(ready_sigma_deg_mm);
             let options =
                 StreamOptions { calibrate, ready_rotation, ready_translation, false_alarm, outlier_probability };

@@ -54,6 +54,14 @@ fn main() {
         black_box(motion_residuals(black_box(&motions), &rig.x));
     });
     time("calibrate (all)", || {
-        black_box(calibrate(black_box(&robot), &camera, Setup::EyeInHand, &CalibrateOptions::default()).unwrap());
+        black_box(
+            calibrate(
+                black_box(&robot),
+                &camera,
+                Setup::EyeInHand,
+                &CalibrateOptions::plain(handeye::Method::Daniilidis),
+            )
+            .unwrap(),
+        );
     });
 }

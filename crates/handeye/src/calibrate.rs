@@ -35,18 +35,36 @@ pub struct CalibrateOptions {
     /// Refine X (and Y) over the absolute poses by maximum likelihood, with covariance
     /// ([`crate::refine`]); only for [`calibrate`] (absolute poses). `None`: no refinement.
     pub refine: Option<RefineOptions>,
+    /// Check conventions, units and the target size before solving
+    /// ([`crate::doctor::check_conventions`]), whatever the method; `false` for callers who know
+    /// their data fit the stated convention.
+    pub check: bool,
 }
 
+/// The defaults of the Python API too: the robust pipeline with Daniilidis inside, the
+/// maximum-likelihood refinement, and the convention and unit checks.
 impl Default for CalibrateOptions {
     fn default() -> Self {
         Self {
-            method: Method::Daniilidis,
+            robust: Some(RobustOptions::default()),
+            refine: Some(RefineOptions::default()),
+            ..Self::plain(Method::Daniilidis)
+        }
+    }
+}
+
+impl CalibrateOptions {
+    /// `method` alone on every motion: no robust pipeline, no refinement (the checks still run).
+    pub fn plain(method: Method) -> Self {
+        Self {
+            method,
             pairs: PairSelection::All,
             rotation_tolerance: DEFAULT_ROTATION_TOLERANCE,
             observability: ObservabilityOptions::default(),
             solve: SolveOptions::default(),
             robust: None,
             refine: None,
+            check: true,
         }
     }
 }
@@ -240,9 +258,11 @@ pub fn calibrate(
     };
     // Degeneracy first: it is the more basic finding, and would mislead the unit check.
     let observability = check_observability(&motions, &options.observability)?;
-    if options.robust.is_some() {
-        // The default path checks conventions and units (the plain solvers stay raw).
-        crate::doctor::check_conventions(&robot, &camera, setup)?;
+    if options.check {
+        // Every method: a named solver given inverted poses, the wrong setup or millimetres
+        // answers as confidently as with right ones (issue 14).
+        let units = options.method != Method::AndreffScale; // it estimates the camera's scale
+        crate::doctor::check_conventions_with(&robot, &camera, setup, units)?;
     }
     let poses = if options.method.is_robot_world() && options.robust.is_none() {
         robot_world_pairs(&robot, &camera, setup)

@@ -209,9 +209,29 @@ fn rotation_misfit(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: S
 /// Silent when the data cannot tell (too few poses or measurable pitches, every reading fitting
 /// equally, or the stated one fitting at noise level).
 pub fn check_conventions(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<()> {
+    check_conventions_with(robot, camera, setup, true)
+}
+
+/// [`check_conventions`], with the unit and scale checks only when `units` (a method that
+/// estimates the camera's scale, `andreff_scale`, takes camera poses in any unit).
+pub fn check_conventions_with(
+    robot: &[Isometry3<f64>],
+    camera: &[Isometry3<f64>],
+    setup: Setup,
+    units: bool,
+) -> Result<()> {
     if robot.len() < 4 || robot.len() != camera.len() {
         return Ok(());
     }
+    if units {
+        check_units(robot, camera, setup)?;
+    }
+    check_readings(robot, camera, setup)
+}
+
+/// The unit check (a factor of 30 or more between the two sides) and the scale check (a
+/// smaller factor that the pitches pin down: a wrong target size).
+fn check_units(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<()> {
     let motions = motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len()))?;
     // The pitch ratio where enough motions have a clear pitch; else the camera scale that the
     // linear method with an unknown scale finds (Andreff et al. 2001).
@@ -255,6 +275,11 @@ pub fn check_conventions(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], se
             ));
         }
     }
+    Ok(())
+}
+
+/// The convention check: the stated reading against the camera or robot poses inverted.
+fn check_readings(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<()> {
     let Some(stated) = rotation_misfit(robot, camera, setup) else { return Ok(()) };
     if stated < MISFIT_FLOOR {
         return Ok(());

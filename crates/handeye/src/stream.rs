@@ -47,8 +47,7 @@ use crate::calibrate::{calibrate, CalibrateOptions, Calibration};
 use crate::error::{Error, Location, Result};
 use crate::information::{spd_inverse, worst_directions, Matrix12, PoseModel, Vector12};
 use crate::motion::{pose_from_matrix, Setup};
-use crate::refine::{apply, RefineOptions};
-use crate::robust::RobustOptions;
+use crate::refine::apply;
 use crate::stats::{chi2_quantile, f_quantile};
 use nalgebra::{Isometry3, Matrix4, Matrix6, SMatrix, Vector3, Vector6};
 
@@ -97,11 +96,7 @@ pub struct StreamOptions {
 impl Default for StreamOptions {
     fn default() -> Self {
         Self {
-            calibrate: CalibrateOptions {
-                robust: Some(RobustOptions::default()),
-                refine: Some(RefineOptions::default()),
-                ..CalibrateOptions::default()
-            },
+            calibrate: CalibrateOptions::default(),
             ready_rotation: 0.1f64.to_radians(),
             ready_translation: 1e-3,
             false_alarm: 0.01,

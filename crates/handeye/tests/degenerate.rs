@@ -13,7 +13,7 @@ fn pipeline() -> CalibrateOptions {
     CalibrateOptions {
         robust: Some(RobustOptions::default()),
         refine: Some(RefineOptions::default()),
-        ..CalibrateOptions::default()
+        ..CalibrateOptions::plain(handeye::Method::Daniilidis)
     }
 }
 

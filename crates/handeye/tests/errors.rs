@@ -15,7 +15,7 @@ fn default_rig() -> handeye::sim::Rig {
 }
 
 fn calibrate_default(robot: &[Matrix4<f64>], camera: &[Matrix4<f64>]) -> handeye::Result<handeye::Calibration> {
-    calibrate(robot, camera, Setup::EyeInHand, &CalibrateOptions::default())
+    calibrate(robot, camera, Setup::EyeInHand, &CalibrateOptions::plain(handeye::Method::Daniilidis))
 }
 
 /// Asserts an InvalidInput at `location` whose message contains every word of `needles`.
@@ -121,7 +121,7 @@ fn mismatched_lengths_are_shape_mismatch() {
         other => panic!("{other:?}"),
     }
     let a = robot_matrices(&rig);
-    let result = solve_axxb(&a, &a[..3], &CalibrateOptions::default());
+    let result = solve_axxb(&a, &a[..3], &CalibrateOptions::plain(handeye::Method::Daniilidis));
     assert!(matches!(result, Err(Error::ShapeMismatch { .. })), "{result:?}");
 }
 
@@ -135,7 +135,10 @@ fn two_poses_are_insufficient() {
     }
     assert!(matches!(calibrate_default(&[], &[]), Err(Error::InsufficientData { got: 0, .. })));
     let one = [rig.base_t_flange[0].to_homogeneous()];
-    assert!(matches!(solve_axxb(&one, &one, &CalibrateOptions::default()), Err(Error::InsufficientData { .. })));
+    assert!(matches!(
+        solve_axxb(&one, &one, &CalibrateOptions::plain(handeye::Method::Daniilidis)),
+        Err(Error::InsufficientData { .. })
+    ));
 }
 
 #[test]
@@ -145,7 +148,7 @@ fn parallel_rotation_axes_are_degenerate() {
         let rig = common::single_axis_rig(5, 10, setup);
         for method in Method::ALL {
             for pairs in [PairSelection::All, PairSelection::Consecutive] {
-                let opts = CalibrateOptions { method, pairs, ..CalibrateOptions::default() };
+                let opts = CalibrateOptions { method, pairs, ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
                 match calibrate(&robot_matrices(&rig), &camera_matrices(&rig), setup, &opts) {
                     Err(e @ Error::DegenerateMotion { .. }) => {
                         let message = e.to_string();
@@ -168,7 +171,12 @@ fn pure_translations_are_insufficient() {
     // No motion rotates the camera: InsufficientData counting 0 rotating motions.
     for setup in common::SETUPS {
         let rig = common::pure_translation_rig(6, 6, setup);
-        match calibrate(&robot_matrices(&rig), &camera_matrices(&rig), setup, &CalibrateOptions::default()) {
+        match calibrate(
+            &robot_matrices(&rig),
+            &camera_matrices(&rig),
+            setup,
+            &CalibrateOptions::plain(handeye::Method::Daniilidis),
+        ) {
             Err(e @ Error::InsufficientData { got: 0, .. }) => assert!(e.to_string().contains("rotate"), "{e}"),
             other => panic!("{setup}: expected InsufficientData, got {other:?}"),
         }
@@ -182,7 +190,7 @@ fn zhang_iteration_cap_is_not_converged() {
     let opts = CalibrateOptions {
         method: Method::Zhang,
         solve: SolveOptions { max_iterations: 1, tolerance: 0.0, ..SolveOptions::default() },
-        ..CalibrateOptions::default()
+        ..CalibrateOptions::plain(handeye::Method::Daniilidis)
     };
     match calibrate(&robot_matrices(&rig), &camera_matrices(&rig), Setup::EyeInHand, &opts) {
         Err(e @ Error::NotConverged { iterations: 1, .. }) => assert!(e.to_string().contains("max_iterations")),
@@ -201,7 +209,7 @@ fn non_finite_warm_start_is_invalid() {
     let opts = CalibrateOptions {
         method: Method::Zhang,
         solve: SolveOptions { initial_rotation: Some(nan), ..SolveOptions::default() },
-        ..CalibrateOptions::default()
+        ..CalibrateOptions::plain(handeye::Method::Daniilidis)
     };
     let result = calibrate(&robot_matrices(&rig), &camera_matrices(&rig), Setup::EyeInHand, &opts);
     assert_invalid(result, "x0", &["NaN"]);

@@ -11,7 +11,11 @@ use handeye::{calibrate, CalibrateOptions, Calibration, Setup};
 use nalgebra::{Isometry3, Matrix4, UnitQuaternion, Vector3};
 
 fn pipeline(refine: RefineOptions) -> CalibrateOptions {
-    CalibrateOptions { robust: Some(RobustOptions::default()), refine: Some(refine), ..CalibrateOptions::default() }
+    CalibrateOptions {
+        robust: Some(RobustOptions::default()),
+        refine: Some(refine),
+        ..CalibrateOptions::plain(handeye::Method::Daniilidis)
+    }
 }
 
 /// Eye-in-hand poses turning about axes within `cone_deg` of z by `lo..hi` degrees, camera noise
@@ -110,7 +114,7 @@ fn a_bad_pose_shows_in_the_screw_report() {
     .to_homogeneous();
     let o = CalibrateOptions {
         robust: Some(RobustOptions { ransac: false, ..Default::default() }),
-        ..CalibrateOptions::default()
+        ..CalibrateOptions::plain(handeye::Method::Daniilidis)
     };
     let cal = calibrate(&robot, &camera, Setup::EyeInHand, &o).unwrap();
     let report = screw_report(&cal.motions);

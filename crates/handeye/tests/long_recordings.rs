@@ -29,7 +29,7 @@ fn run(s: &Sequence, max_motions: Option<usize>, refine: bool) -> Calibration {
     let opts = CalibrateOptions {
         robust: Some(RobustOptions { max_motions, ..RobustOptions::default() }),
         refine: refine.then(RefineOptions::default),
-        ..CalibrateOptions::default()
+        ..CalibrateOptions::plain(handeye::Method::Daniilidis)
     };
     calibrate(&matrices(&s.rig.base_t_flange), &matrices(&s.rig.camera_t_target), s.rig.setup, &opts).unwrap()
 }

@@ -12,7 +12,7 @@ const TRIALS: u64 = 200;
 
 /// Rotation errors (deg) and translation errors (mm) of `method` over the seeded trials.
 fn errors(method: Method, setup: Setup) -> (Vec<f64>, Vec<f64>) {
-    let opts = CalibrateOptions { method, ..CalibrateOptions::default() };
+    let opts = CalibrateOptions { method, ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
     let (mut rotation, mut translation) = (Vec::new(), Vec::new());
     for trial in 0..TRIALS {
         let truth = exact_rig(10_000 + trial, 10, setup);

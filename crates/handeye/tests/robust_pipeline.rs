@@ -16,7 +16,7 @@ fn sequence(seed: u64, frames: usize, outliers: f64, setup: Setup) -> Sequence {
 }
 
 fn run(s: &Sequence, method: Method, robust: Option<RobustOptions>) -> Calibration {
-    let opts = CalibrateOptions { method, robust, ..CalibrateOptions::default() };
+    let opts = CalibrateOptions { method, robust, ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
     calibrate(&matrices(&s.rig.base_t_flange), &matrices(&s.rig.camera_t_target), s.rig.setup, &opts).unwrap()
 }
 
@@ -134,7 +134,11 @@ fn robust_refuses_solvers_it_cannot_use_and_bad_settings() {
     let s = sequence(3, 20, 0.0, Setup::EyeInHand);
     let (robot, camera) = (matrices(&s.rig.base_t_flange), matrices(&s.rig.camera_t_target));
     for method in [Method::Shah, Method::Li, Method::AndreffScale] {
-        let opts = CalibrateOptions { method, robust: Some(RobustOptions::default()), ..CalibrateOptions::default() };
+        let opts = CalibrateOptions {
+            method,
+            robust: Some(RobustOptions::default()),
+            ..CalibrateOptions::plain(handeye::Method::Daniilidis)
+        };
         let err = calibrate(&robot, &camera, Setup::EyeInHand, &opts).unwrap_err();
         assert!(matches!(err, Error::InvalidInput { .. }) && err.to_string().contains("inner"), "{err}");
     }
@@ -145,13 +149,14 @@ fn robust_refuses_solvers_it_cannot_use_and_bad_settings() {
         RobustOptions { pair_count: PairCount::Fraction(1.5), ..Default::default() },
     ];
     for robust in bad_settings {
-        let opts = CalibrateOptions { robust: Some(robust.clone()), ..CalibrateOptions::default() };
+        let opts =
+            CalibrateOptions { robust: Some(robust.clone()), ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
         let err = calibrate(&robot, &camera, Setup::EyeInHand, &opts).unwrap_err();
         assert!(matches!(err, Error::InvalidInput { .. }), "{robust:?}: {err}");
     }
     let mut ransac_bad = RobustOptions::default();
     ransac_bad.ransac_options.probability = 1.0;
-    let opts = CalibrateOptions { robust: Some(ransac_bad), ..CalibrateOptions::default() };
+    let opts = CalibrateOptions { robust: Some(ransac_bad), ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
     assert!(calibrate(&robot, &camera, Setup::EyeInHand, &opts).is_err());
 }
 
@@ -159,7 +164,10 @@ fn robust_refuses_solvers_it_cannot_use_and_bad_settings() {
 fn small_and_narrow_data_still_calibrate() {
     // Three poses: two movements, RANSAC has nothing to reject but must not fail.
     let rig = exact_rig(4, 3, Setup::EyeInHand);
-    let opts = CalibrateOptions { robust: Some(RobustOptions::default()), ..CalibrateOptions::default() };
+    let opts = CalibrateOptions {
+        robust: Some(RobustOptions::default()),
+        ..CalibrateOptions::plain(handeye::Method::Daniilidis)
+    };
     let cal = calibrate(&matrices(&rig.base_t_flange), &matrices(&rig.camera_t_target), rig.setup, &opts).unwrap();
     assert!((cal.x.to_homogeneous() - rig.x.to_homogeneous()).norm() < 1e-9);
     // Consecutive pairs of a smooth sequence rotate by under 10 deg: the pre-selection relaxes.
@@ -167,7 +175,7 @@ fn small_and_narrow_data_still_calibrate() {
     let opts = CalibrateOptions {
         pairs: PairSelection::Consecutive,
         robust: Some(RobustOptions { ransac: false, ..RobustOptions::default() }),
-        ..CalibrateOptions::default()
+        ..CalibrateOptions::plain(handeye::Method::Daniilidis)
     };
     let cal =
         calibrate(&matrices(&s.rig.base_t_flange), &matrices(&s.rig.camera_t_target), s.rig.setup, &opts).unwrap();
@@ -198,7 +206,10 @@ fn robust_on_motions_given_directly() {
         })
         .collect();
     let b: Vec<Matrix4<f64>> = m.iter().map(|mo| mo.b.to_homogeneous()).collect();
-    let opts = CalibrateOptions { robust: Some(RobustOptions::default()), ..CalibrateOptions::default() };
+    let opts = CalibrateOptions {
+        robust: Some(RobustOptions::default()),
+        ..CalibrateOptions::plain(handeye::Method::Daniilidis)
+    };
     let cal = solve_axxb(&a, &b, &opts).unwrap();
     let r = cal.robust.as_ref().unwrap();
     // Every spoiled motion is caught; of the good ones, only the noise's far tail may be lost.
@@ -206,12 +217,12 @@ fn robust_on_motions_given_directly() {
     assert!(r.motion_inliers.iter().enumerate().all(|(k, &ok)| k % 5 != 0 || !ok));
     assert!(good_rejected * 50 <= r.motion_inliers.len(), "{good_rejected} good motions rejected");
     assert_eq!(r.pose_inliers, r.motion_inliers, "given motions: one 'pose' per motion");
-    let plain = solve_axxb(&a, &b, &CalibrateOptions::default()).unwrap();
+    let plain = solve_axxb(&a, &b, &CalibrateOptions::plain(handeye::Method::Daniilidis)).unwrap();
     let clean: Vec<usize> = (0..m.len()).filter(|k| k % 5 != 0).collect();
     let oracle = solve_axxb(
         &clean.iter().map(|&k| a[k]).collect::<Vec<_>>(),
         &clean.iter().map(|&k| b[k]).collect::<Vec<_>>(),
-        &CalibrateOptions::default(),
+        &CalibrateOptions::plain(handeye::Method::Daniilidis),
     )
     .unwrap();
     // As good as the solve on exactly the clean motions, and much better than on all of them.

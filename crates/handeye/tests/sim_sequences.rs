@@ -70,7 +70,7 @@ fn temporal_order_is_worse_than_all_pairs_on_a_clean_sequence() {
         let robot: Vec<_> = s.rig.base_t_flange.iter().map(|t| t.to_homogeneous()).collect();
         let camera: Vec<_> = s.rig.camera_t_target.iter().map(|t| t.to_homogeneous()).collect();
         let err = |pairs| {
-            let opts = CalibrateOptions { pairs, ..CalibrateOptions::default() };
+            let opts = CalibrateOptions { pairs, ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
             match calibrate(&robot, &camera, Setup::EyeInHand, &opts) {
                 Ok(c) => (c.x.translation.vector - s.rig.x.translation.vector).norm(),
                 Err(_) => f64::INFINITY, // degenerate: even worse

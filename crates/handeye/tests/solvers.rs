@@ -15,7 +15,7 @@ use std::str::FromStr;
 const PAIRS: [PairSelection; 2] = [PairSelection::All, PairSelection::Consecutive];
 
 fn options(method: Method, pairs: PairSelection) -> CalibrateOptions {
-    CalibrateOptions { method, pairs, ..CalibrateOptions::default() }
+    CalibrateOptions { method, pairs, ..CalibrateOptions::plain(handeye::Method::Daniilidis) }
 }
 
 fn run(rig: &Rig, options: &CalibrateOptions) -> Calibration {

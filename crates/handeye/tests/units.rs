@@ -47,7 +47,11 @@ fn answers_do_not_depend_on_units() {
     for (name, rig) in rigs() {
         let (robot, camera) = (robot_matrices(&rig), camera_matrices(&rig));
         for method in Method::ALL {
-            let opts = CalibrateOptions { method, pairs: PairSelection::All, ..CalibrateOptions::default() };
+            let opts = CalibrateOptions {
+                method,
+                pairs: PairSelection::All,
+                ..CalibrateOptions::plain(handeye::Method::Daniilidis)
+            };
             let metres = calibrate(&robot, &camera, rig.setup, &opts).unwrap();
             for s in [1e3, 1e-3, 1e6] {
                 let other = calibrate(&scaled(&robot, s), &scaled(&camera, s), rig.setup, &opts);
@@ -88,7 +92,8 @@ fn millimetre_poses_of_eye_to_hand_near_half_turns_match_metres() {
             1e-3,
             1e-3,
         );
-        let opts = CalibrateOptions { method: Method::Daniilidis, ..CalibrateOptions::default() };
+        let opts =
+            CalibrateOptions { method: Method::Daniilidis, ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
         let m = calibrate(&robot_matrices(&rig), &camera_matrices(&rig), rig.setup, &opts).unwrap();
         let mm = calibrate(&scaled(&robot_matrices(&rig), 1e3), &scaled(&camera_matrices(&rig), 1e3), rig.setup, &opts)
             .unwrap();
@@ -117,7 +122,7 @@ fn exact_data_in_millimetres_is_recovered_by_every_method() {
             let rig = exact_rig(seed, 10, setup);
             let (robot, camera) = (scaled(&robot_matrices(&rig), 1e3), scaled(&camera_matrices(&rig), 1e3));
             for method in Method::ALL {
-                let opts = CalibrateOptions { method, ..CalibrateOptions::default() };
+                let opts = CalibrateOptions { method, ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
                 let cal = calibrate(&robot, &camera, setup, &opts).unwrap_or_else(|e| panic!("{method}: {e}"));
                 let rot = rotation_error_deg(&cal.x, &rig.x);
                 let dt = (cal.x.translation.vector / 1e3 - rig.x.translation.vector).norm();

@@ -200,13 +200,14 @@ def _misfit(robot: StampedPoses, camera: StampedPoses, offset: float, setup: str
         return math.inf
     idx = np.arange(0, len(r), step)
     try:
-        cal = calibrate(r[idx], c[idx], setup=setup, method="daniilidis", pairs="consecutive")
+        # The misfit is the objective; the conventions are checked when the pairs are calibrated.
+        cal = calibrate(r[idx], c[idx], setup=setup, method="daniilidis", pairs="consecutive", check=False)
     except HandEyeError:  # an offset whose pairs cannot be solved fits worst
         return math.inf
     return float(cal.residuals.rotation_deg_median)
 
 
-def estimate_time_offset(robot: StampedPoses, camera: StampedPoses, *, setup: str = "eye_in_hand",
+def estimate_time_offset(robot: StampedPoses, camera: StampedPoses, *, setup: str,
                          search: Tuple[float, float] = (-0.5, 0.5), resolution: float = 0.005) -> float:
     """The clock offset (seconds; camera stamp + offset = robot time) that best aligns the streams.
 

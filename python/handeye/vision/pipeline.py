@@ -251,10 +251,11 @@ def _raise_first(detections: Sequence[Union[Detection, InvalidInputError]]) -> N
 
 
 def camera_poses_from_images(image_paths: Sequence[Union[str, Path]], board: Any, intrinsics: Any = None, *,
-                             robot_poses: Optional[Any] = None, setup: str = "eye_in_hand",
+                             robot_poses: Optional[Any] = None, setup: Optional[str] = None,
                              **options: Any) -> Tuple[List[ImagePose], Intrinsics]:
     """camera_T_target per image without calibrating X: (ImagePoses, the intrinsics used). With
-    `robot_poses`, ambiguous poses are checked against them as in calibrate_from_images."""
+    `robot_poses` (and then `setup`, required), ambiguous poses are checked against them as in
+    calibrate_from_images."""
     paths = [str(p) for p in image_paths]
     board = Board.parse(board)
     keys = ("max_reprojection_px", "min_points", "ambiguity_threshold", "ambiguity_min_angle_deg")
@@ -268,5 +269,8 @@ def camera_poses_from_images(image_paths: Sequence[Union[str, Path]], board: Any
         if intrinsics is None else as_intrinsics(intrinsics)
     poses = estimate_poses(paths, board, intr, detections=detections, **{k: options[k] for k in keys if k in options})
     if robot_poses is not None:
+        if setup is None:
+            raise InvalidInputError("camera_poses_from_images: robot_poses were given without setup; pass "
+                                    "setup=\"eye_in_hand\" (camera on the flange) or \"eye_to_hand\" (camera fixed)")
         resolve_ambiguities(poses, _robot_poses(robot_poses, len(paths)), setup)
     return poses, intr
