@@ -196,6 +196,26 @@ def test_an_internal_error_is_reported_as_one_with_exit_status_3(tmp_path, monke
     assert capsys.readouterr().err == "handeye: error: f: x\n"
 
 
+def test_the_library_s_internal_error_is_reported_as_a_bug_with_exit_status_3(tmp_path, monkeypatch, capsys):
+    # handeye.InternalError (Error::Internal in the core) is a HandEyeError, but not bad input.
+    from handeye import cli
+
+    path = tmp_path / "p.json"
+    path.write_text(VALID_JSON)
+    text = "internal error: daniilidis produced a non-finite X; this is a bug in handeye, please report it"
+
+    def broken(*args, **kwargs):
+        raise handeye.InternalError(text)
+
+    monkeypatch.setattr(cli, "calibrate", broken)
+    monkeypatch.delenv("HANDEYE_DEBUG", raising=False)
+    assert cli.main(["calibrate", str(path)]) == 3
+    assert capsys.readouterr().err == f"handeye: {text} (the command and the file reproduce it)\n"
+    error = handeye.InternalError(text)
+    assert isinstance(error, handeye.HandEyeError) and isinstance(error, RuntimeError)
+    assert not isinstance(error, (handeye.InvalidInputError, handeye.DegenerateMotionError, ValueError))
+
+
 def test_the_installed_command_exits_3_on_an_internal_error(tmp_path):
     """The same through a real process (the console entry point's exit status)."""
     path = tmp_path / "p.json"

@@ -32,7 +32,7 @@ from .api import (
     method_descriptions,
     transform_difference,
 )
-from .errors import DegenerateMotionError, HandEyeError, PoseFileError, WeakDataWarning
+from .errors import DegenerateMotionError, HandEyeError, InternalError, PoseFileError, WeakDataWarning
 from .io import PoseData, load_poses, read_moveit_samples
 from .io.textfile import parse_json
 
@@ -459,6 +459,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     except UsageError as exc:
         print(f"handeye: error: {exc}", file=sys.stderr)
         return 2
+    except InternalError as exc:  # a bug inside the library, said so by the library itself
+        if os.environ.get("HANDEYE_DEBUG", "") not in ("", "0"):
+            traceback.print_exc()
+        print(f"handeye: {exc} (the command and the file reproduce it)", file=sys.stderr)
+        return 3
     except HandEyeError as exc:
         print(f"handeye: error: {exc}", file=sys.stderr)
         return 1

@@ -24,6 +24,13 @@ class ConvergenceError(HandEyeError):
     """An iterative method hit its iteration cap without meeting its stopping rule."""
 
 
+class InternalError(HandEyeError, RuntimeError):
+    """A failure inside handeye that no input should cause (a solver returning a non-finite X or Y,
+    a linear-algebra routine that did not converge): a bug, not a verdict on the data. Neither an
+    InvalidInputError nor a DegenerateMotionError, so that no caller mistakes it for one; please
+    report it with the input that caused it."""
+
+
 class WeakDataWarning(UserWarning):
     """The data determine X, but weakly or suspiciously (narrow rotation axes, small rotations,
     rejected poses, residuals beyond the stated noise); the message says what to record next.
@@ -53,6 +60,7 @@ __all__ = [
     "InvalidInputError",
     "DegenerateMotionError",
     "ConvergenceError",
+    "InternalError",
     "PoseFileError",
     "WeakDataWarning",
     "ConvergenceWarning",

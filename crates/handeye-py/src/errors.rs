@@ -9,6 +9,7 @@ fn class_name(error: &Error) -> &'static str {
         Error::InvalidInput { .. } | Error::ShapeMismatch { .. } => "InvalidInputError",
         Error::InsufficientData { .. } | Error::DegenerateMotion { .. } => "DegenerateMotionError",
         Error::NotConverged { .. } => "ConvergenceError",
+        Error::Internal { .. } => "InternalError",
     }
 }
 

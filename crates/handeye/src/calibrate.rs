@@ -135,6 +135,17 @@ fn finite(t: &Isometry3<f64>) -> bool {
     t.to_homogeneous().iter().all(|v| v.is_finite())
 }
 
+/// A non-finite X or Y from a solver is a bug (the inputs are finite and checked), named as such.
+fn check_finite(solution: &Solution, method: Method) -> Result<()> {
+    if !finite(&solution.x) {
+        return Err(Error::internal(format!("{method} produced a non-finite X")));
+    }
+    if !solution.y.as_ref().is_none_or(finite) {
+        return Err(Error::internal(format!("{method} produced a non-finite Y")));
+    }
+    Ok(())
+}
+
 /// Solves on `motions` whose observability the caller has checked.
 fn run(
     motions: Vec<Motion>,
@@ -145,9 +156,7 @@ fn run(
 ) -> Result<Calibration> {
     if let Some(robust) = &options.robust {
         let (solution, report) = calibrate_robust(&motions, options.method, &options.solve, robust)?;
-        if !finite(&solution.x) {
-            return Err(Error::DegenerateMotion { reason: "the solver produced a non-finite X".into() });
-        }
+        check_finite(&solution, options.method)?;
         return Ok(Calibration {
             x: solution.x,
             setup,
@@ -173,9 +182,7 @@ fn run(
     } else {
         solve(options.method, &motions, &options.solve)?
     };
-    if !finite(&solution.x) || !solution.y.as_ref().is_none_or(finite) {
-        return Err(Error::DegenerateMotion { reason: "the solver produced a non-finite X".into() });
-    }
+    check_finite(&solution, options.method)?;
     let poses = if options.method.is_robot_world() { poses } else { Vec::new() };
     Ok(Calibration {
         x: solution.x,
@@ -393,4 +400,22 @@ fn refuse_unscaled(cal: &Calibration) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    #[test]
+    fn a_non_finite_answer_is_an_internal_error_naming_x_or_y() {
+        let good = Isometry3::identity();
+        let bad = Isometry3::from_parts(Translation3::new(f64::NAN, 0.0, 0.0), UnitQuaternion::identity());
+        assert_eq!(check_finite(&Solution::closed_form(good), Method::Shah), Ok(()));
+        let x = check_finite(&Solution::closed_form(bad), Method::Shah).unwrap_err();
+        assert!(matches!(&x, Error::Internal { what } if what.ends_with("non-finite X")), "{x}");
+        let y = check_finite(&Solution { y: Some(bad), ..Solution::closed_form(good) }, Method::Shah).unwrap_err();
+        assert!(matches!(&y, Error::Internal { what } if what.ends_with("non-finite Y")), "{y}");
+        assert!(y.to_string().contains("bug in handeye") && y.to_string().contains("report"));
+    }
 }

@@ -77,6 +77,17 @@ pub enum Error {
         /// Which part of X is undetermined and what to record next.
         reason: String,
     },
+    /// A failure inside handeye that no input should cause: a solver returning a non-finite X or
+    /// Y, no Y where one is due, a linear-algebra routine that did not converge. A bug, never a
+    /// verdict on the data; nothing falls back on it silently.
+    #[error(
+        "internal error: {what}; this is a bug in handeye, not a problem with the data: please report it \
+         with the input that caused it"
+    )]
+    Internal {
+        /// What failed, in words.
+        what: String,
+    },
     /// An iterative method stopped at its cap without meeting its stopping rule.
     #[error(
         "did not converge in {iterations} iterations (last change {change:.3e}); raise max_iterations, \
@@ -91,6 +102,11 @@ pub enum Error {
 }
 
 impl Error {
+    /// Shorthand for [`Error::Internal`].
+    pub fn internal(what: impl Into<String>) -> Self {
+        Error::Internal { what: what.into() }
+    }
+
     /// Shorthand for [`Error::InvalidInput`].
     pub fn invalid(location: Location, reason: impl Into<String>, remedy: impl Into<String>) -> Self {
         Error::InvalidInput { location, reason: reason.into(), remedy: remedy.into() }

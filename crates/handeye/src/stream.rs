@@ -619,7 +619,10 @@ impl Calibrator {
         self.scales = Some((median_norm(&self.robot_poses), median_norm(&self.camera_poses)));
         let cal = match calibrate(&self.robot, &self.camera, self.setup, &self.run_options()) {
             Ok(cal) => cal,
-            Err(e @ (Error::InvalidInput { .. } | Error::ShapeMismatch { .. })) => return Err(e),
+            // Refusals and bugs are raised; data that cannot determine X yet are the stream's state.
+            Err(e @ (Error::InvalidInput { .. } | Error::ShapeMismatch { .. } | Error::Internal { .. })) => {
+                return Err(e)
+            }
             Err(e) => {
                 if self.estimate.as_ref().is_none_or(|e| !e.from_prior) {
                     self.blocker = Some(e.to_string());

@@ -316,7 +316,7 @@ pub fn calibrate_robust(
     }
 
     let mut found = ransac::ransac(&selected, inner, &options.ransac_options);
-    if found.is_err() && angle_range != relaxed {
+    if found.as_ref().is_err_and(|e| !matches!(e, Error::Internal { .. })) && angle_range != relaxed {
         // The angle range left movements too alike for RANSAC (e.g. only half turns beyond it):
         // widen it once.
         notes.push(format!(
@@ -389,6 +389,8 @@ pub fn calibrate_robust(
         // Should the consistent set be too small or degenerate, the last good solve stands.
         let next = match next {
             Ok(next) => next,
+            // A bug is not a verdict on the data: never fall back on it.
+            Err(e @ Error::Internal { .. }) => return Err(e),
             Err(e) => {
                 notes.push(format!("the final solve failed ({e}); the last estimate stands"));
                 break;

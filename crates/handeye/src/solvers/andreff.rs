@@ -98,7 +98,7 @@ fn rotation_rows_only(rotation_normal: &SMatrix<f64, 9, 9>) -> Result<SVector<f6
     let eig = nalgebra::SymmetricEigen::new(*rotation_normal);
     let k = (0..9)
         .min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))
-        .ok_or_else(|| Error::DegenerateMotion { reason: "the Andreff eigenproblem failed".into() })?;
+        .ok_or_else(|| Error::internal("the Andreff eigenproblem did not converge"))?;
     let mut z = SVector::<f64, 12>::zeros();
     z.fixed_rows_mut::<9>(0).copy_from(&eig.eigenvectors.column(k));
     Ok(z)

@@ -33,7 +33,7 @@ fn rotation(pairs: &[(DualQuat, DualQuat)]) -> Result<UnitQuaternion<f64>> {
     let eig = SymmetricEigen::new(normal);
     let smallest = (0..4)
         .min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))
-        .ok_or_else(|| Error::DegenerateMotion { reason: "the Chou-Kamel eigenproblem failed".into() })?;
+        .ok_or_else(|| Error::internal("the Chou-Kamel eigenproblem did not converge"))?;
     Ok(UnitQuaternion::from_quaternion(from_vec4_wxyz(&eig.eigenvectors.column(smallest).into_owned())))
 }
 

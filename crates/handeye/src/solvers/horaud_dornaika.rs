@@ -27,7 +27,7 @@ fn rotation(pairs: &[(DualQuat, DualQuat)]) -> Result<UnitQuaternion<f64>> {
     let eig = SymmetricEigen::new(a);
     let smallest = (0..4)
         .min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))
-        .ok_or_else(|| Error::DegenerateMotion { reason: "the Horaud-Dornaika eigenproblem failed".into() })?;
+        .ok_or_else(|| Error::internal("the Horaud-Dornaika eigenproblem did not converge"))?;
     let q = from_vec4_wxyz(&eig.eigenvectors.column(smallest).into_owned());
     Ok(UnitQuaternion::from_quaternion(q))
 }

@@ -244,7 +244,7 @@ pub fn solve_robot_world(method: Method, poses: &[(Isometry3<f64>, Isometry3<f64
             ))
         }
     };
-    let y_prime = flipped.y.ok_or_else(|| Error::DegenerateMotion { reason: "the solver returned no Y".into() })?;
+    let y_prime = flipped.y.ok_or_else(|| Error::internal(format!("{method} returned no Y")))?;
     Ok(Solution { y: Some(flipped.x.inverse()), ..Solution::closed_form(y_prime.inverse()) })
 }
 

@@ -37,7 +37,7 @@ fn rotation(pairs: &[(DualQuat, DualQuat)]) -> Result<UnitQuaternion<f64>> {
     }
     let svd = m_t.svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Err(Error::DegenerateMotion { reason: "the Park-Martin SVD failed".into() });
+        return Err(Error::internal("the Park-Martin SVD did not converge"));
     };
     let mut d = Matrix3::identity();
     d[(2, 2)] = (u * v_t).determinant().signum();

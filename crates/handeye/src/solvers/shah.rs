@@ -56,7 +56,7 @@ impl RobotWorldSolver for Shah {
         }
         let svd = k.svd(true, true);
         let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-            return Err(Error::DegenerateMotion { reason: "the Shah SVD failed".into() });
+            return Err(Error::internal("the Shah SVD did not converge"));
         };
         let mut order: Vec<usize> = (0..9).collect();
         order.sort_by(|&i, &j| svd.singular_values[j].total_cmp(&svd.singular_values[i]));

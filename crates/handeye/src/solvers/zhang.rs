@@ -185,8 +185,10 @@ fn change(a: &DualQuat, b: &DualQuat, length: f64) -> f64 {
     (va - vb).norm().min((va + vb).norm())
 }
 
+/// The iterate collapsed to zero although the observability check passed: the iteration itself
+/// failed (data that cannot determine X are refused before it starts).
 fn no_estimate() -> Error {
-    Error::DegenerateMotion { reason: "the iteration collapsed to zero: the motions do not determine X".into() }
+    Error::internal("the Zhang iteration collapsed to zero")
 }
 
 /// The default start when no warm start is given: the basis quaternion whose image under K is
