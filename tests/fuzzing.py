@@ -58,6 +58,8 @@ def outcome(target: str, call: Callable[[], Any], names: str = "") -> Any:
             warnings.simplefilter("error", RuntimeWarning)
             result = call()
     except handeye.HandEyeError as exc:
+        # An InternalError is a HandEyeError too, but a bug, not a refusal.
+        assert not isinstance(exc, handeye.InternalError), f"{target}: {exc}"
         assert names in str(exc), f"the error does not name {names!r}: {exc}"
         record(target, str(exc).replace(names, "") if names else str(exc))
         return None

@@ -14,19 +14,21 @@ inv = np.linalg.inv
 def data(request):
     if request.param == "continuous":
         s = handeye.sim.continuous_sequence(3, frames=60, outlier_fraction=0.2)
-        return s.robot_poses, s.camera_poses, s.setup
+        return s.robot_poses, s.camera_poses, s.setup, s.X
     rig = make_rig(5, 15, "eye_to_hand", noisy=True)
-    return rig.robot_poses, rig.camera_poses, "eye_to_hand"
+    return rig.robot_poses, rig.camera_poses, "eye_to_hand", rig.X
 
 
-def test_correct_data_passes(data):
-    robot, camera, setup = data
-    handeye.calibrate(robot, camera, setup=setup)
+def test_correct_data_passes_and_give_x(data):
+    robot, camera, setup, x = data
+    cal = handeye.calibrate(robot, camera, setup=setup)
+    rotation, translation = handeye.transform_difference(cal.X, x)
+    assert rotation < 0.5 and translation < 5.0, (rotation, translation)
 
 
 @pytest.mark.parametrize("which", ["camera", "robot", "setup"])
 def test_inverted_poses_or_swapped_setup_name_the_fix(data, which):
-    robot, camera, setup = data
+    robot, camera, setup, _ = data
     other = "eye_to_hand" if setup == "eye_in_hand" else "eye_in_hand"
     args = {
         "camera": (robot, inv(camera), setup),
@@ -41,7 +43,7 @@ def test_inverted_poses_or_swapped_setup_name_the_fix(data, which):
 
 @pytest.mark.parametrize("side", ["camera", "robot"])
 def test_millimetres_against_metres(data, side):
-    robot, camera, setup = data
+    robot, camera, setup, _ = data
     robot, camera = robot.copy(), camera.copy()
     (camera if side == "camera" else robot)[:, :3, 3] *= 1000.0
     with pytest.raises(handeye.InvalidInputError, match=f"the {side} translations are .* times.*millimetres"):
@@ -50,7 +52,7 @@ def test_millimetres_against_metres(data, side):
 
 def test_named_solvers_run_the_checks_unless_told_not_to(data):
     # Every method is checked; check=False answers as asked (and the residuals show the misfit).
-    robot, camera, setup = data
+    robot, camera, setup, _ = data
     with pytest.raises(handeye.InvalidInputError, match="do not fit the stated convention"):
         handeye.calibrate(robot, inv(camera), setup=setup, method="daniilidis")
     cal = handeye.calibrate(robot, inv(camera), setup=setup, method="daniilidis", check=False)
@@ -81,7 +83,7 @@ def _write(path, robot, camera, setup):
 def test_doctor_command_reports_and_catches(tmp_path, capsys, data):
     from handeye.cli import main
 
-    robot, camera, setup = data
+    robot, camera, setup, _ = data
     good = tmp_path / "good.json"
     _write(good, robot, camera, setup)
     assert main(["doctor", str(good)]) == 0
@@ -95,9 +97,9 @@ def test_doctor_command_reports_and_catches(tmp_path, capsys, data):
 
 def test_check_poses_gives_screw_defects():
     rig = make_rig(6, 8, "eye_in_hand", noisy=False)
-    defects, pairs = handeye._core.check_poses(rig.robot_poses, rig.camera_poses, setup="eye_in_hand")
+    defects, pairs = handeye._core.check_poses(rig.robot_poses, rig.camera_poses, setup=rig.setup)
     assert len(defects) == len(pairs) == 28
     assert max(a for a, _ in defects) < 1e-6
     assert all(np.isnan(p) or p < 1e-6 for _, p in defects)
     with pytest.raises(handeye.InvalidInputError, match="as many poses"):
-        handeye._core.check_poses(rig.robot_poses, rig.camera_poses[:5], setup="eye_in_hand")
+        handeye._core.check_poses(rig.robot_poses, rig.camera_poses[:5], setup=rig.setup)

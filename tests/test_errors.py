@@ -304,7 +304,7 @@ def test_pure_translations(setup, method):
 def test_identical_poses():
     rig = make_rig(7, 5, "eye_in_hand", robot_poses=np.repeat(np.eye(4)[None], 5, axis=0))
     with pytest.raises(handeye.DegenerateMotionError):
-        handeye.calibrate(rig.robot_poses, rig.camera_poses)
+        handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand")
 
 
 def test_solve_axxb_errors():
@@ -337,6 +337,7 @@ def _assert_sane(call, record=False, target=None):
     try:
         cal = call()
     except handeye.HandEyeError as exc:
+        assert not isinstance(exc, handeye.InternalError), exc  # a bug, not a refusal
         if record:
             event(type(exc).__name__)
         if target:
@@ -448,5 +449,7 @@ def test_returned_x_is_never_nan_on_the_error_cases(method):
     cases.append((rig.robot_poses * 2.0, rig.camera_poses))
     cases.append((rig.robot_poses[:2], rig.camera_poses[:2]))
     for robot, camera in cases:
-        _assert_sane(lambda robot=robot, camera=camera: handeye.calibrate(robot, camera, method=method))
-    assert frobenius(handeye.calibrate(rig.robot_poses, rig.camera_poses, method=method).X, rig.X) < 1e-9
+        _assert_sane(lambda robot=robot, camera=camera: handeye.calibrate(robot, camera, setup="eye_in_hand",
+                                                                          method=method))
+    assert frobenius(handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method).X,
+                     rig.X) < 1e-9

@@ -62,11 +62,13 @@ def test_default_method_matches_moveit_reference(moveit_samples, moveit_referenc
     assert np.allclose(closed_form.X, plain.X, atol=1e-12)
 
 
-def test_wrong_setup_is_visibly_wrong(moveit_samples, moveit_reference):
-    try:
-        cal = handeye.calibrate(moveit_samples.robot_poses, moveit_samples.camera_poses, setup="eye_in_hand")
-    except handeye.HandEyeError:
-        return
+def test_wrong_setup_is_refused_and_visibly_wrong_unchecked(moveit_samples, moveit_reference):
+    with pytest.raises(handeye.InvalidInputError, match='pass setup="eye_to_hand"'):
+        handeye.calibrate(moveit_samples.robot_poses, moveit_samples.camera_poses, setup="eye_in_hand")
+    # Unchecked, a named solver's answer is far off (the example: 155.6 deg, 4.4 m) and the
+    # residuals say so.
+    cal = handeye.calibrate(moveit_samples.robot_poses, moveit_samples.camera_poses, setup="eye_in_hand",
+                            method="daniilidis", check=False)
     rot, trans = handeye.transform_difference(cal.X, moveit_reference["X"])
     assert rot > 5.0 or trans > 50.0
     assert cal.residuals.translation_mm_rms > 20.0

@@ -35,10 +35,10 @@ def test_the_setup_matters(method):
     rig = make_rig(4, 8, "eye_to_hand")
     right = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_to_hand", method=method)
     assert frobenius(right.X, rig.X) < 1e-9
-    try:
-        wrong = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method)
-    except handeye.HandEyeError:
-        return
+    with pytest.raises(handeye.InvalidInputError, match='pass setup="eye_to_hand"'):
+        handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method)
+    # Unchecked (check=False), the answer is wrong and the residuals say so.
+    wrong = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method, check=False)
     assert frobenius(wrong.X, rig.X) > 1e-3
     assert wrong.residuals.rotation_deg_rms > 1.0  # and the residuals say so
 

@@ -175,7 +175,9 @@ def test_any_settings_give_an_answer_or_a_clear_error(settings_):
     s = handeye.sim.continuous_sequence(2, frames=15, outlier_fraction=0.2)
     try:
         cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, robust=settings_)
-    except handeye.HandEyeError as exc:
+    except (handeye.InvalidInputError, handeye.DegenerateMotionError) as exc:
+        # A refusal of the settings or of the data; an InternalError (a bug) or any other error
+        # fails the test.
         assert str(exc)
         return
     assert np.all(np.isfinite(cal.X))
