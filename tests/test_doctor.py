@@ -92,7 +92,7 @@ def test_doctor_command_reports_and_catches(tmp_path, capsys, data):
     flipped = tmp_path / "flipped.json"
     _write(flipped, robot, inv(camera), setup)
     assert main(["doctor", str(flipped)]) == 1
-    assert "do not fit the stated convention" in capsys.readouterr().err
+    assert "do not fit the stated convention" in capsys.readouterr().out  # a finding, not a crash
 
 
 def test_check_poses_gives_screw_defects():

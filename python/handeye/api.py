@@ -65,6 +65,16 @@ def transform_difference(a: Any, b: Any) -> Tuple[float, float]:
     return _core.transform_difference(a, b)
 
 
+def convention_readings(robot_poses: Any, camera_poses: Any, *, setup: str) -> Dict[str, Any]:
+    """What the poses look like under each reading of the conventions (what `handeye doctor`
+    shows): the median rotation misfit in degrees of the best X as given (``stated_deg``), with the
+    camera poses inverted (``camera_inverted_deg``) and with the robot poses inverted, which is the
+    same as the other setup (``robot_inverted_deg``); the camera-to-robot length ratio along the
+    same screw axes (``length_ratio``, 1 in one unit); and ``refusal``, the message `calibrate`
+    raises on these poses (None when they pass the checks). None where the data cannot tell."""
+    return dict(_core.convention_readings(robot_poses, camera_poses, setup=setup))
+
+
 def method_descriptions() -> Dict[str, str]:
     """Every method's name and one line with its reference."""
     return {"robust": ROBUST_DESCRIPTION, **{name: text for name, text, _ in _core.methods()}}
@@ -88,5 +98,6 @@ __all__ = [
     "calibrate_many",
     "solve_axxb",
     "transform_difference",
+    "convention_readings",
     "method_descriptions",
 ]

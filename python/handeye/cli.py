@@ -14,7 +14,7 @@ import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from .api import (
     SETUPS,
     Calibration,
     calibrate,
+    convention_readings,
     method_descriptions,
     transform_difference,
 )
@@ -51,7 +52,6 @@ def example_dir() -> Path:
 
 def _format_text(cal: Calibration, seconds: float, source: str, image_seconds: Optional[Dict[str, float]] = None
                  ) -> str:
-    r = cal.residuals
     timed = "reading the files not counted"
     if image_seconds:
         names = {"detection": "board detection", "intrinsics": "intrinsics calibration", "poses": "PnP"}
@@ -73,11 +73,9 @@ def _format_text(cal: Calibration, seconds: float, source: str, image_seconds: O
         f"translation (mm):            x {t[0]:+.3f}  y {t[1]:+.3f}  z {t[2]:+.3f}",
         f"rotation quaternion (wxyz):  w {w:+.8f}  x {x:+.8f}  y {y:+.8f}  z {z:+.8f}",
         "",
-        f"residuals of A X = X B over {cal.n_motions} motions:   rms       median    max",
-        f"  rotation (deg)                            {r.rotation_deg_rms:<9.4f} {r.rotation_deg_median:<9.4f} "
-        f"{r.rotation_deg_max:.4f}",
-        f"  translation (mm)                          {r.translation_mm_rms:<9.3f} {r.translation_mm_median:<9.3f} "
-        f"{r.translation_mm_max:.3f}",
+    ]
+    lines += _residual_lines(cal)
+    lines += [
         f"rotation axes: {cal.observability.rotating_motions} rotating motions, spread "
         f"{cal.observability.axis_spread_deg:.1f} deg",
     ]
@@ -99,6 +97,73 @@ def _format_text(cal: Calibration, seconds: float, source: str, image_seconds: O
         lines.append(f"residuals of A_i X = Y B_i over {len(p)} poses: rotation rms {p.rotation_deg_rms:.4f} deg, "
                      f"translation rms {p.translation_mm_rms:.3f} mm")
     return "\n".join(lines)
+
+
+def _stats(values: np.ndarray) -> Tuple[float, float, float]:
+    """(rms, median, max) of residuals; NaN for none."""
+    if values.size == 0:
+        return (float("nan"),) * 3
+    return float(np.sqrt(np.mean(values ** 2))), float(np.median(values)), float(np.max(values))
+
+
+def pose_rows(cal: Calibration) -> List[Dict[str, Any]]:
+    """Per pose: kept or rejected, why, and its own residual. The residual of pose i is that of
+    M_i X C_i against Y when the calibration has Y, else the median residual of its motions to
+    the poses kept (rotation deg, translation mm)."""
+    kept = cal.pose_inliers
+    n = cal.n_poses or 0
+    kept = np.ones(n, dtype=bool) if kept is None else np.asarray(kept, dtype=bool)
+    pose = cal.pose_residuals if cal.Y is not None else None
+    r = cal.residuals
+    rot, trans = np.asarray(r.rotation_deg), np.asarray(r.translation_mm)
+    pairs = np.asarray(cal.motion_pairs, dtype=int).reshape(-1, 2)
+    why = "set aside by the pixel refinement" if cal.reprojection is not None else None
+    if why is None and cal.robust is not None and cal.robust.ransac:
+        why = (f"RANSAC: its motions disagree with the consensus beyond {cal.robust.rotation_threshold_deg:.3f} deg "
+               f"or {cal.robust.translation_threshold_mm:.2f} mm")
+    rows = []
+    for i in range(n):
+        if pose is not None and len(pose.rotation_deg) == n:
+            rd, tm = float(pose.rotation_deg[i]), float(pose.translation_mm[i])
+        else:
+            mine = ((pairs[:, 0] == i) & kept[pairs[:, 1]]) | ((pairs[:, 1] == i) & kept[pairs[:, 0]])
+            rd = float(np.median(rot[mine])) if mine.any() else float("nan")
+            tm = float(np.median(trans[mine])) if mine.any() else float("nan")
+        rows.append({"index": i, "kept": bool(kept[i]), "reason": None if kept[i] else (why or "rejected"),
+                     "rotation_deg": rd, "translation_mm": tm})
+    return rows
+
+
+def _residual_lines(cal: Calibration) -> List[str]:
+    """The residual table over the motions between poses kept, the rejected poses apart with their
+    own residuals (a rejected pose would otherwise dominate a summary that X does not deserve)."""
+    r = cal.residuals
+    rot, trans = np.asarray(r.rotation_deg), np.asarray(r.translation_mm)
+    kept = cal.pose_inliers
+    pairs = np.asarray(cal.motion_pairs, dtype=int).reshape(-1, 2)
+    if kept is None or np.all(kept) or len(pairs) != len(rot):
+        between, title = np.ones(len(rot), dtype=bool), f"over {len(rot)} motions"
+    else:
+        kept = np.asarray(kept, dtype=bool)
+        between = kept[pairs[:, 0]] & kept[pairs[:, 1]]
+        title = f"over the {int(between.sum())} motions between the {int(kept.sum())} poses kept"
+    (rr, rm, rx), (tr, tmed, tx) = _stats(rot[between]), _stats(trans[between])
+    lines = [
+        f"residuals of A X = X B {title}:",
+        "                      rms       median    max",
+        f"  rotation (deg)      {rr:<9.4f} {rm:<9.4f} {rx:.4f}",
+        f"  translation (mm)    {tr:<9.3f} {tmed:<9.3f} {tx:.3f}",
+    ]
+    rejected = [row for row in pose_rows(cal) if not row["kept"]]
+    if rejected:
+        own = "against Y" if cal.Y is not None else "median of its motions to the poses kept"
+        lines.append(f"rejected poses ({len(rejected)}), each with its own residual ({own}):")
+        for row in rejected[:20]:
+            lines.append(f"  pose {row['index']}: rotation {row['rotation_deg']:.4f} deg, translation "
+                         f"{row['translation_mm']:.3f} mm ({row['reason']})")
+        if len(rejected) > 20:
+            lines.append(f"  ... and {len(rejected) - 20} more (--format json lists every pose)")
+    return lines
 
 
 def _robust_lines(cal: Calibration) -> List[str]:
@@ -232,6 +297,9 @@ def _calibrate(args: argparse.Namespace) -> int:
         if run.image_report is not None:
             out["seconds_images"] = dict(run.image_report.seconds)
         out["diagnostics"] = cal.diagnostics.to_dict()
+        # Per pose: kept or rejected, why, its own residual (null where there is none).
+        out["poses"] = [{k: None if isinstance(v, float) and not np.isfinite(v) else v for k, v in row.items()}
+                        for row in pose_rows(cal)]
         if run.image_report is not None:
             out["images"] = run.image_report.to_dict()
         if run.reference is not None:
@@ -265,15 +333,43 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reading_lines(readings: Dict[str, Any], setup: str) -> List[str]:
+    """The poses under each reading of the conventions, for a convention or unit finding."""
+    other = "eye_in_hand" if setup == "eye_to_hand" else "eye_to_hand"
+
+    def deg(key: str) -> str:
+        return "cannot tell" if readings[key] is None else f"{readings[key]:.4f} deg"
+
+    lines = [
+        "    rotation misfit of the best X (median), under each reading of the poses:",
+        f"      as given ({setup}: base_T_flange, camera_T_target)    {deg('stated_deg')}",
+        f"      camera poses inverted (target_T_camera given)          {deg('camera_inverted_deg')}",
+        f"      robot poses inverted, or the setup {other}   {deg('robot_inverted_deg')}",
+    ]
+    ratio = readings["length_ratio"]
+    lines.append("    camera lengths / robot lengths along the same screw axes: "
+                 + ("cannot tell" if ratio is None else f"{ratio:.4g} (1 when both use one unit)"))
+    return lines
+
+
 def _doctor(args: argparse.Namespace) -> int:
     """Checks a pose file: conventions, units, screw congruence, axis coverage, what the default
-    calibration rejects. The default path's checks raise (exit 1) before anything is printed."""
+    calibration rejects. A convention or unit problem is a finding (the poses under each reading,
+    and the fix) with exit status 1, as is a calibration refused for degenerate motions."""
     data = load_poses(args.file, units=args.units, setup=args.setup)
     setup = args.setup or data.setup
     if setup is None:
         print(f"handeye: error: {args.file} does not state the setup; pass --setup eye_in_hand or eye_to_hand",
               file=sys.stderr)
         return 2
+    readings = convention_readings(data.robot_poses, data.camera_poses, setup=setup)
+    if readings["refusal"] is not None:
+        print(f"handeye doctor: {args.file}, {setup}, {len(data.robot_poses)} poses")
+        print("  conventions and units: PROBLEM, the poses do not fit the stated reading")
+        print("\n".join(_reading_lines(readings, setup)))
+        print("  findings:")
+        print(f"    error: {readings['refusal']}")
+        return 1
     refused = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", WeakDataWarning)

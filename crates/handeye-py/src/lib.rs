@@ -4,6 +4,7 @@
 mod calibration;
 mod convert;
 mod diagnostics;
+mod doctor;
 mod errors;
 mod many;
 mod observability;
@@ -496,6 +497,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(quaternion_wxyz_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(transform_difference, m)?)?;
     m.add_function(wrap_pyfunction!(check_poses, m)?)?;
+    m.add_function(wrap_pyfunction!(doctor::convention_readings, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_vector_to_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(continuous_sequence, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

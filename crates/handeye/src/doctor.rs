@@ -233,13 +233,7 @@ pub fn check_conventions_with(
 /// smaller factor that the pitches pin down: a wrong target size).
 fn check_units(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<()> {
     let motions = motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len()))?;
-    // The pitch ratio where enough motions have a clear pitch; else the camera scale that the
-    // linear method with an unknown scale finds (Andreff et al. 2001).
-    let measured = pitch_ratio(&motions).filter(|&(_, m, _)| m >= MIN_PITCH_MOTIONS);
-    let ratio = match measured {
-        Some((ratio, _, _)) => Some(ratio),
-        None => fitted_scale(&motions).map(|s| 1.0 / s),
-    };
+    let (ratio, measured) = length_ratio(&motions);
     if let Some(ratio) = ratio {
         // Unit mix-ups are factors of 100 (cm) or 1000 (mm); noise and outliers move the
         // estimates by far less than 30.
@@ -276,6 +270,54 @@ fn check_units(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup
         }
     }
     Ok(())
+}
+
+/// The camera-to-robot length ratio along the same screw axes: the ratio of `d` where enough
+/// motions have a clear one (with its count and standard error), else the inverse of the camera
+/// scale that the linear method with an unknown scale finds (Andreff et al. 2001).
+fn length_ratio(motions: &[Motion]) -> (Option<f64>, Option<(f64, usize, f64)>) {
+    let measured = pitch_ratio(motions).filter(|&(_, m, _)| m >= MIN_PITCH_MOTIONS);
+    let ratio = match measured {
+        Some((ratio, _, _)) => Some(ratio),
+        None => fitted_scale(motions).map(|s| 1.0 / s),
+    };
+    (ratio, measured)
+}
+
+/// What the poses look like under each reading of the conventions, for `handeye doctor`: the
+/// median rotation misfit (radians) of the best X as stated, with the camera poses inverted and
+/// with the robot poses inverted (the same as the other setup: inverting the robot poses swaps
+/// base_T_flange for flange_T_base), the length ratio between the two sides, and the refusal
+/// [`check_conventions`] gives, if any. `None` where the data cannot tell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Readings {
+    /// Misfit of the poses as stated.
+    pub stated: Option<f64>,
+    /// Misfit with every camera pose inverted (target_T_camera given for camera_T_target).
+    pub camera_inverted: Option<f64>,
+    /// Misfit with every robot pose inverted, or equally the other setup.
+    pub robot_inverted: Option<f64>,
+    /// Camera lengths over robot lengths along the same screw axes (1 when both use one unit).
+    pub length_ratio: Option<f64>,
+    /// The error [`check_conventions`] raises on these poses.
+    pub refusal: Option<Error>,
+}
+
+/// The [`Readings`] of absolute poses under `setup`.
+pub fn readings(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<Readings> {
+    let inverted = |v: &[Isometry3<f64>]| v.iter().map(|t| t.inverse()).collect::<Vec<_>>();
+    let length = if robot.len() >= 4 && robot.len() == camera.len() {
+        length_ratio(&motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len()))?).0
+    } else {
+        None
+    };
+    Ok(Readings {
+        stated: rotation_misfit(robot, camera, setup),
+        camera_inverted: rotation_misfit(robot, &inverted(camera), setup),
+        robot_inverted: rotation_misfit(&inverted(robot), camera, setup),
+        length_ratio: length,
+        refusal: check_conventions(robot, camera, setup).err(),
+    })
 }
 
 /// The convention check: the stated reading against the camera or robot poses inverted.
