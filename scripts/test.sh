@@ -10,6 +10,7 @@ PYTHON="${PYTHON:-python3}"
 "$PYTHON" -m pip install --quiet --upgrade pip
 "$PYTHON" -m pip install --quiet ".[test]"
 "$PYTHON" -m ruff check python tests benchmarks   # Python lint (pyproject.toml [tool.ruff])
+"$PYTHON" -m mypy.stubtest handeye._core         # python/handeye/_core.pyi against the built extension
 cargo fmt --all -- --check          # formatting (rustfmt.toml)
 cargo clippy -p handeye -p handeye-py --tests --examples -- -D warnings
 cargo test -p handeye --release

@@ -365,3 +365,36 @@ def test_transform_difference():
     assert handeye.transform_difference(b.tolist(), a.tolist()) == pytest.approx((rot, trans))
     with pytest.raises(handeye.InvalidInputError):
         handeye.transform_difference(np.eye(3), np.eye(4))
+
+
+def _public_callables():
+    import inspect
+
+    import handeye.io
+    import handeye.opencv
+    import handeye.sim
+    import handeye.vision
+
+    for module in (handeye, handeye.io, handeye.sim, handeye.vision, handeye.opencv):
+        for name in getattr(module, "__all__", dir(module)):
+            obj = getattr(module, name, None)
+            if callable(obj) and not name.startswith("_") and not isinstance(obj, type(inspect)):
+                yield f"{module.__name__}.{name}", obj
+
+
+def test_no_signature_shows_an_ellipsis_for_a_default():
+    # PyO3 renders a default it cannot write as `...`; help() then shows `method=Ellipsis`.
+    import inspect
+
+    checked = 0
+    for name, obj in _public_callables():
+        try:
+            sig = inspect.signature(obj)
+        except (TypeError, ValueError):
+            continue
+        checked += 1
+        bad = [p.name for p in sig.parameters.values() if p.default is Ellipsis]
+        assert not bad, f"{name}: {bad} default to Ellipsis"
+    assert checked > 30
+    assert "method='robust'" in str(inspect.signature(handeye.calibrate))
+

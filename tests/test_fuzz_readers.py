@@ -263,7 +263,7 @@ TARGETS = [
     Target("pose file .yaml", "p.yaml", lambda: dumps_yaml(pose_list_doc()), lambda p: handeye.io.load_poses(p),
            check_pose_data, poses_docs_yaml(), examples=26),
     Target("easy_handeye2 .samples", "p.samples", lambda: dumps_yaml(samples_doc()),
-           lambda p: handeye.io.load_poses(p, setup="eye_to_hand"), check_pose_data, poses_docs_yaml(),
+           lambda p: handeye.io.load_poses(p, setup="eye_to_hand", units="m"), check_pose_data, poses_docs_yaml(),
            examples=26),
     Target("pose file .csv", "p.csv", lambda: "\n".join(csv_lines(RIG)).encode(), lambda p: handeye.io.load_poses(p),
            check_pose_data, csv_texts()),

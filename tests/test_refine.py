@@ -100,7 +100,8 @@ def test_refinement_settings_are_checked_key_by_key():
 
 
 def test_stated_noise_is_used_and_checked():
-    s = handeye.sim.continuous_sequence(5, frames=40, camera_noise=(1e-3, 1e-3), robot_noise=(0.0, 0.0))
+    s = handeye.sim.continuous_sequence(5, frames=40, camera_noise_deg_mm=(np.degrees(1e-3), 1.0),
+                                        robot_noise_deg_mm=(0.0, 0.0))
     stated = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup,
                                refine={"camera_noise_deg_mm": (np.degrees(1e-3), 1.0), "robot_noise_deg_mm": (0, 0)})
     r = stated.refinement

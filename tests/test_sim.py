@@ -30,3 +30,20 @@ def test_bad_settings_raise():
         continuous_sequence(1, outlier_fraction=1.5)
     with pytest.raises(handeye.InvalidInputError):
         continuous_sequence(1, setup="sideways")
+
+
+def test_continuous_sequence_takes_degrees_and_millimetres_throughout():
+    # The noise in deg / mm like the steps and outlier errors; the defaults are the core's
+    # 5e-4 rad / 5e-4 m (camera) and 2e-4 rad / 2e-4 m (robot) exactly, so seeded data are unchanged.
+    s = handeye.sim.continuous_sequence(3, frames=20)
+    robot, camera, _, _ = handeye._core.continuous_sequence(3, "eye_in_hand", frames=20, camera_noise=(5e-4, 5e-4),
+                                                            robot_noise=(2e-4, 2e-4))
+    np.testing.assert_array_equal(s.robot_poses, robot)
+    np.testing.assert_array_equal(s.camera_poses, camera)
+    louder = handeye.sim.continuous_sequence(3, frames=20, camera_noise_deg_mm=(0.5, 5.0))
+    _, camera_rad_m, _, _ = handeye._core.continuous_sequence(3, "eye_in_hand", frames=20,
+                                                              camera_noise=(np.radians(0.5), 5e-3),
+                                                              robot_noise=(2e-4, 2e-4))
+    np.testing.assert_allclose(louder.camera_poses, camera_rad_m, atol=1e-15)
+    with pytest.raises(handeye.InvalidInputError, match="camera_noise_deg_mm"):
+        handeye.sim.continuous_sequence(3, camera_noise_deg_mm=0.5)

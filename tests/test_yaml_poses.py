@@ -103,17 +103,23 @@ def _samples_doc(rig):
 
 def test_easy_handeye2_samples(tmp_path, rig):
     path = _write(tmp_path / "cal.samples", _samples_doc(rig))
-    data = handeye.io.load_poses(path, setup=rig.setup)
+    data = handeye.io.load_poses(path, setup=rig.setup, units="m")
     assert data.setup == rig.setup
     np.testing.assert_allclose(data.robot_poses, rig.robot_poses, atol=1e-12)
     np.testing.assert_allclose(data.camera_poses, rig.camera_poses, atol=1e-12)
     with pytest.raises(handeye.PoseFileError, match="--setup"):
-        handeye.io.load_poses(path)
+        handeye.io.load_poses(path, units="m")
+    # No units in the file and none given: refused, not read as metres.
+    with pytest.raises(handeye.PoseFileError, match="does not store its translation units.*--units m"):
+        handeye.io.load_poses(path, setup=rig.setup)
+    millimetres = handeye.io.load_poses(_write(tmp_path / "mm.samples", {"units": "mm", **_samples_doc(rig)}),
+                                        setup=rig.setup)
+    np.testing.assert_allclose(millimetres.camera_poses[:, :3, 3], rig.camera_poses[:, :3, 3] / 1000, atol=1e-12)
 
 
 def test_easy_handeye2_samples_from_the_command_line(tmp_path, rig):
     path = _write(tmp_path / "cal.samples", _samples_doc(rig))
-    run = [sys.executable, "-m", "handeye", "calibrate", str(path), "--format", "json"]
+    run = [sys.executable, "-m", "handeye", "calibrate", str(path), "--units", "m", "--format", "json"]
     refused = subprocess.run(run, capture_output=True, text=True)
     assert refused.returncode == 1 and "--setup" in refused.stderr and str(path) in refused.stderr
     out = subprocess.run(run + ["--setup", rig.setup], capture_output=True, text=True, check=True)
@@ -176,4 +182,4 @@ def test_yaml_top_level_scalar(tmp_path):
 def test_samples_entry_without_tracking(tmp_path, rig):
     doc = _samples_doc(rig)
     del doc["samples"][4]["tracking"]
-    _expect(_write(tmp_path / "x.samples", doc), "samples[4]", "tracking", setup=rig.setup)
+    _expect(_write(tmp_path / "x.samples", doc), "samples[4]", "tracking", setup=rig.setup, units="m")

@@ -1,16 +1,48 @@
 """Type stubs for the Rust extension `handeye._core` (crates/handeye-py)."""
 
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any, Dict, List, Optional, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
 
 from .errors import HandEyeError
 
+__all__ = [
+    "Calibration",
+    "Residuals",
+    "Observability",
+    "RobustReport",
+    "Diagnostics",
+    "Calibrator",
+    "PoseModel",
+    "pose_model",
+    "candidate_poses",
+    "DEFAULT_METHOD",
+    "ROBUST_KEYS",
+    "REFINE_KEYS",
+    "PIXEL_KEYS",
+    "calibrate_pixels",
+    "calibrate",
+    "solve_axxb",
+    "calibrate_many",
+    "methods",
+    "rotation_to_quaternion_wxyz",
+    "quaternion_wxyz_to_rotation",
+    "transform_difference",
+    "check_poses",
+    "convention_readings",
+    "rotation_vector_to_matrix",
+    "continuous_sequence",
+    "__version__",
+]
+
 __version__: str
 DEFAULT_METHOD: str
 ROBUST_KEYS: List[Tuple[str, str]]
+REFINE_KEYS: List[Tuple[str, str]]
+PIXEL_KEYS: List[Tuple[str, str]]
 
+@final
 class Residuals:
     """Per-motion disagreement between A @ X and X @ B."""
 
@@ -33,6 +65,7 @@ class Residuals:
     def summary(self) -> Dict[str, float]: ...
     def __len__(self) -> int: ...
 
+@final
 class Observability:
     """Rotation-axis coverage of the motions."""
 
@@ -44,6 +77,7 @@ class Observability:
     def dominant_axis(self) -> Tuple[float, float, float]: ...
     def to_dict(self) -> Dict[str, Any]: ...
 
+@final
 class RobustReport:
     """What the robust pipeline (method="robust", seed 001) selected and rejected."""
 
@@ -95,6 +129,7 @@ class RobustReport:
     def note(self) -> Optional[str]: ...
     def to_dict(self) -> Dict[str, Any]: ...
 
+@final
 class Diagnostics:
     """What the data say about X (see Calibration.diagnostics)."""
 
@@ -124,6 +159,7 @@ class Diagnostics:
     def suspect_poses(self) -> Optional[List[int]]: ...
     def to_dict(self) -> Dict[str, Any]: ...
 
+@final
 class Calibration:
     """The result of a calibration (see handeye.calibrate)."""
 
@@ -143,6 +179,8 @@ class Calibration:
     def noise_estimate(self) -> Optional[Tuple[float, float]]: ...
     @property
     def refinement(self) -> Optional[Dict[str, Any]]: ...
+    @property
+    def reprojection(self) -> Optional[Dict[str, Any]]: ...
     @property
     def diagnostics(self) -> Diagnostics: ...
     @property
@@ -247,6 +285,28 @@ def quaternion_wxyz_to_rotation(
 def check_poses(
     robot_poses: Any, camera_poses: Any, *, setup: str, rotation_tolerance: float = 1e-2
 ) -> Tuple[List[Tuple[float, float]], List[Tuple[int, int]]]: ...
+def convention_readings(
+    robot_poses: Any, camera_poses: Any, *, setup: str, rotation_tolerance: float = 1e-2
+) -> Dict[str, Any]: ...
+def calibrate_pixels(
+    robot_poses: Any,
+    camera_poses: Any,
+    board_points: Any,
+    image_points: Any,
+    camera_matrix: Any,
+    distortion: Any,
+    *,
+    setup: str,
+    camera_model: str = "pinhole",
+    pixels: Optional[Dict[str, Any]] = None,
+    method: str = "robust",
+    inner_method: str = "daniilidis",
+    robust: Optional[Dict[str, Any]] = None,
+    pairs: str = "all",
+    refine: Union[None, bool, Dict[str, Any]] = None,
+    rotation_tolerance: float = 1e-2,
+    check: bool = True,
+) -> Calibration: ...
 def transform_difference(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> Tuple[float, float]: ...
 def rotation_vector_to_matrix(
     rotation_vector: List[float], argument: str = "rotation_vector"
@@ -259,12 +319,13 @@ def continuous_sequence(
     step_rotation_deg: float = 2.0,
     step_translation_mm: float = 5.0,
     smoothness: float = 0.9,
-    camera_noise: Tuple[float, float] = (5e-4, 5e-4),
-    robot_noise: Tuple[float, float] = (2e-4, 2e-4),
+    camera_noise: Tuple[float, float] = ...,
+    robot_noise: Tuple[float, float] = ...,
     outlier_fraction: float = 0.0,
-    outlier_error: Tuple[float, float] = (3.0, 10.0),
+    outlier_error: Tuple[float, float] = ...,
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], List[bool]]: ...
 
+@final
 class PoseModel:
     """X and Y with their covariance and the noise model, to plan the next pose from."""
 
@@ -283,11 +344,12 @@ class PoseModel:
     def predicted_camera_poses(self, candidates: Any) -> npt.NDArray[np.float64]: ...
     def suggest(self, candidates: Any, k: int = 1, allowed: Optional[List[bool]] = None) -> Dict[str, Any]: ...
 
+@final
 class Calibrator:
     """The streaming calibrator (crates/handeye/src/stream.rs); use handeye.Calibrator."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         setup: str,
         method: str = "robust",
@@ -299,10 +361,10 @@ class Calibrator:
         rotation_tolerance: float = 1e-2,
         refine: Union[None, bool, Dict[str, Any]] = None,
         check: bool = True,
-        ready_sigma_deg_mm: Tuple[float, float] = (0.1, 1.0),
+        ready_sigma_deg_mm: Tuple[float, float] = ...,
         false_alarm: float = 0.01,
         outlier_probability: float = 1e-3,
-    ) -> None: ...
+    ) -> "Calibrator": ...
     def add(self, base_T_flange: Any, camera_T_target: Any, stamp: Optional[float] = None) -> Dict[str, Any]: ...
     def status(self) -> Dict[str, Any]: ...
     def result(self) -> Calibration: ...

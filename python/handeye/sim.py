@@ -12,6 +12,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from . import _core
+from .errors import InvalidInputError
 
 
 @dataclass(frozen=True)
@@ -33,20 +34,32 @@ def continuous_sequence(
     step_rotation_deg: float = 2.0,
     step_translation_mm: float = 5.0,
     smoothness: float = 0.9,
-    camera_noise: Tuple[float, float] = (5e-4, 5e-4),
-    robot_noise: Tuple[float, float] = (2e-4, 2e-4),
+    camera_noise_deg_mm: Tuple[float, float] = (math.degrees(5e-4), 0.5),
+    robot_noise_deg_mm: Tuple[float, float] = (math.degrees(2e-4), 0.2),
     outlier_fraction: float = 0.0,
     outlier_error: Tuple[float, float] = (3.0, 10.0),
 ) -> Sequence:
     """A smooth, endoscope-like sequence (seed 001 sec. 4.2): small rotations between neighbouring
-    frames about slowly changing axes; robot pose errors of `outlier_error` (deg, mm) at the
-    `outlier_fraction` of frames where the direction of motion turns most. Noise standard
-    deviations are per axis, in radians and metres."""
+    frames about slowly changing axes; robot pose errors of `outlier_error` at the
+    `outlier_fraction` of frames where the direction of motion turns most. Every argument is in
+    degrees and millimetres: the steps, the noise standard deviations (per axis: rotation deg,
+    translation mm; by default 0.0286 deg / 0.5 mm for the camera, 0.0115 deg / 0.2 mm for the
+    robot) and the outlier errors. The poses returned are in metres."""
     robot, camera, x, outliers = _core.continuous_sequence(
         seed, setup, frames=frames, step_rotation_deg=step_rotation_deg, step_translation_mm=step_translation_mm,
-        smoothness=smoothness, camera_noise=camera_noise, robot_noise=robot_noise,
+        smoothness=smoothness, camera_noise=_rad_m("camera_noise_deg_mm", camera_noise_deg_mm),
+        robot_noise=_rad_m("robot_noise_deg_mm", robot_noise_deg_mm),
         outlier_fraction=outlier_fraction, outlier_error=outlier_error)
     return Sequence(robot, camera, x, np.array(outliers, dtype=bool), setup)
+
+
+def _rad_m(name: str, deg_mm: Tuple[float, float]) -> Tuple[float, float]:
+    """A (deg, mm) pair as the core's (rad, m)."""
+    try:
+        deg, mm = (float(v) for v in deg_mm)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name}: expected (degrees, millimetres), got {deg_mm!r}") from None
+    return math.radians(deg), mm / 1e3
 
 
 def _rotation(rotvec: np.ndarray) -> np.ndarray:

@@ -221,7 +221,13 @@ def _from_mapping(p: str, data: Any, units: Optional[str], setup: Optional[str])
         raise PoseFileError(p, "", "top level must be a mapping with robot_poses and camera_poses, or poses",
                             "see docs/file_formats.md")
     if "samples" in data and "poses" not in data and "robot_poses" not in data:
-        scale = _units_scale(p, "units", units if units is not None else data.get("units", "m"))
+        # easy_handeye2 does not store units: nothing is guessed, the caller says them.
+        stated = units if units is not None else data.get("units")
+        if stated is None:
+            raise PoseFileError(p, 'key "samples"', "is an easy_handeye2 sample list, which does not store its "
+                                "translation units", "pass --units m (or units=\"m\"; easy_handeye2 records ROS "
+                                "transforms, which are in metres), or add units: m to the file")
+        scale = _units_scale(p, "units", stated)
         return _easy_handeye_samples(p, data["samples"], scale, setup or data.get("setup"))
     scale = _read_units(p, data.get("units"), units)
     file_setup = _setup(p, 'key "setup"', data.get("setup"))
