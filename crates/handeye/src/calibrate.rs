@@ -403,6 +403,7 @@ fn refuse_unscaled(cal: &Calibration) -> Result<()> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
     use nalgebra::{Translation3, UnitQuaternion};
