@@ -37,8 +37,11 @@ def test_the_setup_matters(method):
     assert frobenius(right.X, rig.X) < 1e-9
     with pytest.raises(handeye.InvalidInputError, match='pass setup="eye_to_hand"'):
         handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method)
-    # Unchecked (check=False), the answer is wrong and the residuals say so.
-    wrong = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method, check=False)
+    # Unchecked (check=False), the answer is wrong and the residuals say so ("robust" without its
+    # refinement, whose error bar would refuse the wrong-setup answer outright).
+    plain = {"refine": False} if method == "robust" else {}
+    wrong = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method, check=False,
+                              **plain)
     assert frobenius(wrong.X, rig.X) > 1e-3
     assert wrong.residuals.rotation_deg_rms > 1.0  # and the residuals say so
 
