@@ -17,9 +17,8 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
+from handeye import SETUPS  # noqa: F401 -- the one definition (api.py), re-exported for the tests
 from scipy.spatial.transform import Rotation
-
-SETUPS = ("eye_in_hand", "eye_to_hand")
 
 #: The bundled MoveIt calibration sample and its reference answer.
 MOVEIT_DIR = Path(__file__).resolve().parent.parent / "python" / "handeye" / "data" / "moveit_calibration"

@@ -12,6 +12,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from . import _core
+from .api import SETUPS
 from .errors import InvalidInputError
 
 
@@ -111,7 +112,7 @@ class Cell:
                  max_tilt_deg: float = 35.0, camera_noise_deg: Tuple[float, float] = (0.05, 0.02),
                  camera_noise_mm: Tuple[float, float] = (0.2, 1.0), robot_noise_deg: float = 0.02,
                  robot_noise_mm: float = 0.2, tilt_shift: float = 0.0) -> None:
-        if setup not in ("eye_in_hand", "eye_to_hand"):
+        if setup not in SETUPS:
             raise ValueError(f"setup must be 'eye_in_hand' or 'eye_to_hand', got {setup!r}")
         self.rng = np.random.default_rng(seed)
         self.setup = setup

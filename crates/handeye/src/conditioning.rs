@@ -9,8 +9,8 @@
 // The per-motion quaternion sign rule is the solvers' (both seeds' rule, made robust near half
 // turns); the conditioning must use the same one, or T would not be the system the solver solves.
 use crate::geometry::DualQuat;
+use crate::motion::signed_pair;
 use crate::motion::Motion;
-use crate::solvers::signed_pair;
 use nalgebra::{Matrix3, Matrix4, SMatrix, SymmetricEigen, Vector3};
 
 /// `T^T T`, accumulated without forming T. Per motion the block's Gram matrix is

@@ -142,21 +142,32 @@ pub fn check_observability(motions: &[Motion], options: &ObservabilityOptions) -
     Ok(obs)
 }
 
+/// How uncertain an estimate of X is in its least certain directions, as [`check_determined`]
+/// reads it (from a refinement's covariance, in `crate::calibrate`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Uncertainty {
+    /// One sigma (radians) of the least certain rotation and its axis (camera frame).
+    pub rotation: (f64, Vector3<f64>),
+    /// One sigma (metres) of the least certain translation and its direction.
+    pub translation: (f64, Vector3<f64>),
+    /// The length the translation limit is a share of (metres).
+    pub length: f64,
+}
+
 /// Fails with [`Error::DegenerateMotion`] when the refinement's covariance says the data leave
 /// part of X undetermined in practice: noise on nearly degenerate motions (axes within a few
 /// degrees, as noise scatters exactly parallel ones) gives an answer whose error bar is larger
 /// than any use of it. `robot_side` turns the camera-frame rotation axis into the frame X maps
 /// to (flange or base), the one the robot is commanded in.
 pub fn check_determined(
-    refinement: &crate::refine::Refinement,
+    uncertainty: impl Into<Uncertainty>,
     robot_side: &nalgebra::UnitQuaternion<f64>,
     frame: &str,
     yardstick: &str,
     options: &ObservabilityOptions,
 ) -> Result<()> {
-    let (sigma_r, axis_r) = refinement.worst_rotation();
-    let (sigma_t, dir_t) = refinement.worst_translation();
-    let limit_t = options.max_sigma_translation * refinement.length;
+    let Uncertainty { rotation: (sigma_r, axis_r), translation: (sigma_t, dir_t), length } = uncertainty.into();
+    let limit_t = options.max_sigma_translation * length;
     let fmt = |v: &Vector3<f64>| format!("({:.2}, {:.2}, {:.2})", v.x, v.y, v.z);
     if sigma_r > options.max_sigma_rotation {
         let axis = robot_side * axis_r;
@@ -180,7 +191,7 @@ pub fn check_determined(
                 fmt(&dir_t),
                 sigma_t * 1e3,
                 options.max_sigma_translation * 100.0,
-                refinement.length * 1e3
+                length * 1e3
             ),
         });
     }

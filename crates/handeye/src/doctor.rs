@@ -1,56 +1,56 @@
 //! Checks that catch wrong conventions and wrong units before any solver runs.
 //!
 //! Screw congruence (Chen 1991; Daniilidis 1999 sec. 3): `A = X B X^-1` makes A and B the same
-//! screw seen from two frames, so their rotation angles and their pitches (the translation along
-//! the rotation axis, `d = t . n`) are equal whatever X is. Their ratio tells whether one side is
-//! in millimetres and the other in metres. Inverting every pose of one side keeps the invariants
-//! (the motions become conjugate to the inverse motions, which have the same angle and pitch), so
+//! screw seen from two frames ([`Screw`]), so their rotation angles and their translations along
+//! the rotation axis (`d = t . n`) are equal whatever X is. The ratio of the `d` tells whether one
+//! side is in millimetres and the other in metres. Inverting every pose of one side keeps the
+//! invariants (the motions become conjugate to the inverse motions, with the same angle and `d`), so
 //! inverted poses and a swapped setup are told apart by the misfit of the best fit under each
 //! reading instead.
 
 use crate::error::{Error, Location, Result};
+use crate::geometry::Screw;
 use crate::motion::{motions_for_pairs, Motion, Setup};
 use crate::residuals::motion_residuals;
 use crate::solvers::{solve, Method, SolveOptions};
 use nalgebra::Isometry3;
 
-/// Rotation angle and pitch of a rigid motion: `(theta, t . n)`; pitch 0 without an axis.
-pub fn screw(t: &Isometry3<f64>) -> (f64, f64) {
-    let theta = t.rotation.angle();
-    let pitch = t.rotation.axis().map_or(0.0, |n| t.translation.vector.dot(&n.into_inner()));
-    (theta, pitch)
+/// Rotation angle and translation along the axis `(theta, d = t . n)` of a motion ([`Screw`]).
+fn angle_and_along_axis(t: &Isometry3<f64>) -> (f64, f64) {
+    let s = Screw::from_isometry(t);
+    (s.angle, s.translation_along_axis)
 }
 
 /// Per motion: `|theta_A - theta_B|` (radians) and `|d_A - d_B|` (the data's units), the screw
-/// congruence defects; both are zero for exact data whatever X is. The pitch compares only
+/// congruence defects; both are zero for exact data whatever X is. `d` is compared only for
 /// rotations between 10 and 170 degrees; for others it is NaN.
 pub fn screw_congruence(motions: &[Motion]) -> Vec<(f64, f64)> {
     motions
         .iter()
         .map(|m| {
-            let (ta, da) = screw(&m.a);
-            let (tb, db) = screw(&m.b);
-            let pitch = if pitch_comparable(ta) && pitch_comparable(tb) { (da - db).abs() } else { f64::NAN };
-            ((ta - tb).abs(), pitch)
+            let (ta, da) = angle_and_along_axis(&m.a);
+            let (tb, db) = angle_and_along_axis(&m.b);
+            let along = if axis_comparable(ta) && axis_comparable(tb) { (da - db).abs() } else { f64::NAN };
+            ((ta - tb).abs(), along)
         })
         .collect()
 }
 
-/// Whether a rotation angle gives a usable axis and pitch sign: between 10 and 170 deg (below,
-/// the axis is ill-defined; near 180 deg its sign, and so the pitch's, is left to noise).
-fn pitch_comparable(theta: f64) -> bool {
-    (MIN_PITCH_ANGLE..=std::f64::consts::PI - MIN_PITCH_ANGLE).contains(&theta)
+/// Whether a rotation angle gives a usable axis and sign of `d`: between 10 and 170 deg (below,
+/// the axis is ill-defined; near 180 deg its sign, and so that of `d`, is left to noise).
+fn axis_comparable(theta: f64) -> bool {
+    (MIN_AXIS_ANGLE..=std::f64::consts::PI - MIN_AXIS_ANGLE).contains(&theta)
 }
 
-/// Smallest rotation whose pitch is compared, radians (10 deg).
-const MIN_PITCH_ANGLE: f64 = 10.0 * std::f64::consts::PI / 180.0;
+/// Smallest rotation whose `d` is compared, radians (10 deg).
+const MIN_AXIS_ANGLE: f64 = 10.0 * std::f64::consts::PI / 180.0;
 /// How much better (in rotation misfit) another reading must fit before the stated one is called
 /// wrong.
 const CONVENTION_MARGIN: f64 = 5.0;
 /// A length ratio between the two sides beyond which they are taken to use different units.
 const UNIT_FACTOR: f64 = 30.0;
-/// Fewest motions with comparable pitches that the convention and unit checks need.
-const MIN_PITCH_MOTIONS: usize = 4;
+/// Fewest motions with comparable `d` that the convention and unit checks need.
+const MIN_AXIS_MOTIONS: usize = 4;
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
     v.retain(|x| x.is_finite());
@@ -61,22 +61,22 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     Some(v[v.len() / 2])
 }
 
-/// The ratio `d_B / d_A` of the screw pitches over motions whose robot pitch is a sizeable share
-/// of its translation and above 1% of the median robot translation: near 1 when both sides use
-/// the same length unit and scale. A pitch keeps its sign under `A = X B X^-1`, so real pitches
-/// give positive ratios; pitches that are zero but for noise (a single joint, or a spherical wrist
+/// The ratio `d_B / d_A` of the translations along the screw axes over motions whose robot `d` is
+/// a sizeable share of its translation and above 1% of the median robot translation: near 1 when
+/// both sides use the same length unit and scale. `d` keeps its sign under `A = X B X^-1`, so real
+/// ones give positive ratios; `d` that are zero but for noise (a single joint, or a spherical wrist
 /// turning about its centre) give ratios of either sign, and then nothing is returned, as the
 /// data say nothing about units. Returns the median, the number of motions and the standard
 /// error of the median's logarithm (1.25 MAD / sqrt(m)).
-fn pitch_ratio(motions: &[Motion]) -> Option<(f64, usize, f64)> {
+fn along_axis_ratio(motions: &[Motion]) -> Option<(f64, usize, f64)> {
     let typical = median(motions.iter().map(|m| m.a.translation.vector.norm()).collect())?;
     let ratios: Vec<f64> = motions
         .iter()
         .filter_map(|m| {
-            let (ta, da) = screw(&m.a);
-            let (tb, db) = screw(&m.b);
-            let big = pitch_comparable(ta)
-                && pitch_comparable(tb)
+            let (ta, da) = angle_and_along_axis(&m.a);
+            let (tb, db) = angle_and_along_axis(&m.b);
+            let big = axis_comparable(ta)
+                && axis_comparable(tb)
                 && da.abs() > 0.2 * m.a.translation.vector.norm()
                 && da.abs() > 0.01 * typical;
             big.then_some(db / da)
@@ -97,7 +97,7 @@ fn pitch_ratio(motions: &[Motion]) -> Option<(f64, usize, f64)> {
 /// Axis spread (radians, 10 deg) below which the fitted scale is not read as a unit factor.
 const MIN_SCALE_SPREAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 
-/// Share of pitch ratios that must be positive before they are read as a scale.
+/// Share of the ratios of `d` that must be positive before they are read as a scale.
 const SAME_SIGN: f64 = 0.9;
 
 /// The camera scale that the linear method with an unknown scale finds (Andreff et al. 2001),
@@ -151,7 +151,7 @@ fn about_one_point(motions: &[Motion]) -> bool {
     matches!((misfit, size), (Some(e), Some(t)) if e < 0.03 * t)
 }
 
-/// A scale between the two sides beyond this (20%) is reported when the pitches pin it down.
+/// A scale between the two sides beyond this (20%) is reported when the translations along the axes pin it down.
 const SCALE_TOLERANCE: f64 = 1.2;
 /// ... to this many standard errors.
 const SCALE_CONFIDENCE: f64 = 5.0;
@@ -199,14 +199,14 @@ fn rotation_misfit(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: S
 /// Checks the stated convention and units of absolute poses against the alternatives, and fails
 /// with an error that names the fix when the data clearly fit another reading:
 /// - robot and camera translations in different units (millimetres against metres), from the
-///   ratio of the screw pitches;
+///   ratio of the translations along the screw axes;
 /// - camera poses inverted (target_T_camera given for camera_T_target), robot poses inverted
 ///   (flange_T_base) or the setup swapped: inverting every pose of one side keeps each motion's
 ///   screw invariants (its motions become conjugate to the inverse motions), so these are told
 ///   apart by the rotation misfit of the best fit under each reading, which is at noise level for
 ///   the right one only.
 ///
-/// Silent when the data cannot tell (too few poses or measurable pitches, every reading fitting
+/// Silent when the data cannot tell (too few poses or measurable translations along the axes, every reading fitting
 /// equally, or the stated one fitting at noise level).
 pub fn check_conventions(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<()> {
     check_conventions_with(robot, camera, setup, true)
@@ -230,7 +230,7 @@ pub fn check_conventions_with(
 }
 
 /// The unit check (a factor of 30 or more between the two sides) and the scale check (a
-/// smaller factor that the pitches pin down: a wrong target size).
+/// smaller factor that the translations along the axes pin down: a wrong target size).
 fn check_units(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<()> {
     let motions = motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len()))?;
     let (ratio, measured) = length_ratio(&motions);
@@ -276,7 +276,7 @@ fn check_units(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup
 /// motions have a clear one (with its count and standard error), else the inverse of the camera
 /// scale that the linear method with an unknown scale finds (Andreff et al. 2001).
 fn length_ratio(motions: &[Motion]) -> (Option<f64>, Option<(f64, usize, f64)>) {
-    let measured = pitch_ratio(motions).filter(|&(_, m, _)| m >= MIN_PITCH_MOTIONS);
+    let measured = along_axis_ratio(motions).filter(|&(_, m, _)| m >= MIN_AXIS_MOTIONS);
     let ratio = match measured {
         Some((ratio, _, _)) => Some(ratio),
         None => fitted_scale(motions).map(|s| 1.0 / s),

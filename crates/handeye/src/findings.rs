@@ -5,7 +5,7 @@
 //! robust report), so it is cheap enough to run on every calibration; [`screw_report`] checks
 //! every motion's screw congruence (Chen 1991) and is computed on request.
 
-use crate::calibrate::Calibration;
+use crate::calibration::Calibration;
 use crate::doctor::screw_congruence;
 use crate::motion::{Motion, Setup};
 use nalgebra::Vector3;

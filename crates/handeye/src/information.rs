@@ -4,7 +4,7 @@
 //! new ones against it ([`crate::stream`]); the planner scores candidate poses with it
 //! ([`crate::plan`]).
 
-use crate::calibrate::Calibration;
+use crate::calibration::Calibration;
 use crate::error::{Error, Result};
 use crate::motion::{robot_world_pairs, Setup};
 use crate::refine::{

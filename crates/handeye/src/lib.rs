@@ -23,6 +23,7 @@
 //! ```
 
 pub mod calibrate;
+pub mod calibration;
 pub mod camera;
 pub mod conditioning;
 pub mod diagnostics;

@@ -9,6 +9,7 @@
 use crate::error::{Error, Location, Result};
 use crate::geometry::rotation::{checked_rotation, RotationDefect};
 use crate::geometry::se3::isometry;
+use crate::geometry::DualQuat;
 use nalgebra::{Isometry3, Matrix3, Matrix4, Vector3};
 use std::fmt;
 use std::str::FromStr;
@@ -261,4 +262,44 @@ pub fn robot_world_pairs(
             (m, *c)
         })
         .collect()
+}
+
+/// Below this |product of real scalar parts| (both rotations above about 151 deg) the real part
+/// leaves the sign to noise.
+const AMBIGUOUS_REAL: f64 = 0.25 * 0.25;
+/// The dual scalar part decides instead when the translation along the axis is at least this
+/// fraction of the motion's translation, for both A and B...
+const DECISIVE_ALONG_AXIS: f64 = 0.1;
+/// ...and the motion translates by at least this fraction of the length scale.
+const DECISIVE_TRANSLATION: f64 = 1e-3;
+
+/// One motion's dual quaternions `(a, b)` with consistent signs, and whether the rule could not
+/// decide; `length` is the data's length scale, used only to judge whether a translation is large
+/// enough to tell. `q` and `-q` are the same transform, but `a x = x b` holds for one relative sign
+/// only: `b` is negated when `a_r.w b_r.w < 0` (screw congruence; both seeds' rule), and near half
+/// turns, where the real scalars vanish, by the dual ones when the motion translates along its
+/// axis enough to tell. The undecided pairs are resolved by `solvers::signs`.
+pub(crate) fn signed_pair(m: &Motion, length: f64) -> ((DualQuat, DualQuat), bool) {
+    let a = DualQuat::from_isometry(&m.a);
+    let mut b = DualQuat::from_isometry(&m.b);
+    let real = a.real.w * b.real.w;
+    let (flip, unsure) = if real.abs() >= AMBIGUOUS_REAL {
+        (real < 0.0, false)
+    } else {
+        let telling = |q: &DualQuat| {
+            let half_t = q.dual.norm(); // |t| / 2
+            half_t >= 0.5 * DECISIVE_TRANSLATION * length && q.dual.w.abs() >= DECISIVE_ALONG_AXIS * half_t
+        };
+        if telling(&a) && telling(&b) {
+            (a.dual.w * b.dual.w < 0.0, false)
+        } else {
+            (real < 0.0, true)
+        }
+    };
+    if flip {
+        b = b.neg();
+    }
+    // Both together to a.w >= 0, so that rotation vectors taken from the pair have angles in
+    // [0, pi] as OpenCV's Rodrigues gives them; the pair's equations are unchanged.
+    (if a.real.w < 0.0 { (a.neg(), b.neg()) } else { (a, b) }, unsure)
 }

@@ -1,7 +1,8 @@
 //! Screw congruence and the convention / unit checks (crates/handeye/src/doctor.rs).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use handeye::doctor::{check_conventions, screw, screw_congruence};
+use handeye::doctor::{check_conventions, screw_congruence};
+use handeye::geometry::Screw;
 use handeye::motion::motions_from_poses;
 use handeye::sim::{continuous_sequence, exact_rig, SequenceOptions};
 use handeye::{Error, PairSelection, Setup};
@@ -20,8 +21,8 @@ fn exact_motions_are_congruent_screws_and_inverses_keep_the_invariants() {
         assert!(pitch.is_nan() || pitch < 1e-9);
     }
     let t = rig.base_t_flange[1];
-    let (a, d) = screw(&t);
-    let (ai, di) = screw(&t.inverse());
+    let (s, si) = (Screw::from_isometry(&t), Screw::from_isometry(&t.inverse()));
+    let (a, d, ai, di) = (s.angle, s.translation_along_axis, si.angle, si.translation_along_axis);
     assert!((a - ai).abs() < 1e-12 && (d - di).abs() < 1e-12, "an inverse is the same screw run backwards");
 }
 

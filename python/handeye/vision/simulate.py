@@ -19,6 +19,7 @@ from typing import List, Optional, Tuple
 
 import numpy as np
 
+from ..api import SETUPS
 from ..errors import InvalidInputError
 from ._cv import cv2_module
 from .board import Board
@@ -108,7 +109,7 @@ def board_views(seed: int, setup: str = "eye_in_hand", n_views: int = 15, *,
         from kinhec import kinematics, robots
     except ImportError:  # pragma: no cover - kinhec is in the test and bench extras
         raise InvalidInputError("handeye.vision.simulate needs kinhec (pip install kinhec)") from None
-    if setup not in ("eye_in_hand", "eye_to_hand"):
+    if setup not in SETUPS:
         raise InvalidInputError(f"setup: {setup!r} is not known; use \"eye_in_hand\" or \"eye_to_hand\"")
     rng = np.random.default_rng(seed)
     nominal = robots.get_robot(robot)
