@@ -398,3 +398,12 @@ def test_no_signature_shows_an_ellipsis_for_a_default():
     assert checked > 30
     assert "method='robust'" in str(inspect.signature(handeye.calibrate))
 
+
+
+def test_the_key_descriptions_state_the_defaults_the_core_uses():
+    # Written from RobustOptions::default() and the like (crates/handeye-py/src/keys.rs).
+    assert "(10)" in handeye.ROBUST_KEYS["min_angle_deg"] and "(170)" in handeye.ROBUST_KEYS["max_angle_deg"]
+    assert "(2000)" in handeye.ROBUST_KEYS["max_samples"] and "('consensus')" in handeye.ROBUST_KEYS["refit"]
+    assert "None = from the data" in handeye.ROBUST_KEYS["rotation_threshold_deg"]
+    assert "(50)" in handeye.REFINE_KEYS["max_iterations"] and "('squared')" in handeye.REFINE_KEYS["loss"]
+    assert "('fixed')" in handeye.PIXEL_KEYS["intrinsics"] and "(0.999;" in handeye.PIXEL_KEYS["reject_quantile"]

@@ -42,6 +42,8 @@ METHODS: Tuple[str, ...] = ("robust",) + SOLVERS
 ROBUST_KEYS: Dict[str, str] = dict(_core.ROBUST_KEYS)
 #: The keys of `calibrate(..., refine={...})` and what each means.
 REFINE_KEYS: Dict[str, str] = dict(_core.REFINE_KEYS)
+#: The keys of `calibrate_from_images(..., pixels={...})` (the pixel refinement) and what each means.
+PIXEL_KEYS: Dict[str, str] = dict(_core.PIXEL_KEYS)
 ROBUST_DESCRIPTION = (
     "Schmidt, Vogt, Niemann 2003 (seed 001): movement pre-selection and pair selection by rotation axes, "
     "RANSAC against bad robot poses, final solve with inner_method (default daniilidis) on the movements "
@@ -88,6 +90,7 @@ __all__ = [
     "DEFAULT_METHOD",
     "ROBUST_KEYS",
     "REFINE_KEYS",
+    "PIXEL_KEYS",
     "RobustReport",
     "PAIRS",
     "Calibration",

@@ -13,27 +13,6 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 use std::str::FromStr;
 
-/// Keys of `pixels={...}` and what each means (defaults in brackets).
-pub const PIXEL_KEYS: &[(&str, &str)] = &[
-    (
-        "intrinsics",
-        "'fixed', 'refine' (fx, fy, cx, cy and the distortion, all but tilt, with X and Y) or 'auto' (refine when \
-         BIC says the pixels call for it) ('fixed')",
-    ),
-    ("pixel_noise_px", "stated pixel noise, one sigma per coordinate, None = estimate"),
-    (
-        "robot_noise_deg_mm",
-        "stated robot pose noise per component (rotation deg, translation mm), None = estimate, (0, 0) = exact",
-    ),
-    ("loss", "'huber', 'cauchy' or 'squared' on each point's pixel residual ('huber')"),
-    ("loss_scale", "scale of the robust loss in sigmas of the pixel noise (3)"),
-    (
-        "reject_quantile",
-        "chi-square (6 dof) quantile beyond which an image's robot pose is set aside (0.999; 1 keeps all)",
-    ),
-    ("max_iterations", "Levenberg-Marquardt iterations per variance round, and the rounds' cap (50)"),
-];
-
 fn bad(key: &str, what: &str, remedy: &str) -> Error {
     Error::invalid(Location::whole(&format!("pixels[{key:?}]")), what, remedy)
 }
@@ -78,7 +57,7 @@ fn parse_options(pixels: Option<&Bound<'_, PyAny>>) -> Result<PixelOptions, Erro
                     .ok_or_else(|| bad(&key, &format!("is {value}"), "give a positive integer, e.g. 50"))?;
             }
             _ => {
-                let known: Vec<&str> = PIXEL_KEYS.iter().map(|(k, _)| *k).collect();
+                let known: Vec<&str> = crate::keys::names(&crate::keys::pixel_keys());
                 return Err(Error::invalid(
                     Location::whole("pixels"),
                     format!("has an unknown key {key:?}"),

@@ -6,15 +6,6 @@ use handeye::{Error, Location};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 
-/// Keys of `refine={...}` and what each means (defaults in brackets).
-pub const REFINE_KEYS: &[(&str, &str)] = &[
-    ("loss", "'squared', 'huber' or 'cauchy', on each pose's Mahalanobis distance ('squared')"),
-    ("loss_scale", "scale of the robust losses, a Mahalanobis distance (3.548: 95% of inliers)"),
-    ("camera_noise_deg_mm", "stated camera pose noise (rotation deg, translation mm), None = estimate"),
-    ("robot_noise_deg_mm", "stated robot pose noise (rotation deg, translation mm), None = estimate"),
-    ("max_iterations", "Levenberg-Marquardt iteration cap per round (50)"),
-];
-
 fn bad(key: &str, what: &str, remedy: &str) -> Error {
     Error::invalid(Location::whole(&format!("refine[{key:?}]")), what, remedy)
 }
@@ -91,7 +82,7 @@ pub fn parse_refine(refine: Option<&Bound<'_, PyAny>>, robust: bool) -> Result<O
                     .ok_or_else(|| bad(&key, &format!("is {value}"), "give a positive integer, e.g. 50"))?;
             }
             _ => {
-                let known: Vec<&str> = REFINE_KEYS.iter().map(|(k, _)| *k).collect();
+                let known: Vec<&str> = crate::keys::names(&crate::keys::refine_keys());
                 return Err(Error::invalid(
                     Location::whole("refine"),
                     format!("has an unknown key {key:?}"),

@@ -8,28 +8,6 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::str::FromStr;
 
-/// The keys `robust=` accepts, with what each means (shown when a key is unknown).
-pub const ROBUST_KEYS: &[(&str, &str)] = &[
-    ("min_angle_deg", "pre-selection: smallest camera rotation of a movement (10)"),
-    ("max_angle_deg", "pre-selection: largest camera rotation of a movement (170)"),
-    ("pairs", "movement pairs to select: a fraction in (0, 1] or a count (0.1)"),
-    ("max_pairs", "upper bound on the pairs selected, 0 for none (1000)"),
-    ("exhaustive_frames", "exhaustive pair search up to this many frames (150)"),
-    ("ransac", "run RANSAC against bad poses (True)"),
-    ("probability", "RANSAC: probability of one clean sample (0.99)"),
-    ("outlier_rate", "RANSAC: outlier rate assumed at the start (0.5)"),
-    ("max_samples", "RANSAC: cap on the samples solved (2000)"),
-    ("rotation_threshold_deg", "RANSAC: consensus threshold on rotation, None = from the data"),
-    ("translation_threshold_mm", "RANSAC: consensus threshold on translation, None = from the data"),
-    ("seed", "RANSAC and subsampling seed (0)"),
-    ("refit", "final solve on 'consensus' (every movement between good poses) or 'selected'"),
-    (
-        "max_motions",
-        "most movements formed from the poses: every pair up to this many, else a sample of at least 32 \
-         partners per pose stratified by time; None = every pair (500000)",
-    ),
-];
-
 fn bad(key: &str, what: &str, remedy: &str) -> Error {
     Error::invalid(Location::whole(&format!("robust[{key:?}]")), what, remedy)
 }
@@ -110,7 +88,7 @@ pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions,
                 o.refit = Refit::from_str(&s)?;
             }
             _ => {
-                let known: Vec<&str> = ROBUST_KEYS.iter().map(|(k, _)| *k).collect();
+                let known: Vec<&str> = crate::keys::names(&crate::keys::robust_keys());
                 return Err(Error::invalid(
                     Location::whole("robust"),
                     format!("has an unknown key {key:?}"),
