@@ -93,7 +93,7 @@ def methods(pairs: int) -> tuple:
 # ---------------------------------------------------------------- inputs of each library
 
 def sequence(seed: int, frames: int, outlier_fraction: float, noise: bool = True):
-    kwargs = {} if noise else {"camera_noise": (0.0, 0.0), "robot_noise": (0.0, 0.0)}
+    kwargs = {} if noise else {"camera_noise_deg_mm": (0.0, 0.0), "robot_noise_deg_mm": (0.0, 0.0)}
     return handeye.sim.continuous_sequence(seed, "eye_in_hand", frames=frames,
                                            outlier_fraction=outlier_fraction, **kwargs)
 
