@@ -264,7 +264,7 @@ def test_robot_world_methods_return_y(setup, method):
 
 def test_other_methods_have_no_y():
     rig = make_rig(4, 8, "eye_in_hand")
-    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, method="tsai_lenz")
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=rig.setup, method="tsai_lenz")
     assert cal.Y is None and cal.pose_residuals is None and cal.scale is None
 
 
@@ -365,3 +365,45 @@ def test_transform_difference():
     assert handeye.transform_difference(b.tolist(), a.tolist()) == pytest.approx((rot, trans))
     with pytest.raises(handeye.InvalidInputError):
         handeye.transform_difference(np.eye(3), np.eye(4))
+
+
+def _public_callables():
+    import inspect
+
+    import handeye.io
+    import handeye.opencv
+    import handeye.sim
+    import handeye.vision
+
+    for module in (handeye, handeye.io, handeye.sim, handeye.vision, handeye.opencv):
+        for name in getattr(module, "__all__", dir(module)):
+            obj = getattr(module, name, None)
+            if callable(obj) and not name.startswith("_") and not isinstance(obj, type(inspect)):
+                yield f"{module.__name__}.{name}", obj
+
+
+def test_no_signature_shows_an_ellipsis_for_a_default():
+    # PyO3 renders a default it cannot write as `...`; help() then shows `method=Ellipsis`.
+    import inspect
+
+    checked = 0
+    for name, obj in _public_callables():
+        try:
+            sig = inspect.signature(obj)
+        except (TypeError, ValueError):
+            continue
+        checked += 1
+        bad = [p.name for p in sig.parameters.values() if p.default is Ellipsis]
+        assert not bad, f"{name}: {bad} default to Ellipsis"
+    assert checked > 30
+    assert "method='robust'" in str(inspect.signature(handeye.calibrate))
+
+
+
+def test_the_key_descriptions_state_the_defaults_the_core_uses():
+    # Written from RobustOptions::default() and the like (crates/handeye-py/src/keys.rs).
+    assert "(10)" in handeye.ROBUST_KEYS["min_angle_deg"] and "(170)" in handeye.ROBUST_KEYS["max_angle_deg"]
+    assert "(2000)" in handeye.ROBUST_KEYS["max_samples"] and "('consensus')" in handeye.ROBUST_KEYS["refit"]
+    assert "None = from the data" in handeye.ROBUST_KEYS["rotation_threshold_deg"]
+    assert "(50)" in handeye.REFINE_KEYS["max_iterations"] and "('squared')" in handeye.REFINE_KEYS["loss"]
+    assert "('fixed')" in handeye.PIXEL_KEYS["intrinsics"] and "(0.999;" in handeye.PIXEL_KEYS["reject_quantile"]

@@ -1,6 +1,7 @@
 //! The calibration pipeline: check the inputs, form motions, check that they can determine X,
 //! solve, and measure the residuals.
 
+pub use crate::calibration::Calibration;
 use crate::diagnostics::{check_determined, check_observability, Observability, ObservabilityOptions};
 use crate::error::{Error, Location, Result};
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;
@@ -8,11 +9,9 @@ use crate::motion::{
     motions_for_pairs, motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion,
     PairSelection, Setup,
 };
-use crate::refine::reprojection::PixelFit;
 use crate::refine::{mean_y, refine, refine_motions, RefineOptions, Refinement};
-use crate::residuals::{pose_residuals, scaled_motion_residuals, Residuals};
 use crate::robust::sample::{partners_for, sample_pairs};
-use crate::robust::{calibrate_robust, RobustOptions, RobustReport};
+use crate::robust::{calibrate_robust, RobustOptions};
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
@@ -35,86 +34,53 @@ pub struct CalibrateOptions {
     /// Refine X (and Y) over the absolute poses by maximum likelihood, with covariance
     /// ([`crate::refine`]); only for [`calibrate`] (absolute poses). `None`: no refinement.
     pub refine: Option<RefineOptions>,
+    /// Check conventions, units and the target size before solving
+    /// ([`crate::doctor::check_conventions`]), whatever the method; `false` for callers who know
+    /// their data fit the stated convention.
+    pub check: bool,
 }
 
+/// The defaults of the Python API too: the robust pipeline with Daniilidis inside, the
+/// maximum-likelihood refinement, and the convention and unit checks.
 impl Default for CalibrateOptions {
     fn default() -> Self {
         Self {
-            method: Method::Daniilidis,
+            robust: Some(RobustOptions::default()),
+            refine: Some(RefineOptions::default()),
+            ..Self::plain(Method::Daniilidis)
+        }
+    }
+}
+
+impl CalibrateOptions {
+    /// `method` alone on every motion: no robust pipeline, no refinement (the checks still run).
+    pub fn plain(method: Method) -> Self {
+        Self {
+            method,
             pairs: PairSelection::All,
             rotation_tolerance: DEFAULT_ROTATION_TOLERANCE,
             observability: ObservabilityOptions::default(),
             solve: SolveOptions::default(),
             robust: None,
             refine: None,
+            check: true,
         }
-    }
-}
-
-/// A calibration result.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Calibration {
-    /// `flange_T_camera` (eye-in-hand), `base_T_camera` (eye-to-hand), or X of `A X = X B`.
-    pub x: Isometry3<f64>,
-    /// The setup, when calibrated from absolute poses.
-    pub setup: Option<Setup>,
-    /// The method used.
-    pub method: Method,
-    /// The solver's own output (iterations, trace).
-    pub solution: Solution,
-    /// The relative motions formed from the poses (for robot-world methods too: they are what
-    /// the observability check and the singular values are about). With the robust pipeline
-    /// too: every motion formed, outliers included (see [`RobustReport::motion_inliers`]); for a
-    /// long recording that is the sample of [`crate::robust::sample`]
-    /// ([`RobustReport::partners`]), so that they stay linear in the poses.
-    pub motions: Vec<Motion>,
-    /// The absolute pairs `(M_i, C_i)` of `M_i X C_i = Y`, for robot-world methods; else empty.
-    pub poses: Vec<(Isometry3<f64>, Isometry3<f64>)>,
-    /// Rotation-axis coverage of the motions.
-    pub observability: Observability,
-    /// What the robust pipeline selected and rejected, when it ran.
-    pub robust: Option<RobustReport>,
-    /// The maximum-likelihood refinement and its covariance, when asked for; `x` is then its X.
-    /// For a calibration from the pixels ([`crate::pixels::calibrate_pixels`]), the pixel
-    /// refinement's (X, Y and their covariance).
-    pub refinement: Option<Refinement>,
-    /// The pixel refinement's details (intrinsics, noise, per image), for a calibration from the
-    /// pixels.
-    pub pixels: Option<PixelFit>,
-}
-
-impl Calibration {
-    /// Per-motion residuals of `A X = X B`, computed on request (most callers only want X).
-    /// They are defined alike for every method, robot-world ones included; with a camera scale
-    /// (`andreff_scale`), the camera motions are first brought to metres with it.
-    pub fn residuals(&self) -> Residuals {
-        scaled_motion_residuals(&self.motions, &self.x, self.solution.scale.unwrap_or(1.0))
-    }
-
-    /// Per-pose residuals of `M_i X C_i = Y` (the fixed transform each pose predicts, against Y),
-    /// for robot-world methods (which return Y).
-    pub fn pose_residuals(&self) -> Option<Residuals> {
-        self.solution.y.map(|y| pose_residuals(&self.poses, &self.x, &y))
-    }
-
-    /// Per pose, whether the final answer used it: the pixel refinement's verdict on each robot
-    /// pose when it ran, else the robust pipeline's; `None` when nothing was set aside by design.
-    pub fn pose_inliers(&self) -> Option<Vec<bool>> {
-        match (&self.pixels, &self.robust) {
-            (Some(p), _) => Some(p.views.iter().map(|v| v.used).collect()),
-            (None, Some(r)) => Some(r.pose_inliers.clone()),
-            (None, None) => None,
-        }
-    }
-
-    /// `(from, to)` pose indices of each motion used.
-    pub fn motion_pairs(&self) -> Vec<(usize, usize)> {
-        self.motions.iter().map(|m| (m.from, m.to)).collect()
     }
 }
 
 fn finite(t: &Isometry3<f64>) -> bool {
     t.to_homogeneous().iter().all(|v| v.is_finite())
+}
+
+/// A non-finite X or Y from a solver is a bug (the inputs are finite and checked), named as such.
+fn check_finite(solution: &Solution, method: Method) -> Result<()> {
+    if !finite(&solution.x) {
+        return Err(Error::internal(format!("{method} produced a non-finite X")));
+    }
+    if !solution.y.as_ref().is_none_or(finite) {
+        return Err(Error::internal(format!("{method} produced a non-finite Y")));
+    }
+    Ok(())
 }
 
 /// Solves on `motions` whose observability the caller has checked.
@@ -127,9 +93,7 @@ fn run(
 ) -> Result<Calibration> {
     if let Some(robust) = &options.robust {
         let (solution, report) = calibrate_robust(&motions, options.method, &options.solve, robust)?;
-        if !finite(&solution.x) {
-            return Err(Error::DegenerateMotion { reason: "the solver produced a non-finite X".into() });
-        }
+        check_finite(&solution, options.method)?;
         return Ok(Calibration {
             x: solution.x,
             setup,
@@ -155,9 +119,7 @@ fn run(
     } else {
         solve(options.method, &motions, &options.solve)?
     };
-    if !finite(&solution.x) || !solution.y.as_ref().is_none_or(finite) {
-        return Err(Error::DegenerateMotion { reason: "the solver produced a non-finite X".into() });
-    }
+    check_finite(&solution, options.method)?;
     let poses = if options.method.is_robot_world() { poses } else { Vec::new() };
     Ok(Calibration {
         x: solution.x,
@@ -240,9 +202,11 @@ pub fn calibrate(
     };
     // Degeneracy first: it is the more basic finding, and would mislead the unit check.
     let observability = check_observability(&motions, &options.observability)?;
-    if options.robust.is_some() {
-        // The default path checks conventions and units (the plain solvers stay raw).
-        crate::doctor::check_conventions(&robot, &camera, setup)?;
+    if options.check {
+        // Every method: a named solver given inverted poses, the wrong setup or millimetres
+        // answers as confidently as with right ones (issue 14).
+        let units = options.method != Method::AndreffScale; // it estimates the camera's scale
+        crate::doctor::check_conventions_with(&robot, &camera, setup, units)?;
     }
     let poses = if options.method.is_robot_world() && options.robust.is_none() {
         robot_world_pairs(&robot, &camera, setup)
@@ -304,6 +268,13 @@ pub fn calibrate(
         cal.refinement = Some(refined);
     }
     Ok(cal)
+}
+
+/// What [`check_determined`] reads of a refinement: its least certain rotation and translation.
+impl From<&Refinement> for crate::diagnostics::Uncertainty {
+    fn from(r: &Refinement) -> Self {
+        Self { rotation: r.worst_rotation(), translation: r.worst_translation(), length: r.length }
+    }
 }
 
 /// Up to this many poses a set counts as small: poses RANSAC set aside are tested again against
@@ -373,4 +344,23 @@ fn refuse_unscaled(cal: &Calibration) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    #[test]
+    fn a_non_finite_answer_is_an_internal_error_naming_x_or_y() {
+        let good = Isometry3::identity();
+        let bad = Isometry3::from_parts(Translation3::new(f64::NAN, 0.0, 0.0), UnitQuaternion::identity());
+        assert_eq!(check_finite(&Solution::closed_form(good), Method::Shah), Ok(()));
+        let x = check_finite(&Solution::closed_form(bad), Method::Shah).unwrap_err();
+        assert!(matches!(&x, Error::Internal { what } if what.ends_with("non-finite X")), "{x}");
+        let y = check_finite(&Solution { y: Some(bad), ..Solution::closed_form(good) }, Method::Shah).unwrap_err();
+        assert!(matches!(&y, Error::Internal { what } if what.ends_with("non-finite Y")), "{y}");
+        assert!(y.to_string().contains("bug in handeye") && y.to_string().contains("report"));
+    }
 }

@@ -149,7 +149,7 @@ fn rotation_rows_only(normal: &NormalEquations) -> Result<UnitQuaternion<f64>> {
     let eig = nalgebra::SymmetricEigen::new(normal.rotation.fixed_view::<9, 9>(0, 0).into_owned());
     let k = (0..9)
         .min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]))
-        .ok_or_else(|| Error::DegenerateMotion { reason: "the Andreff eigenproblem failed".into() })?;
+        .ok_or_else(|| Error::internal("the Andreff eigenproblem did not converge"))?;
     let v = eig.eigenvectors.column(k);
     Ok(rotation_and_scale(&Matrix3::from_row_slice(v.as_slice()))?.0)
 }
