@@ -188,11 +188,12 @@ def rig_seed(seed: int, rig: Rig, trial: int, extra: int = 1) -> np.random.Gener
 
 # ---------------------------------------------------------------- the two libraries
 
-def run_handeye(name: str, robot_world: bool, rig: Rig, robot, camera):
-    """(X, Y or None) of handeye's method on the poses."""
+def run_handeye(name: str, robot_world: bool, rig: Rig, robot, camera, check: bool = True):
+    """(X, Y or None) of handeye's method on the poses (check=False: without the convention and unit
+    checks, as OpenCV has none)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)  # advice; the study measures it
-        cal = handeye.calibrate(robot, camera, setup=rig.setup, method=name, pairs="all")
+        cal = handeye.calibrate(robot, camera, setup=rig.setup, method=name, pairs="all", check=check)
     return cal.X, (cal.Y if robot_world else None)
 
 

@@ -75,6 +75,10 @@ def test_andreff_tolerates_a_camera_in_other_units_as_opencvs_does(setup, camera
     camera = camera.copy()
     camera[:, :3, 3] *= camera_unit
     cv_in = cp.opencv_inputs(setup, robot, camera)
-    for X_est in (cp.run_handeye("andreff", False, rig, robot, camera)[0], cp.run_opencv("ANDREFF", False, cv_in)[0]):
+    # The unit check refuses such cameras by default (naming andreff_scale); the solver itself copes.
+    with pytest.raises(cp.handeye.InvalidInputError, match="andreff_scale"):
+        cp.run_handeye("andreff", False, rig, robot, camera)
+    unchecked = cp.run_handeye("andreff", False, rig, robot, camera, check=False)[0]
+    for X_est in (unchecked, cp.run_opencv("ANDREFF", False, cv_in)[0]):
         rot, trans = cp.handeye.transform_difference(X_est, X)
         assert rot < 1e-6 and trans < 1e-6, (rot, trans)

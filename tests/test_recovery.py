@@ -40,6 +40,11 @@ def test_the_setup_matters(method):
     # Unchecked (check=False), the answer is wrong and the residuals say so ("robust" without its
     # refinement, whose error bar would refuse the wrong-setup answer outright).
     plain = {"refine": False} if method == "robust" else {}
+    if method == "andreff_scale":
+        # Its free scale comes out negative under the wrong chain: refused, not answered.
+        with pytest.raises(handeye.DegenerateMotionError, match="scale came out negative"):
+            handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method, check=False)
+        return
     wrong = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method=method, check=False,
                               **plain)
     assert frobenius(wrong.X, rig.X) > 1e-3

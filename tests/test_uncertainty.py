@@ -64,18 +64,35 @@ def test_predict_needs_a_refinement_over_poses():
         cal.predict(np.full((2, 4, 4), np.nan))
 
 
+def _narrow_robot_poses(rng, near: int, far: int) -> np.ndarray:
+    """`near` poses within about 6 deg of one orientation, `far` turned a radian from it: the far
+    ones carry most of the rotation information."""
+    base = Rotation.random(random_state=rng)
+    out = []
+    for k in range(near + far):
+        turn = rng.normal(0, 0.1, 3) if k < near else 1.0 * (v := rng.normal(size=3)) / np.linalg.norm(v)
+        m = np.eye(4)
+        m[:3, :3] = (base * Rotation.from_rotvec(turn)).as_matrix()
+        m[:3, 3] = rng.normal(0, 0.1, 3) + [0.4, 0.0, 0.3]
+        out.append(m)
+    return np.array(out)
+
+
 def test_misfit_widens_an_estimated_noise_model_only():
-    # A fifth of the poses ten times noisier: one estimated noise level fits none of them, and the
-    # residuals show it (misfit above 1 on X); a stated noise keeps the caller's covariance.
-    rig = make_rig(6, 25, "eye_in_hand")
-    rng = np.random.default_rng(0)
+    # The informative poses three times noisier than the rest (oblique views): one estimated noise
+    # level puts too little weight on what X's sigma depends on, and the residuals show it (misfit
+    # above 1 on X, as in crates/handeye/tests/misfit.rs); a stated noise keeps the caller's covariance.
+    rng = np.random.default_rng(9)
+    near, far = 24, 6
+    rig = make_rig(6, near + far, "eye_in_hand", robot_poses=_narrow_robot_poses(rng, near, far))
     camera = rig.camera_poses.copy()
     for i, c in enumerate(camera):
-        s = 10.0 if i % 5 == 0 else 1.0
+        s = 3.0 if i >= near else 1.0
         c[:3, :3] = Rotation.from_rotvec(rng.normal(0, 1e-3 * s, 3)).as_matrix() @ c[:3, :3]
         c[:3, 3] += rng.normal(0, 1e-3 * s, 3)
-    estimated = handeye.calibrate(rig.robot_poses, camera, setup="eye_in_hand", robust={"ransac": False})
-    assert max(estimated.refinement["misfit"][:2]) > 1.05, estimated.refinement["misfit"]
-    stated = handeye.calibrate(rig.robot_poses, camera, setup="eye_in_hand", robust={"ransac": False},
+    off = {"ransac": False}
+    estimated = handeye.calibrate(rig.robot_poses, camera, setup="eye_in_hand", robust=off)
+    assert max(estimated.refinement["misfit"][:2]) > 1.2, estimated.refinement["misfit"]
+    stated = handeye.calibrate(rig.robot_poses, camera, setup="eye_in_hand", robust=off,
                                refine={"camera_noise_deg_mm": (0.06, 1.0), "robot_noise_deg_mm": (0, 0)})
     assert stated.refinement["misfit"] == [1.0] * 4
