@@ -361,7 +361,7 @@ pub fn calibrate_robust(
     let mut used = found.inlier_count();
     let mut refit = Refit::Selected; // until a final solve succeeds, RANSAC's own refit stands
     let mut motion_inliers = within(motions, &found.x, rot, trans);
-    let mut pose_inliers = ransac::pose_mask(motions, &motion_inliers);
+    let mut pose_inliers = ransac::pose_verdict(motions, &motion_inliers);
     if let Some(reason) = incredible(&pose_inliers) {
         return fallback(format!("RANSAC's verdict {reason}"), notes, selection, Some(found));
     }
@@ -398,7 +398,7 @@ pub fn calibrate_robust(
         used = chosen.len();
         refit = options.refit;
         motion_inliers = within(motions, &solution.x, rot, trans);
-        let next_poses = ransac::pose_mask(motions, &motion_inliers);
+        let next_poses = ransac::pose_verdict(motions, &motion_inliers);
         if next_poses == pose_inliers {
             break;
         }
@@ -459,16 +459,12 @@ fn join(notes: &[String]) -> Option<String> {
 /// small clean recordings lost poses to the tail of their noise).
 pub const MIN_KEPT_POSES: usize = 6;
 
-/// Why a pose verdict cannot be believed, if it cannot: a bad pose is one most of whose
-/// movements disagree, which tells bad from good only while bad partners are a minority, and
-/// only with enough poses left to know what agreement looks like.
+/// Why a pose verdict cannot be believed, if it cannot: only with enough poses left to know what
+/// agreement looks like. (The verdict of [`ransac::pose_verdict`] keeps poses that agree with one
+/// another, so it may reject most of them: at 60% bad poses it should.)
 fn incredible(pose_inliers: &[bool]) -> Option<String> {
     let (kept, n) = (pose_inliers.iter().filter(|&&ok| ok).count(), pose_inliers.len());
-    if kept == n {
-        None
-    } else if 2 * kept <= n {
-        Some(format!("rejects {} of {n} poses, which its majority rule cannot tell", n - kept))
-    } else if kept < MIN_KEPT_POSES {
+    if kept < n && kept < MIN_KEPT_POSES {
         Some(format!("would keep {kept} of {n} poses, too few (under {MIN_KEPT_POSES}) to tell bad poses from noise"))
     } else {
         None

@@ -308,6 +308,76 @@ pub fn pose_mask(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
     total.iter().zip(&bad).map(|(&t, &b)| 2 * b <= t).collect()
 }
 
+/// Per absolute pose: the poses that agree with one another (see [`RansacResult::pose_inliers`]).
+///
+/// [`pose_mask`]'s majority over *all* of a pose's movements tells a good pose only while good
+/// poses are the majority: at 50% bad poses a good one disagrees with half of its partners and
+/// loses. The verdict here counts only the partners judged good, and iterates to a fixed point:
+/// 1. start from the poses whose share of agreeing movements is at least half the largest share
+///    (good poses agree with every good partner, so their shares are all near the good fraction;
+///    a bad pose's movements agree only by accident);
+/// 2. a pose is good when a majority of its movements with good partners (other than itself)
+///    agree; repeat with the new good set until it stays the same (at most
+///    [`VERDICT_PASSES`] passes).
+///
+/// The kept poses then agree with one another in the absolute chain: their `M_i X C_i` are one Y
+/// within the thresholds, pairwise for a majority of each one's partners. Without bad poses this is
+/// the majority rule among all poses. Poses that take part in no movement stay good; motions
+/// given directly (`from == to == k`) keep their own verdict.
+pub fn pose_verdict(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
+    let n = pose_mask(motions, motion_inliers).len();
+    let pairs: Vec<(usize, usize, bool)> = motions
+        .iter()
+        .zip(motion_inliers)
+        .filter(|(m, _)| m.from < n && m.to < n)
+        .map(|(m, &ok)| (m.from, m.to, ok))
+        .collect();
+    // Step 1: shares of agreeing movements among all partners.
+    let (mut agree, mut total) = (vec![0usize; n], vec![0usize; n]);
+    for &(i, j, ok) in &pairs {
+        let ends: &[usize] = if i == j { &[i][..] } else { &[i, j][..] };
+        for &p in ends {
+            total[p] += 1;
+            agree[p] += usize::from(ok);
+        }
+    }
+    let share = |p: usize| agree[p] as f64 / total[p] as f64;
+    let top = (0..n).filter(|&p| total[p] > 0).map(share).fold(0.0, f64::max);
+    if top <= 0.0 {
+        // No movement agrees: nothing is consistent.
+        return (0..n).map(|p| total[p] == 0).collect();
+    }
+    let mut good: Vec<bool> = (0..n).map(|p| total[p] == 0 || 2.0 * share(p) >= top).collect();
+    // Step 2: the majority among good partners, to a fixed point.
+    for _ in 0..VERDICT_PASSES {
+        let (mut agree, mut total) = (vec![0usize; n], vec![0usize; n]);
+        for &(i, j, ok) in &pairs {
+            if i == j {
+                total[i] += 1;
+                agree[i] += usize::from(ok);
+                continue;
+            }
+            if good[j] {
+                total[i] += 1;
+                agree[i] += usize::from(ok);
+            }
+            if good[i] {
+                total[j] += 1;
+                agree[j] += usize::from(ok);
+            }
+        }
+        let next: Vec<bool> = (0..n).map(|p| if total[p] == 0 { good[p] } else { 2 * agree[p] > total[p] }).collect();
+        if next == good {
+            break;
+        }
+        good = next;
+    }
+    good
+}
+
+/// Most passes of [`pose_verdict`]'s fixed point (it settles in two or three).
+pub const VERDICT_PASSES: usize = 10;
+
 /// RANSAC hand-eye calibration (seed 001 sec. 4.2) with `inner` as the solver of the samples and
 /// of the final refit. Deterministic for `options.seed`.
 ///
@@ -468,7 +538,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let mask = consensus(&residuals, rot_thr, trans_thr);
     Ok(RansacResult {
         x,
-        pose_inliers: pose_mask(motions, &mask),
+        pose_inliers: pose_verdict(motions, &mask),
         motion_inliers: mask,
         samples,
         samples_required: required,
