@@ -150,7 +150,7 @@ pub fn required_samples(probability: f64, outlier_rate: f64, sample_size: usize)
 
 /// The `q` quantile of `values`, from an evenly strided subsample of at most
 /// [`QUANTILE_SAMPLE`] of them (a threshold needs two digits, not every residual).
-fn quantile(values: &[f64], q: f64) -> f64 {
+pub(crate) fn quantile(values: &[f64], q: f64) -> f64 {
     if values.is_empty() {
         return 0.0;
     }
