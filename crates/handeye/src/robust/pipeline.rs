@@ -50,7 +50,7 @@ const HARD_MAX_PAIRS: usize = 1_000_000;
 /// Fewest candidate movements the requested angle range may leave before it is relaxed.
 const MIN_CANDIDATES: usize = 6;
 /// Passes of (final solve, re-judge the poses) after RANSAC.
-const FINAL_PASSES: usize = 3;
+const FINAL_PASSES: usize = 10;
 
 /// Which movements the final solve uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -397,10 +397,12 @@ pub fn calibrate_robust(
         solution = next;
         used = chosen.len();
         refit = options.refit;
-        (rot, trans) = rethreshold(motions, &selection.motions, &pose_inliers, &solution.x, (rot, trans), options);
+        let thresholds = rethreshold(motions, &selection.motions, &pose_inliers, &solution.x, (rot, trans), options);
+        let tightened = thresholds != (rot, trans);
+        (rot, trans) = thresholds;
         motion_inliers = within(motions, &solution.x, rot, trans);
         let next_poses = ransac::pose_verdict(motions, &motion_inliers);
-        if next_poses == pose_inliers {
+        if next_poses == pose_inliers && !tightened {
             break;
         }
         pose_inliers = next_poses;
@@ -447,7 +449,8 @@ fn rethreshold(
     let good = |p: usize| pose_inliers.get(p).copied().unwrap_or(true);
     let kept: Vec<Motion> =
         selected.iter().map(|&k| motions[k]).filter(|m| good(m.from) && good(m.to)).collect();
-    if kept.len() < MIN_RETHRESHOLD {
+    // Motions given directly are their own poses: their outlier rate is the poses' already.
+    if kept.len() < MIN_RETHRESHOLD || kept.iter().all(|m| m.from == m.to) {
         return (rot, trans);
     }
     let r = crate::residuals::motion_residuals(&kept, x);

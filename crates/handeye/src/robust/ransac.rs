@@ -25,6 +25,16 @@ pub const THRESHOLD_K: f64 = 3.5;
 /// Quantile of the residuals that stands for the inliers' median in the automatic thresholds
 /// (see [`RansacOptions`]): it stays an inlier residual for movement outlier rates up to `1 - 2q`.
 pub const THRESHOLD_QUANTILE: f64 = 0.2;
+/// A second, lower quantile for the least-quantile fit of phase 1, used when the usual one lies
+/// among the outliers ([`QUANTILE_AGREEMENT`]): it must stay below the share of inlier movements,
+/// which is the square of the share of good poses (16% with 60% bad poses, under the usual 20%)...
+pub const FIT_QUANTILE: f64 = 0.1;
+/// ... and its `k` is [`THRESHOLD_K`] scaled so that both give the same threshold for residual
+/// magnitudes of 3-D Gaussian noise: `3.5 q_chi3(0.2) / q_chi3(0.1) = 3.5 * 1.0026 / 0.7644`.
+pub const FIT_K: f64 = 4.59;
+/// The phase-1 thresholds of [`THRESHOLD_QUANTILE`] stand unless they exceed those of
+/// [`FIT_QUANTILE`] by more than this factor (heavy-tailed inlier residuals give up to about 1.5).
+pub const QUANTILE_AGREEMENT: f64 = 2.0;
 /// Floor of the automatic rotation threshold, radians.
 pub const ROTATION_FLOOR: f64 = 1e-6;
 /// Floor of the automatic translation threshold, as a fraction of the data's length scale (the
@@ -33,7 +43,7 @@ pub const TRANSLATION_FLOOR: f64 = 1e-6;
 /// Outlier rate assumed for the samples that fix the automatic thresholds: at least this many
 /// samples are drawn before any consensus is counted, `m = log(1-P) / log(1 - (1-0.75)^2)` (71
 /// for `P = 0.99`).
-pub const SCALE_OUTLIER_RATE: f64 = 0.75;
+pub const SCALE_OUTLIER_RATE: f64 = 0.84;
 /// Hard cap on the draws (degenerate ones included) of one RANSAC run.
 pub const MAX_DRAWS: usize = 10_000_000;
 /// Consensus refinement passes after the refit (re-threshold with the refit X, refit again).
@@ -441,15 +451,19 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         }
     }
     let (rot_thr, trans_thr) = if automatic {
-        // Quantiles of the scores are the scores of the quantiles (both are monotone).
-        let q_rot = |r: &Scores| score_angle(quantile(&r.rotation, THRESHOLD_QUANTILE));
-        let q_trans = |r: &Scores| quantile(&r.translation, THRESHOLD_QUANTILE).sqrt();
-        // The least-quantile fit: each hypothesis' quantiles computed once.
-        let best = hypotheses.iter().map(|(_, r)| (q_rot(r), q_trans(r))).min_by(|x, y| {
-            let score = |(r, t): &(f64, f64)| r.max(ROTATION_FLOOR) * t.max(TRANSLATION_FLOOR * length);
-            score(x).total_cmp(&score(y))
-        });
-        let Some((q_rot_best, q_trans_best)) = best else {
+        // The least-quantile fit at quantile q, its thresholds k * (q_rot, q_trans).
+        let least = |q: f64, k: f64| {
+            // Quantiles of the scores are the scores of the quantiles (both are monotone).
+            let q_rot = |r: &Scores| score_angle(quantile(&r.rotation, q));
+            let q_trans = |r: &Scores| quantile(&r.translation, q).sqrt();
+            // Each hypothesis' quantiles computed once.
+            let best = hypotheses.iter().map(|(_, r)| (q_rot(r), q_trans(r))).min_by(|x, y| {
+                let score = |(r, t): &(f64, f64)| r.max(ROTATION_FLOOR) * t.max(TRANSLATION_FLOOR * length);
+                score(x).total_cmp(&score(y))
+            });
+            best.map(|(r, t)| ((k * r).max(ROTATION_FLOOR), (k * t).max(TRANSLATION_FLOOR * length)))
+        };
+        let (Some(usual), Some(low)) = (least(THRESHOLD_QUANTILE, THRESHOLD_K), least(FIT_QUANTILE, FIT_K)) else {
             return Err(Error::DegenerateMotion {
                 reason: format!(
                     "no pair of the {n} movements with non-parallel camera axes (|a.b| <= {DEGENERATE_AXIS_DOT}) \
@@ -457,8 +471,11 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
                 ),
             });
         };
-        let rot = (THRESHOLD_K * q_rot_best).max(ROTATION_FLOOR);
-        let trans = (THRESHOLD_K * q_trans_best).max(TRANSLATION_FLOOR * length);
+        // Where inliers are the majority both fits give about the same thresholds (exactly so for
+        // 3-D Gaussian residuals); thresholds far above the low quantile's say that the usual
+        // quantile lies among the outliers (fewer than 20% of the movements agree).
+        let outvoted = usual.0 > QUANTILE_AGREEMENT * low.0 || usual.1 > QUANTILE_AGREEMENT * low.1;
+        let (rot, trans) = if outvoted { low } else { usual };
         (
             if auto_rot { rot } else { options.rotation_threshold },
             if auto_trans { trans } else { options.translation_threshold },
