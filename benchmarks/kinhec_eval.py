@@ -97,6 +97,9 @@ LABELS = (*HANDEYE, *OPENCV, *KINHEC)
 REFUSED = "DegenerateMotionError"
 TOO_FEW = "too few frames"
 SCALE_METHODS = {"handeye andreff_scale", "KinHEC andreff_scale"}
+PEERS = (*OPENCV, *KINHEC)
+SOLVED_DEG, SOLVED_MM = 1.0, 10.0  # a peer "solves" a sequence when its X is this close to the truth
+OUTLIER_RATIO = 1.5  # target: the default's median at 50% bad poses over its median without bad poses
 
 
 def log(*parts) -> None:
@@ -379,6 +382,65 @@ def default_failures(rows) -> list:
     return lines or ["None."]
 
 
+def solving_peers(row) -> list:
+    """The peers whose X is within SOLVED_DEG / SOLVED_MM of the truth on this row."""
+    return [label for label in PEERS if "err" in row["results"][label]
+            and row["results"][label]["err"][0] <= SOLVED_DEG and row["results"][label]["err"][1] <= SOLVED_MM]
+
+
+def refused_but_solved(rows) -> list:
+    """Per track: the default's refusals (DegenerateMotionError) of sequences some peer solves within
+    SOLVED_DEG / SOLVED_MM, each listed with the peers and the refusal."""
+    lines = ["| track | default's refusals | of which a peer solves |", "|---|---:|---:|"]
+    cases = []
+    for title, sub in columns(rows):
+        refused = [r for r in sub if r["results"][DEFAULT_LABEL].get("fail") == REFUSED]
+        solved = [(r, solving_peers(r)) for r in refused]
+        solved = [(r, peers) for r, peers in solved if peers]
+        lines.append(f"| {title} | {len(refused)} | {len(solved)} |")
+        for r, peers in solved:
+            best = min(peers, key=lambda label: r["results"][label]["err"][0])
+            rot, trans = r["results"][best]["err"]
+            msg = r["results"][DEFAULT_LABEL]["message"].splitlines()[0]
+            cases.append(f"- {r['seq'].sequence_id} ({title}, level `{r['seq'].level}`, {r['n_keyframes']} keyframes): "
+                         f"{len(peers)} peers within {SOLVED_DEG:g} deg / {SOLVED_MM:g} mm, best {best} "
+                         f"{rot:.3g} deg / {trans:.3g} mm; refusal: {msg[:240]}{'...' if len(msg) > 240 else ''}")
+    return lines + [""] + (cases or ["No such refusal."])
+
+
+def outlier_fractions(rows) -> list:
+    """The outlier track per share of bad poses: the default's median error and refusals, the best peer's
+    median, and the default's median over its own median without bad poses (target at most OUTLIER_RATIO
+    at 50%)."""
+    sub = [r for r in rows if r["track"] == "outliers" and r["mode"] == "oracle"]
+    if not sub:
+        return ["No outlier track in this run."]
+    def frac(r) -> float:  # KinHEC's level "fraction=0.5|model=...|tails=..."
+        return float(r["seq"].level.split("|")[0].split("=")[1])
+
+    def med(rs, label) -> np.ndarray:
+        errs = [r["results"][label]["err"] for r in rs if "err" in r["results"][label]]
+        return np.median(np.array(errs), axis=0) if errs else np.array([np.nan, np.nan])
+
+    levels = sorted({frac(r) for r in sub})
+    clean = med([r for r in sub if frac(r) == 0.0], DEFAULT_LABEL)
+    lines = ["| bad poses | sequences | default: rot (deg) / trans (mm) | default refused | over its 0% median "
+             "(rot, trans) | best peer by median rotation: rot / trans | that peer failed |",
+             "|---:|---:|---:|---:|---:|---|---:|"]
+    for f in levels:
+        rs = [r for r in sub if frac(r) == f]
+        ours = med(rs, DEFAULT_LABEL)
+        refused = sum(r["results"][DEFAULT_LABEL].get("fail") is not None for r in rs)
+        peers = {label: med(rs, label) for label in PEERS}
+        best = min((label for label in peers if np.isfinite(peers[label][0])), key=lambda label: peers[label][0],
+                   default=None)
+        peer_cell = f"{best}: {fmt(peers[best][0])} / {fmt(peers[best][1])}" if best else "-"
+        peer_fail = sum("err" not in r["results"][best] for r in rs) if best else 0
+        lines.append(f"| {f:.0%} | {len(rs)} | {fmt(ours[0])} / {fmt(ours[1])} | {refused} | "
+                     f"{ours[0] / clean[0]:.2f}x, {ours[1] / clean[1]:.2f}x | {peer_cell} | {peer_fail} |")
+    return lines
+
+
 def agreement(rows) -> list:
     """The reader's pairs against KinHEC's own pairing, and KinHEC's solvers here against KinHEC's
     benchmark verbatim on eye-in-hand sequences (where both get the same input)."""
@@ -496,6 +558,18 @@ def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
         "handeye calls that raised a WeakDataWarning (silenced in the loop, counted here; sequences):",
         "",
         *matrix(cols, list(HANDEYE), weak_cell),
+        "",
+        f"Refusals of {DEFAULT_LABEL} (DegenerateMotionError) of sequences that some peer (OpenCV's or KinHEC's "
+        f"methods above) solves within {SOLVED_DEG:g} deg / {SOLVED_MM:g} mm, per track (target 0, unless answering "
+        "would be confidently wrong):",
+        "",
+        *refused_but_solved(rows),
+        "",
+        f"The outlier track by share of bad poses (KinHEC's `fraction`): {DEFAULT_LABEL}'s median error and "
+        f"refusals, its median over its own median without bad poses (target at most {OUTLIER_RATIO}x at 50%), "
+        "and the peer with the lowest median rotation error (over the sequences it answered):",
+        "",
+        *outlier_fractions(rows),
         "",
         f"Every refusal or error of {DEFAULT_LABEL}:",
         "",
