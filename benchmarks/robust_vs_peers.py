@@ -37,11 +37,13 @@ the count is shown), garbage collector off, on 100 and 1000 frames with 20% outl
 peer time / handeye robust time. Targets: handeye robust under 20 ms at 100 frames, under 1 s at
 1000 frames.
 
-Accuracy: for 0%, 20% and 40% outlier poses, TRIALS sequences (seeds seed + trial; the same seeds
+Accuracy: for 0%, 20%, 40%, 50% and 60% outlier poses, TRIALS sequences (seeds seed + trial; the same seeds
 for every fraction, so only the outliers differ), median and 90th percentile of the rotation (deg)
 and translation (mm) error of X against the true X; ratio of every median to handeye robust's at the
-same fraction; handeye robust's median at 40% over its median at 0% (target at most 1.5x); and the
-poses handeye robust flagged (~cal.pose_inliers) against the simulated outliers.
+same fraction; handeye robust's median at 40% and at 50% over its median at 0% (target at most 1.5x);
+handeye robust's answers whose true error lies outside the 3-sigma region of the covariance it reports
+(target at 60%: none); and the poses handeye robust flagged (~cal.pose_inliers) against the simulated
+outliers.
 """
 
 from __future__ import annotations
@@ -58,12 +60,14 @@ import kinhec
 import numpy as np
 from handeye.progress import Progress, progress
 from kinhec.solvers import ransac_axxb
+from scipy.spatial.transform import Rotation
+from scipy.stats import chi2
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
 
 SIZES = (100, 1000)
-FRACTIONS = (0.0, 0.2, 0.4)
+FRACTIONS = (0.0, 0.2, 0.4, 0.5, 0.6)
 TIMING_FRACTION = 0.2
 TRIALS = {100: 20, 1000: 3}  # accuracy trials per outlier fraction (full run)
 QUICK_TRIALS = {100: 5, 1000: 0}
@@ -71,7 +75,9 @@ MAX_REPEATS, TIME_BUDGET_S = 20, 3.0
 QUICK_MAX_REPEATS, QUICK_TIME_BUDGET_S = 5, 0.5
 KINHEC_PAIRS, QUICK_KINHEC_PAIRS = 500, 200  # random pairs for KinHEC (its Python refinement is slow)
 TARGET_MS = {100: 20.0, 1000: 1000.0}
-TARGET_OUTLIER_RATIO = 1.5  # handeye robust median at 40% / at 0%
+TARGET_OUTLIER_RATIO = 1.5  # handeye robust median at 40% and at 50% / at 0%
+RATIO_FRACTIONS = (0.4, 0.5)
+CHI2_3SIGMA = float(chi2.ppf(chi2.cdf(9.0, 1), 6))  # 6-dof region with the probability of |z| <= 3 (20.06)
 EXACT_DEG, EXACT_MM = 1e-6, 1e-6
 ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- robust_vs_peers:start -->", "<!-- robust_vs_peers:end -->"
@@ -152,6 +158,22 @@ def error(X_est, X_true):
     return handeye.transform_difference(X_est, X_true)
 
 
+def outside_3_sigma(cal, X_true) -> bool:
+    """Whether the true error lies outside the 3-sigma region of cal's 6x6 covariance (rotation vector of
+    R_est^T R_true, then t_true - t_est; docs/methods.md, refinement): e^T C^-1 e > CHI2_3SIGMA."""
+    C = cal.covariance
+    if C is None:
+        return True
+    X_est = cal.X
+    e = np.concatenate([Rotation.from_matrix(X_est[:3, :3].T @ X_true[:3, :3]).as_rotvec(),
+                        X_true[:3, 3] - X_est[:3, 3]])
+    lam, U = np.linalg.eigh(C)
+    proj = U.T @ e
+    if np.any(lam <= 1e-12 * max(lam.max(), 0.0)):
+        return True
+    return float(np.sum(proj**2 / lam)) > CHI2_3SIGMA
+
+
 def check_exact(seed: int, pairs: int) -> list:
     """Every method recovers X on noise-free, outlier-free data (so KinHEC's motions are the right way
     round); returns the report lines, aborts otherwise."""
@@ -218,7 +240,7 @@ def measure_accuracy(args):
             if trials[n] == 0:
                 continue
             per_label = {label: np.full((trials[n], 2), np.nan) for label in methods(args.kinhec_pairs)}
-            counts = np.zeros(4, dtype=int)  # bad flagged, bad, good flagged, good
+            counts = np.zeros(6, dtype=int)  # bad flagged, bad, good flagged, good, outside 3 sigma, answered
             for trial in range(trials[n]):
                 seed = args.seed + trial
                 seq = sequence(seed, n, fraction)
@@ -231,7 +253,8 @@ def measure_accuracy(args):
                     if label == ROBUST:
                         flagged = ~np.asarray(result.pose_inliers, dtype=bool)
                         counts += [np.sum(flagged & seq.outliers), np.sum(seq.outliers),
-                                   np.sum(flagged & ~seq.outliers), np.sum(~seq.outliers)]
+                                   np.sum(flagged & ~seq.outliers), np.sum(~seq.outliers),
+                                   outside_3_sigma(result, seq.X), 1]
                 good = ~np.asarray(seq.outliers, dtype=bool)
                 try:
                     oracle = handeye.calibrate(seq.robot_poses[good], seq.camera_poses[good], setup="eye_in_hand")
@@ -323,20 +346,26 @@ def accuracy_lines(errors, flags, args) -> list:
                     t_cell += f" [{ratio_cell(t50 / ours[3])}]"
                 lines.append(f"| {fraction:.0%} | {label} | {r_cell} | {r90:.4g} | {t_cell} | {t90:.4g} "
                              f"| {fails} |")
-        zero, worst = stats(errors[(n, 0.0, ROBUST)]), stats(errors[(n, max(FRACTIONS), ROBUST)])
-        r_ratio, t_ratio = worst[1] / zero[1], worst[3] / zero[3]
-        good = r_ratio <= TARGET_OUTLIER_RATIO and t_ratio <= TARGET_OUTLIER_RATIO
-        oracle = stats(errors[(n, max(FRACTIONS), ORACLE)])
-        lines += ["", f"handeye robust, median at {max(FRACTIONS):.0%} outliers over its median at 0%: "
-                  f"rotation {r_ratio:.2f}x, translation {t_ratio:.2f}x (target at most "
-                  f"{TARGET_OUTLIER_RATIO}x: {'MET' if good else 'NOT MET'}). The outliers are the poses at the "
-                  "sharpest turns, the most informative ones, so losing them costs accuracy whatever finds them: "
-                  f"at {max(FRACTIONS):.0%} the robust median over the oracle's (the same default on the truly "
-                  f"good poses only) is rotation {worst[1] / oracle[1]:.2f}x, translation "
-                  f"{worst[3] / oracle[3]:.2f}x."]
+        zero = stats(errors[(n, 0.0, ROBUST)])
+        for fraction in RATIO_FRACTIONS:
+            worst, oracle = stats(errors[(n, fraction, ROBUST)]), stats(errors[(n, fraction, ORACLE)])
+            r_ratio, t_ratio = worst[1] / zero[1], worst[3] / zero[3]
+            good = r_ratio <= TARGET_OUTLIER_RATIO and t_ratio <= TARGET_OUTLIER_RATIO
+            lines += ["", f"handeye robust, median at {fraction:.0%} outliers over its median at 0%: "
+                      f"rotation {r_ratio:.2f}x, translation {t_ratio:.2f}x (target at most "
+                      f"{TARGET_OUTLIER_RATIO}x: {'MET' if good else 'NOT MET'}). The outliers are the poses at the "
+                      "sharpest turns, the most informative ones, so losing them costs accuracy whatever finds them: "
+                      f"at {fraction:.0%} the robust median over the oracle's (the same default on the truly "
+                      f"good poses only) is rotation {worst[1] / oracle[1]:.2f}x, translation "
+                      f"{worst[3] / oracle[3]:.2f}x."]
+        wrong = [f"{fraction:.0%}: {flags[(n, fraction)][4]} of {flags[(n, fraction)][5]}" for fraction in FRACTIONS]
+        top = flags[(n, max(FRACTIONS))]
+        lines.append(f"handeye robust, answers whose true error lies outside the 3-sigma region of the covariance it "
+                     f"reports (e^T C^-1 e > {CHI2_3SIGMA:.2f}, 6 dof; confident wrong answers): " + "; ".join(wrong)
+                     + f" (target at {max(FRACTIONS):.0%}: none, {'MET' if top[4] == 0 else 'NOT MET'}).")
         parts = []
         for fraction in FRACTIONS:
-            hit, bad, wrong, good_poses = flags[(n, fraction)]
+            hit, bad, wrong, good_poses = flags[(n, fraction)][:4]
             parts.append(f"{fraction:.0%}: {hit} of {bad} outlier poses flagged correctly, "
                          f"{wrong} of {good_poses} good poses flagged wrongly")
         lines.append("handeye robust, poses flagged (~pose_inliers) over all sequences: "
