@@ -1,7 +1,10 @@
 //! The calibration pipeline: check the inputs, form motions, check that they can determine X,
 //! solve, and measure the residuals.
 
-use crate::diagnostics::{check_determined, check_observability, Observability, ObservabilityOptions};
+use crate::diagnostics::{
+    check_determined, check_determined_verified, check_observability, Alternative, Observability,
+    ObservabilityOptions,
+};
 use crate::error::{Error, Location, Result};
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
@@ -294,7 +297,14 @@ pub fn calibrate(
             Setup::EyeToHand => "base",
         };
         let yardstick = "the camera's mean distance to the target";
-        check_determined(&refined, &refined.x.rotation, frame, yardstick, &options.observability)?;
+        // A refusal must hold on the plain solve of the kept poses too (issue 16).
+        let kept = refined.indices.clone();
+        let alternatives = refusal_checks(&cal, &all, &kept, setup, options, refine_options);
+        let (refined, note) =
+            check_determined_verified(refined, alternatives, frame, yardstick, &options.observability)?;
+        if let (Some(note), Some(report)) = (note, cal.robust.as_mut()) {
+            report.note = Some(report.note.take().map_or(note.clone(), |n| format!("{n}; {note}")));
+        }
         cal.x = refined.x;
         cal.solution.x = refined.x;
         // The refinement estimates Y with X: the target's pose (base_T_target eye-in-hand,
@@ -304,6 +314,37 @@ pub fn calibrate(
         cal.refinement = Some(refined);
     }
     Ok(cal)
+}
+
+/// What a refusal of the refinement on the poses `kept` is checked against
+/// ([`check_determined_verified`]): the plain solve on the movements between them, refined; and,
+/// when the robust pipeline set poses aside, the plain solve on every movement refined over every
+/// pose (the consensus itself may be what is wrong).
+fn refusal_checks<'a>(
+    cal: &'a Calibration,
+    all: &'a [(Isometry3<f64>, Isometry3<f64>)],
+    kept: &'a [usize],
+    setup: Setup,
+    options: &'a CalibrateOptions,
+    refine_options: &'a RefineOptions,
+) -> Vec<Alternative<'a>> {
+    let plain = move |poses: Vec<usize>| -> Result<Refinement> {
+        let inside = |p: usize| poses.binary_search(&p).is_ok();
+        let motions: Vec<Motion> = cal.motions.iter().filter(|m| inside(m.from) && inside(m.to)).copied().collect();
+        let x0 = solve(options.method, &motions, &options.solve)?.x;
+        let pairs: Vec<_> = poses.iter().map(|&i| all[i]).collect();
+        let mut refined = refine(&pairs, setup, &x0, &mean_y(&pairs, &x0), refine_options)?;
+        refined.indices = poses;
+        Ok(refined)
+    };
+    let mut checks: Vec<Alternative<'a>> = Vec::new();
+    let mut sorted = kept.to_vec();
+    sorted.sort_unstable();
+    checks.push(("the plain solve on the poses kept, refined", Box::new(move || plain(sorted))));
+    if kept.len() < all.len() {
+        checks.push(("the plain solve on every pose, refined", Box::new(move || plain((0..all.len()).collect()))));
+    }
+    checks
 }
 
 /// Up to this many poses a set counts as small: poses RANSAC set aside are tested again against

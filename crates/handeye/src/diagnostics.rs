@@ -186,3 +186,44 @@ pub fn check_determined(
     }
     Ok(())
 }
+
+/// Another estimate of the same data that a refusal is checked against: what it is (for the
+/// note) and how to compute it (only when the first estimate is refused).
+pub type Alternative<'a> = (&'a str, Box<dyn FnOnce() -> Result<crate::refine::Refinement> + 'a>);
+
+/// [`check_determined`], with a refusal checked before it is given: it must come from the data,
+/// not from the estimate. A refinement started from a wrong consensus (RANSAC's X on a bad set of
+/// poses) or carrying a wrong noise estimate (bad poses kept inflate it) says "undetermined" of
+/// data that determine X; so each of `alternatives` (the plain solve on the same poses refined,
+/// every pose refined, ...) is computed in turn and the first that `check_determined` accepts is
+/// returned with a note saying which; the first refusal stands only when every alternative is
+/// refused too (or fails).
+pub fn check_determined_verified(
+    refined: crate::refine::Refinement,
+    alternatives: Vec<Alternative<'_>>,
+    frame: &str,
+    yardstick: &str,
+    options: &ObservabilityOptions,
+) -> Result<(crate::refine::Refinement, Option<String>)> {
+    let check = |r: &crate::refine::Refinement| check_determined(r, &r.x.rotation, frame, yardstick, options);
+    let refusal = match check(&refined) {
+        Ok(()) => return Ok((refined, None)),
+        Err(e) => e,
+    };
+    for (what, compute) in alternatives {
+        if let Ok(alternative) = compute() {
+            if check(&alternative).is_ok() {
+                let first = match &refusal {
+                    Error::DegenerateMotion { reason } => reason.clone(),
+                    other => other.to_string(),
+                };
+                let note = format!(
+                    "the refinement from the robust pipeline's estimate said \"{first}\", but {what} determines X: \
+                     the refusal came from the estimate, not from the data, and {what} is the answer"
+                );
+                return Ok((alternative, Some(note)));
+            }
+        }
+    }
+    Err(refusal)
+}

@@ -50,7 +50,7 @@ const HARD_MAX_PAIRS: usize = 1_000_000;
 /// Fewest candidate movements the requested angle range may leave before it is relaxed.
 const MIN_CANDIDATES: usize = 6;
 /// Passes of (final solve, re-judge the poses) after RANSAC.
-const FINAL_PASSES: usize = 10;
+const FINAL_PASSES: usize = 3;
 
 /// Which movements the final solve uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -353,7 +353,7 @@ pub fn calibrate_robust(
         }
         Err(e) => return Err(e),
     };
-    let (mut rot, mut trans) = (found.rotation_threshold, found.translation_threshold);
+    let (rot, trans) = (found.rotation_threshold, found.translation_threshold);
     // RANSAC's X judges every movement and, through them, every pose; the final solve on the
     // movements between good poses may change that judgement, so the two alternate until the
     // good poses stay the same (a few passes).
@@ -397,12 +397,9 @@ pub fn calibrate_robust(
         solution = next;
         used = chosen.len();
         refit = options.refit;
-        let thresholds = rethreshold(motions, &selection.motions, &pose_inliers, &solution.x, (rot, trans), options);
-        let tightened = thresholds != (rot, trans);
-        (rot, trans) = thresholds;
         motion_inliers = within(motions, &solution.x, rot, trans);
         let next_poses = ransac::pose_verdict(motions, &motion_inliers);
-        if next_poses == pose_inliers && !tightened {
+        if next_poses == pose_inliers {
             break;
         }
         pose_inliers = next_poses;
@@ -410,8 +407,6 @@ pub fn calibrate_robust(
     if let Some(reason) = incredible(&pose_inliers) {
         return fallback(format!("the final solve's verdict {reason}"), notes, selection, Some(found));
     }
-    let mut found = found;
-    (found.rotation_threshold, found.translation_threshold) = (rot, trans);
     let report = RobustReport {
         note: join(&notes),
         formed: motions.len(),
@@ -428,49 +423,6 @@ pub fn calibrate_robust(
     };
     Ok((solution, report))
 }
-
-/// The automatic thresholds again, from the selected movements between good poses for `x`, and
-/// only ever tightened (given thresholds stay). RANSAC derived them from a quantile of *all* the
-/// selected movements, which stands for the inliers only while the movement outlier rate is
-/// under `1 - 2 q` (60%); half the poses bad spoil 75% of the movements, and the quantile then
-/// lies in the tail of the inliers, doubling the thresholds. Between good poses nearly every
-/// movement is an inlier, whatever share of the poses is bad: the outlier rate that matters is
-/// the poses'.
-fn rethreshold(
-    motions: &[Motion],
-    selected: &[usize],
-    pose_inliers: &[bool],
-    x: &nalgebra::Isometry3<f64>,
-    (rot, trans): (f64, f64),
-    options: &RobustOptions,
-) -> (f64, f64) {
-    let given = |t: f64| t.is_finite() && t > 0.0;
-    let o = &options.ransac_options;
-    let good = |p: usize| pose_inliers.get(p).copied().unwrap_or(true);
-    let kept: Vec<Motion> =
-        selected.iter().map(|&k| motions[k]).filter(|m| good(m.from) && good(m.to)).collect();
-    // Motions given directly are their own poses: their outlier rate is the poses' already.
-    if kept.len() < MIN_RETHRESHOLD || kept.iter().all(|m| m.from == m.to) {
-        return (rot, trans);
-    }
-    let r = crate::residuals::motion_residuals(&kept, x);
-    let length = crate::solvers::length_scale(&kept);
-    let q = |v: &[f64]| ransac::quantile(v, ransac::THRESHOLD_QUANTILE);
-    let rot = if given(o.rotation_threshold) {
-        rot
-    } else {
-        rot.min((ransac::THRESHOLD_K * q(&r.rotation)).max(ransac::ROTATION_FLOOR))
-    };
-    let trans = if given(o.translation_threshold) {
-        trans
-    } else {
-        trans.min((ransac::THRESHOLD_K * q(&r.translation)).max(ransac::TRANSLATION_FLOOR * length))
-    };
-    (rot, trans)
-}
-
-/// Fewest selected movements between good poses that the thresholds are re-derived from.
-const MIN_RETHRESHOLD: usize = 10;
 
 /// A report that rejects nothing: every movement and pose an inlier, the final solve on every
 /// movement (`refit` consensus, `used` all), no RANSAC, no note.
