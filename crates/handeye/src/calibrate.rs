@@ -2,8 +2,7 @@
 //! solve, and measure the residuals.
 
 use crate::diagnostics::{
-    check_determined, check_determined_verified, check_observability, Alternative, Observability,
-    ObservabilityOptions,
+    check_determined, check_determined_verified, check_observability, Alternative, Observability, ObservabilityOptions,
 };
 use crate::error::{Error, Location, Result};
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;

@@ -30,7 +30,13 @@ fn run(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup, refine
 }
 
 /// The same call on the truly good poses only: what perfect outlier handling achieves.
-fn oracle(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], bad: &[bool], setup: Setup, refine: bool) -> Calibration {
+fn oracle(
+    robot: &[Isometry3<f64>],
+    camera: &[Isometry3<f64>],
+    bad: &[bool],
+    setup: Setup,
+    refine: bool,
+) -> Calibration {
     let keep = |v: &[Isometry3<f64>]| v.iter().zip(bad).filter(|(_, &b)| !b).map(|(p, _)| *p).collect::<Vec<_>>();
     run(&keep(robot), &keep(camera), setup, refine)
 }
