@@ -148,3 +148,46 @@ fn half_the_robot_poses_replaced_by_random_ones_with_the_refinement() {
         assert_eq!(cal.motions.len(), all.len());
     }
 }
+
+/// 30 eye-in-hand poses: the first `good` from the true X with small camera noise, the rest from
+/// X turned by 180 deg about the camera's z axis with large noise (a loosely consistent rival, as
+/// KinHEC's planar flips are).
+fn two_groups(seed: u64, good: usize) -> (Vec<Isometry3<f64>>, Vec<Isometry3<f64>>, Isometry3<f64>) {
+    let s = sequence(seed, 30, 0.0, Setup::EyeInHand);
+    let mut rng = Rng::new(seed + 7);
+    let x = s.rig.x;
+    let flip = Isometry3::from_parts(
+        nalgebra::Translation3::identity(),
+        nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI),
+    );
+    let rival = x * flip;
+    let target = s.rig.base_t_flange[0] * x * s.rig.camera_t_target[0];
+    let camera = (0..30)
+        .map(|i| {
+            let (xi, sigma) = if i < good { (x, 2e-4) } else { (rival, 0.03) };
+            handeye::sim::perturb(&(xi.inverse() * s.rig.base_t_flange[i].inverse() * target), &mut rng, sigma, sigma)
+        })
+        .collect();
+    (s.rig.base_t_flange.clone(), camera, x)
+}
+
+#[test]
+fn a_loose_majority_against_a_tight_minority_is_refused_not_answered() {
+    for seed in [11, 12] {
+        let (robot, camera, x) = two_groups(seed, 12);
+        let opts = CalibrateOptions { robust: Some(RobustOptions::default()), ..CalibrateOptions::default() };
+        // The data cannot say which group is the rig: refused, naming both.
+        match calibrate(&matrices(&robot), &matrices(&camera), Setup::EyeInHand, &opts) {
+            Err(handeye::Error::DegenerateMotion { reason }) => {
+                assert!(reason.contains("two groups of poses") && reason.contains("12 of the other 12"), "{reason}")
+            }
+            Ok(cal) => panic!("seed {seed}: answered, {:?} from the truth", error(&cal.x, &x)),
+            Err(other) => panic!("seed {seed}: {other}"),
+        }
+        // With the tight group the larger one, the answer is the rig's.
+        let (robot, camera, x) = two_groups(seed, 18);
+        let cal = calibrate(&matrices(&robot), &matrices(&camera), Setup::EyeInHand, &opts).unwrap();
+        let (rot, trans) = error(&cal.x, &x);
+        assert!(rot < 0.2 && trans < 2.0, "seed {seed}: {rot} deg {trans} mm");
+    }
+}

@@ -407,6 +407,7 @@ pub fn calibrate_robust(
     if let Some(reason) = incredible(&pose_inliers) {
         return fallback(format!("the final solve's verdict {reason}"), notes, selection, Some(found));
     }
+    check_rival(motions, &pose_inliers, &solution.x, (rot, trans), inner, options)?;
     let report = RobustReport {
         note: join(&notes),
         formed: motions.len(),
@@ -423,6 +424,57 @@ pub fn calibrate_robust(
     };
     Ok((solution, report))
 }
+
+/// Refuses when the poses set aside agree among themselves on another X more tightly than the
+/// kept poses agree on theirs: two groups of poses that each describe a rig, and the larger (the
+/// one kept) is the looser. KinHEC's planar flips do that: the mirrored board poses are roughly
+/// consistent with X turned by 180 deg (within about 20 deg), and once they outnumber the good
+/// poses (60% bad) they can win the consensus. The data cannot say which group is the rig, so
+/// answering would be confidently wrong half the time. Only with automatic thresholds (given
+/// ones judge both groups alike) and at least [`MIN_KEPT_POSES`] poses set aside.
+fn check_rival(
+    motions: &[Motion],
+    pose_inliers: &[bool],
+    x: &nalgebra::Isometry3<f64>,
+    (rot, trans): (f64, f64),
+    inner: Method,
+    options: &RobustOptions,
+) -> Result<()> {
+    let given = |t: f64| t.is_finite() && t > 0.0;
+    let o = &options.ransac_options;
+    let out = |p: usize| !pose_inliers.get(p).copied().unwrap_or(true);
+    let rejected = (0..pose_inliers.len()).filter(|&p| out(p)).count();
+    if given(o.rotation_threshold) || given(o.translation_threshold) || rejected < MIN_KEPT_POSES {
+        return Ok(());
+    }
+    let among: Vec<Motion> = motions.iter().filter(|m| m.from != m.to && out(m.from) && out(m.to)).copied().collect();
+    let Ok(other) = ransac::ransac(&among, inner, o) else { return Ok(()) };
+    let verdict = ransac::pose_verdict(&among, &other.motion_inliers);
+    let agreeing = (0..verdict.len()).filter(|&p| out(p) && verdict[p]).count();
+    let tighter = other.rotation_threshold * RIVAL_TIGHTER < rot && other.translation_threshold * RIVAL_TIGHTER < trans;
+    let apart = (x.inverse() * other.x).rotation.angle() > rot.max(other.rotation_threshold);
+    if agreeing >= MIN_KEPT_POSES && tighter && apart {
+        let kept = pose_inliers.len() - rejected;
+        return Err(Error::DegenerateMotion {
+            reason: format!(
+                "two groups of poses describe two different X: {kept} poses agree within {:.2} deg / {:.1} mm, \
+                 {agreeing} of the other {rejected} within {:.2} deg / {:.1} mm on an X {:.1} deg away; check the \
+                 camera poses for mirrored (planar-ambiguity) board detections and the robot poses for a change of \
+                 tool or mounting, and remove the wrong group",
+                rot.to_degrees(),
+                trans * 1e3,
+                other.rotation_threshold.to_degrees(),
+                other.translation_threshold * 1e3,
+                (x.inverse() * other.x).rotation.angle().to_degrees()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// How much tighter (both thresholds) the group set aside must agree than the kept one for
+/// [`check_rival`] to refuse.
+const RIVAL_TIGHTER: f64 = 2.0;
 
 /// A report that rejects nothing: every movement and pose an inlier, the final solve on every
 /// movement (`refit` consensus, `used` all), no RANSAC, no note.
