@@ -448,6 +448,10 @@ fn check_rival(
         return Ok(());
     }
     let among: Vec<Motion> = motions.iter().filter(|m| m.from != m.to && out(m.from) && out(m.to)).copied().collect();
+    // An evenly strided share of them is enough to find a rival group (every pose keeps about
+    // the same share of its movements), and keeps the check cheap on long recordings.
+    let stride = among.len().div_ceil(RIVAL_MOTIONS).max(1);
+    let among: Vec<Motion> = among.into_iter().step_by(stride).collect();
     let Ok(other) = ransac::ransac(&among, inner, o) else { return Ok(()) };
     let verdict = ransac::pose_verdict(&among, &other.motion_inliers);
     let agreeing = (0..verdict.len()).filter(|&p| out(p) && verdict[p]).count();
@@ -472,6 +476,8 @@ fn check_rival(
     Ok(())
 }
 
+/// Most movements among the poses set aside that [`check_rival`] runs RANSAC on.
+const RIVAL_MOTIONS: usize = 2000;
 /// How much tighter (both thresholds) the group set aside must agree than the kept one for
 /// [`check_rival`] to refuse.
 const RIVAL_TIGHTER: f64 = 2.0;
