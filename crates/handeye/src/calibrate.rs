@@ -2,7 +2,9 @@
 //! solve, and measure the residuals.
 
 pub use crate::calibration::Calibration;
-use crate::diagnostics::{check_determined, check_observability, Observability, ObservabilityOptions};
+use crate::diagnostics::{
+    check_determined, check_determined_verified, check_observability, Alternative, Observability, ObservabilityOptions,
+};
 use crate::error::{Error, Location, Result};
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
@@ -258,7 +260,20 @@ pub fn calibrate(
             Setup::EyeToHand => "base",
         };
         let yardstick = "the camera's mean distance to the target";
-        check_determined(&refined, &refined.x.rotation, frame, yardstick, &options.observability)?;
+        // A refusal must hold on the plain solve of the kept poses too (issue 16).
+        let kept = refined.indices.clone();
+        let alternatives = refusal_checks(&cal, &all, &kept, setup, options, refine_options);
+        let (refined, note) = check_determined_verified(
+            refined,
+            alternatives,
+            read_uncertainty,
+            frame,
+            yardstick,
+            &options.observability,
+        )?;
+        if let (Some(note), Some(report)) = (note, cal.robust.as_mut()) {
+            report.note = Some(report.note.take().map_or(note.clone(), |n| format!("{n}; {note}")));
+        }
         cal.x = refined.x;
         cal.solution.x = refined.x;
         // The refinement estimates Y with X: the target's pose (base_T_target eye-in-hand,
@@ -275,6 +290,42 @@ impl From<&Refinement> for crate::diagnostics::Uncertainty {
     fn from(r: &Refinement) -> Self {
         Self { rotation: r.worst_rotation(), translation: r.worst_translation(), length: r.length }
     }
+}
+
+/// A refinement's uncertainty and X's rotation, as [`check_determined_verified`] reads them.
+fn read_uncertainty(r: &Refinement) -> (crate::diagnostics::Uncertainty, nalgebra::UnitQuaternion<f64>) {
+    (r.into(), r.x.rotation)
+}
+
+/// What a refusal of the refinement on the poses `kept` is checked against
+/// ([`check_determined_verified`]): the plain solve on the movements between them, refined; and,
+/// when the robust pipeline set poses aside, the plain solve on every movement refined over every
+/// pose (the consensus itself may be what is wrong).
+fn refusal_checks<'a>(
+    cal: &'a Calibration,
+    all: &'a [(Isometry3<f64>, Isometry3<f64>)],
+    kept: &'a [usize],
+    setup: Setup,
+    options: &'a CalibrateOptions,
+    refine_options: &'a RefineOptions,
+) -> Vec<Alternative<'a, Refinement>> {
+    let plain = move |poses: Vec<usize>| -> Result<Refinement> {
+        let inside = |p: usize| poses.binary_search(&p).is_ok();
+        let motions: Vec<Motion> = cal.motions.iter().filter(|m| inside(m.from) && inside(m.to)).copied().collect();
+        let x0 = solve(options.method, &motions, &options.solve)?.x;
+        let pairs: Vec<_> = poses.iter().map(|&i| all[i]).collect();
+        let mut refined = refine(&pairs, setup, &x0, &mean_y(&pairs, &x0), refine_options)?;
+        refined.indices = poses;
+        Ok(refined)
+    };
+    let mut checks: Vec<Alternative<'a, Refinement>> = Vec::new();
+    let mut sorted = kept.to_vec();
+    sorted.sort_unstable();
+    checks.push(("the plain solve on the poses kept, refined", Box::new(move || plain(sorted))));
+    if kept.len() < all.len() {
+        checks.push(("the plain solve on every pose, refined", Box::new(move || plain((0..all.len()).collect()))));
+    }
+    checks
 }
 
 /// Up to this many poses a set counts as small: poses RANSAC set aside are tested again against

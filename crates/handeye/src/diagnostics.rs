@@ -197,3 +197,53 @@ pub fn check_determined(
     }
     Ok(())
 }
+
+/// Another estimate of the same data that a refusal is checked against: what it is (for the
+/// note) and how to compute it (only when the first estimate is refused).
+pub type Alternative<'a, T> = (&'a str, Box<dyn FnOnce() -> Result<T> + 'a>);
+
+/// [`check_determined`], with a refusal checked before it is given: it must come from the data,
+/// not from the estimate. A refinement started from a wrong consensus (RANSAC's X on a bad set of
+/// poses) or carrying a wrong noise estimate (bad poses kept inflate it) says "undetermined" of
+/// data that determine X; so each of `alternatives` (the plain solve on the same poses refined,
+/// every pose refined, ...) is computed in turn and the first that `check_determined` accepts is
+/// returned with a note saying which; the first refusal stands only when every alternative is
+/// refused too (or fails for a reason of the data). `read` gives an estimate's uncertainty and
+/// X's rotation (the robot side of the axis).
+pub fn check_determined_verified<T>(
+    estimate: T,
+    alternatives: Vec<Alternative<'_, T>>,
+    read: impl Fn(&T) -> (Uncertainty, nalgebra::UnitQuaternion<f64>),
+    frame: &str,
+    yardstick: &str,
+    options: &ObservabilityOptions,
+) -> Result<(T, Option<String>)> {
+    let check = |r: &T| {
+        let (uncertainty, robot_side) = read(r);
+        check_determined(uncertainty, &robot_side, frame, yardstick, options)
+    };
+    let refusal = match check(&estimate) {
+        Ok(()) => return Ok((estimate, None)),
+        Err(e) => e,
+    };
+    for (what, compute) in alternatives {
+        let alternative = match compute() {
+            Ok(a) => a,
+            // A bug is reported, never taken for an answer from the data (issue 14).
+            Err(e @ Error::Internal { .. }) => return Err(e),
+            Err(_) => continue,
+        };
+        if check(&alternative).is_ok() {
+            let first = match &refusal {
+                Error::DegenerateMotion { reason } => reason.clone(),
+                other => other.to_string(),
+            };
+            let note = format!(
+                "the refinement from the robust pipeline's estimate said \"{first}\", but {what} determines X: \
+                 the refusal came from the estimate, not from the data, and {what} is the answer"
+            );
+            return Ok((alternative, Some(note)));
+        }
+    }
+    Err(refusal)
+}

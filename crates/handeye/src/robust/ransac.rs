@@ -25,6 +25,16 @@ pub const THRESHOLD_K: f64 = 3.5;
 /// Quantile of the residuals that stands for the inliers' median in the automatic thresholds
 /// (see [`RansacOptions`]): it stays an inlier residual for movement outlier rates up to `1 - 2q`.
 pub const THRESHOLD_QUANTILE: f64 = 0.2;
+/// A second, lower quantile for the least-quantile fit of phase 1, used when the usual one lies
+/// among the outliers ([`QUANTILE_AGREEMENT`]): it must stay below the share of inlier movements,
+/// which is the square of the share of good poses (16% with 60% bad poses, under the usual 20%)...
+pub const FIT_QUANTILE: f64 = 0.1;
+/// ... and its `k` is [`THRESHOLD_K`] scaled so that both give the same threshold for residual
+/// magnitudes of 3-D Gaussian noise: `3.5 q_chi3(0.2) / q_chi3(0.1) = 3.5 * 1.0026 / 0.7644`.
+pub const FIT_K: f64 = 4.59;
+/// The phase-1 thresholds of [`THRESHOLD_QUANTILE`] stand unless they exceed those of
+/// [`FIT_QUANTILE`] by more than this factor (heavy-tailed inlier residuals give up to about 1.5).
+pub const QUANTILE_AGREEMENT: f64 = 2.0;
 /// Floor of the automatic rotation threshold, radians.
 pub const ROTATION_FLOOR: f64 = 1e-6;
 /// Floor of the automatic translation threshold, as a fraction of the data's length scale (the
@@ -33,7 +43,7 @@ pub const TRANSLATION_FLOOR: f64 = 1e-6;
 /// Outlier rate assumed for the samples that fix the automatic thresholds: at least this many
 /// samples are drawn before any consensus is counted, `m = log(1-P) / log(1 - (1-0.75)^2)` (71
 /// for `P = 0.99`).
-pub const SCALE_OUTLIER_RATE: f64 = 0.75;
+pub const SCALE_OUTLIER_RATE: f64 = 0.84;
 /// Hard cap on the draws (degenerate ones included) of one RANSAC run.
 pub const MAX_DRAWS: usize = 10_000_000;
 /// Consensus refinement passes after the refit (re-threshold with the refit X, refit again).
@@ -150,7 +160,7 @@ pub fn required_samples(probability: f64, outlier_rate: f64, sample_size: usize)
 
 /// The `q` quantile of `values`, from an evenly strided subsample of at most
 /// [`QUANTILE_SAMPLE`] of them (a threshold needs two digits, not every residual).
-fn quantile(values: &[f64], q: f64) -> f64 {
+pub(crate) fn quantile(values: &[f64], q: f64) -> f64 {
     if values.is_empty() {
         return 0.0;
     }
@@ -308,6 +318,76 @@ pub fn pose_mask(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
     total.iter().zip(&bad).map(|(&t, &b)| 2 * b <= t).collect()
 }
 
+/// Per absolute pose: the poses that agree with one another (see [`RansacResult::pose_inliers`]).
+///
+/// [`pose_mask`]'s majority over *all* of a pose's movements tells a good pose only while good
+/// poses are the majority: at 50% bad poses a good one disagrees with half of its partners and
+/// loses. The verdict here counts only the partners judged good, and iterates to a fixed point:
+/// 1. start from the poses whose share of agreeing movements is at least half the largest share
+///    (good poses agree with every good partner, so their shares are all near the good fraction;
+///    a bad pose's movements agree only by accident);
+/// 2. a pose is good when a majority of its movements with good partners (other than itself)
+///    agree; repeat with the new good set until it stays the same (at most
+///    [`VERDICT_PASSES`] passes).
+///
+/// The kept poses then agree with one another in the absolute chain: their `M_i X C_i` are one Y
+/// within the thresholds, pairwise for a majority of each one's partners. Without bad poses this is
+/// the majority rule among all poses. Poses that take part in no movement stay good; motions
+/// given directly (`from == to == k`) keep their own verdict.
+pub fn pose_verdict(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
+    let n = pose_mask(motions, motion_inliers).len();
+    let pairs: Vec<(usize, usize, bool)> = motions
+        .iter()
+        .zip(motion_inliers)
+        .filter(|(m, _)| m.from < n && m.to < n)
+        .map(|(m, &ok)| (m.from, m.to, ok))
+        .collect();
+    // Step 1: shares of agreeing movements among all partners.
+    let (mut agree, mut total) = (vec![0usize; n], vec![0usize; n]);
+    for &(i, j, ok) in &pairs {
+        let ends: &[usize] = if i == j { &[i][..] } else { &[i, j][..] };
+        for &p in ends {
+            total[p] += 1;
+            agree[p] += usize::from(ok);
+        }
+    }
+    let share = |p: usize| agree[p] as f64 / total[p] as f64;
+    let top = (0..n).filter(|&p| total[p] > 0).map(share).fold(0.0, f64::max);
+    if top <= 0.0 {
+        // No movement agrees: nothing is consistent.
+        return (0..n).map(|p| total[p] == 0).collect();
+    }
+    let mut good: Vec<bool> = (0..n).map(|p| total[p] == 0 || 2.0 * share(p) >= top).collect();
+    // Step 2: the majority among good partners, to a fixed point.
+    for _ in 0..VERDICT_PASSES {
+        let (mut agree, mut total) = (vec![0usize; n], vec![0usize; n]);
+        for &(i, j, ok) in &pairs {
+            if i == j {
+                total[i] += 1;
+                agree[i] += usize::from(ok);
+                continue;
+            }
+            if good[j] {
+                total[i] += 1;
+                agree[i] += usize::from(ok);
+            }
+            if good[i] {
+                total[j] += 1;
+                agree[j] += usize::from(ok);
+            }
+        }
+        let next: Vec<bool> = (0..n).map(|p| if total[p] == 0 { good[p] } else { 2 * agree[p] > total[p] }).collect();
+        if next == good {
+            break;
+        }
+        good = next;
+    }
+    good
+}
+
+/// Most passes of [`pose_verdict`]'s fixed point (it settles in two or three).
+pub const VERDICT_PASSES: usize = 10;
+
 /// RANSAC hand-eye calibration (seed 001 sec. 4.2) with `inner` as the solver of the samples and
 /// of the final refit. Deterministic for `options.seed`.
 ///
@@ -340,8 +420,9 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let mut hypotheses: Vec<(Isometry3<f64>, Scores)> = Vec::new();
     let mut draws = 0usize;
 
-    // Draws one non-degenerate sample and solves it.
-    let draw = |rng: &mut Rng, draws: &mut usize| -> Option<(Isometry3<f64>, Scores)> {
+    // Draws one non-degenerate sample and solves it. A sample the data cannot solve is skipped;
+    // an internal failure is a bug and ends the search (issue 14).
+    let draw = |rng: &mut Rng, draws: &mut usize| -> Result<Option<(Isometry3<f64>, Scores)>> {
         while *draws < max_draws {
             *draws += 1;
             let i = (rng.next_u64() % n as u64) as usize;
@@ -353,33 +434,40 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
             if ai.dot(&aj).abs() > DEGENERATE_AXIS_DOT {
                 continue;
             }
-            if let Ok(sol) = solve(inner, &[motions[i], motions[j]], &solve_options) {
-                let r = scorer.score(&sol.x);
-                if r.rotation.iter().chain(&r.translation).all(|v| v.is_finite()) {
-                    return Some((sol.x, r));
-                }
+            let sol = match solve(inner, &[motions[i], motions[j]], &solve_options) {
+                Ok(sol) => sol,
+                Err(e @ Error::Internal { .. }) => return Err(e),
+                Err(_) => continue,
+            };
+            let r = scorer.score(&sol.x);
+            if r.rotation.iter().chain(&r.translation).all(|v| v.is_finite()) {
+                return Ok(Some((sol.x, r)));
             }
         }
-        None
+        Ok(None)
     };
 
     // Phase 1 (automatic thresholds only): least-quantile fit among the first samples.
     while hypotheses.len() < scale_samples.min(options.max_samples) {
-        match draw(&mut rng, &mut draws) {
+        match draw(&mut rng, &mut draws)? {
             Some(h) => hypotheses.push(h),
             None => break,
         }
     }
     let (rot_thr, trans_thr) = if automatic {
-        // Quantiles of the scores are the scores of the quantiles (both are monotone).
-        let q_rot = |r: &Scores| score_angle(quantile(&r.rotation, THRESHOLD_QUANTILE));
-        let q_trans = |r: &Scores| quantile(&r.translation, THRESHOLD_QUANTILE).sqrt();
-        // The least-quantile fit: each hypothesis' quantiles computed once.
-        let best = hypotheses.iter().map(|(_, r)| (q_rot(r), q_trans(r))).min_by(|x, y| {
-            let score = |(r, t): &(f64, f64)| r.max(ROTATION_FLOOR) * t.max(TRANSLATION_FLOOR * length);
-            score(x).total_cmp(&score(y))
-        });
-        let Some((q_rot_best, q_trans_best)) = best else {
+        // The least-quantile fit at quantile q, its thresholds k * (q_rot, q_trans).
+        let least = |q: f64, k: f64| {
+            // Quantiles of the scores are the scores of the quantiles (both are monotone).
+            let q_rot = |r: &Scores| score_angle(quantile(&r.rotation, q));
+            let q_trans = |r: &Scores| quantile(&r.translation, q).sqrt();
+            // Each hypothesis' quantiles computed once.
+            let best = hypotheses.iter().map(|(_, r)| (q_rot(r), q_trans(r))).min_by(|x, y| {
+                let score = |(r, t): &(f64, f64)| r.max(ROTATION_FLOOR) * t.max(TRANSLATION_FLOOR * length);
+                score(x).total_cmp(&score(y))
+            });
+            best.map(|(r, t)| ((k * r).max(ROTATION_FLOOR), (k * t).max(TRANSLATION_FLOOR * length)))
+        };
+        let (Some(usual), Some(low)) = (least(THRESHOLD_QUANTILE, THRESHOLD_K), least(FIT_QUANTILE, FIT_K)) else {
             return Err(Error::DegenerateMotion {
                 reason: format!(
                     "no pair of the {n} movements with non-parallel camera axes (|a.b| <= {DEGENERATE_AXIS_DOT}) \
@@ -387,8 +475,11 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
                 ),
             });
         };
-        let rot = (THRESHOLD_K * q_rot_best).max(ROTATION_FLOOR);
-        let trans = (THRESHOLD_K * q_trans_best).max(TRANSLATION_FLOOR * length);
+        // Where inliers are the majority both fits give about the same thresholds (exactly so for
+        // 3-D Gaussian residuals); thresholds far above the low quantile's say that the usual
+        // quantile lies among the outliers (fewer than 20% of the movements agree).
+        let outvoted = usual.0 > QUANTILE_AGREEMENT * low.0 || usual.1 > QUANTILE_AGREEMENT * low.1;
+        let (rot, trans) = if outvoted { low } else { usual };
         (
             if auto_rot { rot } else { options.rotation_threshold },
             if auto_trans { trans } else { options.translation_threshold },
@@ -409,7 +500,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         }
         let h = match pending.next() {
             Some(h) => Some(h),
-            None if samples < required.min(options.max_samples) => draw(&mut rng, &mut draws),
+            None if samples < required.min(options.max_samples) => draw(&mut rng, &mut draws)?,
             None => None,
         };
         let Some((_, r)) = h else { break };
@@ -461,6 +552,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
                 mask = next;
                 scores = scorer.score(&x);
             }
+            Err(e @ Error::Internal { .. }) => return Err(e),
             Err(_) => break,
         }
     }
@@ -468,7 +560,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let mask = consensus(&residuals, rot_thr, trans_thr);
     Ok(RansacResult {
         x,
-        pose_inliers: pose_mask(motions, &mask),
+        pose_inliers: pose_verdict(motions, &mask),
         motion_inliers: mask,
         samples,
         samples_required: required,
