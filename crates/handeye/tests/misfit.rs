@@ -2,17 +2,14 @@
 //! whose camera noise the model cannot describe.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
+use common::x_error;
+
 use handeye::motion::robot_world_pairs;
 use handeye::refine::{mean_y, refine, RefineOptions};
 use handeye::sim::{exact_rig, Rng};
 use handeye::Setup;
-use nalgebra::{Isometry3, SVector, UnitQuaternion};
-
-fn x_error(truth: &Isometry3<f64>, est: &Isometry3<f64>) -> SVector<f64, 6> {
-    let w = handeye::geometry::rotation::so3_log(&(truth.inverse() * est).rotation);
-    let v = est.translation.vector - truth.translation.vector;
-    SVector::<f64, 6>::from_iterator(w.iter().chain(v.iter()).copied())
-}
+use nalgebra::{Isometry3, UnitQuaternion};
 
 /// Per component of X, over `trials` noise draws: the reported sigma (RMS over draws) over the
 /// RMS error, and the same for the model's covariance alone (the reported one without the

@@ -3,6 +3,9 @@
 //! the spread of estimates over noisy repetitions.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
+use common::x_error;
+
 use handeye::motion::robot_world_pairs;
 use handeye::motion::Motion;
 use handeye::refine::{
@@ -94,14 +97,6 @@ fn too_few_or_degenerate_poses_are_refused() {
     let p = robot_world_pairs(&robot, &camera, Setup::EyeInHand);
     let err = refine(&p, Setup::EyeInHand, &x, &mean_y(&p, &x), &RefineOptions::default()).unwrap_err();
     assert!(matches!(err, handeye::Error::DegenerateMotion { .. }), "{err}");
-}
-
-/// The error of an estimate of X: the rotation of `X_true^-1 X_est` (X's frame, as the
-/// covariance's), then the translation difference.
-fn x_error(truth: &Isometry3<f64>, est: &Isometry3<f64>) -> SVector<f64, 6> {
-    let w = handeye::geometry::rotation::so3_log(&(truth.inverse() * est).rotation);
-    let v = est.translation.vector - truth.translation.vector;
-    SVector::<f64, 6>::from_iterator(w.iter().chain(v.iter()).copied())
 }
 
 /// Refines `trials` noise draws of one rig (`draw` gives the noisy pose pairs; `each` sees every

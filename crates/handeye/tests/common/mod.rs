@@ -122,3 +122,11 @@ pub fn quantile(values: &[f64], p: f64) -> f64 {
     let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
     sorted[rank - 1]
 }
+
+/// The error of an estimate of X: the rotation of `X_true^-1 X_est` (X's frame, as the
+/// refinement's covariance), then the translation difference.
+pub fn x_error(truth: &Isometry3<f64>, est: &Isometry3<f64>) -> nalgebra::SVector<f64, 6> {
+    let w = handeye::geometry::rotation::so3_log(&(truth.inverse() * est).rotation);
+    let v = est.translation.vector - truth.translation.vector;
+    nalgebra::SVector::<f64, 6>::from_iterator(w.iter().chain(v.iter()).copied())
+}
