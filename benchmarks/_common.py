@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import datetime
 import importlib.metadata
+import json
 import os
 import platform
 import re
 import subprocess
+import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -23,6 +25,17 @@ ROOT = Path(__file__).resolve().parent.parent
 DATASETS = Path(os.environ.get("HANDEYE_DATASETS", ROOT.parent / "shared" / "datasets"))
 RECORDINGS = ["moveit_calibration", "hand_eye_calibration/robot_arm_real", "industrial_calibration/test_set_charuco"]
 MACHINE_START, MACHINE_END = "<!-- machine:start -->", "<!-- machine:end -->"
+
+
+def load_recording(folder: str) -> Optional[tuple]:
+    """(robot_poses, camera_poses, setup) of a real recording's converted.json under DATASETS, or None
+    (with a note on stderr) when it is not there."""
+    path = DATASETS / folder / "converted.json"
+    if not path.exists():
+        print(f"note: {path} not found, skipped", file=sys.stderr)
+        return None
+    d = json.loads(path.read_text(encoding="utf-8"))
+    return np.array(d["robot_poses"], dtype=float), np.array(d["camera_poses"], dtype=float), d["setup"]
 
 
 def _version(distribution: str) -> Optional[str]:

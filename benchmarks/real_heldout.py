@@ -21,14 +21,13 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import sys
 from pathlib import Path
 
 import cv2
 import handeye
 import numpy as np
-from _common import DATASETS, RECORDINGS, machine, replace_section
+from _common import RECORDINGS, load_recording, machine, replace_section
 from handeye.chain import chordal_mean
 from handeye.progress import Progress
 
@@ -113,12 +112,10 @@ def main() -> int:
     lines = ["| data | folds | " + " | ".join(m for m, _ in METHODS) + " |", "|---|---|" + "---|" * len(METHODS)]
     loo = ["| data | " + " | ".join(m for m, _ in METHODS) + " |", "|---|" + "---|" * len(METHODS)]
     for folder in FOLDERS:
-        path = DATASETS / folder / "converted.json"
-        if not path.exists():
-            print(f"note: {path} not found, skipped", file=sys.stderr)
+        loaded = load_recording(folder)
+        if loaded is None:
             continue
-        d = json.loads(path.read_text())
-        robot, camera, setup = np.array(d["robot_poses"]), np.array(d["camera_poses"]), d["setup"]
+        robot, camera, setup = loaded
         n = len(robot)
         k = 5 if n > 20 else 3
         order = np.random.default_rng(0).permutation(n)

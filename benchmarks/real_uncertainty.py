@@ -29,23 +29,17 @@ RMS over trials, target 0.8 to 1.25, and the same two checks):
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import handeye
 import numpy as np
-from _common import DATASETS, RECORDINGS, ROOT, machine, replace_section
+from _common import RECORDINGS, ROOT, load_recording, machine, replace_section
+from covariance_validation import errors_of  # X's error as the covariance reads it
 from handeye.progress import progress
 from scipy.spatial.transform import Rotation
 
 #: Longer recordings are checked on a seeded subset of this many poses (as issue 18 measured).
 SUBSET = 60
-
-
-def x_error(x_est: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
-    """Rotation vector of x_ref^-1 x_est (x_ref's frame), then the translation difference."""
-    d = np.linalg.inv(x_ref) @ x_est
-    return np.concatenate([Rotation.from_matrix(d[:3, :3]).as_rotvec(), x_est[:3, 3] - x_ref[:3, 3]])
 
 
 def block_z2(r: np.ndarray, cov: np.ndarray) -> float:
@@ -64,7 +58,7 @@ def checks(robot: np.ndarray, camera: np.ndarray, setup: str) -> dict:
     for k, cal in enumerate(cals):
         if isinstance(cal, Exception):
             continue
-        moves.append(x_error(cal.X, full.X))
+        moves.append(errors_of(cal.X, full.X))
         if not kept[k]:
             continue
         predicted, cov = cal.predict(robot[k:k + 1])
@@ -86,13 +80,16 @@ def checks(robot: np.ndarray, camera: np.ndarray, setup: str) -> dict:
     }
 
 
-def recording(folder: str) -> tuple[np.ndarray, np.ndarray, str]:
-    data = json.loads((DATASETS / folder / "converted.json").read_text())
-    robot, camera = np.array(data["robot_poses"]), np.array(data["camera_poses"])
+def recording(folder: str) -> "tuple[np.ndarray, np.ndarray, str] | None":
+    """The recording's poses (a seeded subset of SUBSET for longer ones), or None when it is missing."""
+    loaded = load_recording(folder)
+    if loaded is None:
+        return None
+    robot, camera, setup = loaded
     if len(robot) > SUBSET:
         idx = np.sort(np.random.default_rng(0).choice(len(robot), SUBSET, replace=False))
         robot, camera = robot[idx], camera[idx]
-    return robot, camera, data["setup"]
+    return robot, camera, setup
 
 
 def anisotropic_rig(seed: int, n: int = 15):
@@ -144,7 +141,7 @@ def simulation(name: str, trials: int) -> dict:
             c = checks(robot, camera, setup)
         except handeye.HandEyeError:
             continue
-        e = x_error(c["X"], x_true)
+        e = errors_of(c["X"], x_true)
         z_rot.append(block_z2(e[:3], c["covariance"][:3, :3]))
         z_trans.append(block_z2(e[3:], c["covariance"][3:, 3:]))
         rows.append(c)
@@ -169,11 +166,11 @@ def main() -> int:
     ]
     ok = True
     for folder in progress(RECORDINGS, label="recordings"):
-        if not (DATASETS / folder / "converted.json").exists():
-            print(f"note: {DATASETS / folder} not found, skipped", file=sys.stderr)
+        poses = recording(folder)
+        if poses is None:
             ok = False
             continue
-        c = checks(*recording(folder))
+        c = checks(*poses)
         print(folder, {k: v for k, v in c.items() if k not in ("X", "covariance")}, flush=True)
         ok &= 0.75 <= c["jack_rot"] <= 1.33 and 0.75 <= c["jack_trans"] <= 1.33
         ok &= 0.8 <= c["loo_rot"] <= 1.25 and 0.8 <= c["loo_trans"] <= 1.25

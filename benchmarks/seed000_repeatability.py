@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import sys
 import time
 import warnings
@@ -56,7 +55,7 @@ from handeye.progress import progress
 from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import DATASETS, RECORDINGS, machine, replace_section  # noqa: E402
+from _common import DATASETS, RECORDINGS, load_recording, machine, replace_section  # noqa: E402
 from sqp_baseline import cost, solve_sqp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -135,8 +134,10 @@ REFUSALS = (handeye.HandEyeError, cv2.error, ValueError, SlsqpFailure)
 
 
 def load(folder: str):
-    d = json.loads((DATASETS / folder / "converted.json").read_text(encoding="utf-8"))
-    return np.array(d["robot_poses"], dtype=float), np.array(d["camera_poses"], dtype=float), d["setup"]
+    loaded = load_recording(folder)
+    if loaded is None:
+        raise FileNotFoundError(DATASETS / folder / "converted.json")
+    return loaded
 
 
 def subsets(n: int, seed: int, size: int = SUBSET_SIZE, count: int = SUBSETS) -> list:

@@ -14,13 +14,12 @@ Euler angles x, y, z (degrees), as the norm of the quaternion difference, and as
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import handeye
 import numpy as np
-from _common import DATASETS, machine, replace_section
+from _common import load_recording, machine, replace_section
 from handeye.progress import progress
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -146,14 +145,12 @@ def simulated(quick: bool) -> list:
 def real() -> list:
     out = []
     for folder, what in progress(REAL, label="seed001_table1: real recordings"):
-        path = DATASETS / folder / "converted.json"
-        if not path.exists():
-            print(f"note: {path} not found, skipped", file=sys.stderr)
+        loaded = load_recording(folder)
+        if loaded is None:
             continue
-        d = json.loads(path.read_text())
-        robot, camera = np.array(d["robot_poses"]), np.array(d["camera_poses"])
-        rows = table_rows(robot, camera, d["setup"], variants(10, 170, 0.1))
-        out.append((f"{folder}: {what}, {d['setup']} (no ground truth)", rows, False))
+        robot, camera, setup = loaded
+        rows = table_rows(robot, camera, setup, variants(10, 170, 0.1))
+        out.append((f"{folder}: {what}, {setup} (no ground truth)", rows, False))
     return out
 
 

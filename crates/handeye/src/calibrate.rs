@@ -342,11 +342,12 @@ fn agreeing(
     kept: &[usize],
 ) -> Vec<usize> {
     let limit = crate::refine::reprojection::chi2_6_quantile(0.999);
+    let Ok(model) = crate::information::PoseModel::from_refinement(setup, refined) else { return Vec::new() };
     (0..all.len())
         .filter(|i| !kept.contains(i))
         .filter(|&i| {
             let (m, c) = &all[i];
-            let (r, cov) = crate::refine::prediction(refined, setup, m, c);
+            let (r, cov) = model.prediction(m, c);
             cov.cholesky().is_some_and(|ch| r.dot(&ch.solve(&r)) <= limit)
         })
         .collect()

@@ -138,17 +138,24 @@ impl PoseModel {
         predicted_camera(&chain_robot(base_t_flange, self.setup), &self.x, &self.y)
     }
 
+    /// The residual of a chain pair (`m` as [`chain_robot`] gives it, `c` measured) against what X
+    /// and Y predict, and the residual's covariance: the pose noise (times Student's predictive
+    /// factor for an estimated noise, [`crate::refine::predictive_factor`]) plus X's and Y's
+    /// covariance carried through the chain. For a pose not in the fit, `r^T S^-1 r` averages 6:
+    /// the test of a pose against the others, and the spread of a held-out prediction.
+    pub fn prediction(&self, m: &Isometry3<f64>, c: &Isometry3<f64>) -> (SVector<f64, 6>, Matrix6<f64>) {
+        let term = pose_term(m, c, &self.x, &self.y, self.setup, &self.noise);
+        let spread = term.jacobian * self.covariance * term.jacobian.transpose();
+        (term.residual, term.covariance * crate::refine::predictive_factor(self.noise_dof) + spread)
+    }
+
     /// The camera pose X and Y predict for a robot pose, and the covariance of a measured camera
     /// pose's residual against it (rotation `log(R_measured R_predicted^T)`, then the translation
-    /// difference; camera frame): the pose noise (times Student's predictive factor for an
-    /// estimated noise, [`crate::refine::predictive_factor`]) plus X's and Y's covariance
-    /// carried through the chain.
+    /// difference; camera frame), as [`PoseModel::prediction`].
     pub fn predict(&self, base_t_flange: &Isometry3<f64>) -> (Isometry3<f64>, Matrix6<f64>) {
         let m = chain_robot(base_t_flange, self.setup);
         let c = predicted_camera(&m, &self.x, &self.y);
-        let (_, j) = residual_and_jacobian(&m, &c, &self.x, &self.y);
-        let noise = pose_covariance(&self.noise, &robot_noise_jacobian(&m, &c, &self.x, &self.y, self.setup));
-        (c, noise * crate::refine::predictive_factor(self.noise_dof) + j * self.covariance * j.transpose())
+        (c, self.prediction(&m, &c).1)
     }
 
     /// The information a new pose at `base_t_flange` would add, evaluated at the camera pose the

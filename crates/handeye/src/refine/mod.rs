@@ -18,7 +18,7 @@ pub mod reprojection;
 
 pub use motions::{motion_residual_and_jacobian, refine_motions};
 pub use poses::{
-    apply, mean_y, pose_covariance, prediction, predictive_factor, refine, residual_and_jacobian, robot_noise_jacobian,
+    apply, mean_y, pose_covariance, predictive_factor, refine, residual_and_jacobian, robot_noise_jacobian,
 };
 
 use crate::error::{Error, Location, Result};

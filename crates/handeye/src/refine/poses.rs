@@ -222,27 +222,6 @@ pub fn pose_covariance(noise: &NoiseModel, g: &Matrix6<f64>) -> Matrix6<f64> {
     s
 }
 
-/// The residual of a pose pair against what a refinement predicts for it, and the residual's
-/// predicted covariance: the pose noise of the refinement's model ([`pose_covariance`], times
-/// [`predictive_factor`]) plus X's and Y's uncertainty carried to it, `J Cov J^T`. For a pose not
-/// in the fit, `r^T S^-1 r` averages 6: the test of a pose against the others, and the spread of a
-/// held-out prediction.
-pub fn prediction(
-    refinement: &Refinement,
-    setup: Setup,
-    m: &Isometry3<f64>,
-    c: &Isometry3<f64>,
-) -> (SVector<f64, 6>, Matrix6<f64>) {
-    let y = refinement.y.unwrap_or_else(Isometry3::identity);
-    let (r, j) = residual_and_jacobian(m, c, &refinement.x, &y);
-    let noise = pose_covariance(&refinement.noise, &robot_noise_jacobian(m, c, &refinement.x, &y, setup))
-        * predictive_factor(refinement.noise_dof);
-    let jd = DMatrix::from_column_slice(6, 12, j.as_slice());
-    let cov = &refinement.covariance;
-    let spread = if cov.shape() == (12, 12) { &jd * cov * jd.transpose() } else { DMatrix::zeros(6, 6) };
-    (r, noise + Matrix6::from_fn(|a, b| spread[(a, b)]))
-}
-
 /// A new pose's noise against a noise level estimated with `nu` degrees of freedom: Student's
 /// predictive variance is `nu / (nu - 2)` times the estimate's (1 when the noise was stated,
 /// `nu` infinite; capped at 3 for `nu <= 3`, where the variance is barely finite).
