@@ -47,6 +47,7 @@ pub(crate) fn options(
     rotation_tolerance: f64,
     keep_trace: bool,
     refine: Option<&Bound<'_, PyAny>>,
+    check: bool,
 ) -> Result<CalibrateOptions, Error> {
     let robust_given = robust.is_some_and(|r| !r.is_none());
     let (method, robust) = if method == ROBUST {
@@ -85,6 +86,7 @@ pub(crate) fn options(
     o.solve.tolerance = tolerance;
     o.solve.keep_trace = keep_trace;
     o.refine = refine::parse_refine(refine, o.robust.is_some())?;
+    o.check = check;
     if let Some(x0) = x0 {
         let m = convert::matrix(&convert::float_array(py, x0, "x0")?, "x0")?;
         o.solve.initial_rotation = Some(pose_from_matrix(&m, Location::whole("x0"), rotation_tolerance)?.rotation);
@@ -212,7 +214,7 @@ fn calibrate(
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let mut opts = options(
+        let opts = options(
             py,
             method,
             inner_method,
@@ -224,8 +226,8 @@ fn calibrate(
             rotation_tolerance,
             keep_trace,
             refine,
+            check,
         )?;
-        opts.check = check;
         Ok((
             setup,
             opts,
@@ -273,6 +275,7 @@ fn solve_axxb(
             rotation_tolerance,
             keep_trace,
             refine,
+            true, // the default of CalibrateOptions::plain, as before
         )?;
         Ok((opts, convert::batch(py, A, "A")?, convert::batch(py, B, "B")?))
     })();

@@ -148,7 +148,7 @@ pub fn calibrate_many(
 ) -> PyResult<Vec<Py<PyAny>>> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let mut opts = options(
+        let opts = options(
             py,
             method,
             inner_method,
@@ -160,8 +160,8 @@ pub fn calibrate_many(
             rotation_tolerance,
             keep_trace,
             refine,
+            check,
         )?;
-        opts.check = check;
         if threads == Some(0) {
             return Err(Error::invalid(Location::whole("threads"), "is 0", "give a positive number, or None"));
         }

@@ -163,7 +163,7 @@ pub fn calibrate_pixels(
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let mut options = crate::options(
+        let options = crate::options(
             py,
             method,
             inner_method,
@@ -175,8 +175,8 @@ pub fn calibrate_pixels(
             rotation_tolerance,
             false,
             refine,
+            check,
         )?;
-        options.check = check;
         let board = points::<3>(py, board_points, "board_points")?;
         let image = points::<2>(py, image_points, "image_points")?;
         if board.len() != image.len() {

@@ -139,7 +139,7 @@ pub fn pose_model(
 ) -> PyResult<PyPoseModel> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let mut opts = crate::options(
+        let opts = crate::options(
             py,
             method,
             inner_method,
@@ -151,8 +151,8 @@ pub fn pose_model(
             rotation_tolerance,
             false,
             refine,
+            check,
         )?;
-        opts.check = check;
         Ok((
             setup,
             opts,

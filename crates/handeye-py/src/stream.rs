@@ -109,7 +109,7 @@ impl PyCalibrator {
     ) -> PyResult<Self> {
         let build = || -> Result<Calibrator, Error> {
             let setup = Setup::from_str(setup)?;
-            let mut calibrate = crate::options(
+            let calibrate = crate::options(
                 py,
                 method,
                 inner_method,
@@ -121,8 +121,8 @@ impl PyCalibrator {
                 rotation_tolerance,
                 true,
                 refine,
+                check,
             )?;
-            calibrate.check = check;
             let (ready_rotation, ready_translation) = pair(ready_sigma_deg_mm);
             let options =
                 StreamOptions { calibrate, ready_rotation, ready_translation, false_alarm, outlier_probability };
