@@ -37,7 +37,9 @@ reported figure is the median over blocks of the time per call, with the interqu
 Report: a table of the times (one row per method, one column per N), and a table of ratios, OpenCV's
 median time over handeye's, for every method both libraries have (tsai_lenz/TSAI, park_martin/PARK,
 horaud_dornaika/HORAUD, andreff/ANDREFF, daniilidis/DANIILIDIS, shah/SHAH, li/LI), and of OpenCV's
-fastest hand-eye method and its DANIILIDIS over handeye daniilidis; then the target line.
+fastest hand-eye method and its DANIILIDIS over handeye daniilidis, and of OpenCV's fastest over the
+default (handeye robust: the robust pipeline, the refinement with its covariance, the checks); then the
+target lines; then where the default's time goes, stage by stage, as the core times itself.
 """
 
 from __future__ import annotations
@@ -80,6 +82,12 @@ BLOCK_NS = 20_000_000  # target duration of one measurement block
 BUDGET_S, QUICK_BUDGET_S = 150.0, 8.0  # time budget of the interleaved rounds
 MAX_ROT_DEG, MAX_TRANS_MM = 1.0, 10.0  # sanity limits against the true X
 TARGET_N, TARGET_RATIO = 10, 50.0
+DEFAULT_TARGETS = {10: 3.0, 100: 10.0}  # the default against OpenCV's fastest (issue 15)
+PROFILE_RUNS, QUICK_PROFILE_RUNS = 300, 30  # per N, for the per-stage profile of the default
+# Stages of the default as the core reports them (handeye._core._profile_calibrate), in order;
+# indented ones are part of the one above.
+STAGES = (("checks", 0), ("motions", 0), ("observability", 0), ("robust pipeline", 0), ("selection", 1),
+          ("ransac", 1), ("final solve", 1), ("refinement", 0), ("covariance", 1), ("diagnostics", 0))
 ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- speed_vs_opencv:start -->", "<!-- speed_vs_opencv:end -->"
 
@@ -271,12 +279,60 @@ def report(info: dict, labels, stats, rounds: int, quick: bool):
         if n == TARGET_N:
             target_ratio = (ratio, fastest)
     lines.append("| daniilidis / fastest of calibrateHandEye | " + " | ".join(cells) + " |")
+    default_ratios = {}
+    default_cells = []
+    for n in SIZES:
+        fastest_n = min(hand_eye, key=lambda label: stats[(n, label)][0])
+        default_ratios[n] = (stats[(n, fastest_n)][0] / stats[(n, "handeye robust")][0], fastest_n)
+        default_cells.append(f"{ratio_cell(default_ratios[n][0])} ({fastest_n.split()[1]})")
+    lines.append("| default (robust) / fastest of calibrateHandEye | " + " | ".join(default_cells) + " |")
     ratio, fastest = target_ratio
     met = "MET" if ratio >= TARGET_RATIO else "NOT MET"
     lines += ["", f"Target \"handeye daniilidis at least {TARGET_RATIO:g}x faster than OpenCV's fastest "
                   f"method at N = {TARGET_N}\" (the fastest of cv2.calibrateHandEye's methods, which solve "
                   f"the same A X = X B): {met} (measured {ratio:.1f}x against {fastest})."]
+    for n, want in DEFAULT_TARGETS.items():
+        got, against = default_ratios[n]
+        lines.append(f"Target \"the default (robust pipeline, refinement, covariance, checks) at least {want:g}x "
+                     f"faster than OpenCV's fastest method at N = {n}\": {'MET' if got >= want else 'NOT MET'} "
+                     f"(measured {ratio_cell(got)} against {against})."
+                     )
     return "\n".join(lines), ratio
+
+
+def profile_default(seed: int, runs: int):
+    """Median µs per stage of the default at each N (the core's own clock, stage by stage), over
+    `runs` calls per N, interleaved over N; "final solve" is the robust pipeline less its selection
+    and RANSAC."""
+    inputs = {n: make_rig(n, seed)[:2] for n in SIZES}
+    samples = {n: {} for n in SIZES}
+    for _ in range(runs):
+        for n in SIZES:
+            got = dict(handeye._core._profile_calibrate(*inputs[n], "eye_in_hand"))
+            got["final solve"] = got.get("robust pipeline", 0.0) - got.get("selection", 0.0) - got.get("ransac", 0.0)
+            for name, seconds in got.items():
+                samples[n].setdefault(name, []).append(seconds * 1e6)
+    return {n: {name: float(np.median(v)) for name, v in by.items()} for n, by in samples.items()}
+
+
+def profile_report(profile, stats, runs: int) -> str:
+    sizes = " | ".join(f"N = {n}" for n in SIZES)
+    lines = [
+        "",
+        f"Where the default's time goes: median µs per stage over {runs} calls per N of the default "
+        "(`handeye._core._profile_calibrate`, the core timing its own stages; indented stages are part of the "
+        "one above). \"Python call\" is the default's median from the table above: the core plus reading the "
+        "arrays and building the result.",
+        "",
+        "| stage | " + sizes + " |",
+        "|---|" + "---:|" * len(SIZES),
+    ]
+    for name, depth in STAGES:
+        label = ("&nbsp;&nbsp;" * 2 * depth) + name
+        lines.append(f"| {label} | " + " | ".join(f"{profile[n].get(name, 0.0):.1f}" for n in SIZES) + " |")
+    lines.append("| core total | " + " | ".join(f"{profile[n]['total']:.1f}" for n in SIZES) + " |")
+    lines.append("| Python call | " + " | ".join(f"{stats[(n, 'handeye robust')][0]:.1f}" for n in SIZES) + " |")
+    return "\n".join(lines)
 
 
 def replace_section(path: Path, body: str, create: bool) -> bool:
@@ -305,12 +361,16 @@ def main(argv=None) -> int:
     labels = list(dict.fromkeys(label for _, label, *_ in cases))
     info = machine()
     text, ratio = report(info, labels, stats, rounds, args.quick)
+    runs = QUICK_PROFILE_RUNS if args.quick else PROFILE_RUNS
+    profile = profile_default(args.seed, runs)
+    text += "\n" + profile_report(profile, stats, runs)
     print(text)
 
     if args.json:
         raw = {
             "machine": info, "seed": args.seed, "quick": args.quick, "rounds": rounds,
             "block_target_ns": BLOCK_NS, f"ratio_opencv_fastest_over_handeye_daniilidis_at_N{TARGET_N}": ratio,
+            "default_profile_us": {str(n): profile[n] for n in SIZES},
             "cases": [{"n": n, "motions": n * (n - 1) // 2, "method": label, "reps_per_block": r,
                        "median_us": stats[(n, label)][0], "iqr_us": stats[(n, label)][1],
                        "error_deg_mm": errors[f"{n}/{label}"], "per_call_us": samples}

@@ -264,6 +264,9 @@ def calibrate_many(
     check: bool = True,
     threads: Optional[int] = None,
 ) -> List[Union[Calibration, HandEyeError]]: ...
+def _profile_calibrate(
+    robot_poses: npt.ArrayLike, camera_poses: npt.ArrayLike, setup: str
+) -> List[Tuple[str, float]]: ...
 def solve_axxb(
     A: Any,
     B: Any,

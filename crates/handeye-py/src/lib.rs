@@ -11,6 +11,7 @@ mod many;
 mod observability;
 mod pixels;
 mod plan;
+mod profile;
 mod refine;
 mod refined;
 mod residuals;
@@ -496,6 +497,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(solve_axxb, m)?)?;
     m.add_function(wrap_pyfunction!(many::calibrate_many, m)?)?;
+    m.add_function(wrap_pyfunction!(profile::profile_calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_quaternion_wxyz, m)?)?;
     m.add_function(wrap_pyfunction!(quaternion_wxyz_to_rotation, m)?)?;

@@ -13,7 +13,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 fn time<F: FnMut()>(name: &str, mut f: F) {
-    let reps = 20000;
+    let reps = std::env::var("REPS").ok().and_then(|r| r.parse().ok()).unwrap_or(20000);
     let t0 = Instant::now();
     for _ in 0..reps {
         f();
@@ -64,4 +64,30 @@ fn main() {
             .unwrap(),
         );
     });
+    // The default (robust pipeline, refinement, checks) and with each stage left out, to see its share.
+    let default = CalibrateOptions::default();
+    let variants: [(&str, CalibrateOptions); 5] = [
+        ("default", default.clone()),
+        ("  no check", CalibrateOptions { check: false, ..default.clone() }),
+        ("  no refine", CalibrateOptions { refine: None, ..default.clone() }),
+        ("  no exhaustive", {
+            let mut o = default.clone();
+            if let Some(r) = o.robust.as_mut() {
+                r.exhaustive_frames = 0;
+            }
+            o
+        }),
+        ("  no ransac", {
+            let mut o = default.clone();
+            if let Some(r) = o.robust.as_mut() {
+                r.ransac = false;
+            }
+            o
+        }),
+    ];
+    for (name, o) in variants {
+        time(name, || {
+            black_box(calibrate(black_box(&robot), &camera, Setup::EyeInHand, &o).unwrap());
+        });
+    }
 }

@@ -11,6 +11,7 @@ use crate::motion::{
     motions_for_pairs, motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion,
     PairSelection, Setup,
 };
+use crate::profile::stage;
 use crate::refine::{mean_y, refine, refine_motions, RefineOptions, Refinement};
 use crate::robust::sample::{partners_for, sample_pairs};
 use crate::robust::{calibrate_robust, RobustOptions};
@@ -94,7 +95,9 @@ fn run(
     options: &CalibrateOptions,
 ) -> Result<Calibration> {
     if let Some(robust) = &options.robust {
-        let (solution, report) = calibrate_robust(&motions, options.method, &options.solve, robust)?;
+        // Its own stages are "selection" and "ransac"; the rest of it is the final solve.
+        let (solution, report) =
+            stage("robust pipeline", || calibrate_robust(&motions, options.method, &options.solve, robust))?;
         check_finite(&solution, options.method)?;
         return Ok(Calibration {
             x: solution.x,
@@ -119,7 +122,7 @@ fn run(
         }
         solve_robot_world(options.method, &poses)?
     } else {
-        solve(options.method, &motions, &options.solve)?
+        stage("solve", || solve(options.method, &motions, &options.solve))?
     };
     check_finite(&solution, options.method)?;
     let poses = if options.method.is_robot_world() { poses } else { Vec::new() };
@@ -183,7 +186,8 @@ pub fn calibrate(
     options: &CalibrateOptions,
 ) -> Result<Calibration> {
     check_warm_start(options)?;
-    let (robot, camera) = absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance)?;
+    let (robot, camera) =
+        stage("checks", || absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance))?;
     if robot.len() < 3 {
         return Err(Error::InsufficientData {
             need: 3,
@@ -198,17 +202,17 @@ pub fn calibrate(
         (Some(r), PairSelection::All) => partners_for(robot.len(), r.max_motions).map(|k| (k, r.ransac_options.seed)),
         _ => None,
     };
-    let motions = match sample {
-        Some((k, seed)) => motions_for_pairs(&robot, &camera, setup, &sample_pairs(robot.len(), k, seed))?,
-        None => motions_from_poses(&robot, &camera, setup, options.pairs)?,
-    };
+    let motions = stage("motions", || match sample {
+        Some((k, seed)) => motions_for_pairs(&robot, &camera, setup, &sample_pairs(robot.len(), k, seed)),
+        None => motions_from_poses(&robot, &camera, setup, options.pairs),
+    })?;
     // Degeneracy first: it is the more basic finding, and would mislead the unit check.
-    let observability = check_observability(&motions, &options.observability)?;
+    let observability = stage("observability", || check_observability(&motions, &options.observability))?;
     if options.check {
         // Every method: a named solver given inverted poses, the wrong setup or millimetres
         // answers as confidently as with right ones (issue 14).
         let units = options.method != Method::AndreffScale; // it estimates the camera's scale
-        crate::doctor::check_conventions_with(&robot, &camera, setup, units)?;
+        stage("checks", || crate::doctor::check_conventions_with(&robot, &camera, setup, units))?;
     }
     let poses = if options.method.is_robot_world() && options.robust.is_none() {
         robot_world_pairs(&robot, &camera, setup)
@@ -227,20 +231,26 @@ pub fn calibrate(
         let all = robot_world_pairs(&robot, &camera, setup);
         let pairs: Vec<_> = kept.iter().map(|&i| all[i]).collect();
         let y0 = cal.solution.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
-        let mut refined = refine(&pairs, setup, &cal.x, &y0, refine_options)?;
+        let mut refined = stage("refinement", || refine(&pairs, setup, &cal.x, &y0, refine_options))?;
         refined.indices = kept.clone();
         // On a small set, a pose the robust pipeline set aside comes back when the refinement on
         // the rest predicts it within its noise model: RANSAC's thresholds come from the motions'
         // spread, poorly known on few poses, and there each pose carries much of the information
         // (REAL_DATA.md). On larger sets RANSAC's verdict stands.
-        let back = if all.len() <= SMALL_SET { agreeing(&refined, &all, setup, &kept) } else { Vec::new() };
+        let back = stage("diagnostics", || {
+            if all.len() <= SMALL_SET {
+                agreeing(&refined, &all, setup, &kept)
+            } else {
+                Vec::new()
+            }
+        });
         if !back.is_empty() {
             let mut kept = kept;
             kept.extend(&back);
             kept.sort_unstable();
             let pairs: Vec<_> = kept.iter().map(|&i| all[i]).collect();
             let y = refined.y.unwrap_or(y0);
-            refined = refine(&pairs, setup, &refined.x, &y, refine_options)?;
+            refined = stage("refinement", || refine(&pairs, setup, &refined.x, &y, refine_options))?;
             refined.indices = kept;
             if let Some(report) = cal.robust.as_mut() {
                 for &i in &back {
@@ -263,14 +273,9 @@ pub fn calibrate(
         // A refusal must hold on the plain solve of the kept poses too (issue 16).
         let kept = refined.indices.clone();
         let alternatives = refusal_checks(&cal, &all, &kept, setup, options, refine_options);
-        let (refined, note) = check_determined_verified(
-            refined,
-            alternatives,
-            read_uncertainty,
-            frame,
-            yardstick,
-            &options.observability,
-        )?;
+        let (refined, note) = stage("diagnostics", || {
+            check_determined_verified(refined, alternatives, read_uncertainty, frame, yardstick, &options.observability)
+        })?;
         if let (Some(note), Some(report)) = (note, cal.robust.as_mut()) {
             report.note = Some(report.note.take().map_or(note.clone(), |n| format!("{n}; {note}")));
         }

@@ -35,6 +35,7 @@ pub mod information;
 pub mod motion;
 pub mod pixels;
 pub mod plan;
+pub mod profile;
 pub mod refine;
 pub mod residuals;
 pub mod rng;

@@ -356,3 +356,38 @@ fn exhaustive_selection_is_exactly_the_lowest_rated_pairs() {
         }
     }
 }
+
+/// The `count` lowest-rated pairs of `cand` by brute force: every pair rated, sorted by (rating,
+/// i, j).
+fn lowest_pairs(m: &[Motion], cand: &[usize], count: usize) -> Vec<(usize, usize, f64)> {
+    let mut all = Vec::new();
+    for (a, &i) in cand.iter().enumerate() {
+        for &j in &cand[a + 1..] {
+            if let Some(s) = rating(&m[i], &m[j]) {
+                all.push((i.min(j), i.max(j), s));
+            }
+        }
+    }
+    all.sort_by(|x, y| x.2.total_cmp(&y.2).then(x.0.cmp(&y.0)).then(x.1.cmp(&y.1)));
+    all.truncate(count);
+    all
+}
+
+#[test]
+fn exhaustive_selection_is_exact_on_large_sets_with_ties() {
+    // Thousands of candidates (the sampled threshold's regime), few and many pairs kept, and
+    // repeated axes (ties broken by index).
+    for (frames, count) in [(20, 19), (20, 150), (60, 500), (60, 20_000), (75, 1000)] {
+        let d = random_data(90 + frames as u64, frames, 0.0);
+        let mut m = motions(&d, PairSelection::All);
+        m.extend_from_slice(&m[..50].to_vec());
+        let cand = preselect(&m, DEFAULT_MIN_ANGLE, DEFAULT_MAX_ANGLE);
+        let got = select_exhaustive(&m, &cand, count).pairs;
+        let want = lowest_pairs(&m, &cand, count);
+        assert_eq!(got.len(), want.len(), "{frames} frames, {count} pairs");
+        for (g, w) in got.iter().zip(&want) {
+            assert_eq!((g.0, g.1), (w.0, w.1), "{frames} frames, {count} pairs");
+            assert!((g.2 - w.2).abs() < 1e-15);
+        }
+    }
+}

@@ -4,7 +4,7 @@
 
 use super::{Loss, NoiseModel, RefineOptions};
 use crate::error::{Error, Result};
-use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix6, SMatrix, SVector, Vector6};
 
 /// A least-squares problem with 6-component residuals per observation.
 pub(crate) trait Problem {
@@ -83,6 +83,12 @@ impl Variances {
         Self { groups: groups.to_vec(), camera, b, d, free_camera, free_robot }
     }
 
+    /// Largest relative change of any variance from `before`.
+    fn relative_change(&self, before: &Variances) -> f64 {
+        let change = |a: f64, b: f64| if a == b { 0.0 } else { (a - b).abs() / a.abs().max(b.abs()) };
+        self.camera.iter().zip(&before.camera).map(|(&a, &b)| change(a, b)).fold(change(self.b, before.b), f64::max)
+    }
+
     fn estimated(&self) -> bool {
         self.free_camera || self.free_robot
     }
@@ -148,6 +154,12 @@ pub(crate) struct Fit<S> {
 /// noise): with fewer, each extra variance would rest on a handful of residuals.
 pub(crate) const MIN_DETAILED: usize = 12;
 
+/// Step size that ends a round of Levenberg-Marquardt before the last (see [`fit`]).
+const ROUND_TOLERANCE: f64 = 1e-7;
+/// Largest relative change of every variance over a round for the noise estimate to count as
+/// settled (see [`fit`]).
+const SETTLED: f64 = 1e-3;
+
 /// How many standard errors the robot's rotation variance must stand above zero to be kept.
 const ROBOT_IDENTIFIED: f64 = 2.0;
 
@@ -177,6 +189,36 @@ fn cost<P: Problem>(p: &P, s: &P::State, info: &[Matrix6<f64>], loss: Loss, k: f
         .sum()
 }
 
+/// `out = w j` for a 6 x 6 `w` and a 6 x n `j`, both column-major (`out` as long as `j`).
+fn mul_6xn(w: &Matrix6<f64>, j: &[f64], out: &mut [f64]) {
+    for (col, o) in j.chunks_exact(6).zip(out.chunks_exact_mut(6)) {
+        for (row, v) in o.iter_mut().enumerate() {
+            *v = (0..6).map(|k| w[(row, k)] * col[k]).sum();
+        }
+    }
+}
+
+/// `h += scale * a^T b` for 6 x n column-major `a` and `b` whose product is symmetric (only the
+/// upper triangle is summed; the lower is copied).
+fn add_symmetric_at_b(h: &mut DMatrix<f64>, a: &[f64], b: &[f64], scale: f64) {
+    let n = h.nrows();
+    for x in 0..n {
+        let ax = &a[6 * x..6 * x + 6];
+        for y in x..n {
+            let v = scale * ax.iter().zip(&b[6 * y..6 * y + 6]).map(|(p, q)| p * q).sum::<f64>();
+            h[(x, y)] += v;
+            if y != x {
+                h[(y, x)] += v;
+            }
+        }
+    }
+}
+
+/// `tr(a b)` for 6 x 6 matrices, without forming the product.
+fn trace_of_product(a: &Matrix6<f64>, b: &Matrix6<f64>) -> f64 {
+    a.component_mul(&b.transpose()).sum()
+}
+
 /// `J^T U W J` and `J^T U W r` at `s`.
 fn normal_equations<P: Problem>(
     p: &P,
@@ -187,13 +229,46 @@ fn normal_equations<P: Problem>(
     let n = p.params();
     let mut h = DMatrix::zeros(n, n);
     let mut g = DVector::zeros(n);
-    for i in 0..p.len() {
-        let (r, j) = p.residual_and_jacobian(s, i);
-        let wj = DMatrix::from_column_slice(6, 6, (info[i] * weights[i]).as_slice()) * &j;
-        h += j.transpose() * &wj;
-        g += wj.transpose() * DVector::from_column_slice(r.as_slice());
+    match n {
+        // Fixed sizes for the pose (12) and motion (6) problems: a general matrix product spends
+        // more on packing than on arithmetic for 6-row blocks (issue 15).
+        12 => accumulate::<P, 12>(p, s, info, weights, &mut h, &mut g),
+        6 => accumulate::<P, 6>(p, s, info, weights, &mut h, &mut g),
+        _ => {
+            let mut wj = vec![0.0; 6 * n];
+            for i in 0..p.len() {
+                let (r, j) = p.residual_and_jacobian(s, i);
+                mul_6xn(&(info[i] * weights[i]), j.as_slice(), &mut wj);
+                for (a, col) in wj.chunks_exact(6).enumerate() {
+                    g[a] += col.iter().zip(r.iter()).map(|(x, y)| x * y).sum::<f64>();
+                }
+                add_symmetric_at_b(&mut h, j.as_slice(), &wj, 1.0);
+            }
+        }
     }
     (h, g)
+}
+
+/// [`normal_equations`] for `N` parameters, in fixed-size matrices.
+fn accumulate<P: Problem, const N: usize>(
+    p: &P,
+    s: &P::State,
+    info: &[Matrix6<f64>],
+    weights: &[f64],
+    h: &mut DMatrix<f64>,
+    g: &mut DVector<f64>,
+) {
+    let mut hn = SMatrix::<f64, N, N>::zeros();
+    let mut gn = SVector::<f64, N>::zeros();
+    for i in 0..p.len() {
+        let (r, j) = p.residual_and_jacobian(s, i);
+        let j = SMatrix::<f64, 6, N>::from_column_slice(j.as_slice());
+        let wj = (info[i] * weights[i]) * j;
+        hn += j.transpose() * wj;
+        gn += wj.transpose() * r;
+    }
+    h.copy_from(&hn);
+    g.copy_from(&gn);
 }
 
 /// Whether a symmetric information matrix can be solved: finite, and its correlation form (scaled
@@ -235,10 +310,10 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
         for k in 0..n {
             let wbw = w * plain[k] * w;
             for l in 0..n {
-                gram[(k, l)] += u * (wbw * plain[l]).trace();
+                gram[(k, l)] += u * trace_of_product(&wbw, &plain[l]);
             }
             // The stated robot translation variance is known: take it off the moments.
-            rhs[k] += u * ((r.transpose() * wbw * r)[(0, 0)] - v.d * (wbw * p_trans).trace());
+            rhs[k] += u * (r.dot(&(wbw * r)) - v.d * trace_of_product(&wbw, &p_trans));
         }
         for (k, m) in masks.iter().enumerate() {
             level[k] += u * (r.transpose() * m * r)[(0, 0)] / m.trace();
@@ -341,18 +416,19 @@ fn widen<P: Problem>(
     let params = p.params();
     let mut shares = vec![DMatrix::<f64>::zeros(params, params); n];
     let mut gram = DMatrix::<f64>::zeros(n, n);
+    let (mut wj, mut bwj) = (vec![0.0; 6 * params], vec![0.0; 6 * params]);
     for i in 0..p.len() {
         let (_, j) = p.residual_and_jacobian(s, i);
         let w = &info[i];
         let basis: Vec<Matrix6<f64>> =
             masks.iter().copied().chain(std::iter::once(p.robot_rotation_spread(s, i))).collect();
-        let wj = DMatrix::from_column_slice(6, 6, w.as_slice()) * &j;
+        mul_6xn(w, j.as_slice(), &mut wj);
         for k in 0..n {
-            let b = DMatrix::from_column_slice(6, 6, basis[k].as_slice());
-            shares[k] += weights[i] * wj.transpose() * &b * &wj;
+            mul_6xn(&basis[k], &wj, &mut bwj);
+            add_symmetric_at_b(&mut shares[k], &wj, &bwj, weights[i]);
             let wbw = w * basis[k] * w;
             for l in 0..n {
-                gram[(k, l)] += weights[i] * (wbw * basis[l]).trace();
+                gram[(k, l)] += weights[i] * trace_of_product(&wbw, &basis[l]);
             }
         }
     }
@@ -475,8 +551,12 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     };
     let mut info: Vec<Matrix6<f64>> = Vec::new();
     let mut converged = false;
-    for round in 0..rounds {
+    let mut round = 0;
+    while round < rounds {
         converged = false;
+        let last = round + 1 == rounds;
+        // Only the last round's X is the answer; the others' only feed the noise estimate.
+        let tolerance = if last { options.tolerance } else { options.tolerance.max(ROUND_TOLERANCE) };
         let loss = if round == 0 && var.estimated() { Loss::Squared } else { options.loss };
         info = (0..p.len())
             .map(|i| spd_inverse(&var.covariance(&p.robot_rotation_spread(&state, i))))
@@ -485,9 +565,9 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
         let mut lambda = 1e-6;
         for _ in 0..options.max_iterations {
             iterations += 1;
-            let (_, u) = distances(p, &state, &info, loss, k);
+            let (d2, u) = distances(p, &state, &info, loss, k);
             let (h, g) = normal_equations(p, &state, &info, &u);
-            let current = cost(p, &state, &info, loss, k);
+            let current: f64 = d2.iter().map(|&v| loss.rho(v, k)).sum();
             let mut step = None;
             for _ in 0..20 {
                 let mut damped = h.clone();
@@ -499,47 +579,65 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
                     continue;
                 };
                 let d = -chol.solve(&g);
+                let size = p.step_size(&d);
                 let next = p.apply(&state, &d);
                 if cost(p, &next, &info, loss, k) <= current {
                     state = next;
                     lambda = (lambda * 0.1).max(1e-12);
-                    step = Some(p.step_size(&d));
+                    step = Some(size);
+                    break;
+                }
+                if size < tolerance {
+                    // At the minimum to working precision: a negligible step that rounding keeps
+                    // from lowering the cost; more damping would only shrink it further.
+                    step = Some(size);
                     break;
                 }
                 lambda *= 10.0;
             }
             // No step lowers the cost (at a minimum to working precision), or a negligible one.
-            if step.is_none_or(|s| s < options.tolerance) {
+            if step.is_none_or(|s| s < tolerance) {
                 converged = true;
                 break;
             }
         }
-        if var.estimated() && round + 1 < rounds {
+        if var.estimated() && !last {
             let (_, u) = distances(p, &state, &info, loss, k);
-            var = estimate(p, &state, &var, &info, &u);
+            let next = estimate(p, &state, &var, &info, &u);
+            // The estimate and X converge together, linearly (about 5x per round): once the
+            // noise model moves by less than SETTLED, the weights it would still change cannot
+            // move X by a visible fraction of its uncertainty, and the next round is the last.
+            if next.relative_change(&var) < SETTLED {
+                round = rounds - 2;
+            }
+            var = next;
         }
+        round += 1;
     }
     let (d2, u) = distances(p, &state, &info, options.loss, k);
-    let (h, _) = normal_equations(p, &state, &info, &u);
-    if !h.iter().all(|v| v.is_finite()) {
-        return Err(singular());
-    }
-    let eig = nalgebra::SymmetricEigen::try_new(h.clone(), f64::EPSILON, 1000).ok_or_else(singular)?;
-    let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-    if !(lo.is_finite() && lo > hi * 1e-12) {
-        return Err(singular());
-    }
+    let (covariance, misfit, noise_dof, small_sample_factor) = crate::profile::stage("covariance", || {
+        let (h, _) = normal_equations(p, &state, &info, &u);
+        if !h.iter().all(|v| v.is_finite()) {
+            return Err(singular());
+        }
+        let eig = nalgebra::SymmetricEigen::try_new(h.clone(), f64::EPSILON, 1000).ok_or_else(singular)?;
+        let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        if !(lo.is_finite() && lo > hi * 1e-12) {
+            return Err(singular());
+        }
+        let plain = h.clone().try_inverse().ok_or_else(singular)?;
+        let (model, noise_dof, small_sample_factor) = widen(p, &state, &var, &info, &u, &plain);
+        // Real poses break the noise model in ways the data cannot identify (issue 18: kinematic and
+        // intrinsics errors, a confounded camera/robot split); the sandwich sees what the model misses.
+        // A stated noise is the caller's claim and keeps its covariance (chi2_per_dof tests it).
+        let robust = if var.estimated() { cluster_robust(p, &state, &info, &u, &plain) } else { None };
+        let (covariance, misfit) = match robust {
+            Some(robust) => widen_to_misfit(&model, &robust),
+            None => (model, vec![1.0; p.params() / 3]),
+        };
+        Ok((covariance, misfit, noise_dof, small_sample_factor))
+    })?;
     let dof = ((6 * p.len()) as f64 - p.params() as f64).max(1.0);
-    let plain = h.clone().try_inverse().ok_or_else(singular)?;
-    let (model, noise_dof, small_sample_factor) = widen(p, &state, &var, &info, &u, &plain);
-    // Real poses break the noise model in ways the data cannot identify (issue 18: kinematic and
-    // intrinsics errors, a confounded camera/robot split); the sandwich sees what the model misses.
-    // A stated noise is the caller's claim and keeps its covariance (chi2_per_dof tests it).
-    let robust = if var.estimated() { cluster_robust(p, &state, &info, &u, &plain) } else { None };
-    let (covariance, misfit) = match robust {
-        Some(robust) => widen_to_misfit(&model, &robust),
-        None => (model, vec![1.0; p.params() / 3]),
-    };
     let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
     Ok(Fit {
         state,

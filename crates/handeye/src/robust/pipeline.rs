@@ -11,6 +11,7 @@
 
 use crate::error::{Error, Location, Result};
 use crate::motion::Motion;
+use crate::profile::stage;
 use crate::residuals::within;
 use crate::robust::ransac::{self, RansacOptions, SAMPLE_SIZE};
 use crate::robust::sample;
@@ -300,7 +301,7 @@ pub fn calibrate_robust(
             ),
         });
     }
-    let (mut selection, mut exhaustive) = select(motions, &candidates, options);
+    let (mut selection, mut exhaustive) = stage("selection", || select(motions, &candidates, options));
     let mut selected: Vec<Motion> = selection.motions.iter().map(|&k| motions[k]).collect();
 
     if !options.ransac {
@@ -315,7 +316,7 @@ pub fn calibrate_robust(
         return Ok((solution, report));
     }
 
-    let mut found = ransac::ransac(&selected, inner, &options.ransac_options);
+    let mut found = stage("ransac", || ransac::ransac(&selected, inner, &options.ransac_options));
     if found.as_ref().is_err_and(|e| !matches!(e, Error::Internal { .. })) && angle_range != relaxed {
         // The angle range left movements too alike for RANSAC (e.g. only half turns beyond it):
         // widen it once.
@@ -325,9 +326,9 @@ pub fn calibrate_robust(
         ));
         angle_range = relaxed;
         candidates = preselect(motions, angle_range.0, angle_range.1);
-        (selection, exhaustive) = select(motions, &candidates, options);
+        (selection, exhaustive) = stage("selection", || select(motions, &candidates, options));
         selected = selection.motions.iter().map(|&k| motions[k]).collect();
-        found = ransac::ransac(&selected, inner, &options.ransac_options);
+        found = stage("ransac", || ransac::ransac(&selected, inner, &options.ransac_options));
     }
     // What to return when RANSAC's verdict cannot be used: the plain solve on every movement,
     // nothing rejected, and why.
@@ -409,7 +410,7 @@ pub fn calibrate_robust(
     if let Some(reason) = incredible(&pose_inliers) {
         return fallback(format!("the final solve's verdict {reason}"), notes, selection, Some(found));
     }
-    check_rival(motions, &pose_inliers, &solution.x, (rot, trans), inner, options)?;
+    stage("ransac", || check_rival(motions, &pose_inliers, &solution.x, (rot, trans), inner, options))?;
     let report = RobustReport {
         note: join(&notes),
         formed: motions.len(),

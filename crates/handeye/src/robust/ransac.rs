@@ -171,6 +171,25 @@ pub(crate) fn quantile(values: &[f64], q: f64) -> f64 {
     *x
 }
 
+/// [`quantile`] at `high` and at `low <= high` from one selection, in `buffer` (reused).
+fn two_quantiles(values: &[f64], high: f64, low: f64, buffer: &mut Vec<f64>) -> (f64, f64) {
+    if values.is_empty() {
+        return (0.0, 0.0);
+    }
+    let stride = values.len().div_ceil(QUANTILE_SAMPLE);
+    buffer.clear();
+    buffer.extend(values.iter().step_by(stride));
+    let at = |q: f64, len: usize| ((len as f64 * q).floor() as usize).min(len - 1);
+    let (k_high, k_low) = (at(high, buffer.len()), at(low, buffer.len()));
+    let (below, &mut h, _) = buffer.select_nth_unstable_by(k_high, f64::total_cmp);
+    // Everything below the high quantile's slot is at most it, so the low one is among them.
+    let l = if k_low < k_high { *below.select_nth_unstable_by(k_low, f64::total_cmp).1 } else { h };
+    (h, l)
+}
+
+/// Most movements a RANSAC hypothesis is rated on before the winner is chosen (see [`ransac`]).
+pub const PROBE_MOTIONS: usize = 256;
+
 /// Largest number of residuals the automatic thresholds' quantiles are taken from.
 const QUANTILE_SAMPLE: usize = 1024;
 
@@ -266,22 +285,26 @@ impl Scorer {
             }
         }
         let rx = x.rotation.to_rotation_matrix().into_inner();
-        let t = x.translation.vector;
+        let rx: [[f64; 3]; 3] = std::array::from_fn(|row| std::array::from_fn(|col| rx[(row, col)]));
+        let t = [x.translation.vector.x, x.translation.vector.y, x.translation.vector.z];
         let n = self.packed.len();
-        let mut out = Scores { rotation: Vec::with_capacity(n), translation: Vec::with_capacity(n) };
-        for p in &self.packed {
-            let mqb: [f64; 4] = std::array::from_fn(|i| (0..4).map(|j| m[i][j] * p.qb[j]).sum());
-            let c: f64 = (0..4).map(|i| p.qa[i] * mqb[i]).sum();
-            out.rotation.push((1.0 - c * c).max(0.0));
+        let mut out = Scores { rotation: vec![0.0; n], translation: vec![0.0; n] };
+        // Written out over fixed-size arrays so that the loop compiles to straight-line arithmetic.
+        for ((p, rot), trans) in self.packed.iter().zip(&mut out.rotation).zip(&mut out.translation) {
+            let mut c = 0.0;
+            for (i, row) in m.iter().enumerate() {
+                c += p.qa[i] * (row[0] * p.qb[0] + row[1] * p.qb[1] + row[2] * p.qb[2] + row[3] * p.qb[3]);
+            }
+            *rot = (1.0 - c * c).max(0.0);
             // t(A X) - t(X B) = (R_A - I) t_X + t_A - R_X t_B.
             let r = &p.ra_minus_i;
             let mut e2 = 0.0;
-            for row in 0..3 {
-                let e = r[3 * row] * t.x + r[3 * row + 1] * t.y + r[3 * row + 2] * t.z + p.ta[row]
-                    - (rx[(row, 0)] * p.tb[0] + rx[(row, 1)] * p.tb[1] + rx[(row, 2)] * p.tb[2]);
+            for (row, rx_row) in rx.iter().enumerate() {
+                let e = r[3 * row] * t[0] + r[3 * row + 1] * t[1] + r[3 * row + 2] * t[2] + p.ta[row]
+                    - (rx_row[0] * p.tb[0] + rx_row[1] * p.tb[1] + rx_row[2] * p.tb[2]);
                 e2 += e * e;
             }
-            out.translation.push(e2);
+            *trans = e2;
         }
         out
     }
@@ -417,6 +440,18 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let scale_samples =
         if automatic { required_samples(options.probability, SCALE_OUTLIER_RATE, SAMPLE_SIZE) } else { 0 };
     let scorer = Scorer::new(motions);
+    // Hypotheses are rated on an evenly strided probe of the movements (all of them up to
+    // PROBE_MOTIONS): quantiles and consensus counts need a few hundred residuals, not thousands.
+    // The winner's consensus is then counted on every movement.
+    let stride = n.div_ceil(PROBE_MOTIONS);
+    let strided;
+    let probe = if stride > 1 {
+        strided = Scorer::new(&motions.iter().step_by(stride).copied().collect::<Vec<_>>());
+        &strided
+    } else {
+        &scorer
+    };
+    let probed = probe.packed.len();
     let mut hypotheses: Vec<(Isometry3<f64>, Scores)> = Vec::new();
     let mut draws = 0usize;
 
@@ -439,7 +474,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
                 Err(e @ Error::Internal { .. }) => return Err(e),
                 Err(_) => continue,
             };
-            let r = scorer.score(&sol.x);
+            let r = probe.score(&sol.x);
             if r.rotation.iter().chain(&r.translation).all(|v| v.is_finite()) {
                 return Ok(Some((sol.x, r)));
             }
@@ -456,18 +491,26 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     }
     let (rot_thr, trans_thr) = if automatic {
         // The least-quantile fit at quantile q, its thresholds k * (q_rot, q_trans).
-        let least = |q: f64, k: f64| {
-            // Quantiles of the scores are the scores of the quantiles (both are monotone).
-            let q_rot = |r: &Scores| score_angle(quantile(&r.rotation, q));
-            let q_trans = |r: &Scores| quantile(&r.translation, q).sqrt();
-            // Each hypothesis' quantiles computed once.
-            let best = hypotheses.iter().map(|(_, r)| (q_rot(r), q_trans(r))).min_by(|x, y| {
+        // Per hypothesis, the rotation and translation residuals at both quantiles. Quantiles of
+        // the scores are the scores of the quantiles (both are monotone).
+        let mut buffer = Vec::new();
+        let quantiles: Vec<[(f64, f64); 2]> = hypotheses
+            .iter()
+            .map(|(_, r)| {
+                let (rot_usual, rot_low) = two_quantiles(&r.rotation, THRESHOLD_QUANTILE, FIT_QUANTILE, &mut buffer);
+                let (trans_usual, trans_low) =
+                    two_quantiles(&r.translation, THRESHOLD_QUANTILE, FIT_QUANTILE, &mut buffer);
+                [(score_angle(rot_usual), trans_usual.sqrt()), (score_angle(rot_low), trans_low.sqrt())]
+            })
+            .collect();
+        let least = |which: usize, k: f64| {
+            let best = quantiles.iter().map(|q| q[which]).min_by(|x, y| {
                 let score = |(r, t): &(f64, f64)| r.max(ROTATION_FLOOR) * t.max(TRANSLATION_FLOOR * length);
                 score(x).total_cmp(&score(y))
             });
             best.map(|(r, t)| ((k * r).max(ROTATION_FLOOR), (k * t).max(TRANSLATION_FLOOR * length)))
         };
-        let (Some(usual), Some(low)) = (least(THRESHOLD_QUANTILE, THRESHOLD_K), least(FIT_QUANTILE, FIT_K)) else {
+        let (Some(usual), Some(low)) = (least(0, THRESHOLD_K), least(1, FIT_K)) else {
             return Err(Error::DegenerateMotion {
                 reason: format!(
                     "no pair of the {n} movements with non-parallel camera axes (|a.b| <= {DEGENERATE_AXIS_DOT}) \
@@ -491,6 +534,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     // Phase 2: consensus over the hypotheses so far and new ones, adaptively many.
     let mut best_mask: Vec<bool> = Vec::new();
     let mut best_count = 0usize;
+    let mut best_x = None;
     let mut required = required_samples(options.probability, options.initial_outlier_rate, SAMPLE_SIZE);
     let mut samples = 0usize;
     let mut pending = hypotheses.into_iter();
@@ -503,17 +547,25 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
             None if samples < required.min(options.max_samples) => draw(&mut rng, &mut draws)?,
             None => None,
         };
-        let Some((_, r)) = h else { break };
+        let Some((x, r)) = h else { break };
         samples += 1;
         if keep_if_larger(consensus_scores(&r, rot_thr, trans_thr), &mut best_mask, &mut best_count) {
-            let eps = 1.0 - best_count as f64 / n as f64;
+            best_x = Some(x);
+            let eps = 1.0 - best_count as f64 / probed as f64;
             required = required_samples(options.probability, eps, SAMPLE_SIZE);
         }
     }
     // Hypotheses of phase 1 beyond the adaptive count were already paid for: count them too.
-    for (_, r) in pending {
+    for (x, r) in pending {
         samples += 1;
-        keep_if_larger(consensus_scores(&r, rot_thr, trans_thr), &mut best_mask, &mut best_count);
+        if keep_if_larger(consensus_scores(&r, rot_thr, trans_thr), &mut best_mask, &mut best_count) {
+            best_x = Some(x);
+        }
+    }
+    if let (Some(x), true) = (best_x, stride > 1) {
+        // The probe's winner, its consensus among every movement.
+        best_mask = consensus_scores(&scorer.score(&x), rot_thr, trans_thr);
+        best_count = best_mask.iter().filter(|&&b| b).count();
     }
     if best_count < SAMPLE_SIZE {
         return Err(Error::DegenerateMotion {

@@ -163,8 +163,13 @@ pub fn select_exhaustive(motions: &[Motion], candidates: &[usize], count: usize)
         }
         tau = (tau * 4.0).clamp(1e-6, 1.0);
     };
-    kept.sort();
+    // The order is total (rating, then indices), so selecting then sorting the lowest `count`
+    // gives exactly the first `count` of the sorted list.
+    if count > 0 && kept.len() > count {
+        kept.select_nth_unstable(count - 1);
+    }
     kept.truncate(count);
+    kept.sort_unstable();
     finish(motions, candidates, kept)
 }
 
@@ -176,6 +181,16 @@ fn sampled_threshold(axes: &[(usize, Vector3<f64>)], count: usize, total: usize)
     let m = axes.len() as u64;
     if m < 2 || count.saturating_mul(4) >= total {
         return 1.0;
+    }
+    if total <= SAMPLES {
+        // Fewer pairs than the sample: the count-th lowest rating of all of them, exactly.
+        let mut ratings: Vec<f64> = Vec::with_capacity(total);
+        for (p, (_, a)) in axes.iter().enumerate() {
+            ratings.extend(axes[p + 1..].iter().map(|(_, b)| a.dot(b).abs()));
+        }
+        let k = count.clamp(1, total) - 1;
+        let (_, tau, _) = ratings.select_nth_unstable_by(k, f64::total_cmp);
+        return (*tau).min(1.0);
     }
     let mut rng = Rng::new(0x5e1ec7);
     let mut ratings: Vec<f64> = (0..SAMPLES)
