@@ -5,6 +5,7 @@
 
 use crate::convert;
 use crate::diagnostics::{FindingRow, PyDiagnostics};
+use crate::errors::OrPy;
 use crate::observability::PyObservability;
 use crate::refined::{PixelReport, Refined};
 use crate::residuals::PyResiduals;
@@ -249,7 +250,7 @@ impl PyCalibration {
                 })
                 .collect())
         };
-        let (poses, covs): (Vec<_>, Vec<_>) = run().map_err(|e| crate::errors::to_py(py, e))?.into_iter().unzip();
+        let (poses, covs): (Vec<_>, Vec<_>) = run().or_py(py)?.into_iter().unzip();
         let n = covs.len();
         let covs = numpy::ndarray::Array3::from_shape_fn((n, 6, 6), |(k, i, j)| covs[k][(i, j)]);
         Ok((convert::matrices_to_py(py, &poses), PyArray3::from_owned_array(py, covs)))
@@ -399,7 +400,7 @@ impl PyCalibration {
     /// Inverse of `to_dict` (derived entries such as `translation_mm` are recomputed, not read).
     #[staticmethod]
     fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<PyCalibration> {
-        crate::stored::from_dict(py, d).map_err(|e| crate::errors::to_py(py, e))
+        crate::stored::from_dict(py, d).or_py(py)
     }
 
     /// JSON text of `to_dict` (floats written with round-trip precision); keyword arguments go to

@@ -41,6 +41,17 @@ pub fn batch(py: Python<'_>, value: &Bound<'_, PyAny>, argument: &str) -> Result
     matrices(&float_array(py, value, argument)?, argument)
 }
 
+/// The `(robot_poses, camera_poses)` arguments of a calibration, each an array-like `(N, 4, 4)`
+/// (see [`batch`]), named so in errors.
+#[allow(clippy::type_complexity)]
+pub fn pose_pair(
+    py: Python<'_>,
+    robot_poses: &Bound<'_, PyAny>,
+    camera_poses: &Bound<'_, PyAny>,
+) -> Result<(Vec<Matrix4<f64>>, Vec<Matrix4<f64>>), Error> {
+    Ok((batch(py, robot_poses, "robot_poses")?, batch(py, camera_poses, "camera_poses")?))
+}
+
 /// One row-major `(4, 4)` matrix.
 pub fn matrix(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<Matrix4<f64>, Error> {
     let view = array.as_array();

@@ -1,7 +1,8 @@
 //! `_core.convention_readings`: what `handeye doctor` shows of the poses under each reading of
 //! the conventions (crates/handeye/src/doctor.rs, `readings`).
 
-use crate::{convert, errors};
+use crate::convert;
+use crate::errors::OrPy;
 use handeye::{Error, Setup};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -22,12 +23,11 @@ pub fn convention_readings<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let run = || -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let robot = convert::batch(py, robot_poses, "robot_poses")?;
-        let camera = convert::batch(py, camera_poses, "camera_poses")?;
+        let (robot, camera) = convert::pose_pair(py, robot_poses, camera_poses)?;
         let (robot, camera) = handeye::calibrate::absolute_poses(&robot, &camera, rotation_tolerance)?;
         handeye::doctor::readings(&robot, &camera, setup)
     };
-    let r = run().map_err(|e| errors::to_py(py, e))?;
+    let r = run().or_py(py)?;
     let d = PyDict::new(py);
     let deg = |v: Option<f64>| v.map(f64::to_degrees);
     d.set_item("stated_deg", deg(r.stated))?;

@@ -32,3 +32,14 @@ pub fn to_py(py: Python<'_>, error: Error) -> PyErr {
     };
     build().unwrap_or_else(|e| e)
 }
+
+/// `result.or_py(py)?`: a library result, its error as the matching Python exception ([`to_py`]).
+pub trait OrPy<T> {
+    fn or_py(self, py: Python<'_>) -> PyResult<T>;
+}
+
+impl<T> OrPy<T> for Result<T, Error> {
+    fn or_py(self, py: Python<'_>) -> PyResult<T> {
+        self.map_err(|e| to_py(py, e))
+    }
+}

@@ -15,11 +15,13 @@ mod refine;
 mod refined;
 mod residuals;
 mod robust;
+mod settings;
 mod stored;
 mod stream;
 
 use calibration::PyCalibration;
 use diagnostics::PyDiagnostics;
+use errors::OrPy;
 use observability::PyObservability;
 use residuals::PyResiduals;
 use robust::PyRobustReport;
@@ -228,18 +230,14 @@ fn calibrate(
             refine,
             check,
         )?;
-        Ok((
-            setup,
-            opts,
-            convert::batch(py, robot_poses, "robot_poses")?,
-            convert::batch(py, camera_poses, "camera_poses")?,
-        ))
+        let (robot, camera) = convert::pose_pair(py, robot_poses, camera_poses)?;
+        Ok((setup, opts, robot, camera))
     })();
-    let (setup, opts, robot, camera) = prepared.map_err(|e| errors::to_py(py, e))?;
+    let (setup, opts, robot, camera) = prepared.or_py(py)?;
     warn_if_x0_unused(py, &opts)?;
     let n_poses = robot.len();
     let result = py.detach(|| handeye::calibrate(&robot, &camera, setup, &opts));
-    warned(py, PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, Some(n_poses)))
+    warned(py, PyCalibration::live(result.or_py(py)?, Some(n_poses)))
 }
 
 /// Solve A[k] @ X = X @ B[k] for relative motions A, B of shape (M, 4, 4), metres.
@@ -279,10 +277,10 @@ fn solve_axxb(
         )?;
         Ok((opts, convert::batch(py, A, "A")?, convert::batch(py, B, "B")?))
     })();
-    let (opts, a, b) = prepared.map_err(|e| errors::to_py(py, e))?;
+    let (opts, a, b) = prepared.or_py(py)?;
     warn_if_x0_unused(py, &opts)?;
     let result = py.detach(|| handeye::solve_axxb(&a, &b, &opts));
-    warned(py, PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, None))
+    warned(py, PyCalibration::live(result.or_py(py)?, None))
 }
 
 /// `(name, description, iterative)` for every method.
@@ -317,7 +315,7 @@ fn rotation_to_quaternion_wxyz(
             m[(r, c)] = view[[r, c]];
         }
     }
-    let pose = pose_from_matrix(&m, Location::whole("rotation"), tolerance).map_err(|e| errors::to_py(py, e))?;
+    let pose = pose_from_matrix(&m, Location::whole("rotation"), tolerance).or_py(py)?;
     let q = pose.rotation.quaternion();
     let s = if q.w < 0.0 { -1.0 } else { 1.0 };
     Ok([s * q.w, s * q.i, s * q.j, s * q.k])
@@ -385,8 +383,7 @@ fn check_poses(
 ) -> PyResult<(Vec<(f64, f64)>, Vec<(usize, usize)>)> {
     let run = || -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let robot = convert::batch(py, robot_poses, "robot_poses")?;
-        let camera = convert::batch(py, camera_poses, "camera_poses")?;
+        let (robot, camera) = convert::pose_pair(py, robot_poses, camera_poses)?;
         let (robot, camera) = handeye::calibrate::absolute_poses(&robot, &camera, rotation_tolerance)?;
         handeye::doctor::check_conventions(&robot, &camera, setup)?;
         // Every pair, or for a long recording the sample the default calibration forms (linear).
@@ -400,7 +397,7 @@ fn check_poses(
             handeye::doctor::screw_congruence(&motions).into_iter().map(|(a, d)| (a.to_degrees(), d * 1e3)).collect();
         Ok((defects, motions.iter().map(|m| (m.from, m.to)).collect()))
     };
-    run().map_err(|e| errors::to_py(py, e))
+    run().or_py(py)
 }
 
 /// Rotation (deg) and translation (mm) difference between two 4x4 rigid transforms.
@@ -413,8 +410,8 @@ fn transform_difference(
     let parse = |arr: &PyReadonlyArrayDyn<'_, f64>, name: &str| -> Result<nalgebra::Isometry3<f64>, Error> {
         pose_from_matrix(&convert::matrix(arr, name)?, Location::whole(name), 1e-2)
     };
-    let ta = parse(&a, "a").map_err(|e| errors::to_py(py, e))?;
-    let tb = parse(&b, "b").map_err(|e| errors::to_py(py, e))?;
+    let ta = parse(&a, "a").or_py(py)?;
+    let tb = parse(&b, "b").or_py(py)?;
     let angle = handeye::geometry::quat::angle_between(ta.rotation.quaternion(), tb.rotation.quaternion());
     Ok((angle.to_degrees(), (ta.translation.vector - tb.translation.vector).norm() * 1000.0))
 }
@@ -442,7 +439,7 @@ fn continuous_sequence<'py>(
     Bound<'py, numpy::PyArray2<f64>>,
     Vec<bool>,
 )> {
-    let setup = Setup::from_str(setup).map_err(|e| errors::to_py(py, e))?;
+    let setup = Setup::from_str(setup).or_py(py)?;
     let values = [step_rotation_deg, step_translation_mm, smoothness, camera_noise.0, camera_noise.1, robot_noise.0];
     let more = [robot_noise.1, outlier_fraction, outlier_error.0, outlier_error.1];
     if frames < 2 || !values.iter().chain(&more).all(|v| v.is_finite() && *v >= 0.0) || outlier_fraction > 1.0 {

@@ -7,7 +7,8 @@
 
 use crate::calibration::PyCalibration;
 use crate::convert;
-use crate::{errors, options, warn_if_x0_unused};
+use crate::errors::{self, OrPy};
+use crate::{options, warn_if_x0_unused};
 use handeye::{CalibrateOptions, Error, Location, Setup};
 use nalgebra::Matrix4;
 use pyo3::prelude::*;
@@ -31,7 +32,7 @@ fn read_pair(py: Python<'_>, item: &Bound<'_, PyAny>, b: usize) -> Read {
     }
     let robot = item.get_item(0).map_err(|_| not_a_pair())?;
     let camera = item.get_item(1).map_err(|_| not_a_pair())?;
-    Ok((convert::batch(py, &robot, "robot_poses")?, convert::batch(py, &camera, "camera_poses")?))
+    convert::pose_pair(py, &robot, &camera)
 }
 
 /// Entry `b` of the sequence `v` (argument `name`).
@@ -167,7 +168,7 @@ pub fn calibrate_many(
         }
         Ok((setup, opts, read_inputs(py, robot_poses, camera_poses.filter(|c| !c.is_none()))?))
     })();
-    let (setup, opts, reads) = prepared.map_err(|e| errors::to_py(py, e))?;
+    let (setup, opts, reads) = prepared.or_py(py)?;
     warn_if_x0_unused(py, &opts)?;
     let results = py.detach(|| run_all(reads, setup, &opts, threads));
     results

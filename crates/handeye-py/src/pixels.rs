@@ -2,70 +2,52 @@
 //! the `pixels={...}` settings.
 
 use crate::calibration::PyCalibration;
-use crate::{convert, errors};
+use crate::convert;
+use crate::errors::OrPy;
+use crate::settings::{NoiseRule, PIXELS};
 use handeye::camera::{Camera, LensModel};
 use handeye::pixels::Observation;
 use handeye::refine::reprojection::{IntrinsicsMode, PixelOptions};
-use handeye::refine::Loss;
 use handeye::{Error, Location, Setup};
 use nalgebra::{Matrix3, Vector2, Vector3};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict};
 use std::str::FromStr;
 
-fn bad(key: &str, what: &str, remedy: &str) -> Error {
-    Error::invalid(Location::whole(&format!("pixels[{key:?}]")), what, remedy)
-}
+/// The fields of `PixelOptions` the core's check names, and their keys in `pixels=`.
+const CORE_NAMES: [(&str, &str); 6] = [
+    ("intrinsics", "intrinsics"),
+    ("pixel_noise", "pixel_noise_px"),
+    ("robot_noise", "robot_noise_deg_mm"),
+    ("loss_scale", "loss_scale"),
+    ("max_iterations", "max_iterations"),
+    ("reject_quantile", "reject_quantile"),
+];
 
 /// The settings `pixels` asks for.
 fn parse_options(pixels: Option<&Bound<'_, PyAny>>) -> Result<PixelOptions, Error> {
     let mut o = PixelOptions::default();
     let Some(value) = pixels.filter(|v| !v.is_none()) else { return Ok(o) };
-    let d = value.cast::<PyDict>().map_err(|_| {
-        Error::invalid(Location::whole("pixels"), format!("is {value}, not a dict"), "pass a dict (handeye.PIXEL_KEYS)")
-    })?;
-    for (key, value) in d.iter() {
-        let key: String = key.extract().map_err(|_| {
-            Error::invalid(Location::whole("pixels"), "has a key that is not a string", "use handeye.PIXEL_KEYS")
-        })?;
+    for (key, value) in PIXELS.entries(value, "a dict")? {
         match key.as_str() {
             "intrinsics" => {
-                let s: String = value.extract().map_err(|_| bad(&key, "is not a string", "give 'fixed'"))?;
+                let s = PIXELS.string(&key, &value, "fixed")?;
                 o.intrinsics = IntrinsicsMode::from_name(&s).map_err(|_| {
-                    bad(&key, &format!("is {s:?}"), &format!("use one of {}", IntrinsicsMode::NAMES.join(", ")))
+                    PIXELS.bad(&key, &format!("is {s:?}"), &format!("use one of {}", IntrinsicsMode::NAMES.join(", ")))
                 })?;
             }
             "pixel_noise_px" => {
-                o.pixel_noise = if value.is_none() { None } else { Some(crate::refine::number(&key, &value)?) };
+                o.pixel_noise = if value.is_none() { None } else { Some(PIXELS.number(&key, &value)?) };
             }
-            "robot_noise_deg_mm" => o.robot_noise = crate::refine::noise(&key, &value, false)?,
-            "loss" => {
-                let s: String = value.extract().map_err(|_| bad(&key, "is not a string", "give 'huber'"))?;
-                o.loss = Loss::from_name(&s)
-                    .map_err(|_| bad(&key, &format!("is {s:?}"), &format!("use one of {}", Loss::NAMES.join(", "))))?;
-            }
-            "loss_scale" => o.loss_scale = crate::refine::number(&key, &value)?,
-            "reject_quantile" => o.reject_quantile = crate::refine::number(&key, &value)?,
-            "max_iterations" => {
-                if value.is_instance_of::<PyBool>() {
-                    return Err(bad(&key, "is a bool", "give a positive integer"));
-                }
-                o.max_iterations = value
-                    .extract::<usize>()
-                    .ok()
-                    .filter(|&n| n >= 1)
-                    .ok_or_else(|| bad(&key, &format!("is {value}"), "give a positive integer, e.g. 50"))?;
-            }
-            _ => {
-                let known: Vec<&str> = crate::keys::names(&crate::keys::pixel_keys());
-                return Err(Error::invalid(
-                    Location::whole("pixels"),
-                    format!("has an unknown key {key:?}"),
-                    format!("use one of: {}", known.join(", ")),
-                ));
-            }
+            "robot_noise_deg_mm" => o.robot_noise = PIXELS.noise(&key, &value, NoiseRule::PositiveOrExact)?,
+            "loss" => o.loss = PIXELS.loss(&key, &value)?,
+            "loss_scale" => o.loss_scale = PIXELS.number(&key, &value)?,
+            "reject_quantile" => o.reject_quantile = PIXELS.number(&key, &value)?,
+            "max_iterations" => o.max_iterations = PIXELS.iterations(&key, &value)?,
+            _ => return Err(PIXELS.unknown(&key)),
         }
     }
+    // The ranges are the library's to check; its errors name the fields, renamed to the keys.
+    o.validate().map_err(|e| PIXELS.renamed(e, &CORE_NAMES))?;
     Ok(o)
 }
 
@@ -194,18 +176,18 @@ pub fn calibrate_pixels(
                 (b.iter().map(|p| Vector3::from(*p)).collect(), u.iter().map(|p| Vector2::from(*p)).collect())
             })
             .collect();
+        let (robot, camera_t_target) = convert::pose_pair(py, robot_poses, camera_poses)?;
         Ok((
             setup,
             options,
             parse_options(pixels)?,
             camera(py, camera_matrix, distortion, camera_model)?,
-            convert::batch(py, robot_poses, "robot_poses")?,
-            convert::batch(py, camera_poses, "camera_poses")?,
+            robot,
+            camera_t_target,
             observations,
         ))
     })();
-    let (setup, options, pixel_options, cam, robot, camera_t_target, observations) =
-        prepared.map_err(|e| errors::to_py(py, e))?;
+    let (setup, options, pixel_options, cam, robot, camera_t_target, observations) = prepared.or_py(py)?;
     let n = robot.len();
     let result = py.detach(|| {
         handeye::pixels::calibrate_pixels(
@@ -218,5 +200,5 @@ pub fn calibrate_pixels(
             &pixel_options,
         )
     });
-    crate::warned(py, PyCalibration::live(result.map_err(|e| errors::to_py(py, e))?, Some(n)))
+    crate::warned(py, PyCalibration::live(result.or_py(py)?, Some(n)))
 }

@@ -3,7 +3,7 @@
 //! (python/handeye/plan.py) is the user's entry point.
 
 use crate::convert;
-use crate::errors;
+use crate::errors::OrPy;
 use handeye::information::PoseModel;
 use handeye::motion::pose_from_matrix;
 use handeye::{Error, Location, Setup};
@@ -84,7 +84,7 @@ impl PyPoseModel {
         py: Python<'py>,
         candidates: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
-        let cands = isometries(py, candidates, "candidates").map_err(|e| errors::to_py(py, e))?;
+        let cands = isometries(py, candidates, "candidates").or_py(py)?;
         let predicted: Vec<Matrix4<f64>> =
             cands.iter().map(|c| self.inner.predicted_camera(c).to_homogeneous()).collect();
         Ok(convert::matrices_to_py(py, &predicted))
@@ -100,11 +100,9 @@ impl PyPoseModel {
         k: usize,
         allowed: Option<Vec<bool>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let cands = isometries(py, candidates, "candidates").map_err(|e| errors::to_py(py, e))?;
+        let cands = isometries(py, candidates, "candidates").or_py(py)?;
         let model = &self.inner;
-        let s = py
-            .detach(|| handeye::plan::suggest(model, &cands, k, allowed.as_deref()))
-            .map_err(|e| errors::to_py(py, e))?;
+        let s = py.detach(|| handeye::plan::suggest(model, &cands, k, allowed.as_deref())).or_py(py)?;
         let (rot, trans): (Vec<Vec<f64>>, Vec<Vec<f64>>) = s.predicted_covariance_x.iter().map(sigmas).unzip();
         let (now_r, now_t) = sigmas(&s.current_covariance_x);
         let d = PyDict::new(py);
@@ -153,17 +151,11 @@ pub fn pose_model(
             refine,
             check,
         )?;
-        Ok((
-            setup,
-            opts,
-            convert::batch(py, robot_poses, "robot_poses")?,
-            convert::batch(py, camera_poses, "camera_poses")?,
-        ))
+        let (robot, camera) = convert::pose_pair(py, robot_poses, camera_poses)?;
+        Ok((setup, opts, robot, camera))
     })();
-    let (setup, opts, robot, camera) = prepared.map_err(|e| errors::to_py(py, e))?;
-    let model = py
-        .detach(|| handeye::plan::model_from_poses(&robot, &camera, setup, &opts))
-        .map_err(|e| errors::to_py(py, e))?;
+    let (setup, opts, robot, camera) = prepared.or_py(py)?;
+    let model = py.detach(|| handeye::plan::model_from_poses(&robot, &camera, setup, &opts)).or_py(py)?;
     Ok(PyPoseModel::new(model))
 }
 
@@ -195,6 +187,6 @@ pub fn candidate_poses<'py>(
         )?;
         Ok(poses.iter().map(|p| p.to_homogeneous()).collect())
     };
-    let poses = run().map_err(|e| errors::to_py(py, e))?;
+    let poses = run().or_py(py)?;
     Ok(convert::matrices_to_py(py, &poses))
 }

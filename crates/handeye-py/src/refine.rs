@@ -1,45 +1,20 @@
 //! The `refine=` argument of `calibrate` and `solve_axxb`: None (on for the robust default, off
 //! for a named solver), a bool, or a dict of settings, checked key by key.
 
-use handeye::refine::{Loss, RefineOptions};
-use handeye::{Error, Location};
+use crate::settings::{NoiseRule, REFINE};
+use handeye::refine::RefineOptions;
+use handeye::Error;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict};
+use pyo3::types::PyBool;
 
-fn bad(key: &str, what: &str, remedy: &str) -> Error {
-    Error::invalid(Location::whole(&format!("refine[{key:?}]")), what, remedy)
-}
-
-pub(crate) fn number(key: &str, value: &Bound<'_, PyAny>) -> Result<f64, Error> {
-    if value.is_instance_of::<PyBool>() {
-        return Err(bad(key, "is a bool, not a number", "give a number"));
-    }
-    value.extract::<f64>().map_err(|_| bad(key, &format!("is {value}, not a number"), "give a number"))
-}
-
-/// `(deg, mm)` as `(rad, m)`, or None.
-/// Camera noise must be positive (it sets the weights); robot noise may be zero.
-pub(crate) fn noise(key: &str, value: &Bound<'_, PyAny>, positive: bool) -> Result<Option<(f64, f64)>, Error> {
-    if value.is_none() {
-        return Ok(None);
-    }
-    // Any two-element sequence: a tuple, a list (as JSON and the command line give), an array.
-    let not_pair =
-        || bad(key, &format!("is {value}, not a pair"), "give (rotation in degrees, translation in mm), or None");
-    if value.is_instance_of::<pyo3::types::PyString>() {
-        return Err(not_pair());
-    }
-    let items: Vec<Bound<'_, PyAny>> =
-        value.try_iter().map_err(|_| not_pair())?.collect::<PyResult<_>>().map_err(|_| not_pair())?;
-    let [rot, trans] = items.as_slice() else { return Err(not_pair()) };
-    let (deg, mm) = (number(key, rot)?, number(key, trans)?);
-    let ok = |v: f64| v.is_finite() && if positive { v > 0.0 } else { v >= 0.0 };
-    if !(ok(deg) && ok(mm)) {
-        let kind = if positive { "positive" } else { "non-negative" };
-        return Err(bad(key, &format!("is ({deg}, {mm})"), &format!("give two finite {kind} numbers, degrees and mm")));
-    }
-    Ok(Some((deg.to_radians(), mm * 1e-3)))
-}
+/// The fields of `RefineOptions` the core's check names, and their keys in `refine=`.
+const CORE_NAMES: [(&str, &str); 5] = [
+    ("loss", "loss"),
+    ("loss_scale", "loss_scale"),
+    ("camera_noise", "camera_noise_deg_mm"),
+    ("robot_noise", "robot_noise_deg_mm"),
+    ("max_iterations", "max_iterations"),
+];
 
 /// The refinement settings `refine` asks for; `robust` says whether the robust default runs
 /// (which refines unless told not to).
@@ -50,55 +25,18 @@ pub fn parse_refine(refine: Option<&Bound<'_, PyAny>>, robust: bool) -> Result<O
     if value.is_instance_of::<PyBool>() {
         return Ok(value.extract::<bool>().unwrap_or(false).then(RefineOptions::default));
     }
-    let d = value.cast::<PyDict>().map_err(|_| {
-        Error::invalid(
-            Location::whole("refine"),
-            format!("is {value}, not None, a bool or a dict"),
-            "pass refine=True, refine=False or a dict of settings (handeye.REFINE_KEYS)",
-        )
-    })?;
     let mut o = RefineOptions::default();
-    for (key, value) in d.iter() {
-        let key: String = key.extract().map_err(|_| {
-            Error::invalid(Location::whole("refine"), "has a key that is not a string", "use handeye.REFINE_KEYS")
-        })?;
+    for (key, value) in REFINE.entries(value, "None, a bool or a dict")? {
         match key.as_str() {
-            "loss" => {
-                let s: String = value.extract().map_err(|_| bad(&key, "is not a string", "give 'huber'"))?;
-                o.loss = Loss::from_name(&s)
-                    .map_err(|_| bad(&key, &format!("is {s:?}"), &format!("use one of {}", Loss::NAMES.join(", "))))?;
-            }
-            "loss_scale" => o.loss_scale = number(&key, &value)?,
-            "camera_noise_deg_mm" => o.camera_noise = noise(&key, &value, true)?,
-            "robot_noise_deg_mm" => o.robot_noise = noise(&key, &value, false)?,
-            "max_iterations" => {
-                if value.is_instance_of::<PyBool>() {
-                    return Err(bad(&key, "is a bool", "give a positive integer"));
-                }
-                o.max_iterations = value
-                    .extract::<usize>()
-                    .ok()
-                    .filter(|&n| n >= 1)
-                    .ok_or_else(|| bad(&key, &format!("is {value}"), "give a positive integer, e.g. 50"))?;
-            }
-            _ => {
-                let known: Vec<&str> = crate::keys::names(&crate::keys::refine_keys());
-                return Err(Error::invalid(
-                    Location::whole("refine"),
-                    format!("has an unknown key {key:?}"),
-                    format!("use one of: {}", known.join(", ")),
-                ));
-            }
+            "loss" => o.loss = REFINE.loss(&key, &value)?,
+            "loss_scale" => o.loss_scale = REFINE.number(&key, &value)?,
+            "camera_noise_deg_mm" => o.camera_noise = REFINE.noise(&key, &value, NoiseRule::Positive)?,
+            "robot_noise_deg_mm" => o.robot_noise = REFINE.noise(&key, &value, NoiseRule::NonNegative)?,
+            "max_iterations" => o.max_iterations = REFINE.iterations(&key, &value)?,
+            _ => return Err(REFINE.unknown(&key)),
         }
     }
-    // The loss scale is the one setting left for the library to check; name it as given here.
-    o.validate().map_err(|e| match e {
-        Error::InvalidInput { location, reason, remedy } => Error::InvalidInput {
-            location: Location::whole(&format!("refine[{:?}]", location.argument)),
-            reason,
-            remedy,
-        },
-        other => other,
-    })?;
+    // The loss scale's range is the one setting left for the library to check.
+    o.validate().map_err(|e| REFINE.renamed(e, &CORE_NAMES))?;
     Ok(Some(o))
 }

@@ -1,6 +1,7 @@
 //! `handeye.RobustReport` (what the robust pipeline selected and rejected) and the parsing of
 //! the `robust=` options mapping.
 
+use crate::settings::ROBUST;
 use handeye::robust::{PairCount, Refit, RobustOptions, RobustReport};
 use handeye::{Error, Location};
 use numpy::{PyArray1, PyArray2};
@@ -8,96 +9,83 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::str::FromStr;
 
-fn bad(key: &str, what: &str, remedy: &str) -> Error {
-    Error::invalid(Location::whole(&format!("robust[{key:?}]")), what, remedy)
-}
-
-fn number(key: &str, value: &Bound<'_, PyAny>) -> Result<f64, Error> {
-    if value.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(bad(key, "is a bool, not a number", "give a number"));
-    }
-    value.extract::<f64>().map_err(|_| bad(key, &format!("is {value}, not a number"), "give a number"))
-}
-
-fn count(key: &str, value: &Bound<'_, PyAny>) -> Result<usize, Error> {
-    if value.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(bad(key, "is a bool, not an integer", "give a non-negative integer"));
-    }
-    value.extract::<usize>().map_err(|_| bad(key, &format!("is {value}, not a non-negative integer"), "give one"))
-}
+/// The fields of `RobustOptions` the core's check names, and their keys in `robust=`.
+const CORE_NAMES: [(&str, &str); 13] = [
+    ("min_angle", "min_angle_deg"),
+    ("max_angle", "max_angle_deg"),
+    ("pair_count", "pairs"),
+    ("max_pairs", "max_pairs"),
+    ("exhaustive_frames", "exhaustive_frames"),
+    ("ransac", "ransac"),
+    ("ransac_options.probability", "probability"),
+    ("ransac_options.initial_outlier_rate", "outlier_rate"),
+    ("ransac_options.max_samples", "max_samples"),
+    ("ransac_options.rotation_threshold", "rotation_threshold_deg"),
+    ("ransac_options.translation_threshold", "translation_threshold_mm"),
+    ("refit", "refit"),
+    ("max_motions", "max_motions"),
+];
 
 /// Robust options from the `robust=` mapping (None: the defaults).
 pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions, Error> {
     let mut o = RobustOptions::default();
     let Some(robust) = robust.filter(|r| !r.is_none()) else { return Ok(o) };
-    let d = robust.cast::<PyDict>().map_err(|_| {
-        Error::invalid(Location::whole("robust"), "is not a dict", "pass a dict of robust settings, or None")
-    })?;
-    for (key, value) in d.iter() {
-        let key: String = key.extract().map_err(|_| {
-            Error::invalid(Location::whole("robust"), "has a key that is not a string", "use the documented names")
-        })?;
+    let r = &ROBUST;
+    for (key, value) in r.entries(robust, "None or a dict")? {
         let optional_threshold = |scale: f64| -> Result<f64, Error> {
             if value.is_none() {
                 Ok(0.0)
             } else {
-                let t = number(&key, &value)?;
+                let t = r.number(&key, &value)?;
                 if !(t.is_finite() && t > 0.0) {
-                    return Err(bad(&key, &format!("is {t}"), "give a positive threshold, or None to derive it"));
+                    return Err(r.bad(&key, &format!("is {t}"), "give a positive threshold, or None to derive it"));
                 }
                 Ok(t * scale)
             }
         };
         match key.as_str() {
-            "min_angle_deg" => o.min_angle = number(&key, &value)?.to_radians(),
-            "max_angle_deg" => o.max_angle = number(&key, &value)?.to_radians(),
+            "min_angle_deg" => o.min_angle = r.number(&key, &value)?.to_radians(),
+            "max_angle_deg" => o.max_angle = r.number(&key, &value)?.to_radians(),
             "pairs" => {
                 // Python and numpy integers (anything with __index__ but not a bool) are counts.
                 let integral =
                     !value.is_instance_of::<pyo3::types::PyBool>() && value.hasattr("__index__").unwrap_or(false);
                 o.pair_count = if integral {
-                    PairCount::Count(count(
+                    PairCount::Count(r.count(
                         &key,
-                        &value.call_method0("__index__").map_err(|_| bad(&key, "is not an integer", "give one"))?,
+                        &value.call_method0("__index__").map_err(|_| r.bad(&key, "is not an integer", "give one"))?,
                     )?)
                 } else {
-                    PairCount::Fraction(number(&key, &value)?)
+                    PairCount::Fraction(r.number(&key, &value)?)
                 }
             }
-            "max_pairs" => o.max_pairs = count(&key, &value)?,
-            "exhaustive_frames" => o.exhaustive_frames = count(&key, &value)?,
+            "max_pairs" => o.max_pairs = r.count(&key, &value)?,
+            "exhaustive_frames" => o.exhaustive_frames = r.count(&key, &value)?,
             "ransac" => {
-                o.ransac = value.extract::<bool>().map_err(|_| bad(&key, "is not True or False", "give a bool"))?
+                o.ransac = value.extract::<bool>().map_err(|_| r.bad(&key, "is not True or False", "give a bool"))?
             }
-            "probability" => o.ransac_options.probability = number(&key, &value)?,
-            "outlier_rate" => o.ransac_options.initial_outlier_rate = number(&key, &value)?,
-            "max_samples" => o.ransac_options.max_samples = count(&key, &value)?,
+            "probability" => o.ransac_options.probability = r.number(&key, &value)?,
+            "outlier_rate" => o.ransac_options.initial_outlier_rate = r.number(&key, &value)?,
+            "max_samples" => o.ransac_options.max_samples = r.count(&key, &value)?,
             "rotation_threshold_deg" => {
                 o.ransac_options.rotation_threshold = optional_threshold(std::f64::consts::PI / 180.0)?
             }
             "translation_threshold_mm" => o.ransac_options.translation_threshold = optional_threshold(1e-3)?,
             "seed" => {
                 o.ransac_options.seed =
-                    value.extract::<u64>().map_err(|_| bad(&key, "is not a non-negative integer", "give one"))?
+                    value.extract::<u64>().map_err(|_| r.bad(&key, "is not a non-negative integer", "give one"))?
             }
             "max_motions" => {
-                o.max_motions = if value.is_none() { None } else { Some(count(&key, &value)?) };
+                o.max_motions = if value.is_none() { None } else { Some(r.count(&key, &value)?) };
             }
             "refit" => {
-                let s: String = value.extract().map_err(|_| bad(&key, "is not a string", "give 'consensus'"))?;
-                o.refit = Refit::from_str(&s)?;
+                let s = r.string(&key, &value, "consensus")?;
+                o.refit = Refit::from_str(&s).map_err(|e| r.renamed(e, &CORE_NAMES))?;
             }
-            _ => {
-                let known: Vec<&str> = crate::keys::names(&crate::keys::robust_keys());
-                return Err(Error::invalid(
-                    Location::whole("robust"),
-                    format!("has an unknown key {key:?}"),
-                    format!("use one of: {}", known.join(", ")),
-                ));
-            }
+            _ => return Err(r.unknown(&key)),
         }
     }
-    o.validate()?;
+    o.validate().map_err(|e| r.renamed(e, &CORE_NAMES))?;
     Ok(o)
 }
 

@@ -4,7 +4,7 @@
 
 use crate::calibration::PyCalibration;
 use crate::convert;
-use crate::errors;
+use crate::errors::{self, OrPy};
 use crate::plan::PyPoseModel;
 use handeye::stream::{Calibrator, DriftCheck, StreamOptions, Update};
 use handeye::{Error, Location, Setup};
@@ -128,7 +128,7 @@ impl PyCalibrator {
                 StreamOptions { calibrate, ready_rotation, ready_translation, false_alarm, outlier_probability };
             Calibrator::new(setup, options)
         };
-        Ok(Self { inner: build().map_err(|e| errors::to_py(py, e))? })
+        Ok(Self { inner: build().or_py(py)? })
     }
 
     /// Offers one pose pair; returns the update as a dict.
@@ -153,7 +153,7 @@ impl PyCalibrator {
             Err(e) => return Err(errors::to_py(py, e)),
         };
         let inner = &mut self.inner;
-        let update = py.detach(|| inner.add(&robot, &camera, stamp)).map_err(|e| errors::to_py(py, e))?;
+        let update = py.detach(|| inner.add(&robot, &camera, stamp)).or_py(py)?;
         update_dict(py, &update, stamp)
     }
 
@@ -166,7 +166,7 @@ impl PyCalibrator {
     fn result(&mut self, py: Python<'_>) -> PyResult<PyCalibration> {
         let n = self.inner.len();
         let inner = &mut self.inner;
-        let cal = py.detach(|| inner.result()).map_err(|e| errors::to_py(py, e))?;
+        let cal = py.detach(|| inner.result()).or_py(py)?;
         crate::warned(py, PyCalibration::live(cal, Some(n)))
     }
 
@@ -183,7 +183,7 @@ impl PyCalibrator {
             let camera = poses(py, camera_T_target, "camera_T_target")?;
             self.inner.check(&robot, &camera)
         };
-        drift_dict(py, &run().map_err(|e| errors::to_py(py, e))?)
+        drift_dict(py, &run().or_py(py)?)
     }
 
     /// Forgets every pose and warm-starts from x0 (default: the current X).
@@ -194,7 +194,7 @@ impl PyCalibrator {
             let x0 = x0.transpose()?;
             self.inner.restart(x0.as_ref(), keep_target)
         };
-        run().map_err(|e| errors::to_py(py, e))
+        run().or_py(py)
     }
 
     /// The current X, Y, covariance and noise model for planning, or None without an estimate.

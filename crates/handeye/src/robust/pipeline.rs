@@ -138,26 +138,26 @@ impl RobustOptions {
         let angle_ok = |a: f64| a.is_finite() && (0.0..=std::f64::consts::PI).contains(&a);
         if !angle_ok(self.min_angle) || !angle_ok(self.max_angle) || self.min_angle > self.max_angle {
             return Err(Error::invalid(
-                Location::whole("robust[\"min_angle_deg\"], robust[\"max_angle_deg\"]"),
+                Location::whole("min_angle, max_angle"),
                 format!(
                     "the pre-selection range [{:.3}, {:.3}] deg is not a range within [0, 180] deg",
                     self.min_angle.to_degrees(),
                     self.max_angle.to_degrees()
                 ),
-                "give 0 <= min_angle_deg <= max_angle_deg <= 180 (seed 001 used 10 and 170)",
+                "give 0 <= min <= max <= 180 deg (seed 001 used 10 and 170)",
             ));
         }
         match self.pair_count {
             PairCount::Count(0) => {
                 return Err(Error::invalid(
-                    Location::whole("robust[\"pairs\"]"),
+                    Location::whole("pair_count"),
                     "selects 0 movement pairs",
                     "give a positive number of pairs or a fraction in (0, 1]",
                 ))
             }
             PairCount::Fraction(f) if !(f.is_finite() && f > 0.0 && f <= 1.0) => {
                 return Err(Error::invalid(
-                    Location::whole("robust[\"pairs\"]"),
+                    Location::whole("pair_count"),
                     format!("the fraction {f} is not in (0, 1]"),
                     "give a fraction in (0, 1] (seed 001 used 0.3 and 0.1) or a number of pairs",
                 ))
@@ -167,28 +167,28 @@ impl RobustOptions {
         let o = &self.ransac_options;
         if !(o.probability.is_finite() && o.probability > 0.0 && o.probability < 1.0) {
             return Err(Error::invalid(
-                Location::whole("robust[\"probability\"]"),
+                Location::whole("ransac_options.probability"),
                 format!("{} is not in (0, 1)", o.probability),
                 "give the probability of drawing one clean sample, e.g. 0.99",
             ));
         }
         if !(o.initial_outlier_rate.is_finite() && (0.0..1.0).contains(&o.initial_outlier_rate)) {
             return Err(Error::invalid(
-                Location::whole("robust[\"outlier_rate\"]"),
+                Location::whole("ransac_options.initial_outlier_rate"),
                 format!("{} is not in [0, 1)", o.initial_outlier_rate),
                 "give the outlier rate assumed before a consensus is found, e.g. 0.5",
             ));
         }
         if o.max_samples == 0 || o.max_samples > MAX_SAMPLES {
             return Err(Error::invalid(
-                Location::whole("robust[\"max_samples\"]"),
+                Location::whole("ransac_options.max_samples"),
                 format!("is {}", o.max_samples),
-                format!("allow 1 to {MAX_SAMPLES} samples (the default is 2000)"),
+                format!("allow 1 to {MAX_SAMPLES} samples (the default is {})", RansacOptions::default().max_samples),
             ));
         }
         if self.exhaustive_frames > MAX_EXHAUSTIVE_FRAMES {
             return Err(Error::invalid(
-                Location::whole("robust[\"exhaustive_frames\"]"),
+                Location::whole("exhaustive_frames"),
                 format!("is {}", self.exhaustive_frames),
                 format!(
                     "use at most {MAX_EXHAUSTIVE_FRAMES}: the exhaustive search costs the fourth power of the frames"
@@ -197,7 +197,7 @@ impl RobustOptions {
         }
         if self.max_motions == Some(0) {
             return Err(Error::invalid(
-                Location::whole("robust[\"max_motions\"]"),
+                Location::whole("max_motions"),
                 "is 0",
                 format!(
                     "give a positive number of movements (the default is {}), or None for every pair",
@@ -206,14 +206,14 @@ impl RobustOptions {
             ));
         }
         for (name, t) in [
-            ("robust[\"rotation_threshold_deg\"]", o.rotation_threshold),
-            ("robust[\"translation_threshold_mm\"]", o.translation_threshold),
+            ("ransac_options.rotation_threshold", o.rotation_threshold),
+            ("ransac_options.translation_threshold", o.translation_threshold),
         ] {
             if t.is_nan() || t < 0.0 || t.is_infinite() {
                 return Err(Error::invalid(
                     Location::whole(name),
                     format!("{t} is not a finite non-negative number"),
-                    "give a positive threshold, or 0 / None to derive it from the data",
+                    "give a positive threshold, or 0 to derive it from the data",
                 ));
             }
         }

@@ -135,6 +135,44 @@ impl Default for PixelOptions {
     }
 }
 
+impl PixelOptions {
+    /// Checks every setting; the error names the bad one (by its field's name).
+    pub fn validate(&self) -> Result<()> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if self.pixel_noise.is_some_and(|v| !positive(v)) {
+            return Err(Error::invalid(
+                Location::whole("pixel_noise"),
+                "must be a positive number of pixels",
+                "e.g. 0.3",
+            ));
+        }
+        if let Some((r, t)) = self.robot_noise {
+            let ok = |v: f64| v.is_finite() && v >= 0.0;
+            if !(ok(r) && ok(t)) || ((r == 0.0) != (t == 0.0)) {
+                return Err(Error::invalid(
+                    Location::whole("robot_noise"),
+                    format!("must be (rotation rad, translation m), both positive or both 0, got ({r}, {t})"),
+                    "e.g. (1e-4, 1e-4), or (0, 0) to take the robot poses as exact",
+                ));
+            }
+        }
+        if !(self.loss_scale.is_finite() && self.loss_scale > 0.0) {
+            return Err(Error::invalid(Location::whole("loss_scale"), "must be a positive number of sigmas", "e.g. 3"));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::invalid(Location::whole("max_iterations"), "must be at least 1", "e.g. 50"));
+        }
+        if !(self.reject_quantile > 0.0 && self.reject_quantile <= 1.0) {
+            return Err(Error::invalid(
+                Location::whole("reject_quantile"),
+                "must be a probability in (0, 1]",
+                "use e.g. 0.999 (1 keeps every view)",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// What happened to one view.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ViewFit {
@@ -586,34 +624,7 @@ fn check(views: &[View], options: &PixelOptions) -> Result<()> {
             return Err(Error::invalid(Location::at("views", i), "contains NaN or infinity", "pass finite points"));
         }
     }
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    if options.pixel_noise.is_some_and(|v| !positive(v)) {
-        return Err(Error::invalid(Location::whole("pixel_noise"), "must be a positive number of pixels", "e.g. 0.3"));
-    }
-    if let Some((r, t)) = options.robot_noise {
-        let ok = |v: f64| v.is_finite() && v >= 0.0;
-        if !(ok(r) && ok(t)) || ((r == 0.0) != (t == 0.0)) {
-            return Err(Error::invalid(
-                Location::whole("robot_noise"),
-                format!("must be (rotation rad, translation m), both positive or both 0, got ({r}, {t})"),
-                "e.g. (1e-4, 1e-4), or (0, 0) to take the robot poses as exact",
-            ));
-        }
-    }
-    if !(options.loss_scale.is_finite() && options.loss_scale > 0.0) {
-        return Err(Error::invalid(Location::whole("loss_scale"), "must be a positive number of sigmas", "e.g. 3"));
-    }
-    if options.max_iterations == 0 {
-        return Err(Error::invalid(Location::whole("max_iterations"), "must be at least 1", "e.g. 50"));
-    }
-    if !(options.reject_quantile > 0.0 && options.reject_quantile <= 1.0) {
-        return Err(Error::invalid(
-            Location::whole("reject_quantile"),
-            "must be a probability in (0, 1]",
-            "use e.g. 0.999 (1 keeps every view)",
-        ));
-    }
-    Ok(())
+    options.validate()
 }
 
 /// The chi-square quantile with 6 degrees of freedom (the test of one pose); 1 gives infinity.
