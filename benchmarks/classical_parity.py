@@ -257,8 +257,10 @@ def direction_probe(rig: Rig, robot, camera, estimates: dict) -> Dict[str, bool]
     return out
 
 
-def check_exact(seed: int) -> None:
-    """Every method of both libraries recovers X (and Y) on noise-free versions of every rig, else abort."""
+def check_exact(seed: int) -> List[str]:
+    """Every method of both libraries recovers X (and Y) on noise-free versions of every rig, else abort;
+    OpenCV's refusals (an exception or its initial identity) are not counted as misses but returned,
+    as "setup rig: OpenCV METHOD", sorted."""
     bad, refused = [], set()
     for rig in RIGS:
         for trial in range(EXACT_TRIALS):
@@ -280,6 +282,7 @@ def check_exact(seed: int) -> None:
                  "(inf = a failure); a convention is mapped wrongly or a method is broken:\n" + "\n".join(bad))
     print(f"exact data: every method of both libraries recovers X (and Y) within {EXACT_TOL:g} rad / m on "
           f"{EXACT_TRIALS} noise-free trials of each of the {len(RIGS)} rigs")
+    return sorted(refused)
 
 
 # ---------------------------------------------------------------- statistics and report

@@ -2,7 +2,8 @@
 median error of X (and Y) is within 10% of OpenCV's same method (chou_kamel: HORAUD), in rotation and
 in translation, with no more failures; both libraries solve every noise-free rig of the family; and
 for park_martin, horaud_dornaika and daniilidis the motion direction is the only difference from
-OpenCV. Seeded Monte-Carlo (the benchmark's own generator and harness), no timing."""
+OpenCV. OpenCV's refusals are counted: a row where it failed every trial fails the test, and on
+noise-free rigs it refuses only where it is known to. Seeded Monte-Carlo (the benchmark's own generator and harness), no timing."""
 
 from __future__ import annotations
 
@@ -39,16 +40,25 @@ def test_every_classical_solver_is_within_ten_percent_of_opencv(setup, name):
             per.setdefault(key, np.empty((TRIALS, 2, 2)))[trial] = errs
     rows = cp.collect({rig: per})
     assert len(rows) == len(cp.PAIRS) + 2  # every pair, and Y of shah and li
+    # OpenCV failing every trial leaves no ratio: median_ok passes such a row, but it compares nothing.
     bad = [f"{r.name} {r.which}: ratios {np.round(r.ratios, 3)}, failures {r.ours[0]} / {r.theirs[0]}"
-           for r in rows if not r.median_ok]
+           for r in rows if r.opencv_failed or not r.median_ok]
     assert not bad, f"{setup} {name}: " + "; ".join(bad)
+
+
+#: OpenCV's refusals on noise-free rigs, as observed: its TSAI returns its initial identity (it keeps
+#: fewer than two motions) on the rigs that rotate by 10 deg. Any other refusal, or these going away,
+#: changes what the comparison measures, so the test says so.
+KNOWN_OPENCV_REFUSALS = {f"{r.setup} {r.name}: OpenCV TSAI" for r in cp.RIGS if r.rotation_deg <= 10}
 
 
 def test_both_libraries_solve_every_noise_free_rig():
     try:
-        cp.check_exact(SEED)
+        refused = cp.check_exact(SEED)
     except SystemExit as exc:  # the benchmark aborts with the list of methods that missed
         pytest.fail(str(exc))
+    assert len(KNOWN_OPENCV_REFUSALS) == 4, KNOWN_OPENCV_REFUSALS
+    assert set(refused) == KNOWN_OPENCV_REFUSALS, set(refused) ^ KNOWN_OPENCV_REFUSALS
 
 
 @pytest.mark.parametrize("setup", ["eye_in_hand", "eye_to_hand"])
