@@ -51,6 +51,35 @@ def test_good_data_give_no_warning_and_state_the_uncertainty():
     assert d.screw_angle_defect_deg.shape == (cal.n_motions,)
 
 
+def screw_angle_and_d(m: np.ndarray):
+    """Rotation angle (deg) and translation along the screw axis d = t . n (m) of a 4x4 motion."""
+    rotvec = Rotation.from_matrix(m[:3, :3]).as_rotvec()
+    angle = np.linalg.norm(rotvec)
+    return np.degrees(angle), float(m[:3, 3] @ rotvec / angle)
+
+
+def test_the_screw_defects_are_the_angle_and_the_translation_along_the_axis():
+    # Chen 1991: A and B of one motion turn by the same angle and slide by the same d = t . n along
+    # their axes, for any X. The defects are those two differences (d, not the pitch d / angle).
+    robot, camera, _ = cone_rig(9, 12, 90.0, angles=(15.0, 60.0), noise=2e-3)
+    cal, _ = calibrate_quietly(robot, camera, method="daniilidis", pairs="all")
+    d = cal.diagnostics
+    expected_angle, expected_along = [], []
+    for i, j in cal.motion_pairs:
+        a = np.linalg.inv(robot[i]) @ robot[j]  # eye-in-hand: A = inv(g_i) g_j, B = C_i inv(C_j)
+        b = camera[i] @ np.linalg.inv(camera[j])
+        (ta, da), (tb, db) = screw_angle_and_d(a), screw_angle_and_d(b)
+        expected_angle.append(abs(ta - tb))
+        expected_along.append(abs(da - db) * 1e3 if 10 <= ta <= 170 and 10 <= tb <= 170 else np.nan)
+    expected_along = np.array(expected_along)
+    assert np.allclose(d.screw_angle_defect_deg, expected_angle, atol=1e-9)
+    along = d.screw_along_axis_defect_mm
+    assert np.array_equal(np.isnan(along), np.isnan(expected_along))
+    compared = ~np.isnan(expected_along)
+    assert compared.sum() > len(along) // 2 and np.median(along[compared]) > 0.1  # the noise shows
+    assert np.allclose(along[compared], expected_along[compared], rtol=1e-6, atol=1e-9)
+
+
 def test_weak_data_warn_and_say_what_to_record():
     robot, camera, _ = cone_rig(2, 30, 6.0)
     cal, caught = calibrate_quietly(robot, camera)

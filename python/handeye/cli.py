@@ -382,13 +382,14 @@ def _doctor(args: argparse.Namespace) -> int:
     diag = cal.diagnostics
     print(f"handeye doctor: {args.file}, {setup}, {len(data.robot_poses)} poses, {cal.n_motions} motions")
     print("  conventions and units: consistent with base_T_flange and camera_T_target in one length unit")
-    angle, pitch = diag.screw_angle_defect_deg, diag.screw_pitch_defect_mm
+    angle, along = diag.screw_angle_defect_deg, diag.screw_along_axis_defect_mm
     if angle is not None and len(angle):
         print(f"  screw congruence (|angle A - angle B|): median {np.median(angle):.4f} deg, "
               f"max {np.max(angle):.4f} deg")
-    finite = pitch[np.isfinite(pitch)] if pitch is not None else np.array([])
+    finite = along[np.isfinite(along)] if along is not None else np.array([])
     if finite.size:
-        print(f"  screw congruence (|pitch A - pitch B|, motions of 10-170 deg): median {np.median(finite):.3f} mm, "
+        print(f"  screw congruence (|d A - d B|, d the translation along the axis, motions of 10-170 deg): "
+              f"median {np.median(finite):.3f} mm, "
               f"max {np.max(finite):.3f} mm")
     if refused:
         print(f"  calibration refused: {refused}")

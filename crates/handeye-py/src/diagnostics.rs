@@ -46,7 +46,7 @@ pub fn quick_findings(cal: &Calibration) -> Vec<FindingRow> {
 /// Screw congruence per motion, as Python sees it.
 struct ScrewData {
     angle_deg: Vec<f64>,
-    pitch_mm: Vec<f64>,
+    along_axis_mm: Vec<f64>,
     flagged: Vec<(usize, usize)>,
     suspect_poses: Vec<usize>,
 }
@@ -78,7 +78,7 @@ impl PyDiagnostics {
             findings,
             screw: Some(ScrewData {
                 angle_deg: report.angle_defects.iter().map(|a| a.to_degrees()).collect(),
-                pitch_mm: report.pitch_defects.iter().map(|p| p * 1e3).collect(),
+                along_axis_mm: report.along_axis_defects.iter().map(|d| d * 1e3).collect(),
                 flagged: report.flagged.iter().map(|&k| pair(k)).collect(),
                 suspect_poses: report.suspect_poses,
             }),
@@ -166,11 +166,12 @@ impl PyDiagnostics {
     fn screw_angle_defect_deg<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
         self.screw.as_ref().map(|s| convert::vector_to_py(py, s.angle_deg.clone()))
     }
-    /// (M,) |pitch of A - pitch of B| per motion, mm; NaN where not compared (rotations under
-    /// 10 or over 170 degrees, whose axes are too uncertain).
+    /// (M,) |d of A - d of B| per motion, mm, `d = t . n` the translation along the screw axis
+    /// (equal for any X, Chen 1991); NaN where not compared (rotations under 10 or over 170
+    /// degrees, whose axes are too uncertain).
     #[getter]
-    fn screw_pitch_defect_mm<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
-        self.screw.as_ref().map(|s| convert::vector_to_py(py, s.pitch_mm.clone()))
+    fn screw_along_axis_defect_mm<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.screw.as_ref().map(|s| convert::vector_to_py(py, s.along_axis_mm.clone()))
     }
     /// (K, 2) pose pairs of the motions whose screws disagree far beyond the rest.
     #[getter]

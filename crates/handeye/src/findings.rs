@@ -232,18 +232,19 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
 pub struct ScrewReport {
     /// `|theta_A - theta_B|` per motion (radians).
     pub angle_defects: Vec<f64>,
-    /// `|d_A - d_B|` per motion (the data's units); NaN where the pitch is not compared.
-    pub pitch_defects: Vec<f64>,
+    /// `|d_A - d_B|` per motion, `d = t . n` the translation along the screw axis (the data's
+    /// units); NaN where it is not compared.
+    pub along_axis_defects: Vec<f64>,
     /// Motions whose defects lie far beyond the rest (median + 6 MAD, and over 0.1 deg or 1 mm).
     pub flagged: Vec<usize>,
     /// Poses in at least half (and two) of whose motions a flag falls.
     pub suspect_poses: Vec<usize>,
 }
 
-/// Smallest flagged angle defect (radians, 0.1 deg) and pitch defect (metres, 1 mm): below
+/// Smallest flagged angle defect (radians, 0.1 deg) and along-axis defect (metres, 1 mm): below
 /// these, no disagreement is worth a flag whatever the spread of the rest.
 const FLAG_ANGLE: f64 = 0.1 * std::f64::consts::PI / 180.0;
-const FLAG_PITCH: f64 = 1e-3;
+const FLAG_ALONG_AXIS: f64 = 1e-3;
 
 /// Values beyond `median + 6 * 1.4826 MAD` and above `floor`.
 fn outlying(v: &[f64], floor: f64) -> Vec<bool> {
@@ -263,8 +264,8 @@ fn outlying(v: &[f64], floor: f64) -> Vec<bool> {
 pub fn screw_report(motions: &[Motion]) -> ScrewReport {
     let defects = screw_congruence(motions);
     let angle_defects: Vec<f64> = defects.iter().map(|d| d.0).collect();
-    let pitch_defects: Vec<f64> = defects.iter().map(|d| d.1).collect();
-    let (a, p) = (outlying(&angle_defects, FLAG_ANGLE), outlying(&pitch_defects, FLAG_PITCH));
+    let along_axis_defects: Vec<f64> = defects.iter().map(|d| d.1).collect();
+    let (a, p) = (outlying(&angle_defects, FLAG_ANGLE), outlying(&along_axis_defects, FLAG_ALONG_AXIS));
     let flagged: Vec<usize> = (0..motions.len()).filter(|&k| a[k] || p[k]).collect();
     let poses = motions.iter().map(|m| m.from.max(m.to) + 1).max().unwrap_or(0);
     let (mut total, mut hits) = (vec![0usize; poses], vec![0usize; poses]);
@@ -281,7 +282,7 @@ pub fn screw_report(motions: &[Motion]) -> ScrewReport {
     }
     // At least half (and two) of a pose's motions flagged: a single bad partner flags one.
     let suspect_poses = (0..poses).filter(|&i| hits[i] >= 2 && 2 * hits[i] >= total[i]).collect();
-    ScrewReport { angle_defects, pitch_defects, flagged, suspect_poses }
+    ScrewReport { angle_defects, along_axis_defects, flagged, suspect_poses }
 }
 
 /// The finding that the screw report makes on `cal`, if any: a warning for flagged motions
@@ -300,7 +301,7 @@ pub fn screw_findings(report: &ScrewReport, cal: &Calibration) -> Vec<Finding> {
     let pairs: Vec<String> =
         shown.iter().take(10).map(|&k| format!("({}, {})", motions[k].from, motions[k].to)).collect();
     let mut message = format!(
-        "{} of {} motions have robot and camera screws (rotation angle, pitch) that disagree far beyond the rest, \
+        "{} of {} motions have robot and camera screws (rotation angle, translation along the axis) that disagree far beyond the rest, \
          which no X can reconcile: {}{}",
         shown.len(),
         motions.len(),

@@ -16,9 +16,9 @@ fn inverted(v: &[Isometry3<f64>]) -> Vec<Isometry3<f64>> {
 fn exact_motions_are_congruent_screws_and_inverses_keep_the_invariants() {
     let rig = exact_rig(4, 10, Setup::EyeInHand);
     let m = motions_from_poses(&rig.base_t_flange, &rig.camera_t_target, Setup::EyeInHand, PairSelection::All).unwrap();
-    for (angle, pitch) in screw_congruence(&m) {
+    for (angle, along) in screw_congruence(&m) {
         assert!(angle < 1e-9);
-        assert!(pitch.is_nan() || pitch < 1e-9);
+        assert!(along.is_nan() || along < 1e-9);
     }
     let t = rig.base_t_flange[1];
     let (s, si) = (Screw::from_isometry(&t), Screw::from_isometry(&t.inverse()));
