@@ -8,11 +8,13 @@ MoveIt recording (real, eye-to-hand) and on a simulated eye-in-hand rig.
 
 from __future__ import annotations
 
+import json
 import warnings
 
 import handeye
 import numpy as np
 import pytest
+from handeye import cli
 from rigs import make_rig
 
 MISTAKES = ("setup left out", "wrong setup", "inverted camera", "camera in mm")
@@ -69,14 +71,54 @@ def test_every_method_refuses_every_mistake_naming_the_fix(recording, method, mi
         _calibrate(robot, camera, method=method, **kwargs)
 
 
-def test_the_data_pass_the_checks_for_every_method(recording):
-    # The same data without the mistake: every method answers, close to the robust default.
+@pytest.mark.parametrize("method", handeye.METHODS)
+def test_every_entry_point_refuses_a_left_out_setup_for_every_method(recording, method, tmp_path, capsys):
+    """Leaving the setup out is refused by each way in that takes a method, for each method: the
+    Python calls with a TypeError naming `setup`, the command line (a file that does not state the
+    setup) with usage status 2 naming --setup. With the setup given, each answers."""
     robot, camera, setup = recording
+    calls = {
+        "calibrate": lambda **kw: _calibrate(robot, camera, method=method, **kw),
+        "calibrate_many": lambda **kw: handeye.calibrate_many([(robot, camera)], method=method, **kw),
+        "Calibrator": lambda **kw: handeye.Calibrator(method=method, **kw),
+    }
+    for name, call in calls.items():
+        with pytest.raises(TypeError, match="setup"):
+            call()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", handeye.WeakDataWarning)
+            assert call(setup=setup) is not None, name
+    path = tmp_path / "poses.json"
+    path.write_text(json.dumps({"units": "m", "robot_poses": robot.tolist(), "camera_poses": camera.tolist()}))
+    capsys.readouterr()
+    assert cli.main(["calibrate", str(path), "--method", method]) == 2
+    assert "does not state the setup; pass --setup eye_in_hand or eye_to_hand" in capsys.readouterr().err
+    assert cli.main(["calibrate", str(path), "--method", method, "--setup", setup]) == 0
+
+
+#: Bounds on each method's X without a mistake: from the robust default, and from the truth (the
+#: simulated rig) or MoveIt's reference (a solver's answer, checked by MoveIt to its stated tolerance).
+#: Measured: every method within 0.03 deg / 0.39 mm of the default on both; from the truth of the
+#: simulated rig 0.017 deg / 0.47 mm at most; from MoveIt's 0.33 deg / 1.16 mm at most (the default
+#: 0.32 deg / 1.0 mm).
+FROM_DEFAULT = (0.1, 1.0)
+
+
+def test_the_data_pass_the_checks_for_every_method(recording, moveit_reference):
+    # The same data without the mistake: every method answers, close to the robust default and the truth.
+    robot, camera, setup = recording
+    if setup == "eye_to_hand":
+        truth = moveit_reference["X"]
+        tolerance = (moveit_reference["tolerance"]["rotation_deg"], moveit_reference["tolerance"]["translation_mm"])
+    else:
+        truth, tolerance = make_rig(21, 20, "eye_in_hand").X, (0.05, 1.0)
     default = _calibrate(robot, camera, setup=setup)
     for method in handeye.SOLVERS:
         cal = _calibrate(robot, camera, setup=setup, method=method)
-        rotation, _ = handeye.transform_difference(cal.X, default.X)
-        assert rotation < 2.0, (method, rotation)
+        from_default = handeye.transform_difference(cal.X, default.X)
+        from_truth = handeye.transform_difference(cal.X, truth)
+        assert np.all(np.less(from_default, FROM_DEFAULT)), (method, from_default)
+        assert np.all(np.less(from_truth, tolerance)), (method, from_truth)
 
 
 def test_andreff_scale_takes_camera_poses_in_any_unit(recording):
