@@ -54,9 +54,17 @@ def test_without_refinement_there_is_no_covariance_and_round_trips_keep_it():
     back = handeye.Calibration.from_json(cal.to_json())
     assert np.array_equal(back.covariance, cal.covariance)
     assert back.to_dict() == cal.to_dict()
-    old = as_version_1(plain.to_dict())  # version 1 dicts
-    del old["refinement"]  # dicts written before the refinement existed
-    assert handeye.Calibration.from_dict(old).covariance is None
+    # A refined calibration as dicts written before the refinement existed stored it: its X and
+    # residuals load, with no covariance, refinement or sigma (nothing is made up).
+    old = as_version_1(cal.to_dict())
+    assert old["refinement"] is not None
+    del old["refinement"]
+    restored = handeye.Calibration.from_dict(old)
+    assert restored.covariance is None and restored.refinement is None and restored.sigma_rotation_deg is None
+    np.testing.assert_array_equal(restored.X, cal.X)
+    assert restored.residuals.rotation_deg_median == cal.residuals.rotation_deg_median
+    # The same dict with its refinement keeps the covariance through the migration.
+    np.testing.assert_allclose(handeye.Calibration.from_dict(as_version_1(cal.to_dict())).covariance, cal.covariance)
 
 
 def test_refinement_is_on_by_default_for_the_robust_method_only():

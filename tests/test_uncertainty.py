@@ -5,7 +5,7 @@ covariance of X and Y, and the prediction of a camera pose with its covariance
 import handeye
 import numpy as np
 import pytest
-from rigs import SETUPS, make_rig
+from rigs import ROT_NOISE, SETUPS, TRANS_NOISE, make_rig
 from scipy.spatial.transform import Rotation
 
 
@@ -21,7 +21,24 @@ def test_exact_poses_are_predicted_exactly(setup):
     predicted, cov = cal.predict(rig.robot_poses)
     assert predicted.shape == (12, 4, 4) and cov.shape == (12, 6, 6)
     np.testing.assert_allclose(predicted, rig.camera_poses, atol=1e-8)
-    assert np.all(np.linalg.eigvalsh(cov) >= 0)
+    assert np.abs(cov).max() < 1e-16  # exact data: no noise estimated, nothing uncertain
+
+
+@pytest.mark.parametrize("setup", SETUPS)
+def test_predicted_covariances_of_noisy_poses_are_positive_definite_and_cover_the_noise(setup):
+    rig = make_rig(3, 12, setup, noisy=True)
+    cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=setup)
+    _, cov = cal.predict(rig.robot_poses)
+    np.testing.assert_allclose(cov, np.transpose(cov, (0, 2, 1)), rtol=0, atol=1e-12 * np.abs(cov).max())
+    eigenvalues = np.linalg.eigvalsh(cov)
+    # Positive definite by a margin: the smallest is no rounding residue of the largest.
+    assert eigenvalues.min() > 1e-3 * eigenvalues.max(), (eigenvalues.min(), eigenvalues.max())
+    # The camera poses were perturbed by ROT_NOISE / sqrt(3) rad and TRANS_NOISE / sqrt(3) m per
+    # axis; the prediction carries that noise plus X's and Y's uncertainty.
+    rot_sigma = np.sqrt(np.mean(cov[:, [0, 1, 2], [0, 1, 2]]))
+    trans_sigma = np.sqrt(np.mean(cov[:, [3, 4, 5], [3, 4, 5]]))
+    assert 0.8 < rot_sigma / (ROT_NOISE / np.sqrt(3)) < 2.0, rot_sigma
+    assert 0.8 < trans_sigma / (TRANS_NOISE / np.sqrt(3)) < 2.0, trans_sigma
 
 
 @pytest.mark.parametrize("setup", SETUPS)
@@ -57,11 +74,21 @@ def test_covariance_and_misfit_are_stored_and_predictions_survive_a_round_trip()
 def test_predict_needs_a_refinement_over_poses():
     rig = make_rig(5, 10, "eye_in_hand", noisy=True)
     plain = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand", method="daniilidis")
-    with pytest.raises(handeye.InvalidInputError, match="refine"):
-        plain.predict(rig.robot_poses)
     cal = handeye.calibrate(rig.robot_poses, rig.camera_poses, setup="eye_in_hand")
-    with pytest.raises(handeye.InvalidInputError, match="robot_poses"):
+    older = cal.to_dict()
+    del older["refinement"]["covariance"]  # files written before the 12 x 12 covariance was stored
+    A = np.array([rig.robot_motion(i, i + 1) for i in range(rig.n - 1)])
+    B = np.array([rig.camera_motion(i, i + 1) for i in range(rig.n - 1)])
+    from_motions = handeye.solve_axxb(A, B, method="daniilidis", refine=True)  # refined, but no Y
+    assert from_motions.covariance is not None
+    for unable in (plain, handeye.Calibration.from_dict(older), from_motions):
+        with pytest.raises(handeye.InvalidInputError, match=r"no refinement over poses with Y and its covariance; "
+                           r"calibrate with the default \(refine on\) from absolute poses") as e:
+            unable.predict(rig.robot_poses)
+        assert e.value.argument == "predict"
+    with pytest.raises(handeye.InvalidInputError, match=r"^robot_poses\[0\]: contains NaN") as e:
         cal.predict(np.full((2, 4, 4), np.nan))
+    assert (e.value.argument, e.value.index) == ("robot_poses", 0)
 
 
 def _narrow_robot_poses(rng, near: int, far: int) -> np.ndarray:
