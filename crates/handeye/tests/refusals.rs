@@ -90,3 +90,27 @@ fn a_refusal_that_every_estimate_confirms_is_given_as_first_found() {
     assert_eq!(err.to_string(), first);
     assert!(matches!(err, Error::DegenerateMotion { .. }));
 }
+
+#[test]
+fn an_internal_error_of_an_alternative_is_passed_on_not_skipped_for_the_next() {
+    // Issue 14: a bug is never taken for a failure of the data. An alternative failing for a
+    // reason of the data is passed over (above); one failing with Error::Internal ends the check,
+    // even though a later alternative would determine X.
+    let bad = refinement(3, 2.0);
+    assert!(verdict(&bad).is_err());
+    let later = Cell::new(false);
+    let alternatives: Vec<Alternative<'_, Refinement>> = vec![
+        ("an estimate that fails on the data", Box::new(|| Err(Error::DegenerateMotion { reason: "failed".into() }))),
+        ("an estimate with a bug", Box::new(|| Err(Error::internal("the solver broke")))),
+        (
+            "the plain solve",
+            Box::new(|| {
+                later.set(true);
+                Ok(refinement(3, 90.0))
+            }),
+        ),
+    ];
+    let err = verified(bad, alternatives).unwrap_err();
+    assert!(matches!(&err, Error::Internal { what } if what == "the solver broke"), "{err}");
+    assert!(!later.get(), "no alternative is tried after an internal error");
+}
