@@ -214,3 +214,11 @@ def test_the_core_names_no_python_dict_key():
             if re.search(r'\b(robust|refine|pixels)\[\\"', line):
                 found.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
     assert not found, "\n".join(found)
+
+
+@pytest.mark.parametrize("ready", [(0.1, -1), (0, 1.0), (float("nan"), 1.0)])
+def test_the_calibrators_ready_sigma_is_named_as_written(ready):
+    # The core checks its fields ready_rotation and ready_translation; the caller wrote one pair.
+    with pytest.raises(handeye.InvalidInputError, match=r"^ready_sigma_deg_mm: must be two positive numbers") as e:
+        handeye.Calibrator(setup="eye_in_hand", ready_sigma_deg_mm=ready)
+    assert e.value.argument == "ready_sigma_deg_mm"

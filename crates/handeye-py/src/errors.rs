@@ -1,6 +1,6 @@
 //! The one place where library errors become Python exceptions (classes in `handeye.errors`).
 
-use handeye::Error;
+use handeye::{Error, Location};
 use pyo3::prelude::*;
 use pyo3::types::PyAnyMethods;
 
@@ -42,4 +42,20 @@ impl<T> OrPy<T> for Result<T, Error> {
     fn or_py(self, py: Python<'_>) -> PyResult<T> {
         self.map_err(|e| to_py(py, e))
     }
+}
+
+/// A core error that names the fields of its options (one, or several joined by ", ") with each
+/// field as the Python caller wrote it (`name_of`; a field it does not know leaves the error as
+/// it is, as do other kinds of error).
+pub fn renamed(error: Error, name_of: impl Fn(&str) -> Option<String>) -> Error {
+    let Error::InvalidInput { location, reason, remedy } = error else { return error };
+    let names: Option<Vec<String>> = location.argument.split(", ").map(name_of).collect();
+    let location = match names {
+        Some(mut names) => {
+            names.dedup(); // two fields of one argument, e.g. the (deg, mm) pair's
+            Location { argument: names.join(", "), index: location.index }
+        }
+        None => location,
+    };
+    Error::InvalidInput { location, reason, remedy }
 }

@@ -159,16 +159,7 @@ impl Settings {
     /// the keys as the caller wrote them (`names`: field, then the key here); other errors as
     /// they are.
     pub fn renamed(&self, error: Error, names: &[(&str, &str)]) -> Error {
-        let Error::InvalidInput { location, reason, remedy } = error else { return error };
-        let key_of = |field: &str| names.iter().find(|(f, _)| *f == field).map(|(_, key)| *key);
-        let keys: Option<Vec<&str>> = location.argument.split(", ").map(key_of).collect();
-        let location = match keys {
-            Some(keys) => {
-                let located: Vec<String> = keys.iter().map(|key| self.location(key).argument).collect();
-                Location { argument: located.join(", "), index: location.index }
-            }
-            None => location,
-        };
-        Error::InvalidInput { location, reason, remedy }
+        let key_of = |field: &str| names.iter().find(|(f, _)| *f == field).map(|(_, key)| self.location(key).argument);
+        crate::errors::renamed(error, key_of)
     }
 }

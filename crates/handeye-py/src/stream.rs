@@ -126,7 +126,9 @@ impl PyCalibrator {
             let (ready_rotation, ready_translation) = pair(ready_sigma_deg_mm);
             let options =
                 StreamOptions { calibrate, ready_rotation, ready_translation, false_alarm, outlier_probability };
-            Calibrator::new(setup, options)
+            // The core names its fields; here they are one argument.
+            let name_of = |field: &str| field.starts_with("ready_").then(|| "ready_sigma_deg_mm".to_string());
+            Calibrator::new(setup, options).map_err(|e| errors::renamed(e, name_of))
         };
         Ok(Self { inner: build().or_py(py)? })
     }

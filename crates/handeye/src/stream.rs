@@ -114,13 +114,13 @@ impl StreamOptions {
             && self.ready_translation > 0.0)
         {
             return Err(Error::invalid(
-                Location::whole("ready_sigma_deg_mm"),
+                Location::whole("ready_rotation, ready_translation"),
                 format!(
-                    "must be two positive numbers, got ({}, {})",
+                    "must be two positive numbers, got {} deg and {} mm",
                     self.ready_rotation.to_degrees(),
                     self.ready_translation * 1e3
                 ),
-                "give the one-sigma rotation (deg) and translation (mm) at which X counts as determined, e.g. (0.1, 1.0)",
+                "give the one-sigma rotation and translation at which X counts as determined, e.g. 0.1 deg and 1 mm",
             ));
         }
         for (name, p) in [("false_alarm", self.false_alarm), ("outlier_probability", self.outlier_probability)] {
