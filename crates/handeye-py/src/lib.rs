@@ -370,7 +370,8 @@ fn rotation_vector_to_matrix<'py>(
 /// InvalidInputError naming the fix when the poses look inverted, the setup swapped or the units
 /// mixed; returns per relative motion (all pairs i < j; for a recording of more than 1000 poses the
 /// sample of movements the default calibration forms) the screw congruence defects
-/// `(|angle_A - angle_B| deg, |d_A - d_B| mm or NaN)`, `d` the translation along the screw axis, and the motions' (i, j).
+/// `(|angle_A - angle_B| deg, |d_A - d_B| mm or NaN)`, `d` the translation along the screw axis,
+/// and the motions' (i, j).
 #[pyfunction]
 #[pyo3(signature = (robot_poses, camera_poses, *, setup, rotation_tolerance=1e-2))]
 #[allow(clippy::type_complexity)]
