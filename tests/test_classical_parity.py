@@ -1,9 +1,9 @@
 """Issue 13, item 3, on a few rigs of benchmarks/classical_parity.py's family: every classical solver's
 median error of X (and Y) is within 10% of OpenCV's same method (chou_kamel: HORAUD), in rotation and
-in translation, with no more failures; both libraries solve every noise-free rig of the family; and
-for park_martin, horaud_dornaika and daniilidis the motion direction is the only difference from
-OpenCV. OpenCV's refusals are counted: a row where it failed every trial fails the test, and on
-noise-free rigs it refuses only where it is known to. Seeded Monte-Carlo (the benchmark's own generator and harness), no timing."""
+in translation, with no more failures (a row where OpenCV failed every trial compares nothing and
+fails); handeye solves every noise-free rig of the family and OpenCV every one but those where it is
+known to refuse; and for park_martin, horaud_dornaika and daniilidis the motion direction is the only
+difference from OpenCV. Seeded Monte-Carlo (the benchmark's own generator and harness), no timing."""
 
 from __future__ import annotations
 

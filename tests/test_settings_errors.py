@@ -12,7 +12,6 @@ import handeye
 import pytest
 from handeye import _core
 from handeye.vision import simulate
-
 from rigs import make_rig
 
 ROOT = Path(__file__).resolve().parent.parent
