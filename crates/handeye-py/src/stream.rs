@@ -4,7 +4,7 @@
 
 use crate::calibration::PyCalibration;
 use crate::convert;
-use crate::errors;
+use crate::errors::{self, OrPy};
 use crate::plan::PyPoseModel;
 use handeye::stream::{Calibrator, DriftCheck, StreamOptions, Update};
 use handeye::{Error, Location, Setup};
@@ -126,9 +126,11 @@ impl PyCalibrator {
             let (ready_rotation, ready_translation) = pair(ready_sigma_deg_mm);
             let options =
                 StreamOptions { calibrate, ready_rotation, ready_translation, false_alarm, outlier_probability };
-            Calibrator::new(setup, options)
+            // The core names its fields; here they are one argument.
+            let name_of = |field: &str| field.starts_with("ready_").then(|| "ready_sigma_deg_mm".to_string());
+            Calibrator::new(setup, options).map_err(|e| errors::renamed(e, name_of))
         };
-        Ok(Self { inner: build().map_err(|e| errors::to_py(py, e))? })
+        Ok(Self { inner: build().or_py(py)? })
     }
 
     /// Offers one pose pair; returns the update as a dict.
@@ -153,7 +155,7 @@ impl PyCalibrator {
             Err(e) => return Err(errors::to_py(py, e)),
         };
         let inner = &mut self.inner;
-        let update = py.detach(|| inner.add(&robot, &camera, stamp)).map_err(|e| errors::to_py(py, e))?;
+        let update = py.detach(|| inner.add(&robot, &camera, stamp)).or_py(py)?;
         update_dict(py, &update, stamp)
     }
 
@@ -166,7 +168,7 @@ impl PyCalibrator {
     fn result(&mut self, py: Python<'_>) -> PyResult<PyCalibration> {
         let n = self.inner.len();
         let inner = &mut self.inner;
-        let cal = py.detach(|| inner.result()).map_err(|e| errors::to_py(py, e))?;
+        let cal = py.detach(|| inner.result()).or_py(py)?;
         crate::warned(py, PyCalibration::live(cal, Some(n)))
     }
 
@@ -183,7 +185,7 @@ impl PyCalibrator {
             let camera = poses(py, camera_T_target, "camera_T_target")?;
             self.inner.check(&robot, &camera)
         };
-        drift_dict(py, &run().map_err(|e| errors::to_py(py, e))?)
+        drift_dict(py, &run().or_py(py)?)
     }
 
     /// Forgets every pose and warm-starts from x0 (default: the current X).
@@ -194,7 +196,7 @@ impl PyCalibrator {
             let x0 = x0.transpose()?;
             self.inner.restart(x0.as_ref(), keep_target)
         };
-        run().map_err(|e| errors::to_py(py, e))
+        run().or_py(py)
     }
 
     /// The current X, Y, covariance and noise model for planning, or None without an estimate.
