@@ -1,8 +1,9 @@
 //! `handeye._core._profile_calibrate`: the default calibration once, with the time of each of its
 //! stages, for benchmarks/speed_vs_opencv.py (issue 15). Not part of the public API.
 
-use crate::{convert, errors};
-use handeye::{CalibrateOptions, Error, Setup};
+use crate::convert;
+use crate::errors::OrPy;
+use handeye::{CalibrateOptions, Setup};
 use pyo3::prelude::*;
 use std::str::FromStr;
 
@@ -18,20 +19,14 @@ pub fn profile_calibrate(
     camera_poses: &Bound<'_, PyAny>,
     setup: &str,
 ) -> PyResult<Vec<(String, f64)>> {
-    let read = (|| -> Result<_, Error> {
-        Ok((
-            Setup::from_str(setup)?,
-            convert::batch(py, robot_poses, "robot_poses")?,
-            convert::batch(py, camera_poses, "camera_poses")?,
-        ))
-    })();
-    let (setup, robot, camera) = read.map_err(|e| errors::to_py(py, e))?;
+    let setup = Setup::from_str(setup).or_py(py)?;
+    let (robot, camera) = convert::pose_pair(py, robot_poses, camera_poses).or_py(py)?;
     let options = CalibrateOptions::default();
     let start = std::time::Instant::now();
     let (result, stages) =
         py.detach(|| handeye::profile::profiled(|| handeye::calibrate(&robot, &camera, setup, &options)));
     let total = start.elapsed();
-    result.map_err(|e| errors::to_py(py, e))?;
+    result.or_py(py)?;
     let mut out: Vec<(String, f64)> = stages.into_iter().map(|(n, t)| (n.to_string(), t.as_secs_f64())).collect();
     out.push(("total".into(), total.as_secs_f64()));
     Ok(out)

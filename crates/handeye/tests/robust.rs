@@ -380,7 +380,7 @@ fn exhaustive_selection_is_exact_on_large_sets_with_ties() {
     for (frames, count) in [(20, 19), (20, 150), (60, 500), (60, 20_000), (75, 1000)] {
         let d = random_data(90 + frames as u64, frames, 0.0);
         let mut m = motions(&d, PairSelection::All);
-        m.extend_from_slice(&m[..50].to_vec());
+        m.extend_from_within(..50);
         let cand = preselect(&m, DEFAULT_MIN_ANGLE, DEFAULT_MAX_ANGLE);
         let got = select_exhaustive(&m, &cand, count).pairs;
         let want = lowest_pairs(&m, &cand, count);
