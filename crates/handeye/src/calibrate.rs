@@ -14,6 +14,7 @@ use crate::motion::{
 use crate::refine::{mean_y, refine, refine_motions, RefineOptions, Refinement};
 use crate::robust::sample::{partners_for, sample_pairs};
 use crate::robust::{calibrate_robust, RobustOptions};
+pub use crate::scaled::CameraScale;
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
@@ -40,6 +41,9 @@ pub struct CalibrateOptions {
     /// ([`crate::doctor::check_conventions`]), whatever the method; `false` for callers who know
     /// their data fit the stated convention.
     pub check: bool,
+    /// Whether the camera translations are metric ([`CameraScale::Metric`], the default) or known
+    /// up to a factor that is estimated with X ([`CameraScale::Estimate`], [`crate::scaled`]).
+    pub scale: CameraScale,
 }
 
 /// The defaults of the Python API too: the robust pipeline with Daniilidis inside, the
@@ -66,6 +70,7 @@ impl CalibrateOptions {
             robust: None,
             refine: None,
             check: true,
+            scale: CameraScale::Metric,
         }
     }
 }
@@ -107,6 +112,7 @@ fn run(
             robust: Some(report),
             refinement: None,
             pixels: None,
+            scale: None,
         });
     }
     let solution = if options.method.is_robot_world() {
@@ -134,6 +140,7 @@ fn run(
         robust: None,
         refinement: None,
         pixels: None,
+        scale: None,
     })
 }
 
@@ -183,6 +190,9 @@ pub fn calibrate(
     options: &CalibrateOptions,
 ) -> Result<Calibration> {
     check_warm_start(options)?;
+    if options.scale == CameraScale::Estimate {
+        return crate::scaled::calibrate_scaled(base_t_flange, camera_t_target, setup, options);
+    }
     let (robot, camera) = absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance)?;
     if robot.len() < 3 {
         return Err(Error::InsufficientData {
@@ -356,6 +366,13 @@ fn agreeing(
 /// Solves `A X = X B` from relative motions given directly (4x4 row-major, metres).
 pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOptions) -> Result<Calibration> {
     check_warm_start(options)?;
+    if options.scale == CameraScale::Estimate {
+        return Err(Error::invalid(
+            Location::whole("scale"),
+            "scale=\"estimate\" needs the absolute poses (the refinement estimates the scale over them)",
+            "call calibrate with robot and camera poses, or method=\"andreff_scale\" on the motions",
+        ));
+    }
     if a.len() != b.len() {
         return Err(Error::ShapeMismatch {
             location: Location::whole("B"),

@@ -41,6 +41,10 @@ pub struct Calibration {
     /// The pixel refinement's details (intrinsics, noise, per image), for a calibration from the
     /// pixels.
     pub pixels: Option<PixelFit>,
+    /// The camera's length scale when it was estimated (`scale="estimate"`,
+    /// [`crate::scaled`]); `motions` and `poses` then hold the camera translations times it.
+    /// (`andreff_scale`'s own scale is `solution.scale`, its motions as given.)
+    pub scale: Option<crate::scaled::ScaleEstimate>,
 }
 
 impl Calibration {

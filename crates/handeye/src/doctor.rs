@@ -50,7 +50,7 @@ const CONVENTION_MARGIN: f64 = 5.0;
 /// A length ratio between the two sides beyond which they are taken to use different units.
 const UNIT_FACTOR: f64 = 30.0;
 /// Fewest motions with comparable `d` that the convention and unit checks need.
-const MIN_AXIS_MOTIONS: usize = 4;
+pub(crate) const MIN_AXIS_MOTIONS: usize = 4;
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
     v.retain(|x| x.is_finite());
@@ -68,7 +68,7 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 /// turning about its centre) give ratios of either sign, and then nothing is returned, as the
 /// data say nothing about units. Returns the median, the number of motions and the standard
 /// error of the median's logarithm (1.25 MAD / sqrt(m)).
-fn along_axis_ratio(motions: &[Motion]) -> Option<(f64, usize, f64)> {
+pub(crate) fn along_axis_ratio(motions: &[Motion]) -> Option<(f64, usize, f64)> {
     let typical = median(motions.iter().map(|m| m.a.translation.vector.norm()).collect())?;
     let ratios: Vec<f64> = motions
         .iter()
@@ -158,7 +158,7 @@ const SCALE_CONFIDENCE: f64 = 5.0;
 
 /// Pose index pairs for the convention check: for each pose, partners a quarter and half of the
 /// recording away (about 1.5 N motions, large ones on a continuous recording, not N^2).
-fn sparse_pairs(n: usize) -> Vec<(usize, usize)> {
+pub(crate) fn sparse_pairs(n: usize) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     for k in [n / 4, n / 2] {
         if k == 0 {
@@ -265,7 +265,9 @@ fn check_units(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup
                     100.0 * se
                 ),
                 "check the calibration target's size (e.g. the square size given to the pose estimation); camera \
-                 poses known only up to scale (monocular, structure from motion) need method=\"andreff_scale\"",
+                 poses known only up to scale (a monocular camera, structure from motion, a target of unknown size) need \
+                 scale=\"estimate\" (command line: --scale estimate), which estimates the scale with X; \
+                 method=\"andreff_scale\" is its plain linear solve",
             ));
         }
     }

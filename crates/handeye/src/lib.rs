@@ -39,12 +39,14 @@ pub mod refine;
 pub mod residuals;
 pub mod rng;
 pub mod robust;
+pub mod scaled;
 pub mod sim;
 pub mod solvers;
 pub mod stats;
 pub mod stream;
 
 pub use calibrate::{calibrate, solve_axxb, CalibrateOptions, Calibration};
+pub use scaled::{CameraScale, ScaleEstimate};
 pub use error::{Error, Location, Result};
 pub use motion::{Motion, PairSelection, Setup};
 pub use plan::{suggest, Suggestion};

@@ -15,6 +15,7 @@ pub mod motions;
 pub mod poses;
 pub mod quantile;
 pub mod reprojection;
+pub mod scale;
 
 pub use motions::{motion_residual_and_jacobian, refine_motions};
 pub use poses::{

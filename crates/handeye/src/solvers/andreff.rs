@@ -174,7 +174,7 @@ const NOT_METRIC: (f64, f64) = (0.05, 5.0);
 /// The least-squares fit of the translation rows `s R t_B + (I - R_A) t = t_A` for a fixed
 /// rotation `r` with the camera scale `s` free: `(s, t, standard error of s)` (the error from the
 /// residuals, infinite without spare equations); `None` when the scale is undetermined.
-fn scaled_fit(motions: &[Motion], r: &UnitQuaternion<f64>) -> Option<(f64, Vector3<f64>, f64)> {
+pub(crate) fn scaled_fit(motions: &[Motion], r: &UnitQuaternion<f64>) -> Option<(f64, Vector3<f64>, f64)> {
     let rows = |m: &Motion| {
         let mut c = SMatrix::<f64, 3, 4>::zeros();
         c.fixed_view_mut::<3, 1>(0, 0).copy_from(&(r * m.b.translation.vector));
