@@ -191,6 +191,8 @@ class Calibration:
     @property
     def scale(self) -> Optional[float]: ...
     @property
+    def scale_sigma(self) -> Optional[float]: ...
+    @property
     def pose_residuals(self) -> Optional[Residuals]: ...
     @property
     def setup(self) -> Optional[str]: ...
@@ -245,6 +247,7 @@ def calibrate(
     keep_trace: bool = True,
     refine: Union[None, bool, Dict[str, Any]] = None,
     check: bool = True,
+    scale: str = "metric",
 ) -> Calibration: ...
 def calibrate_many(
     robot_poses: Any,

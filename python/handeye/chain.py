@@ -29,9 +29,20 @@ def robot_side(setup: Optional[str], robot_poses: Any) -> np.ndarray:
     return np.linalg.inv(robot) if setup == "eye_to_hand" else robot
 
 
+def metric_camera_poses(cal: Any, camera_poses: Any) -> np.ndarray:
+    """(N, 4, 4) the camera poses in the robot's unit: their translations times cal.scale where the
+    calibration estimated the camera's scale (scale="estimate", andreff_scale: metric = scale x
+    given), else as given."""
+    c = np.array(camera_poses, dtype=float)
+    scale = getattr(cal, "scale", None)
+    if scale is not None:
+        c[..., :3, 3] *= scale
+    return c
+
+
 def chain_transforms(cal: Any, robot_poses: Any, camera_poses: Any) -> np.ndarray:
     """(N, 4, 4) M_i X C_i: each pose's estimate of the fixed transform Y."""
-    return robot_side(cal.setup, robot_poses) @ cal.X @ np.asarray(camera_poses, dtype=float)
+    return robot_side(cal.setup, robot_poses) @ cal.X @ metric_camera_poses(cal, camera_poses)
 
 
 def fixed_transform(cal: Any, robot_poses: Any, camera_poses: Any) -> np.ndarray:

@@ -84,7 +84,8 @@ def _format_text(cal: Calibration, seconds: float, source: str, image_seconds: O
         lines.append(f"uncertainty (1 sigma): rotation {sr[0]:.4f} {sr[1]:.4f} {sr[2]:.4f} deg (about X's camera "
                      f"axes), translation {st[0]:.3f} {st[1]:.3f} {st[2]:.3f} mm")
     if cal.scale is not None:
-        lines.append(f"camera translation scale: {cal.scale:.6f} (metric = scale x given)")
+        sigma = f" +- {cal.scale_sigma:.6f} (1 sigma)" if cal.scale_sigma is not None else ""
+        lines.append(f"camera translation scale: {cal.scale:.6f}{sigma} (metric = scale x given)")
     if cal.robust is not None:
         lines += [""] + _robust_lines(cal)
     lines += ["", "diagnostics:"] + [f"  {f['severity']}: {f['message']}" for f in cal.diagnostics.findings]
@@ -262,6 +263,11 @@ def _run(args: argparse.Namespace) -> Run:
     refine = False if args.no_refine else _settings(args.refine, "--refine")
     kwargs = dict(method=args.method, pairs=args.pairs, inner_method=args.inner_method,
                   robust=_settings(args.robust, "--robust"), refine=refine, check=not args.no_check)
+    if args.scale == "estimate":
+        if data is None:
+            raise UsageError("--scale estimate is for camera poses known up to scale; poses from --images use the "
+                             "board's metric size")
+        kwargs["scale"] = "estimate"
     start = time.perf_counter()
     image_report = None
     with warnings.catch_warnings():
@@ -498,6 +504,9 @@ def add_input_arguments(cal: argparse.ArgumentParser) -> None:
     cal.add_argument("--no-check", action="store_true",
                      help="skip the convention, unit and target-size checks (for data known to be right but unusual)")
     cal.add_argument("--units", choices=("m", "mm"), help="translation units when the file does not state them")
+    cal.add_argument("--scale", choices=("metric", "estimate"), default="metric",
+                     help="'metric' (default): camera translations in the robot's unit; 'estimate': known up to "
+                     "scale (monocular camera, unknown target size), the scale is estimated with X")
     cli_io.add_image_arguments(cal)
     cli_io.add_stream_arguments(cal)
 

@@ -198,6 +198,9 @@ def html_report(cal: Calibration, robot_poses: Optional[Any] = None, camera_pose
     if cal.sigma_rotation_deg is not None:
         rows.append(("1 sigma rotation (deg)", " ".join(f"{v:.4f}" for v in cal.sigma_rotation_deg)))
         rows.append(("1 sigma translation (mm)", " ".join(f"{v:.3f}" for v in cal.sigma_translation_mm)))
+    if cal.scale is not None:
+        sigma = f" +- {cal.scale_sigma:.6f} (1 sigma)" if getattr(cal, "scale_sigma", None) is not None else ""
+        rows.append(("camera scale (metric = scale x given)", f"{cal.scale:.6f}{sigma}"))
     r = cal.residuals
     rows.append(("A X = X B residuals", f"rotation rms {r.rotation_deg_rms:.4f} deg, translation rms "
                                          f"{r.translation_mm_rms:.3f} mm"))

@@ -47,6 +47,7 @@ pub struct PyCalibration {
     pub(crate) x: Matrix4<f64>,
     pub(crate) y: Option<Matrix4<f64>>,
     pub(crate) scale: Option<f64>,
+    pub(crate) scale_sigma: Option<f64>,
     pub(crate) setup: Option<String>,
     pub(crate) method: String,
     pub(crate) iterations: Option<usize>,
@@ -73,7 +74,8 @@ impl PyCalibration {
         Self {
             x: cal.x.to_homogeneous(),
             y: cal.solution.y.map(|y| y.to_homogeneous()),
-            scale: cal.solution.scale,
+            scale: cal.solution.scale.or(cal.scale.map(|s| s.value)),
+            scale_sigma: cal.scale.and_then(|s| s.sigma),
             setup: cal.setup.map(|s| s.as_str().to_owned()),
             method: if cal.robust.is_some() { crate::ROBUST.to_owned() } else { cal.method.as_str().to_owned() },
             iterations: cal.solution.iterations,
@@ -136,10 +138,17 @@ impl PyCalibration {
     pub(crate) fn y<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
         self.y.as_ref().map(|y| convert::matrix_to_py(py, y))
     }
-    /// Scale of the camera translations found by "andreff_scale" (metric = scale x given), else None.
+    /// Scale of the camera translations (metric = scale x given) found with scale="estimate" or
+    /// by "andreff_scale", else None.
     #[getter]
     fn scale(&self) -> Option<f64> {
         self.scale
+    }
+    /// One sigma of `scale` from the refinement's covariance (scale="estimate" with the
+    /// refinement), else None.
+    #[getter]
+    fn scale_sigma(&self) -> Option<f64> {
+        self.scale_sigma
     }
     /// "eye_in_hand", "eye_to_hand" or None.
     #[getter]

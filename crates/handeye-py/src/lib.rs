@@ -184,6 +184,11 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///         (default True): inverted camera or robot poses, the other setup, millimetres against
 ///         metres raise InvalidInputError naming the fix. False skips the checks, for callers who
 ///         know their data are right but unusual.
+///     scale: "metric" (default: camera translations in the robot's unit) or "estimate" (a
+///         monocular camera, structure from motion, a target of unknown size: the camera's length
+///         scale is one more unknown of the whole pipeline, Calibration.scale with metric = scale x
+///         given, and Calibration.scale_sigma). Scale-free motions (rotations about the flange
+///         origin only) raise DegenerateMotionError.
 /// Returns:
 ///     Calibration.
 ///
@@ -193,7 +198,7 @@ fn check_iterations(max_iterations: Option<&Bound<'_, PyAny>>) -> Result<usize, 
 ///     DegenerateMotionError: the motions cannot determine X (says which part, and what to record).
 ///     ConvergenceError: an iterative method hit max_iterations.
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses, *, setup, method="robust", inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None, check=true))]
+#[pyo3(signature = (robot_poses, camera_poses, *, setup, method="robust", inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None, check=true, scale="metric"))]
 #[allow(clippy::too_many_arguments)]
 fn calibrate(
     py: Python<'_>,
@@ -211,10 +216,11 @@ fn calibrate(
     keep_trace: bool,
     refine: Option<&Bound<'_, PyAny>>,
     check: bool,
+    scale: &str,
 ) -> PyResult<PyCalibration> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let opts = options(
+        let mut opts = options(
             py,
             method,
             inner_method,
@@ -228,6 +234,7 @@ fn calibrate(
             refine,
             check,
         )?;
+        opts.scale = handeye::CameraScale::from_str(scale)?;
         Ok((
             setup,
             opts,

@@ -98,6 +98,11 @@ pub(crate) fn from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCali
         }
     };
     let scale: Option<f64> = item(d, "scale")?.extract().map_err(|_| bad("scale", "is not a number or null"))?;
+    // Older dicts have no "scale_sigma": they predate scale="estimate".
+    let scale_sigma: Option<f64> = match d.get_item("scale_sigma").ok().flatten() {
+        Some(v) => v.extract().map_err(|_| bad("scale_sigma", "is not a number or null"))?,
+        None => None,
+    };
     let setup: Option<String> = item(d, "setup")?.extract().map_err(|_| bad("setup", "is not a string or null"))?;
     if let Some(s) = &setup {
         s.parse::<handeye::Setup>()?;
@@ -277,6 +282,7 @@ pub(crate) fn from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCali
         x,
         y,
         scale,
+        scale_sigma,
         setup,
         method,
         iterations,
@@ -320,6 +326,7 @@ pub(crate) fn to_dict<'py>(cal: &PyCalibration, py: Python<'py>) -> PyResult<Bou
         None => d.set_item("Y", py.None())?,
     }
     d.set_item("scale", cal.scale)?;
+    d.set_item("scale_sigma", cal.scale_sigma)?;
     d.set_item("setup", cal.setup.as_deref())?;
     d.set_item("method", &cal.method)?;
     d.set_item("iterations", cal.iterations)?;
