@@ -89,6 +89,11 @@ AGREE_DEG, AGREE_MM = 1e-6, 1e-6  # KinHEC verbatim vs KinHEC here on eye-in-han
 AGREE_REL = 1e-4  # ... or this share of the error
 DEFAULT_LABEL = f"handeye {handeye.DEFAULT_METHOD} (default)"
 HANDEYE = {(DEFAULT_LABEL if m == handeye.DEFAULT_METHOD else f"handeye {m}"): m for m in handeye.METHODS}
+# The default with the camera's scale as one more unknown (issue 16 item 2), on every sequence.
+SCALED_LABEL = f"handeye {handeye.DEFAULT_METHOD}, scale=estimate"
+HANDEYE_KWARGS = {label: {"method": m} for label, m in HANDEYE.items()}
+HANDEYE_KWARGS[SCALED_LABEL] = {"method": handeye.DEFAULT_METHOD, "scale": "estimate"}
+HANDEYE = {**HANDEYE, SCALED_LABEL: handeye.DEFAULT_METHOD}
 OPENCV = {"OpenCV TSAI": cv2.CALIB_HAND_EYE_TSAI, "OpenCV PARK": cv2.CALIB_HAND_EYE_PARK,
           "OpenCV HORAUD": cv2.CALIB_HAND_EYE_HORAUD, "OpenCV ANDREFF": cv2.CALIB_HAND_EYE_ANDREFF,
           "OpenCV DANIILIDIS": cv2.CALIB_HAND_EYE_DANIILIDIS}
@@ -96,7 +101,7 @@ KINHEC = {f"KinHEC {name}": name for name in kb.SOLVERS}
 LABELS = (*HANDEYE, *OPENCV, *KINHEC)
 REFUSED = "DegenerateMotionError"
 TOO_FEW = "too few frames"
-SCALE_METHODS = {"handeye andreff_scale", "KinHEC andreff_scale"}
+SCALE_METHODS = {"handeye andreff_scale", "KinHEC andreff_scale", SCALED_LABEL}
 PEERS = (*OPENCV, *KINHEC)
 SOLVED_DEG, SOLVED_MM = 1.0, 10.0  # a peer "solves" a sequence when its X is this close to the truth
 OUTLIER_RATIO = 1.5  # target: the default's median at 50% bad poses over its median without bad poses
@@ -142,10 +147,10 @@ def handeye_outcomes(inputs) -> list:
         if not group:
             continue
         pairs = [inputs[k][:2] for k in group]
-        for label, method in HANDEYE.items():
+        for label, kwargs in HANDEYE_KWARGS.items():
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                results = handeye.calibrate_many(pairs, setup=setup, method=method)
+                results = handeye.calibrate_many(pairs, setup=setup, **kwargs)
             # Each warning names its input ("calibrate_many input B: ..."), as calibrate would have warned it.
             weak = Counter(int(str(w.message).split(":", 1)[0].rsplit(" ", 1)[1]) for w in caught
                            if issubclass(w.category, handeye.WeakDataWarning))
@@ -512,6 +517,54 @@ def scale_lines(rows) -> list:
     return lines or ["No sequence with a camera scale."]
 
 
+def unscaled_columns(rows) -> list:
+    """(title, rows) per track of the sequences whose camera translations are not metric (KinHEC's
+    scale != 1 or drifting: the monocular track, some mixed sequences)."""
+    out = []
+    for title, sub in columns(rows):
+        sub = [r for r in sub if not r["seq"].metric]
+        if sub:
+            out.append((title, sub))
+    return out
+
+
+def answered_cell(sub, label) -> str:
+    """Median error over the sequences answered, and how many were not."""
+    failed = sum("err" not in r["results"][label] for r in sub)
+    return median_cell(sub, label) + (f" ({failed} failed)" if failed else "")
+
+
+def paired_lines(cols) -> list:
+    """Per track and peer: the scale-estimating default's median error against the peer's on the sequences
+    both answered, and the default's refusals of sequences the peer solves within SOLVED_DEG / SOLVED_MM."""
+    lines = [f"| track | peer | both answered | {SCALED_LABEL}: rot / trans | peer: rot / trans | ours lower (rot, "
+             "trans) | refused where the peer solves |", "|---|---|---:|---:|---:|---|---:|"]
+    for title, sub in cols:
+        for peer in ("handeye andreff_scale", *PEERS):
+            both = [r for r in sub if "err" in r["results"][SCALED_LABEL] and "err" in r["results"][peer]]
+            refused = sum(r["results"][SCALED_LABEL].get("fail") is not None and "err" in r["results"][peer]
+                          and r["results"][peer]["err"][0] <= SOLVED_DEG and r["results"][peer]["err"][1] <= SOLVED_MM
+                          for r in sub)
+            if not both:
+                lines.append(f"| {title} | {peer} | 0 | - | - | - | {refused} |")
+                continue
+            ours = np.median([r["results"][SCALED_LABEL]["err"] for r in both], axis=0)
+            theirs = np.median([r["results"][peer]["err"] for r in both], axis=0)
+            lower = ", ".join("yes" if o < t else "no" for o, t in zip(ours, theirs))
+            lines.append(f"| {title} | {peer} | {len(both)} | {fmt(ours[0])} / {fmt(ours[1])} | "
+                         f"{fmt(theirs[0])} / {fmt(theirs[1])} | {lower} | {refused} |")
+    return lines
+
+
+def scaled_lines(rows) -> list:
+    """The default with scale=estimate on the sequences whose camera is not metric, against every peer."""
+    cols = unscaled_columns(rows)
+    if not cols:
+        return ["No sequence with a camera scale in this run."]
+    labels = [SCALED_LABEL, "handeye andreff_scale", *PEERS]
+    return [*matrix(cols, labels, answered_cell), "", *paired_lines(cols)]
+
+
 def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
     info = machine()
     cols = columns(rows)
@@ -575,8 +628,15 @@ def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
         "",
         *default_failures(rows),
         "",
-        "Camera scale (andreff_scale), relative error |scale_est - scale| / scale with KinHEC's scale "
-        "(t_measured = scale t_metric; for drifting scale the nominal value):",
+        f"Camera translations not in metres (KinHEC's `scale` != 1 or drifting: the monocular track, some mixed "
+        f"sequences): {SCALED_LABEL} (the default pipeline with the camera's scale as one more unknown) against "
+        "handeye's andreff_scale and every peer; median error of X, rotation (deg) / translation (mm), over the "
+        "sequences each answered, then per peer on the sequences both answered:",
+        "",
+        *scaled_lines(rows),
+        "",
+        "Camera scale (andreff_scale and the scale-estimating default), relative error |scale_est - scale| / scale "
+        "with KinHEC's scale (t_measured = scale t_metric; for drifting scale the nominal value):",
         "",
         *scale_lines(rows),
         "",

@@ -266,6 +266,7 @@ def calibrate_many(
     refine: Union[None, bool, Dict[str, Any]] = None,
     check: bool = True,
     threads: Optional[int] = None,
+    scale: str = "metric",
 ) -> List[Union[Calibration, HandEyeError]]: ...
 def solve_axxb(
     A: Any,

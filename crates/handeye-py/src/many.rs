@@ -113,8 +113,8 @@ fn run_all(
 ///         list of B (N, 4, 4) arrays).
 ///     camera_poses: the camera poses stacked like `robot_poses`, or None for a list of pairs.
 ///     setup, method, inner_method, robust, pairs, x0, max_iterations, tolerance,
-///         rotation_tolerance, keep_trace, refine, check: as for `calibrate`, the same for every
-///         input (`setup` is required).
+///         rotation_tolerance, keep_trace, refine, check, scale: as for `calibrate`, the same for
+///         every input (`setup` is required).
 ///     threads: threads to use (None: one per core).
 /// Returns:
 ///     One entry per input, in order: its `Calibration`, or the `HandEyeError` (an exception
@@ -126,7 +126,7 @@ fn run_all(
 ///     InvalidInputError: bad options (these apply to every input), or containers that are not
 ///         sequences or whose lengths differ.
 #[pyfunction]
-#[pyo3(signature = (robot_poses, camera_poses=None, *, setup, method="robust", inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None, check=true, threads=None))]
+#[pyo3(signature = (robot_poses, camera_poses=None, *, setup, method="robust", inner_method="daniilidis", robust=None, pairs="all", x0=None, max_iterations=None, tolerance=1e-10, rotation_tolerance=1e-2, keep_trace=true, refine=None, check=true, threads=None, scale="metric"))]
 #[allow(clippy::too_many_arguments)]
 pub fn calibrate_many(
     py: Python<'_>,
@@ -145,10 +145,11 @@ pub fn calibrate_many(
     refine: Option<&Bound<'_, PyAny>>,
     check: bool,
     threads: Option<usize>,
+    scale: &str,
 ) -> PyResult<Vec<Py<PyAny>>> {
     let prepared = (|| -> Result<_, Error> {
         let setup = Setup::from_str(setup)?;
-        let opts = options(
+        let mut opts = options(
             py,
             method,
             inner_method,
@@ -162,6 +163,7 @@ pub fn calibrate_many(
             refine,
             check,
         )?;
+        opts.scale = handeye::CameraScale::from_str(scale)?;
         if threads == Some(0) {
             return Err(Error::invalid(Location::whole("threads"), "is 0", "give a positive number, or None"));
         }

@@ -215,10 +215,11 @@ fn refine_scale(
     let kept = metric.indices.clone();
     let pairs: Vec<_> = kept.iter().filter_map(|&i| all.get(i).copied()).collect();
     let y0 = metric.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
-    let (mut refined, log_scale) = refine_scaled(&pairs, setup, &metric.x, &y0, refine_options).map_err(|e| match e {
-        Error::DegenerateMotion { reason } => lost_scale(&reason),
-        e => e,
-    })?;
+    let (mut refined, log_scale) =
+        refine_scaled(&pairs, setup, &metric.x, &y0, refine_options).map_err(|e| match e {
+            Error::DegenerateMotion { reason } => lost_scale(&reason),
+            e => e,
+        })?;
     refined.indices = kept;
     let limit = options.observability.max_sigma_translation;
     if log_scale.sigma > limit {

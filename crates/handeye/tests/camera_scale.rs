@@ -96,7 +96,10 @@ fn covariance_of_x_and_the_scale_predicts_the_spread() {
         for k in 0..7 {
             let empirical = (errors.iter().map(|e| e[k] * e[k]).sum::<f64>() / TRIALS as f64).sqrt();
             let ratio = predicted[k] / empirical;
-            println!("{setup:?} component {k}: predicted {:.3e} empirical {empirical:.3e} ratio {ratio:.3}", predicted[k]);
+            println!(
+                "{setup:?} component {k}: predicted {:.3e} empirical {empirical:.3e} ratio {ratio:.3}",
+                predicted[k]
+            );
             assert!((0.8..=1.25).contains(&ratio), "{setup:?} component {k}: predicted / empirical {ratio:.3}");
         }
     }
