@@ -257,9 +257,12 @@ def pairing_difference(seq, kseq, offset):
     return len(seq.robot_poses), len(A_abs), diff
 
 
-def evaluate(data: Path, tracks) -> list:
-    """One row per (sequence, synchronisation mode): every method's error of X or its failure."""
+def evaluate(data: Path, tracks, unscaled_only: bool = False) -> list:
+    """One row per (sequence, synchronisation mode): every method's error of X or its failure (with
+    `unscaled_only`, of the sequences whose camera translations are not metric)."""
     manifest = load_manifest(data, tracks).sort_values("sequence_id").reset_index(drop=True)
+    if unscaled_only:
+        manifest = manifest[(manifest["scale"] != 1.0) | (manifest["scale_drift_std"] != 0.0)].reset_index(drop=True)
     ids = list(manifest["sequence_id"])
     rows = []
     for k, sid in enumerate(progress(ids, label="kinhec_eval: sequences")):
@@ -576,7 +579,8 @@ def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
         f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}, handeye {info['handeye']}, "
         f"KinHEC {kinhec.__version__}; {info['date']}  ",
         f"`python benchmarks/kinhec_eval.py --tier {args.tier}"
-        + (f" --tracks {' '.join(args.tracks)}" if args.tracks else "") + f"`: {n_seq} sequences of KinHEC's tier "
+        + (f" --tracks {' '.join(args.tracks)}" if args.tracks else "")
+        + (" --unscaled-only" if args.unscaled_only else "") + f"`: {n_seq} sequences of KinHEC's tier "
         f"`{args.tier}` ({', '.join(f'{n} {s}' for s, n in sorted(setups.items()))}), {seconds:.0f} s in one process "
         f"({t_gen:.0f} s generating or re-indexing the cache). Protocol: KinHEC's benchmark (kinhec/benchmark.py): "
         "synchronous streams paired row by row, asynchronous ones by interpolating the robot stream at camera time "
@@ -663,7 +667,11 @@ def main(argv=None) -> int:
                         "(default ~/.cache/handeye/kinhec/<tier>)")
     parser.add_argument("--workers", type=int, default=1, help="KinHEC generation processes")
     parser.add_argument("--write-docs", action="store_true", help="replace the marked section of docs/results.md")
+    parser.add_argument("--unscaled-only", action="store_true", help="only the sequences whose camera translations "
+                        "are not metric (KinHEC's scale != 1 or drifting); not with --write-docs")
     args = parser.parse_args(argv)
+    if args.unscaled_only and args.write_docs:
+        parser.error("--unscaled-only runs part of the study; docs/results.md takes the whole of it")
     data = args.data or Path.home() / ".cache" / "handeye" / "kinhec" / Path(args.tier).stem
     tracks = args.tracks or list(TRACKS)
     t0 = time.perf_counter()
@@ -672,7 +680,7 @@ def main(argv=None) -> int:
     t_gen = time.perf_counter() - t0
     log("checking every method on noise-free KinHEC sequences (both setups, monocular)")
     notes = check_exact()
-    rows = evaluate(data, tracks)
+    rows = evaluate(data, tracks, args.unscaled_only)
     seconds = time.perf_counter() - t0
     body = report(rows, args, seconds, t_gen, notes)
     print(body)

@@ -409,7 +409,8 @@ fn refuse_unscaled(cal: &Calibration) -> Result<()> {
         return Err(Error::invalid(
             Location::whole("refine"),
             "andreff_scale leaves the camera translations in unknown units, which the refinement cannot use",
-            "refine with a method whose camera poses are metric, or scale the camera translations first",
+            "for camera poses known up to scale use scale=\"estimate\" with the default method (it refines X with \
+             the scale), or refine=False with andreff_scale",
         ));
     }
     Ok(())
