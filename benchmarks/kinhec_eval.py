@@ -89,6 +89,11 @@ AGREE_DEG, AGREE_MM = 1e-6, 1e-6  # KinHEC verbatim vs KinHEC here on eye-in-han
 AGREE_REL = 1e-4  # ... or this share of the error
 DEFAULT_LABEL = f"handeye {handeye.DEFAULT_METHOD} (default)"
 HANDEYE = {(DEFAULT_LABEL if m == handeye.DEFAULT_METHOD else f"handeye {m}"): m for m in handeye.METHODS}
+# The default with the camera's scale as one more unknown (issue 16 item 2), on every sequence.
+SCALED_LABEL = f"handeye {handeye.DEFAULT_METHOD}, scale=estimate"
+HANDEYE_KWARGS = {label: {"method": m} for label, m in HANDEYE.items()}
+HANDEYE_KWARGS[SCALED_LABEL] = {"method": handeye.DEFAULT_METHOD, "scale": "estimate"}
+HANDEYE = {**HANDEYE, SCALED_LABEL: handeye.DEFAULT_METHOD}
 OPENCV = {"OpenCV TSAI": cv2.CALIB_HAND_EYE_TSAI, "OpenCV PARK": cv2.CALIB_HAND_EYE_PARK,
           "OpenCV HORAUD": cv2.CALIB_HAND_EYE_HORAUD, "OpenCV ANDREFF": cv2.CALIB_HAND_EYE_ANDREFF,
           "OpenCV DANIILIDIS": cv2.CALIB_HAND_EYE_DANIILIDIS}
@@ -96,7 +101,7 @@ KINHEC = {f"KinHEC {name}": name for name in kb.SOLVERS}
 LABELS = (*HANDEYE, *OPENCV, *KINHEC)
 REFUSED = "DegenerateMotionError"
 TOO_FEW = "too few frames"
-SCALE_METHODS = {"handeye andreff_scale", "KinHEC andreff_scale"}
+SCALE_METHODS = {"handeye andreff_scale", "KinHEC andreff_scale", SCALED_LABEL}
 PEERS = (*OPENCV, *KINHEC)
 SOLVED_DEG, SOLVED_MM = 1.0, 10.0  # a peer "solves" a sequence when its X is this close to the truth
 OUTLIER_RATIO = 1.5  # target: the default's median at 50% bad poses over its median without bad poses
@@ -142,10 +147,10 @@ def handeye_outcomes(inputs) -> list:
         if not group:
             continue
         pairs = [inputs[k][:2] for k in group]
-        for label, method in HANDEYE.items():
+        for label, kwargs in HANDEYE_KWARGS.items():
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                results = handeye.calibrate_many(pairs, setup=setup, method=method)
+                results = handeye.calibrate_many(pairs, setup=setup, **kwargs)
             # Each warning names its input ("calibrate_many input B: ..."), as calibrate would have warned it.
             weak = Counter(int(str(w.message).split(":", 1)[0].rsplit(" ", 1)[1]) for w in caught
                            if issubclass(w.category, handeye.WeakDataWarning))
@@ -252,9 +257,12 @@ def pairing_difference(seq, kseq, offset):
     return len(seq.robot_poses), len(A_abs), diff
 
 
-def evaluate(data: Path, tracks) -> list:
-    """One row per (sequence, synchronisation mode): every method's error of X or its failure."""
+def evaluate(data: Path, tracks, unscaled_only: bool = False) -> list:
+    """One row per (sequence, synchronisation mode): every method's error of X or its failure (with
+    `unscaled_only`, of the sequences whose camera translations are not metric)."""
     manifest = load_manifest(data, tracks).sort_values("sequence_id").reset_index(drop=True)
+    if unscaled_only:
+        manifest = manifest[(manifest["scale"] != 1.0) | (manifest["scale_drift_std"] != 0.0)].reset_index(drop=True)
     ids = list(manifest["sequence_id"])
     rows = []
     for k, sid in enumerate(progress(ids, label="kinhec_eval: sequences")):
@@ -512,6 +520,54 @@ def scale_lines(rows) -> list:
     return lines or ["No sequence with a camera scale."]
 
 
+def unscaled_columns(rows) -> list:
+    """(title, rows) per track of the sequences whose camera translations are not metric (KinHEC's
+    scale != 1 or drifting: the monocular track, some mixed sequences)."""
+    out = []
+    for title, sub in columns(rows):
+        sub = [r for r in sub if not r["seq"].metric]
+        if sub:
+            out.append((title, sub))
+    return out
+
+
+def answered_cell(sub, label) -> str:
+    """Median error over the sequences answered, and how many were not."""
+    failed = sum("err" not in r["results"][label] for r in sub)
+    return median_cell(sub, label) + (f" ({failed} failed)" if failed else "")
+
+
+def paired_lines(cols) -> list:
+    """Per track and peer: the scale-estimating default's median error against the peer's on the sequences
+    both answered, and the default's refusals of sequences the peer solves within SOLVED_DEG / SOLVED_MM."""
+    lines = [f"| track | peer | both answered | {SCALED_LABEL}: rot / trans | peer: rot / trans | ours lower (rot, "
+             "trans) | refused where the peer solves |", "|---|---|---:|---:|---:|---|---:|"]
+    for title, sub in cols:
+        for peer in ("handeye andreff_scale", *PEERS):
+            both = [r for r in sub if "err" in r["results"][SCALED_LABEL] and "err" in r["results"][peer]]
+            refused = sum(r["results"][SCALED_LABEL].get("fail") is not None and "err" in r["results"][peer]
+                          and r["results"][peer]["err"][0] <= SOLVED_DEG and r["results"][peer]["err"][1] <= SOLVED_MM
+                          for r in sub)
+            if not both:
+                lines.append(f"| {title} | {peer} | 0 | - | - | - | {refused} |")
+                continue
+            ours = np.median([r["results"][SCALED_LABEL]["err"] for r in both], axis=0)
+            theirs = np.median([r["results"][peer]["err"] for r in both], axis=0)
+            lower = ", ".join("yes" if o < t else "no" for o, t in zip(ours, theirs))
+            lines.append(f"| {title} | {peer} | {len(both)} | {fmt(ours[0])} / {fmt(ours[1])} | "
+                         f"{fmt(theirs[0])} / {fmt(theirs[1])} | {lower} | {refused} |")
+    return lines
+
+
+def scaled_lines(rows) -> list:
+    """The default with scale=estimate on the sequences whose camera is not metric, against every peer."""
+    cols = unscaled_columns(rows)
+    if not cols:
+        return ["No sequence with a camera scale in this run."]
+    labels = [SCALED_LABEL, "handeye andreff_scale", *PEERS]
+    return [*matrix(cols, labels, answered_cell), "", *paired_lines(cols)]
+
+
 def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
     info = machine()
     cols = columns(rows)
@@ -523,7 +579,8 @@ def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
         f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}, handeye {info['handeye']}, "
         f"KinHEC {kinhec.__version__}; {info['date']}  ",
         f"`python benchmarks/kinhec_eval.py --tier {args.tier}"
-        + (f" --tracks {' '.join(args.tracks)}" if args.tracks else "") + f"`: {n_seq} sequences of KinHEC's tier "
+        + (f" --tracks {' '.join(args.tracks)}" if args.tracks else "")
+        + (" --unscaled-only" if args.unscaled_only else "") + f"`: {n_seq} sequences of KinHEC's tier "
         f"`{args.tier}` ({', '.join(f'{n} {s}' for s, n in sorted(setups.items()))}), {seconds:.0f} s in one process "
         f"({t_gen:.0f} s generating or re-indexing the cache). Protocol: KinHEC's benchmark (kinhec/benchmark.py): "
         "synchronous streams paired row by row, asynchronous ones by interpolating the robot stream at camera time "
@@ -575,8 +632,15 @@ def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
         "",
         *default_failures(rows),
         "",
-        "Camera scale (andreff_scale), relative error |scale_est - scale| / scale with KinHEC's scale "
-        "(t_measured = scale t_metric; for drifting scale the nominal value):",
+        f"Camera translations not in metres (KinHEC's `scale` != 1 or drifting: the monocular track, some mixed "
+        f"sequences): {SCALED_LABEL} (the default pipeline with the camera's scale as one more unknown) against "
+        "handeye's andreff_scale and every peer; median error of X, rotation (deg) / translation (mm), over the "
+        "sequences each answered, then per peer on the sequences both answered:",
+        "",
+        *scaled_lines(rows),
+        "",
+        "Camera scale (andreff_scale and the scale-estimating default), relative error |scale_est - scale| / scale "
+        "with KinHEC's scale (t_measured = scale t_metric; for drifting scale the nominal value):",
         "",
         *scale_lines(rows),
         "",
@@ -603,7 +667,11 @@ def main(argv=None) -> int:
                         "(default ~/.cache/handeye/kinhec/<tier>)")
     parser.add_argument("--workers", type=int, default=1, help="KinHEC generation processes")
     parser.add_argument("--write-docs", action="store_true", help="replace the marked section of docs/results.md")
+    parser.add_argument("--unscaled-only", action="store_true", help="only the sequences whose camera translations "
+                        "are not metric (KinHEC's scale != 1 or drifting); not with --write-docs")
     args = parser.parse_args(argv)
+    if args.unscaled_only and args.write_docs:
+        parser.error("--unscaled-only runs part of the study; docs/results.md takes the whole of it")
     data = args.data or Path.home() / ".cache" / "handeye" / "kinhec" / Path(args.tier).stem
     tracks = args.tracks or list(TRACKS)
     t0 = time.perf_counter()
@@ -612,7 +680,7 @@ def main(argv=None) -> int:
     t_gen = time.perf_counter() - t0
     log("checking every method on noise-free KinHEC sequences (both setups, monocular)")
     notes = check_exact()
-    rows = evaluate(data, tracks)
+    rows = evaluate(data, tracks, args.unscaled_only)
     seconds = time.perf_counter() - t0
     body = report(rows, args, seconds, t_gen, notes)
     print(body)

@@ -15,6 +15,7 @@ use crate::profile::stage;
 use crate::refine::{mean_y, refine, refine_motions, RefineOptions, Refinement};
 use crate::robust::sample::{partners_for, sample_pairs};
 use crate::robust::{calibrate_robust, RobustOptions};
+pub use crate::scaled::CameraScale;
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
@@ -41,6 +42,9 @@ pub struct CalibrateOptions {
     /// ([`crate::doctor::check_conventions`]), whatever the method; `false` for callers who know
     /// their data fit the stated convention.
     pub check: bool,
+    /// Whether the camera translations are metric ([`CameraScale::Metric`], the default) or known
+    /// up to a factor that is estimated with X ([`CameraScale::Estimate`], [`crate::scaled`]).
+    pub scale: CameraScale,
 }
 
 /// The defaults of the Python API too: the robust pipeline with Daniilidis inside, the
@@ -67,6 +71,7 @@ impl CalibrateOptions {
             robust: None,
             refine: None,
             check: true,
+            scale: CameraScale::Metric,
         }
     }
 }
@@ -110,6 +115,7 @@ fn run(
             robust: Some(report),
             refinement: None,
             pixels: None,
+            scale: None,
         });
     }
     let solution = if options.method.is_robot_world() {
@@ -137,6 +143,7 @@ fn run(
         robust: None,
         refinement: None,
         pixels: None,
+        scale: None,
     })
 }
 
@@ -186,6 +193,9 @@ pub fn calibrate(
     options: &CalibrateOptions,
 ) -> Result<Calibration> {
     check_warm_start(options)?;
+    if options.scale == CameraScale::Estimate {
+        return crate::scaled::calibrate_scaled(base_t_flange, camera_t_target, setup, options);
+    }
     let (robot, camera) =
         stage("checks", || absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance))?;
     if robot.len() < 3 {
@@ -361,6 +371,13 @@ fn agreeing(
 /// Solves `A X = X B` from relative motions given directly (4x4 row-major, metres).
 pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOptions) -> Result<Calibration> {
     check_warm_start(options)?;
+    if options.scale == CameraScale::Estimate {
+        return Err(Error::invalid(
+            Location::whole("scale"),
+            "scale=\"estimate\" needs the absolute poses (the refinement estimates the scale over them)",
+            "call calibrate with robot and camera poses, or method=\"andreff_scale\" on the motions",
+        ));
+    }
     if a.len() != b.len() {
         return Err(Error::ShapeMismatch {
             location: Location::whole("B"),
@@ -397,7 +414,8 @@ fn refuse_unscaled(cal: &Calibration) -> Result<()> {
         return Err(Error::invalid(
             Location::whole("refine"),
             "andreff_scale leaves the camera translations in unknown units, which the refinement cannot use",
-            "refine with a method whose camera poses are metric, or scale the camera translations first",
+            "for camera poses known up to scale use scale=\"estimate\" with the default method (it refines X with \
+             the scale), or refine=False with andreff_scale",
         ));
     }
     Ok(())
