@@ -18,8 +18,17 @@ calibrated with the default handeye.calibrate; the error of X is against the tru
   and no uncertainty;
 - easy_handeye 17: easy_handeye's fixed pattern around the start pose (+-25 and +-12.5 deg about
   each flange axis, five shifts), handeye.easy_handeye_poses;
-- best 6 (reference): the six +-25 deg poses of that pattern, the symmetric design a planner would
-  aim for in this region.
+- easy_handeye 6 (reference): the six +-25 deg poses of that pattern, the symmetric design of
+  its region;
+- guided k (information form): the same with planning_noise="calibration": the planner takes
+  the calibration's own noise model (one rotation and one translation variance below 12 poses) as
+  the poses' noise, the covariance it predicts is the inverse information;
+- oracle 3+3 and oracle 6 (references, they need the truth): the 6 poses whose predicted errors of
+  X come closest to those of the same trial's random 12 in both rotation and translation (the
+  smallest larger ratio of mean squared errors), predicted with the true X, Y and noise for the
+  estimator calibrate runs, searched by a Fedorov exchange: 3 added to the same 3 random start
+  poses (what any planner under this protocol could reach), and 6 anywhere in the pool (what any
+  choice of 6 from the pool could).
 
 OpenCV's cv2.calibrateHandEye (TSAI) is run on the same guided, random and easy_handeye poses too:
 the choice of poses helps any solver. Medians over trials; targets of issue 17: 6 guided poses reach
@@ -43,7 +52,9 @@ from _common import machine, replace_section
 from handeye.progress import progress
 
 ROOT = Path(__file__).resolve().parent.parent
-STRATEGIES = ["random 6", "random 12", "guided 6", "guided 8", "axes 6", "axes 8", "easy_handeye 17", "best 6"]
+STRATEGIES = ["random 6", "random 12", "guided 6", "guided 8", "guided 6 (information form)",
+              "guided 8 (information form)", "axes 6", "axes 8", "easy_handeye 17", "easy_handeye 6", "oracle 3+3",
+              "oracle 6"]
 #: Pools: (name, rotation range deg, translation range mm, pivot on the target).
 POOLS = [("+-25 deg, +-10 cm about the flange (easy_handeye's region)", 25.0, 100.0, False),
          ("+-45 deg, +-10 cm about the target", 45.0, 100.0, True)]
@@ -96,6 +107,107 @@ def axis_spread(robot, setup):
     return np.linalg.eigvalsh(scatter)[:, 0]
 
 
+def _inverse(t):
+    out = np.zeros_like(t)
+    rt = np.swapaxes(t[..., :3, :3], -1, -2)
+    out[..., :3, :3], out[..., 3, 3] = rt, 1.0
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", rt, t[..., :3, 3])
+    return out
+
+
+def _exp(w):
+    return handeye.plan._rotation(np.asarray(w, dtype=float))
+
+
+def _residual(m, c, x, y):
+    """The refinement's pose residual (log(R_C R_C'^T), t_C - t_C'), C' = X^-1 M^-1 Y, batched."""
+    p = _inverse(x) @ _inverse(m) @ y
+    r = c[..., :3, :3] @ np.swapaxes(p[..., :3, :3], -1, -2)
+    angle = np.arccos(np.clip((np.trace(r, axis1=-2, axis2=-1) - 1) / 2, -1, 1))
+    v = np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1)
+    scale = np.where(angle < 1e-12, 0.5, angle / (2 * np.sin(np.maximum(angle, 1e-12))))
+    return np.concatenate([v * scale[..., None], c[..., :3, 3] - p[..., :3, 3]], -1)
+
+
+def _perturbed(t, d):
+    """t with R <- R exp(d[:3]), t <- t + d[3:] (the refinement's parameters)."""
+    out = np.array(t, dtype=float, copy=True)
+    out[..., :3, :3] = out[..., :3, :3] @ _exp(d[:3])
+    out[..., :3, 3] += d[3:]
+    return out
+
+
+def true_terms(cell, setup, poses):
+    """(J (M, 6, 12), S (M, 6, 6)): each robot pose's Jacobian of the residual over (X, Y) at the
+    truth and the true covariance of its residual (the cell's camera noise in the camera frame, its
+    robot noise in the flange frame through the chain), by central differences."""
+    chain = (lambda b: b) if setup == "eye_in_hand" else _inverse
+    m = chain(poses)
+    c = _inverse(cell.X) @ _inverse(m) @ cell.Y
+    h = 1e-6
+    jac, robot = np.zeros((len(poses), 6, 12)), np.zeros((len(poses), 6, 6))
+    for k in range(6):
+        d = np.zeros(6)
+        d[k] = h
+        jac[:, :, k] = (_residual(m, c, _perturbed(cell.X, d), cell.Y)
+                        - _residual(m, c, _perturbed(cell.X, -d), cell.Y)) / (2 * h)
+        jac[:, :, 6 + k] = (_residual(m, c, cell.X, _perturbed(cell.Y, d))
+                            - _residual(m, c, cell.X, _perturbed(cell.Y, -d))) / (2 * h)
+        robot[:, :, k] = (_residual(chain(_perturbed(poses, d)), c, cell.X, cell.Y)
+                          - _residual(chain(_perturbed(poses, -d)), c, cell.X, cell.Y)) / (2 * h)
+    tilt, roll, across, depth = cell.camera_noise
+    r_rot, r_t = cell.robot_noise
+    camera = np.diag(np.square([tilt, tilt, roll, across, across, depth]))
+    s = camera + robot @ np.diag(np.square([r_rot] * 3 + [r_t] * 3)) @ np.swapaxes(robot, -1, -2)
+    return jac, s
+
+
+def oracle(cell, setup, pool, start, k, keep, reference):
+    """Indices of k pool poses, beginning with `start` (its first `keep` kept), minimising the
+    larger of the ratios of X's predicted mean squared rotation and translation errors (traces of
+    the covariance blocks) to those of the `reference` poses (random 12): the set that comes
+    closest to their error in both. Predicted with the truth: below 12 poses calibrate's weighted
+    least squares (one rotation and one translation variance, here the true noise's mean per axis)
+    under the true noise, the sandwich; at 12 the reference gets the detailed model, taken as the
+    true weights. Greedy, then a Fedorov exchange (each free pose in turn swapped for the pool pose
+    that lowers the criterion most, until none does)."""
+    jac, s = true_terms(cell, setup, pool)
+    diag = np.diagonal(s, axis1=1, axis2=2)
+    w = np.diag(np.r_[np.full(3, 1 / diag[:, :3].mean()), np.full(3, 1 / diag[:, 3:].mean())])
+    wj = w @ jac
+    a_terms = np.swapaxes(jac, -1, -2) @ wj
+    b_terms = np.swapaxes(wj, -1, -2) @ s @ wj
+    info = np.swapaxes(jac, -1, -2) @ np.linalg.solve(s, jac)
+    ref = np.linalg.inv(info[list(reference)].sum(axis=0))
+    ref_rot, ref_trans = np.trace(ref[:3, :3]), np.trace(ref[3:6, 3:6])
+
+    def scores(fixed):
+        a = a_terms[list(fixed)].sum(axis=0) + a_terms
+        ai = np.linalg.inv(a + 1e-18 * np.eye(12))
+        cov = ai @ (b_terms[list(fixed)].sum(axis=0) + b_terms) @ ai
+        rot = np.trace(cov[:, :3, :3], axis1=1, axis2=2) / ref_rot
+        trans = np.trace(cov[:, 3:6, 3:6], axis1=1, axis2=2) / ref_trans
+        value = np.maximum(rot, trans)
+        value[~np.isfinite(value) | (rot <= 0) | (trans <= 0)] = np.inf
+        value[list(fixed)] = np.inf
+        return value
+
+    chosen = list(start)
+    while len(chosen) < k:
+        chosen.append(int(np.argmin(scores(chosen))))
+    for _ in range(10):
+        changed = False
+        for pos in range(keep, k):
+            rest = chosen[:pos] + chosen[pos + 1:]
+            value = scores(rest)
+            best = int(np.argmin(value))
+            if best != chosen[pos] and value[best] < value[chosen[pos]] - 1e-9:
+                chosen[pos], changed = best, True
+        if not changed:
+            break
+    return chosen
+
+
 def trial(seed, setup, pool_spec, noise):
     _, rotation, translation, about_target = pool_spec
     cell = handeye.sim.Cell(seed, setup, **noise)
@@ -119,16 +231,18 @@ def trial(seed, setup, pool_spec, noise):
         return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
     picks = {"random 6": list(order[:6]), "random 12": list(order[:12])}
-    guided = list(order[:START])
-    while len(guided) < 8:
-        robot, camera = arrays(guided)
-        try:
-            guided.append(int(handeye.suggest_poses(robot, camera, pool, setup=setup).indices[0]))
-        except handeye.HandEyeError:
-            guided.append(int(next(i for i in order if i not in guided)))
-        if len(guided) == 6:
-            picks["guided 6"] = list(guided)
-    picks["guided 8"] = guided
+    for planning, label in (("typical", ""), ("calibration", " (information form)")):
+        guided = list(order[:START])
+        while len(guided) < 8:
+            robot, camera = arrays(guided)
+            try:
+                guided.append(int(handeye.suggest_poses(robot, camera, pool, setup=setup,
+                                                        planning_noise=planning).indices[0]))
+            except handeye.HandEyeError:
+                guided.append(int(next(i for i in order if i not in guided)))
+            if len(guided) == 6:
+                picks[f"guided 6{label}"] = list(guided)
+        picks[f"guided 8{label}"] = guided
     axes = list(order[:START])
     while len(axes) < 8:
         stacks = np.stack([pool[axes + [j]] for j in range(POOL_SIZE)])
@@ -138,6 +252,8 @@ def trial(seed, setup, pool_spec, noise):
         if len(axes) == 6:
             picks["axes 6"] = list(axes)
     picks["axes 8"] = axes
+    picks["oracle 3+3"] = oracle(cell, setup, pool, list(order[:START]), 6, START, order[:12])
+    picks["oracle 6"] = oracle(cell, setup, pool, list(order[:START]), 6, 0, order[:12])
     out, out_cv = {}, {}
     for name, indices in picks.items():
         robot, camera = arrays(indices)
@@ -149,7 +265,7 @@ def trial(seed, setup, pool_spec, noise):
     easy = handeye.easy_handeye_poses(start)
     pairs = [cell.measure(p) for p in easy]
     robot, camera = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
-    for name, sel in (("easy_handeye 17", slice(None)), ("best 6", slice(0, 6))):
+    for name, sel in (("easy_handeye 17", slice(None)), ("easy_handeye 6", slice(0, 6))):
         x = calibrate(robot[sel], camera[sel], setup)
         out[name] = error(x, cell.X) if x is not None else (np.nan, np.nan)
     xc = opencv(robot, camera, setup)

@@ -160,3 +160,28 @@ def test_guided_poses_beat_random_ones():
     guided, random = np.array(guided), np.array(random)
     assert np.median(guided[:, 0]) < np.median(random[:, 0])
     assert np.median(guided[:, 1]) < np.median(random[:, 1])
+
+
+def rms_error(poses, cell, setup, draws):
+    """RMS over fresh measurements of the robot poses of calibrate's error of X: (deg, mm)."""
+    errors = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", handeye.WeakDataWarning)
+        for _ in range(draws):
+            pairs = [cell.measure(p) for p in poses]
+            x = handeye.calibrate(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]), setup=setup).X
+            errors.append(handeye.transform_difference(x, cell.X))
+    return np.sqrt(np.mean(np.square(errors), axis=0))
+
+
+def test_the_prediction_is_calibrates_error_under_anisotropic_noise(setup):
+    # Below 12 poses calibrate weighs every axis alike, while the cell's camera is 5x worse along
+    # its optical axis: the planner predicts the error of that estimator (the sandwich with the
+    # typical noise shape), which a Monte Carlo of calibrate on the same robot poses reproduces.
+    cell, robot, camera = recorded(31, setup, 8)
+    candidates = handeye.candidate_poses(robot[-1], count=60, seed=4)
+    s = handeye.suggest_poses(robot, camera, candidates, setup=setup, k=1)
+    poses = np.concatenate([robot, s.poses])
+    measured = rms_error(poses, cell, setup, 200)
+    predicted = (np.linalg.norm(s.predicted_sigma_rotation_deg[0]), np.linalg.norm(s.predicted_sigma_translation_mm[0]))
+    assert np.allclose(measured, predicted, rtol=0.25), (measured, predicted)

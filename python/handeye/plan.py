@@ -23,7 +23,8 @@ from . import _core
 from .errors import InvalidInputError
 
 CRITERION = ("D-optimal on X: each pose chosen greedily to shrink log det of X's 6x6 covariance most "
-             "(units-free; Y is a nuisance)")
+             "(units-free; Y is a nuisance), the covariance calibrate's estimator will have: its weights against "
+             "the pose noise, typical anisotropic camera and robot noise until the data identify it (sandwich)")
 
 
 @dataclass(frozen=True)
@@ -34,11 +35,14 @@ class Suggestion:
     poses: np.ndarray  #: (k, 4, 4) base_T_flange of the suggested candidates
     predicted_sigma_rotation_deg: np.ndarray  #: (k, 3) X's 1 sigma per axis predicted after each pose, in order
     predicted_sigma_translation_mm: np.ndarray  #: (k, 3)
-    sigma_rotation_deg: np.ndarray  #: (3,) X's 1 sigma now
+    sigma_rotation_deg: np.ndarray  #: (3,) X's 1 sigma now (the calibration's)
     sigma_translation_mm: np.ndarray  #: (3,)
     gains: np.ndarray  #: (k,) reduction of log det of X's covariance by each pose (nats)
     camera_poses: np.ndarray  #: (k, 4, 4) camera_T_target predicted for each suggested pose
     visible: Optional[np.ndarray] = None  #: (M,) bool: candidates that passed the visibility filter
+    #: (3,) X's 1 sigma now as the planner predicts it (the start of predicted_sigma_*)
+    planned_sigma_rotation_deg: Optional[np.ndarray] = None
+    planned_sigma_translation_mm: Optional[np.ndarray] = None  #: (3,)
     criterion: str = CRITERION
 
 
@@ -186,11 +190,12 @@ def facing_of(camera_T_target: np.ndarray) -> float:
     return float(np.sign(np.median(cos)))
 
 
-def plan_from_model(model: Any, candidates: Any, *, k: int = 1, intrinsics: Any = None,
-                    image_size: Optional[Tuple[int, int]] = None, board: Any = None,
-                    max_view_angle_deg: float = 60.0, recorded_camera_poses: Any = None) -> Suggestion:
+def plan_from_model(model: Any, recorded_robot_poses: Any, candidates: Any, *, k: int = 1,
+                    intrinsics: Any = None, image_size: Optional[Tuple[int, int]] = None, board: Any = None,
+                    max_view_angle_deg: float = 60.0, recorded_camera_poses: Any = None,
+                    planning_noise: str = "typical") -> Suggestion:
     """`suggest_poses` from a model (handeye._core.PoseModel: a Calibrator's, or
-    handeye._core.pose_model's)."""
+    handeye._core.pose_model's) and the robot poses (N, 4, 4) it was estimated from."""
     try:
         cands = np.asarray(candidates, dtype=np.float64)
     except (TypeError, ValueError):
@@ -210,7 +215,7 @@ def plan_from_model(model: Any, candidates: Any, *, k: int = 1, intrinsics: Any 
         visible = visible_views(predicted, intrinsics, image_size, board, max_view_angle_deg=max_view_angle_deg,
                                 facing=facing)
     allowed = None if visible is None else [bool(v) for v in visible]
-    d = model.suggest(cands, int(k), allowed)
+    d = model.suggest(recorded_robot_poses, cands, int(k), allowed, planning_noise)
     idx = np.array(d["indices"], dtype=np.int64)
     return Suggestion(
         indices=idx,
@@ -222,19 +227,25 @@ def plan_from_model(model: Any, candidates: Any, *, k: int = 1, intrinsics: Any 
         gains=np.asarray(d["gains"]),
         camera_poses=predicted[idx],
         visible=visible,
+        planned_sigma_rotation_deg=np.asarray(d["planned_sigma_rotation_deg"]),
+        planned_sigma_translation_mm=np.asarray(d["planned_sigma_translation_mm"]),
     )
 
 
 def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup: str, k: int = 1,
                   intrinsics: Any = None, image_size: Optional[Tuple[int, int]] = None, board: Any = None,
-                  max_view_angle_deg: float = 60.0, **options: Any) -> Suggestion:
+                  max_view_angle_deg: float = 60.0, planning_noise: str = "typical", **options: Any) -> Suggestion:
     """The k candidate robot poses (base_T_flange, (M, 4, 4)) to record next, best first.
 
     The poses so far (robot_poses, camera_poses: (N, 4, 4) as for `calibrate`, with its **options)
     are calibrated; for each candidate, X and Y predict the camera pose it would see, and the
     refinement's Jacobian there with the noise model's weight gives the information it would add.
     The poses are picked greedily by D-optimality on X (see Suggestion.criterion), each with the
-    information of those before it; `predicted_sigma_*` is X's sigma predicted after each.
+    information of those before it; `predicted_sigma_*` is X's sigma predicted after each, for
+    calibrate's estimator (its weights) under the pose noise: the calibration's own when it was
+    stated or estimated per axis (12 poses and more), else the typical anisotropic noise of real
+    poses (crates/handeye/src/plan.rs, typical_noise) at the measured level; planning_noise=
+    "calibration" takes the calibration's noise model as it is (the information form).
 
     With intrinsics (a 3x3 K, an Intrinsics, a file, or what handeye.vision.as_intrinsics takes),
     image_size (width, height) and board (a board spec or its (P, 3) corners in the target frame),
@@ -246,8 +257,10 @@ def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup
     about two different axes first, e.g. from easy_handeye_poses).
     """
     model = _core.pose_model(robot_poses, camera_poses, setup=setup, **options)
-    return plan_from_model(model, candidates, k=k, intrinsics=intrinsics, image_size=image_size, board=board,
-                           max_view_angle_deg=max_view_angle_deg, recorded_camera_poses=camera_poses)
+    return plan_from_model(model, robot_poses, candidates, k=k, intrinsics=intrinsics, image_size=image_size,
+                           board=board,
+                           max_view_angle_deg=max_view_angle_deg, recorded_camera_poses=camera_poses,
+                           planning_noise=planning_noise)
 
 
 __all__ = ["Suggestion", "suggest_poses", "plan_from_model", "candidate_poses", "easy_handeye_poses", "target_pivot",

@@ -146,7 +146,8 @@ class Calibrator:
         model = self._core.model()
         if model is None:
             raise InvalidInputError(f"Calibrator.suggest_poses: no estimate yet ({self.status().message})")
-        return plan_from_model(model, candidates, k=k, recorded_camera_poses=self.camera_poses, **visibility)
+        return plan_from_model(model, self.robot_poses, candidates, k=k, recorded_camera_poses=self.camera_poses,
+                               **visibility)
 
     @property
     def n_poses(self) -> int:

@@ -90,23 +90,31 @@ impl PyPoseModel {
         Ok(convert::matrices_to_py(py, &predicted))
     }
 
-    /// Greedy D-optimal choice of k candidates (M, 4, 4); `allowed`: (M,) bool or None. A dict of
-    /// indices, predicted sigmas (k, 3) after each, gains (nats) and the current sigmas.
-    #[pyo3(signature = (candidates, k=1, allowed=None))]
+    /// Greedy D-optimal choice of k candidates (M, 4, 4) from the model and the robot poses
+    /// `recorded` (N, 4, 4) it was estimated from; `allowed`: (M,) bool or None. A dict of
+    /// indices, predicted sigmas (k, 3) after each, gains (nats), the current sigmas (the model's)
+    /// and the planned ones (the planner's prediction for the recorded poses); `planning_noise`:
+    /// "typical" or "calibration" (crates/handeye/src/plan.rs, `PlanningNoise`).
+    #[pyo3(signature = (recorded, candidates, k=1, allowed=None, planning_noise="typical"))]
     fn suggest<'py>(
         &self,
         py: Python<'py>,
+        recorded: &Bound<'py, PyAny>,
         candidates: &Bound<'py, PyAny>,
         k: usize,
         allowed: Option<Vec<bool>>,
+        planning_noise: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let choice = handeye::plan::PlanningNoise::from_str(planning_noise).map_err(|e| errors::to_py(py, e))?;
+        let recorded = isometries(py, recorded, "robot_poses").map_err(|e| errors::to_py(py, e))?;
         let cands = isometries(py, candidates, "candidates").map_err(|e| errors::to_py(py, e))?;
         let model = &self.inner;
         let s = py
-            .detach(|| handeye::plan::suggest(model, &cands, k, allowed.as_deref()))
+            .detach(|| handeye::plan::suggest(model, &recorded, &cands, k, allowed.as_deref(), choice))
             .map_err(|e| errors::to_py(py, e))?;
         let (rot, trans): (Vec<Vec<f64>>, Vec<Vec<f64>>) = s.predicted_covariance_x.iter().map(sigmas).unzip();
         let (now_r, now_t) = sigmas(&s.current_covariance_x);
+        let (planned_r, planned_t) = sigmas(&s.planned_covariance_x);
         let d = PyDict::new(py);
         d.set_item("indices", s.indices.clone())?;
         d.set_item("predicted_sigma_rotation_deg", rows(py, &rot))?;
@@ -114,6 +122,8 @@ impl PyPoseModel {
         d.set_item("gains", s.gains.clone())?;
         d.set_item("sigma_rotation_deg", now_r)?;
         d.set_item("sigma_translation_mm", now_t)?;
+        d.set_item("planned_sigma_rotation_deg", planned_r)?;
+        d.set_item("planned_sigma_translation_mm", planned_t)?;
         Ok(d)
     }
 }
