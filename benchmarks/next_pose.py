@@ -20,9 +20,10 @@ calibrated with the default handeye.calibrate; the error of X is against the tru
   each flange axis, five shifts), handeye.easy_handeye_poses;
 - easy_handeye 6 (reference): the six +-25 deg poses of that pattern, the symmetric design of
   its region;
-- guided k (information form): the same with planning_noise="calibration": the planner takes
-  the calibration's own noise model (one rotation and one translation variance below 12 poses) as
-  the poses' noise, the covariance it predicts is the inverse information;
+- guided k (typical noise): the same with planning_noise="typical": the planner predicts the
+  covariance of calibrate's estimator (one rotation and one translation variance below 12 poses)
+  under typical anisotropic pose noise (the sandwich, crates/handeye/src/plan.rs), instead of
+  taking the calibration's noise model as the poses' noise (the default, the inverse information);
 - oracle 3+3 and oracle 6 (references, they need the truth): the 6 poses whose predicted errors of
   X come closest to those of the same trial's random 12 in both rotation and translation (the
   smallest larger ratio of mean squared errors), predicted with the true X, Y and noise for the
@@ -52,8 +53,8 @@ from _common import machine, replace_section
 from handeye.progress import progress
 
 ROOT = Path(__file__).resolve().parent.parent
-STRATEGIES = ["random 6", "random 12", "guided 6", "guided 8", "guided 6 (information form)",
-              "guided 8 (information form)", "axes 6", "axes 8", "easy_handeye 17", "easy_handeye 6", "oracle 3+3",
+STRATEGIES = ["random 6", "random 12", "guided 6", "guided 8", "guided 6 (typical noise)",
+              "guided 8 (typical noise)", "axes 6", "axes 8", "easy_handeye 17", "easy_handeye 6", "oracle 3+3",
               "oracle 6"]
 #: Pools: (name, rotation range deg, translation range mm, pivot on the target).
 POOLS = [("+-25 deg, +-10 cm about the flange (easy_handeye's region)", 25.0, 100.0, False),
@@ -205,7 +206,7 @@ def oracle(cell, setup, pool, start, k, keep, reference):
                 chosen[pos], changed = best, True
         if not changed:
             break
-    return chosen
+    return chosen, float(np.sqrt(scores(chosen[:-1])[chosen[-1]]))
 
 
 def trial(seed, setup, pool_spec, noise):
@@ -231,7 +232,7 @@ def trial(seed, setup, pool_spec, noise):
         return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
     picks = {"random 6": list(order[:6]), "random 12": list(order[:12])}
-    for planning, label in (("typical", ""), ("calibration", " (information form)")):
+    for planning, label in (("calibration", ""), ("typical", " (typical noise)")):
         guided = list(order[:START])
         while len(guided) < 8:
             robot, camera = arrays(guided)
@@ -252,8 +253,8 @@ def trial(seed, setup, pool_spec, noise):
         if len(axes) == 6:
             picks["axes 6"] = list(axes)
     picks["axes 8"] = axes
-    picks["oracle 3+3"] = oracle(cell, setup, pool, list(order[:START]), 6, START, order[:12])
-    picks["oracle 6"] = oracle(cell, setup, pool, list(order[:START]), 6, 0, order[:12])
+    picks["oracle 3+3"], bound_start = oracle(cell, setup, pool, list(order[:START]), 6, START, order[:12])
+    picks["oracle 6"], bound_free = oracle(cell, setup, pool, list(order[:START]), 6, 0, order[:12])
     out, out_cv = {}, {}
     for name, indices in picks.items():
         robot, camera = arrays(indices)
@@ -270,7 +271,7 @@ def trial(seed, setup, pool_spec, noise):
         out[name] = error(x, cell.X) if x is not None else (np.nan, np.nan)
     xc = opencv(robot, camera, setup)
     out_cv["easy_handeye 17"] = error(xc, cell.X) if xc is not None else (np.nan, np.nan)
-    return out, out_cv
+    return out, out_cv, (bound_start, bound_free)
 
 
 def summarise(results):
@@ -294,6 +295,8 @@ def verdicts(t):
         ("spreading the rotation axes alone does not reach the 12-random error with 6 poses",
          not le("axes 6", "random 12")),
         ("... and does with 8", le("axes 8", "random 12")),
+        ("the truth's best 3 added to the same start reach the 12-random error", le("oracle 3+3", "random 12")),
+        ("the truth's best 6 of the pool reach the 12-random error", le("oracle 6", "random 12")),
     ]
 
 
@@ -329,6 +332,7 @@ def main() -> int:
             t = summarise([r[0] for r in results[(n, p, s)]])
             cv = summarise([r[1] for r in results[(n, p, s)]])
             summary.append((NOISE[n][0].split(":")[0], POOLS[p][0].split(" (")[0], s, verdicts(t)))
+            bounds = np.median(np.array([r[2] for r in results[(n, p, s)]]), axis=0)
             lines += [f"**{s}, camera noise {NOISE[n][0]}, pool {POOLS[p][0]}**", "",
                       "| poses | rotation deg | translation mm | refused | OpenCV TSAI rotation deg | "
                       "OpenCV TSAI translation mm |", "|---|---:|---:|---:|---:|---:|"]
@@ -337,12 +341,16 @@ def main() -> int:
                 c = cv.get(name)
                 cv_cells = (f"{c[0]:.4f} ({c[2]:.4f}) | {c[1]:.3f} ({c[3]:.3f})" if c else "|")
                 lines.append(f"| {name} | {m[0]:.4f} ({m[2]:.4f}) | {m[1]:.3f} ({m[3]:.3f}) | {m[4]} | {cv_cells} |")
-            lines.append("")
+            lines += ["", f"Predicted with the truth, the oracle sets' error of X is {bounds[0]:.2f} (oracle 3+3) and "
+                      f"{bounds[1]:.2f} (oracle 6) times random 12's (median over trials of the larger of the "
+                      "rotation and translation ratios of root mean squared errors).", ""]
     lines += ["Targets (MET / NOT MET per configuration):", "",
               "| camera noise | pool | setup | 6 guided <= 12 random | 8 guided < easy_handeye 17 | "
-              "axes 6 > 12 random | axes 8 <= 12 random |", "|---|---|---|---|---|---|---|"]
+              "axes 6 > 12 random | axes 8 <= 12 random | (reference) oracle 3+3 <= 12 random | "
+              "(reference) oracle 6 <= 12 random |", "|---|---|---|---|---|---|---|---|---|"]
     for noise, pool, s, v in summary:
-        lines.append(f"| {noise} | {pool} | {s} | " + " | ".join("MET" if ok else "NOT MET" for _, ok in v) + " |")
+        cells = ["MET" if ok else "NOT MET" for _, ok in v[:4]] + ["yes" if ok else "no" for _, ok in v[4:]]
+        lines.append(f"| {noise} | {pool} | {s} | " + " | ".join(cells) + " |")
     body = "\n".join(lines).rstrip()
     print(body)
     if args.write_docs:

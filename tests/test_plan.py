@@ -180,8 +180,15 @@ def test_the_prediction_is_calibrates_error_under_anisotropic_noise(setup):
     # typical noise shape), which a Monte Carlo of calibrate on the same robot poses reproduces.
     cell, robot, camera = recorded(31, setup, 8)
     candidates = handeye.candidate_poses(robot[-1], count=60, seed=4)
-    s = handeye.suggest_poses(robot, camera, candidates, setup=setup, k=1)
+    s = handeye.suggest_poses(robot, camera, candidates, setup=setup, k=1, planning_noise="typical")
     poses = np.concatenate([robot, s.poses])
     measured = rms_error(poses, cell, setup, 200)
     predicted = (np.linalg.norm(s.predicted_sigma_rotation_deg[0]), np.linalg.norm(s.predicted_sigma_translation_mm[0]))
     assert np.allclose(measured, predicted, rtol=0.25), (measured, predicted)
+
+
+def test_a_bad_planning_noise_is_named():
+    cell, robot, camera = recorded(32, "eye_in_hand", 5)
+    candidates = handeye.candidate_poses(robot[-1], count=10, seed=1)
+    with pytest.raises(handeye.InvalidInputError, match="planning_noise.*typical.*calibration"):
+        handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand", planning_noise="isotropic")

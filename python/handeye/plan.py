@@ -23,8 +23,7 @@ from . import _core
 from .errors import InvalidInputError
 
 CRITERION = ("D-optimal on X: each pose chosen greedily to shrink log det of X's 6x6 covariance most "
-             "(units-free; Y is a nuisance), the covariance calibrate's estimator will have: its weights against "
-             "the pose noise, typical anisotropic camera and robot noise until the data identify it (sandwich)")
+             "(units-free; Y is a nuisance)")
 
 
 @dataclass(frozen=True)
@@ -193,7 +192,7 @@ def facing_of(camera_T_target: np.ndarray) -> float:
 def plan_from_model(model: Any, recorded_robot_poses: Any, candidates: Any, *, k: int = 1,
                     intrinsics: Any = None, image_size: Optional[Tuple[int, int]] = None, board: Any = None,
                     max_view_angle_deg: float = 60.0, recorded_camera_poses: Any = None,
-                    planning_noise: str = "typical") -> Suggestion:
+                    planning_noise: str = "calibration") -> Suggestion:
     """`suggest_poses` from a model (handeye._core.PoseModel: a Calibrator's, or
     handeye._core.pose_model's) and the robot poses (N, 4, 4) it was estimated from."""
     try:
@@ -234,18 +233,20 @@ def plan_from_model(model: Any, recorded_robot_poses: Any, candidates: Any, *, k
 
 def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup: str, k: int = 1,
                   intrinsics: Any = None, image_size: Optional[Tuple[int, int]] = None, board: Any = None,
-                  max_view_angle_deg: float = 60.0, planning_noise: str = "typical", **options: Any) -> Suggestion:
+                  max_view_angle_deg: float = 60.0, planning_noise: str = "calibration", **options: Any) -> Suggestion:
     """The k candidate robot poses (base_T_flange, (M, 4, 4)) to record next, best first.
 
     The poses so far (robot_poses, camera_poses: (N, 4, 4) as for `calibrate`, with its **options)
     are calibrated; for each candidate, X and Y predict the camera pose it would see, and the
     refinement's Jacobian there with the noise model's weight gives the information it would add.
     The poses are picked greedily by D-optimality on X (see Suggestion.criterion), each with the
-    information of those before it; `predicted_sigma_*` is X's sigma predicted after each, for
-    calibrate's estimator (its weights) under the pose noise: the calibration's own when it was
-    stated or estimated per axis (12 poses and more), else the typical anisotropic noise of real
-    poses (crates/handeye/src/plan.rs, typical_noise) at the measured level; planning_noise=
-    "calibration" takes the calibration's noise model as it is (the information form).
+    information of those before it; `predicted_sigma_*` is X's sigma predicted after each.
+    planning_noise: "calibration" (default) takes the calibration's noise model as the poses'
+    noise (the covariance is the inverse information); "typical" predicts the covariance of
+    calibrate's estimator (its weights) under the typical anisotropic noise of real poses
+    (crates/handeye/src/plan.rs, typical_noise) at the measured level while the calibration's noise
+    is one rotation and one translation variance (below 12 poses): a sandwich, whose sigmas match
+    calibrate's errors below 12 poses better, but whose choice is not better (docs/next_pose.md).
 
     With intrinsics (a 3x3 K, an Intrinsics, a file, or what handeye.vision.as_intrinsics takes),
     image_size (width, height) and board (a board spec or its (P, 3) corners in the target frame),

@@ -95,7 +95,7 @@ impl PyPoseModel {
     /// indices, predicted sigmas (k, 3) after each, gains (nats), the current sigmas (the model's)
     /// and the planned ones (the planner's prediction for the recorded poses); `planning_noise`:
     /// "typical" or "calibration" (crates/handeye/src/plan.rs, `PlanningNoise`).
-    #[pyo3(signature = (recorded, candidates, k=1, allowed=None, planning_noise="typical"))]
+    #[pyo3(signature = (recorded, candidates, k=1, allowed=None, planning_noise="calibration"))]
     fn suggest<'py>(
         &self,
         py: Python<'py>,

@@ -86,7 +86,11 @@ fn noise_shape_known(noise: &NoiseModel) -> bool {
 /// One pose's share of the sandwich: `(J^T W J, J^T W S W J)`, `W` the model's weight and `S`
 /// the planning noise's covariance, at the camera pose the model predicts for it; `None` when a
 /// covariance is singular.
-fn sandwich_terms(model: &PoseModel, planning: &NoiseModel, base_t_flange: &Isometry3<f64>) -> Option<(Matrix12, Matrix12)> {
+fn sandwich_terms(
+    model: &PoseModel,
+    planning: &NoiseModel,
+    base_t_flange: &Isometry3<f64>,
+) -> Option<(Matrix12, Matrix12)> {
     let m = chain_robot(base_t_flange, model.setup);
     let c = model.predicted_camera(base_t_flange);
     let weighted = pose_term(&m, &c, &model.x, &model.y, model.setup, &model.noise);
@@ -381,10 +385,10 @@ mod tests {
     }
 
     fn sandwich_log_det(m: &PoseModel, planning: &NoiseModel, poses: &[Isometry3<f64>]) -> f64 {
-        let (a, b) = poses.iter().map(|p| sandwich_terms(m, planning, p).unwrap()).fold(
-            (Matrix12::zeros(), Matrix12::zeros()),
-            |(a, b), (ai, bi)| (a + ai, b + bi),
-        );
+        let (a, b) = poses
+            .iter()
+            .map(|p| sandwich_terms(m, planning, p).unwrap())
+            .fold((Matrix12::zeros(), Matrix12::zeros()), |(a, b), (ai, bi)| (a + ai, b + bi));
         log_det(&covariance_x(&a, &b).unwrap()).unwrap()
     }
 
