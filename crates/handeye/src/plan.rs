@@ -80,7 +80,7 @@ pub fn typical_noise() -> NoiseModel {
 fn noise_shape_known(noise: &NoiseModel) -> bool {
     let a = &noise.camera_axes;
     let same = |v: &[f64]| v.iter().all(|x| (x - v[0]).abs() <= 1e-9 * v[0].abs().max(f64::MIN_POSITIVE));
-    !noise.estimated || !(same(&a[..3]) && same(&a[3..]))
+    !(noise.estimated && same(&a[..3]) && same(&a[3..]))
 }
 
 /// One pose's share of the sandwich: `(J^T W J, J^T W S W J)`, `W` the model's weight and `S`
