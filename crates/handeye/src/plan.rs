@@ -16,10 +16,13 @@
 //! `A^-1 B A^-1`, `A = sum J^T W J`, `B = sum J^T W S W J` (the covariance of weighted least
 //! squares under mis-specified weights; e.g. Seber & Wild 2003, "Nonlinear Regression", 2.1.4),
 //! not `A^-1`. The planner predicts the sandwich: `W` from the model's noise (the weights
-//! calibrate uses), `S` from the planning noise: the model's own when it was stated or when the
-//! data identified its shape (per-axis camera noise, 12 poses and more), else a prior of the
-//! typical shape ([`typical_noise`]) scaled to the misfit the model measured. With `S = W^-1`
-//! the sandwich is `A^-1`, the information form.
+//! calibrate uses), `S` from the planning noise ([`PlanningNoise`]): the model's own
+//! (`Calibration`, the default of the bindings), or, with `Typical`, a prior of the typical shape
+//! ([`typical_noise`]) scaled to the misfit the model measured until the data identify the shape
+//! (a stated noise, or the per-axis model of 12 poses and more). With `S = W^-1` the sandwich is
+//! `A^-1`, the information form. In benchmarks/next_pose.py neither chooses better overall
+//! (`Typical`: lower translation error of X, higher rotation error, under anisotropic noise);
+//! `Typical`'s sigmas match calibrate's scatter below 12 poses better.
 //!
 //! Criterion: D-optimality on X alone (Ds-optimality, Y being a nuisance): the candidate that most
 //! reduces `log det` of X's 6 x 6 block of the predicted covariance, i.e. shrinks the volume of
