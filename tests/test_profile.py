@@ -7,7 +7,6 @@ import handeye
 import numpy as np
 import pytest
 from handeye import _core
-
 from rigs import make_rig
 
 STAGES = {"checks", "motions", "observability", "robust pipeline", "selection", "ransac", "refinement",
