@@ -34,6 +34,7 @@ __all__ = [
     "rotation_vector_to_matrix",
     "continuous_sequence",
     "__version__",
+    "_profile_calibrate",
 ]
 
 __version__: str

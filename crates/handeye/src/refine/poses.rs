@@ -168,6 +168,23 @@ impl Problem for PoseProblem<'_> {
     }
 }
 
+/// Checks the options and that there are three poses at least; returns the data's length scale,
+/// the mean camera distance (rotation weighs against translation at it: 1 rad against it).
+pub(crate) fn checked_length(poses: &[(Isometry3<f64>, Isometry3<f64>)], options: &RefineOptions) -> Result<f64> {
+    options.validate()?;
+    let n = poses.len();
+    if n < 3 {
+        return Err(Error::InsufficientData {
+            need: 3,
+            got: n,
+            what: "pose pairs for the refinement".into(),
+            remedy: "record at least three robot/camera pose pairs".into(),
+        });
+    }
+    let length = poses.iter().map(|(_, c)| c.translation.vector.norm()).sum::<f64>() / n as f64;
+    Ok(if length.is_finite() && length > 0.0 { length } else { 1.0 })
+}
+
 /// Levenberg-Marquardt on X and Y from `(x0, y0)` over the pose pairs of `setup`, with the loss
 /// and noise model of `options`, and the covariance `(J^T W J)^-1` at the end.
 ///
@@ -180,19 +197,7 @@ pub fn refine(
     y0: &Isometry3<f64>,
     options: &RefineOptions,
 ) -> Result<Refinement> {
-    options.validate()?;
-    let n = poses.len();
-    if n < 3 {
-        return Err(Error::InsufficientData {
-            need: 3,
-            got: n,
-            what: "pose pairs for the refinement".into(),
-            remedy: "record at least three robot/camera pose pairs".into(),
-        });
-    }
-    // Rotation against translation at the data's scale: 1 rad against the mean camera distance.
-    let length = poses.iter().map(|(_, c)| c.translation.vector.norm()).sum::<f64>() / n as f64;
-    let length = if length.is_finite() && length > 0.0 { length } else { 1.0 };
+    let length = checked_length(poses, options)?;
     let problem = PoseProblem { poses, setup, length };
     let fit = fit(&problem, (*x0, *y0), options)?;
     let (x, y) = fit.state;

@@ -110,18 +110,7 @@ pub fn refine_scaled(
     y0: &Isometry3<f64>,
     options: &RefineOptions,
 ) -> Result<(Refinement, LogScale)> {
-    options.validate()?;
-    let n = poses.len();
-    if n < 3 {
-        return Err(Error::InsufficientData {
-            need: 3,
-            got: n,
-            what: "pose pairs for the refinement".into(),
-            remedy: "record at least three robot/camera pose pairs".into(),
-        });
-    }
-    let length = poses.iter().map(|(_, c)| c.translation.vector.norm()).sum::<f64>() / n as f64;
-    let length = if length.is_finite() && length > 0.0 { length } else { 1.0 };
+    let length = super::poses::checked_length(poses, options)?;
     let problem = ScaledPoseProblem { poses, setup, length };
     let mut fit = fit(&problem, (*x0, *y0, 0.0), options)?;
     let (x, y, log_scale) = fit.state;
