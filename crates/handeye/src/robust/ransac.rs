@@ -161,14 +161,7 @@ pub fn required_samples(probability: f64, outlier_rate: f64, sample_size: usize)
 /// The `q` quantile of `values`, from an evenly strided subsample of at most
 /// [`QUANTILE_SAMPLE`] of them (a threshold needs two digits, not every residual).
 pub(crate) fn quantile(values: &[f64], q: f64) -> f64 {
-    if values.is_empty() {
-        return 0.0;
-    }
-    let stride = values.len().div_ceil(QUANTILE_SAMPLE);
-    let mut v: Vec<f64> = values.iter().step_by(stride).copied().collect();
-    let k = ((v.len() as f64 * q).floor() as usize).min(v.len() - 1);
-    let (_, x, _) = v.select_nth_unstable_by(k, f64::total_cmp);
-    *x
+    two_quantiles(values, q, q, &mut Vec::new()).0
 }
 
 /// [`quantile`] at `high` and at `low <= high` from one selection, in `buffer` (reused).
