@@ -1,7 +1,8 @@
 //! Runs the default calibration (robust pipeline, refinement, checks) on `n` noisy poses `calls`
 //! times, or one stage of it, for a profiler (`valgrind --tool=callgrind` counts instructions,
 //! which the load of a shared machine does not change):
-//! `target/release/examples/profile_default 10 1000 [all|pipeline|refine]`.
+//! `target/release/examples/profile_default 10 1000 [all|pipeline|refine|plain|plain-nocheck]`
+//! ("plain": daniilidis on all pairs, with and without the convention and unit checks).
 #![allow(clippy::unwrap_used)]
 
 use handeye::refine::poses::refine;
@@ -23,6 +24,8 @@ fn main() {
         rig.camera_t_target.iter().map(|t| perturb(t, &mut rng, 1e-3, 1e-3).to_homogeneous()).collect();
     let options = match stage.as_str() {
         "pipeline" => CalibrateOptions { refine: None, ..CalibrateOptions::default() },
+        "plain" => CalibrateOptions::plain(handeye::Method::Daniilidis),
+        "plain-nocheck" => CalibrateOptions { check: false, ..CalibrateOptions::plain(handeye::Method::Daniilidis) },
         _ => CalibrateOptions::default(),
     };
     let cal = calibrate(&robot, &camera, Setup::EyeInHand, &options).unwrap();

@@ -5,6 +5,7 @@ pub use crate::calibration::Calibration;
 use crate::diagnostics::{
     check_determined, check_determined_verified, check_observability, Alternative, Observability, ObservabilityOptions,
 };
+use crate::doctor::ConventionCheck;
 use crate::error::{Error, Location, Result};
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
@@ -218,18 +219,27 @@ pub fn calibrate(
     })?;
     // Degeneracy first: it is the more basic finding, and would mislead the unit check.
     let observability = stage("observability", || check_observability(&motions, &options.observability))?;
-    if options.check {
-        // Every method: a named solver given inverted poses, the wrong setup or millimetres
-        // answers as confidently as with right ones (issue 14).
-        let units = options.method != Method::AndreffScale; // it estimates the camera's scale
-        stage("checks", || crate::doctor::check_conventions_with(&robot, &camera, setup, units))?;
-    }
-    let poses = if options.method.is_robot_world() && options.robust.is_none() {
-        robot_world_pairs(&robot, &camera, setup)
-    } else {
-        Vec::new()
+    // Every method: a named solver given inverted poses, the wrong setup or millimetres answers
+    // as confidently as with right ones (issue 14).
+    let units = options.method != Method::AndreffScale; // it estimates the camera's scale
+    let convention = match options.check {
+        true => stage("checks", || ConventionCheck::before_solving(&robot, &camera, setup, units))?,
+        false => None,
     };
-    let mut cal = run(motions, observability, poses, Some(setup), options)?;
+    // The robust pipeline is checked before it runs (wrong conventions would show as its refusals);
+    // a plain solve after, its X standing in for the check's own fit when that fits.
+    let plain = options.robust.is_none();
+    if let (Some(check), false) = (&convention, plain) {
+        stage("checks", || check.readings(&robot, &camera, None))?;
+    }
+    let poses =
+        if options.method.is_robot_world() && plain { robot_world_pairs(&robot, &camera, setup) } else { Vec::new() };
+    let solved = run(motions, observability, poses, Some(setup), options);
+    if let (Some(check), true) = (&convention, plain) {
+        let x = solved.as_ref().ok().map(|cal| cal.x);
+        stage("checks", || check.readings(&robot, &camera, x.as_ref()))?;
+    }
+    let mut cal = solved?;
     if let Some(report) = cal.robust.as_mut() {
         report.partners = sample.map(|(k, _)| k);
     }

@@ -9,9 +9,9 @@
 //! reading instead.
 
 use crate::error::{Error, Location, Result};
+use crate::geometry::quat::angle_between;
 use crate::geometry::Screw;
 use crate::motion::{motions_for_pairs, Motion, Setup};
-use crate::residuals::motion_residuals;
 use crate::solvers::{solve, Method, SolveOptions};
 use nalgebra::Isometry3;
 
@@ -182,18 +182,28 @@ fn rotation_misfit(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: S
     if robot.len() != camera.len() {
         return None;
     }
-    let flange: Vec<Isometry3<f64>> = match setup {
-        Setup::EyeInHand => robot.to_vec(),
-        Setup::EyeToHand => robot.iter().map(|t| t.inverse()).collect(),
-    };
-    let motions: Vec<Motion> = sparse_pairs(robot.len())
-        .into_iter()
-        .map(|(i, j)| Motion { a: flange[i].inverse() * flange[j], b: camera[i] * camera[j].inverse(), from: i, to: j })
+    rotation_misfit_on(&motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len())).ok()?)
+}
+
+/// [`rotation_misfit`] on motions already formed.
+fn rotation_misfit_on(motions: &[Motion]) -> Option<f64> {
+    let x = solve(Method::Daniilidis, motions, &SolveOptions { keep_trace: false, ..SolveOptions::default() }).ok()?.x;
+    median_rotation_residual(motions, &x)
+}
+
+/// Median over `motions` of the angle between `R_A R_X` and `R_X R_B` (radians).
+fn median_rotation_residual(motions: &[Motion], x: &Isometry3<f64>) -> Option<f64> {
+    let qx = x.rotation;
+    let mut r: Vec<f64> = motions
+        .iter()
+        .map(|m| angle_between((m.a.rotation * qx).quaternion(), (qx * m.b.rotation).quaternion()))
         .collect();
-    let x = solve(Method::Daniilidis, &motions, &SolveOptions { keep_trace: false, ..SolveOptions::default() }).ok()?.x;
-    let mut r = motion_residuals(&motions, &x).rotation;
-    r.sort_by(f64::total_cmp);
-    r.get(r.len() / 2).copied().filter(|v| v.is_finite())
+    if r.is_empty() {
+        return None;
+    }
+    let middle = r.len() / 2;
+    let (_, value, _) = r.select_nth_unstable_by(middle, f64::total_cmp);
+    Some(*value).filter(|v| v.is_finite())
 }
 
 /// Checks the stated convention and units of absolute poses against the alternatives, and fails
@@ -220,20 +230,60 @@ pub fn check_conventions_with(
     setup: Setup,
     units: bool,
 ) -> Result<()> {
-    if robot.len() < 4 || robot.len() != camera.len() {
-        return Ok(());
+    match ConventionCheck::before_solving(robot, camera, setup, units)? {
+        Some(check) => check.readings(robot, camera, None),
+        None => Ok(()),
     }
-    if units {
-        check_units(robot, camera, setup)?;
+}
+
+/// The convention and unit checks in two steps, so that a solver's own X can stand in for the
+/// check's fit of the poses as stated (a second solve would cost as much as the solve itself):
+/// the unit checks before solving, the reading of the conventions after.
+pub(crate) struct ConventionCheck {
+    setup: Setup,
+    /// The check's movements ([`sparse_pairs`]) under the stated reading.
+    motions: Vec<Motion>,
+}
+
+impl ConventionCheck {
+    /// Forms the check's movements and runs the unit checks (when `units`); `None` when the
+    /// poses are too few to tell anything.
+    pub(crate) fn before_solving(
+        robot: &[Isometry3<f64>],
+        camera: &[Isometry3<f64>],
+        setup: Setup,
+        units: bool,
+    ) -> Result<Option<Self>> {
+        if robot.len() < 4 || robot.len() != camera.len() {
+            return Ok(None);
+        }
+        let motions = motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len()))?;
+        if units {
+            check_units_on(&motions)?;
+        }
+        Ok(Some(Self { setup, motions }))
     }
-    check_readings(robot, camera, setup)
+
+    /// The convention check ([`check_readings`]). With `fitted` (an X solved from the same poses
+    /// as stated) the poses are accepted when it leaves them within the misfit floor; otherwise,
+    /// and whenever it does not, the check's own fit decides as before.
+    pub(crate) fn readings(
+        &self,
+        robot: &[Isometry3<f64>],
+        camera: &[Isometry3<f64>],
+        fitted: Option<&Isometry3<f64>>,
+    ) -> Result<()> {
+        if fitted.and_then(|x| median_rotation_residual(&self.motions, x)).is_some_and(|m| m < MISFIT_FLOOR) {
+            return Ok(());
+        }
+        check_readings(robot, camera, self.setup, rotation_misfit_on(&self.motions))
+    }
 }
 
 /// The unit check (a factor of 30 or more between the two sides) and the scale check (a
 /// smaller factor that the translations along the axes pin down: a wrong target size).
-fn check_units(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<()> {
-    let motions = motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len()))?;
-    let (ratio, measured) = length_ratio(&motions);
+fn check_units_on(motions: &[Motion]) -> Result<()> {
+    let (ratio, measured) = length_ratio(motions);
     if let Some(ratio) = ratio {
         // Unit mix-ups are factors of 100 (cm) or 1000 (mm); noise and outliers move the
         // estimates by far less than 30.
@@ -322,9 +372,15 @@ pub fn readings(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setu
     })
 }
 
-/// The convention check: the stated reading against the camera or robot poses inverted.
-fn check_readings(robot: &[Isometry3<f64>], camera: &[Isometry3<f64>], setup: Setup) -> Result<()> {
-    let Some(stated) = rotation_misfit(robot, camera, setup) else { return Ok(()) };
+/// The convention check: the stated reading (its misfit `stated`) against the camera or robot
+/// poses inverted.
+fn check_readings(
+    robot: &[Isometry3<f64>],
+    camera: &[Isometry3<f64>],
+    setup: Setup,
+    stated: Option<f64>,
+) -> Result<()> {
+    let Some(stated) = stated else { return Ok(()) };
     if stated < MISFIT_FLOOR {
         return Ok(());
     }

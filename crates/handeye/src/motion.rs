@@ -222,12 +222,12 @@ pub fn motions_for_pairs(
     let camera_inv: Vec<Isometry3<f64>> = camera_t_target.iter().map(|t| t.inverse()).collect();
     let robot_inv: Vec<Isometry3<f64>> = robot.iter().map(|t| t.inverse()).collect();
     let n = robot.len();
-    Ok(pairs
-        .iter()
-        .copied()
-        .filter(|&(i, j)| i < n && j < n)
-        .map(|(i, j)| Motion { a: robot_inv[i] * robot[j], b: camera_t_target[i] * camera_inv[j], from: i, to: j })
-        .collect())
+    // Sized up front: the filter hides the length from collect, which would grow the vector.
+    let mut out = Vec::with_capacity(pairs.len());
+    for &(i, j) in pairs.iter().filter(|&&(i, j)| i < n && j < n) {
+        out.push(Motion { a: robot_inv[i] * robot[j], b: camera_t_target[i] * camera_inv[j], from: i, to: j });
+    }
+    Ok(out)
 }
 
 /// Motions given directly as `A[k]`, `B[k]`.

@@ -152,6 +152,8 @@ pub(crate) fn solve_with_signs<T>(
     // (misfit, X, the pairs as signed, the solver's result) per candidate sign set.
     type Candidate<T> = (f64, Isometry3<f64>, Vec<(DualQuat, DualQuat)>, T);
     let mut candidates: Vec<Candidate<T>> = Vec::new();
+    // A single candidate needs no judging.
+    let judged = flips.len() > 1;
     for flip in &flips {
         let mut pairs = signed.pairs.clone();
         for &k in flip {
@@ -159,7 +161,7 @@ pub(crate) fn solve_with_signs<T>(
         }
         if let Ok(t) = solve_signed(&pairs) {
             let x = estimate(&t)?;
-            candidates.push((misfit(motions, &x, length), x, pairs, t));
+            candidates.push((if judged { misfit(motions, &x, length) } else { 0.0 }, x, pairs, t));
         }
     }
     candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
