@@ -5,9 +5,9 @@ on identical images and robot poses, by the error a user of X sees.
   images of a real industrial robot, no ground truth). k-fold over images: each pipeline calibrates
   on the other folds and the board is projected into the held-out images through robot pose, X and
   Y (and the pipeline's intrinsics); the score is the RMS pixel error over every held-out point.
-- Rendered: board images of a simulated UR5e (KinHEC's DH model, with DH parameter errors: smooth,
-  pose-dependent robot errors) rendered through a lens with distortion, with blur and noise, then
-  detected like real images. The X error against the truth, and the held-out reprojection as above.
+- Rendered: board images of a simulated UR5e (KinHEC's DH model; an exact arm, and one with DH
+  parameter errors: smooth, pose-dependent robot errors) rendered through a lens with distortion,
+  with blur and noise, then detected like real images. The X error against the truth, and the held-out reprojection as above.
 
 The OpenCV pipeline (REAL_DATA.md): cv2.calibrateCamera on the training images, cv2.solvePnP per
 image, cv2.calibrateHandEye (PARK, TSAI and DANIILIDIS; the best of the three is compared), and Y
@@ -133,10 +133,15 @@ def real_rows(folds: int) -> List[str]:
     return rows
 
 
-def rendered_views(seed: int, setup: str, n_views: int, folder: Path):
+#: The rendered rigs' arms: as their DH model says (exact robot poses), and with DH parameter
+#: errors of 0.3 mm / 0.3 mrad (smooth, pose-dependent robot errors no per-pose noise model holds).
+ARMS = {"exact arm": (0.0, 0.0), "DH errors 0.3 mm / 0.3 mrad": (3e-4, 3e-4)}
+
+
+def rendered_views(seed: int, setup: str, n_views: int, folder: Path, dh_error=(3e-4, 3e-4)):
     """A simulated recording with its board images rendered and detected: (views, detections)."""
     v = board_views(seed, setup, n_views, board="chessboard:9x6:0.03", intrinsics=LENS, pixel_noise_px=0.0,
-                    dh_error=(3e-4, 3e-4), min_points=54)
+                    dh_error=dh_error, min_points=54)
     board = v.board
     paths = []
     for i, cam in enumerate(v.true_camera_poses):
@@ -154,34 +159,35 @@ def rotation_translation_error(x, truth):
 
 def rendered_rows(rigs: int, n_views: int, folds: int):
     per_rig = []
-    with tempfile.TemporaryDirectory() as tmp, Progress(2 * rigs, "image_heldout: rendered rigs") as bar:
-        for setup in ("eye_in_hand", "eye_to_hand"):
-            for seed in range(rigs):
-                v, detections = rendered_views(seed, setup, n_views, Path(tmp))
-                keep = [i for i, d in enumerate(detections) if not isinstance(d, Exception)]
-                detections, robot = [detections[i] for i in keep], v.robot_poses[keep]
-                intr = calibrate_intrinsics([d.image for d in detections], v.board, detections=detections)
-                errors = {"handeye": rotation_translation_error(
-                    handeye_pipeline(detections, robot, setup, intr, v.board)[0], v.X)}
-                for name, method in OPENCV.items():
-                    errors[f"OpenCV {name}"] = rotation_translation_error(
-                        opencv_pipeline(detections, robot, setup, intr, method)[0], v.X)
-                reprojection = held_out(detections, robot, setup, v.board, folds)
-                per_rig.append((setup, errors, reprojection))
-                bar.update()
+    cases = [(arm, setup, seed) for arm in ARMS for setup in ("eye_in_hand", "eye_to_hand") for seed in range(rigs)]
+    with tempfile.TemporaryDirectory() as tmp, Progress(len(cases), "image_heldout: rendered rigs") as bar:
+        for arm, setup, seed in cases:
+            v, detections = rendered_views(seed, setup, n_views, Path(tmp), ARMS[arm])
+            keep = [i for i, d in enumerate(detections) if not isinstance(d, Exception)]
+            detections, robot = [detections[i] for i in keep], v.robot_poses[keep]
+            intr = calibrate_intrinsics([d.image for d in detections], v.board, detections=detections)
+            errors = {"handeye": rotation_translation_error(
+                handeye_pipeline(detections, robot, setup, intr, v.board)[0], v.X)}
+            for name, method in OPENCV.items():
+                errors[f"OpenCV {name}"] = rotation_translation_error(
+                    opencv_pipeline(detections, robot, setup, intr, method)[0], v.X)
+            reprojection = held_out(detections, robot, setup, v.board, folds)
+            per_rig.append((arm, setup, errors, reprojection))
+            bar.update()
     rows = []
-    for setup in ("eye_in_hand", "eye_to_hand"):
-        group = [(e, r) for s, e, r in per_rig if s == setup]
-        names = list(group[0][0])
-        median = {k: np.median([e[k] for e, _ in group], axis=0) for k in names}
-        reproj = {k: float(np.median([r[k] for _, r in group])) for k in names}
-        # The best OpenCV method by the larger of its rotation and translation ratios to handeye's.
-        best = min((k for k in names if k.startswith("OpenCV")), key=lambda k: median[k][0] + median[k][1] / 10)
-        ratio = (median["handeye"][0] / median[best][0], median["handeye"][1] / median[best][1])
-        cells = " | ".join(f"{median[k][0]:.4f} deg / {median[k][1]:.3f} mm" for k in names)
-        rows.append(f"| {setup} ({len(group)} rigs x {n_views} images) | {cells} | "
-                    f"{ratio[0]:.2f} / {ratio[1]:.2f} ({best[7:]}) | {reproj['handeye']:.3f} | "
-                    f"{reproj[best]:.3f} |")
+    for arm in ARMS:
+        for setup in ("eye_in_hand", "eye_to_hand"):
+            group = [(e, r) for a, s, e, r in per_rig if a == arm and s == setup]
+            names = list(group[0][0])
+            median = {k: np.median([e[k] for e, _ in group], axis=0) for k in names}
+            reproj = {k: float(np.median([r[k] for _, r in group])) for k in names}
+            # The best OpenCV method: the smallest rotation error plus translation error / 10 mm per deg.
+            best = min((k for k in names if k.startswith("OpenCV")), key=lambda k: median[k][0] + median[k][1] / 10)
+            ratio = (median["handeye"][0] / median[best][0], median["handeye"][1] / median[best][1])
+            cells = " | ".join(f"{median[k][0]:.4f} deg / {median[k][1]:.3f} mm" for k in names)
+            rows.append(f"| {arm} | {setup} ({len(group)} rigs x {n_views} images) | {cells} | "
+                        f"{ratio[0]:.2f} / {ratio[1]:.2f} ({best[7:]}) | {reproj['handeye']:.3f} | "
+                        f"{reproj[best]:.3f} |")
     return rows
 
 
@@ -207,14 +213,14 @@ def main() -> int:
         "|---|---|---:|---:|---:|---:|---:|",
         *real,
         "",
-        "Rendered images with a known truth (a UR5e with DH parameter errors of 0.3 mm / 0.3 mrad, a lens with "
+        "Rendered images with a known truth (a UR5e, exact or with DH parameter errors, a lens with "
         "barrel distortion, rendered, blurred, noised and detected): median over rigs of X's error against the "
         "truth, the ratio of handeye's to the best OpenCV pipeline's (target: 0.70 or less), and the median held-out "
         "reprojection (px).",
         "",
-        "| setup | handeye default | OpenCV PARK | OpenCV TSAI | OpenCV DANIILIDIS | handeye / best OpenCV, rotation "
-        "/ translation | held out px, handeye | held out px, best OpenCV |",
-        "|---|---|---|---|---|---:|---:|---:|",
+        "| arm | setup | handeye default | OpenCV PARK | OpenCV TSAI | OpenCV DANIILIDIS | handeye / best OpenCV, "
+        "rotation / translation | held out px, handeye | held out px, best OpenCV |",
+        "|---|---|---|---|---|---|---:|---:|---:|",
         *rendered,
     ])
     print(body)

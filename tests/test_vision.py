@@ -213,6 +213,26 @@ def test_chessboard_turned_upside_down_keeps_its_frame():
         assert rotation_error_deg(est.camera_T_target, truth) < 0.1
 
 
+def test_chessboard_order_from_its_inner_squares_when_the_outer_ones_are_hidden():
+    # Seen upside down with its outer corner squares out of view (a board filling the image), the
+    # order must still come from the colours: the inner squares lie between detected corners.
+    # The rule of the image's x axis would turn this board's frame by 180 degrees.
+    from handeye.vision.detect import _orient, as_grey
+    board = Board.parse("chessboard:9x6:0.025")
+    truth = pose(20.0, 60.0, 178.0, (0.0, 0.0, 0.45), board)
+    grey = as_grey(render(board, truth))
+    right = vision.detect_board(grey, board).image_points.reshape(-1, 2)
+    hidden = np.full_like(grey, 150)
+    hull = cv2.convexHull(right.astype(np.float32)).astype(np.int32)
+    mask = np.zeros_like(grey)
+    cv2.fillConvexPoly(mask, hull, 255)
+    hidden[mask > 0] = grey[mask > 0]
+    for given in (right, right[::-1].copy()):  # OpenCV may start from either end
+        chosen, note = _orient(given, board.object_points(), board, hidden)
+        assert np.array_equal(chosen, right), note
+        assert "chosen by the image" not in note
+
+
 # The robust default's thresholds follow the (tiny) noise of rendered images, so it may set aside
 # a pose or two with a WeakDataWarning; that is not what these tests are about.
 @pytest.mark.filterwarnings("ignore::handeye.WeakDataWarning")

@@ -21,7 +21,7 @@ fn main() {
         .robot
         .iter()
         .zip(&rig.pixels)
-        .map(|(m, u)| View { robot: *m, board: rig.board.clone(), pixels: u.clone() })
+        .map(|(m, u)| View { robot: *m, board: rig.board.clone(), pixels: u.clone(), camera_pose: None })
         .collect();
     // Start a little off the truth, as a pose-based answer would be.
     let x0 = rig.x

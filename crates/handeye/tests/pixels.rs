@@ -7,7 +7,7 @@ use handeye::camera::Camera;
 use handeye::geometry::se3::isometry;
 use handeye::motion::robot_world_pairs;
 use handeye::refine::mean_y;
-use handeye::refine::reprojection::{refine_pixels, IntrinsicsMode, PixelFit, PixelOptions, View};
+use handeye::refine::reprojection::{refine_pixels, refine_pixels_from, IntrinsicsMode, PixelFit, PixelOptions, View};
 use handeye::sim::{board_views, BoardOptions, BoardRig};
 use handeye::{Error, Setup};
 use nalgebra::{Isometry3, UnitQuaternion, Vector2, Vector3};
@@ -16,7 +16,7 @@ fn views(rig: &BoardRig) -> Vec<View> {
     rig.robot
         .iter()
         .zip(&rig.pixels)
-        .map(|(m, u)| View { robot: *m, board: rig.board.clone(), pixels: u.clone() })
+        .map(|(m, u)| View { robot: *m, board: rig.board.clone(), pixels: u.clone(), camera_pose: None })
         .collect()
 }
 
@@ -107,6 +107,44 @@ fn a_bent_robot_pose_is_set_aside_and_the_rest_kept() {
     assert!(kept.views.iter().all(|v| v.used));
     let worse = error(&rig, &kept.x);
     assert!(worse[..3].iter().map(|v| v * v).sum::<f64>() > 4.0 * e[..3].iter().map(|v| v * v).sum::<f64>());
+}
+
+/// A board detected turned by 180 degrees (the corner order reversed, as OpenCV may give it for a
+/// chessboard) with its PnP pose: the chain is 180 degrees from it, far beyond any local fit.
+#[test]
+fn a_board_detected_turned_by_a_half_turn_is_set_aside() {
+    for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+        let rig = board_views(7, setup, &BoardOptions::default());
+        let centre = rig.board.iter().sum::<Vector3<f64>>() / rig.board.len() as f64;
+        // F maps board point k to point n-1-k: a half turn about the board's normal through its centre.
+        let half_turn = UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, std::f64::consts::PI));
+        let f = isometry(half_turn, centre - half_turn * centre);
+        let mut views: Vec<View> = views(&rig)
+            .into_iter()
+            .zip(&rig.camera_t_target)
+            .map(|(v, c)| View { camera_pose: Some(*c), ..v })
+            .collect();
+        let bad = 3;
+        views[bad].pixels.reverse();
+        views[bad].camera_pose = Some(rig.camera_t_target[bad] * f);
+        let (x0, y0) = start(&rig);
+        let all = refine_pixels(&views, setup, &rig.camera, &x0, &y0, &PixelOptions::default()).unwrap();
+        let others: Vec<usize> = (0..views.len()).filter(|&i| i != bad).collect();
+        let from = refine_pixels_from(&views, setup, &rig.camera, &x0, &y0, &others, &PixelOptions::default()).unwrap();
+        // The answer without that view at all.
+        let rest: Vec<View> = others.iter().map(|&i| views[i].clone()).collect();
+        let clean = refine_pixels(&rest, setup, &rig.camera, &x0, &y0, &PixelOptions::default()).unwrap();
+        for fit in [&all, &from] {
+            assert!(!fit.views[bad].used && fit.views[bad].statistic > 1e4, "{setup:?}: {:?}", fit.views[bad]);
+            assert_eq!(fit.views.iter().filter(|v| v.used).count(), views.len() - 1, "{setup:?}");
+            let rotation = fit.x.rotation.angle_to(&clean.x.rotation);
+            let translation = (fit.x.translation.vector - clean.x.translation.vector).norm();
+            assert!(
+                rotation < 1e-5 && translation < 1e-5,
+                "{setup:?}: {rotation} rad, {translation} m from the clean fit"
+            );
+        }
+    }
 }
 
 #[test]

@@ -16,7 +16,8 @@ mirrored orders (the board's z axis then points at the camera; seen with OpenCV 
 orders the pattern's symmetries allow, only those seen from the board's front are kept. That
 settles an asymmetric circle grid with an odd number of rows. A chessboard with an odd number of
 inner corners one way and an even number the other has its first corner put next to the black
-outer square (OpenCV's pattern). The remaining symmetric patterns (a chessboard with both counts
+outer square (OpenCV's pattern), told by the colours of the inner squares, each found between
+four detected corners (the outer squares may be out of view). The remaining symmetric patterns (a chessboard with both counts
 even or both odd, a symmetric circle grid, an asymmetric grid with an even number of rows) get the
 order whose x axis points most to the right in the image: consistent while the board turns by
 less than 90 degrees in the image between views. Such boards are best avoided for hand-eye work.
@@ -209,22 +210,14 @@ def _orient(points: np.ndarray, obj: np.ndarray, board: Board, grey: np.ndarray)
         return points, "point order as OpenCV gave it (no right-handed relabelling found: board seen from behind?)"
     notes = []
     if len(candidates) > 1 and board.kind == "chessboard" and (board.cols + board.rows) % 2 == 1:
-        cv2 = cv2_module("chessboard detection")
-        by_colour = []
-        for cand in candidates:
-            H, _ = cv2.findHomography(obj[:, :2] / board.size, cand, 0)
-            if H is None:
-                continue
-            first = _sample(grey, H, (-0.5, -0.5))
-            last = _sample(grey, H, (board.cols - 0.5, board.rows - 0.5))
-            if first is not None and last is not None and first < last:
-                by_colour.append(cand)
-        if len(by_colour) == 1:
-            chosen = by_colour[0]
+        scores = [_colour_score(grey, cand, board) for cand in candidates]
+        best = int(np.argmax(scores))
+        if scores[best] > MIN_SQUARE_CONTRAST and sum(s > MIN_SQUARE_CONTRAST for s in scores) == 1:
+            chosen = candidates[best]
             if not np.array_equal(chosen, points):
                 notes.append("corner order changed so the first corner is next to the black outer square")
             return chosen, "; ".join(notes)
-        notes.append("the outer squares could not be compared (not in the image?); order chosen by the image")
+        notes.append("the squares' colours could not be told apart (too little contrast?); order chosen by the image")
     if len(candidates) > 1:
         def rightward(p: np.ndarray) -> float:
             x_axis = _affine(obj, p)[:, 0]
@@ -238,16 +231,31 @@ def _orient(points: np.ndarray, obj: np.ndarray, board: Board, grey: np.ndarray)
     return chosen, "; ".join(notes)
 
 
-def _sample(grey: np.ndarray, H: np.ndarray, centre: Tuple[float, float]) -> Optional[float]:
-    offsets = np.linspace(-0.25, 0.25, 5)
-    pts = np.array([[centre[0] + a, centre[1] + b, 1.0] for a in offsets for b in offsets])
-    img = pts @ H.T
-    img = img[:, :2] / img[:, 2:3]
-    x, y = np.round(img[:, 0]).astype(int), np.round(img[:, 1]).astype(int)
+#: Grey levels by which the squares meant to be white must outshine those meant to be black
+#: before the colours decide a chessboard's point order.
+MIN_SQUARE_CONTRAST = 8.0
+
+
+def _colour_score(grey: np.ndarray, points: np.ndarray, board: Board) -> float:
+    """How much brighter the inner squares meant to be white are than those meant to be black, in
+    grey levels, for the corners `points` in the board's row-by-row order. With the black outer
+    square at the origin (OpenCV's pattern) the square between corners (c, r) and (c + 1, r + 1)
+    is black when c + r is even. Every inner square lies between four detected corners, so none
+    can be outside the image (the outer squares can), and each is found from its own corners, so
+    lens distortion does not shift it. Turning the order by 180 degrees swaps the colours, and with
+    them the sign."""
+    grid = points.reshape(board.rows, board.cols, 2)
+    corners = np.stack([grid[:-1, :-1], grid[:-1, 1:], grid[1:, :-1], grid[1:, 1:]])  # (4, rows-1, cols-1, 2)
+    centre = corners.mean(axis=0)
+    # Five samples per square: its centre and a fifth of the way towards each corner.
+    samples = np.concatenate([centre[None], centre[None] + 0.2 * (corners - centre[None])])
     h, w = grey.shape
-    if np.any((x < 0) | (y < 0) | (x >= w) | (y >= h)):
-        return None
-    return float(grey[y, x].mean())
+    x = np.clip(np.round(samples[..., 0]).astype(int), 0, w - 1)
+    y = np.clip(np.round(samples[..., 1]).astype(int), 0, h - 1)
+    level = grey[y, x].astype(np.float64).mean(axis=0)  # (rows-1, cols-1)
+    r, c = np.indices(level.shape)
+    black = (r + c) % 2 == 0
+    return float(level[~black].mean() - level[black].mean())
 
 
 # -- circle grids ------------------------------------------------------------------------------------

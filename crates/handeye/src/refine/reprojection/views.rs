@@ -5,6 +5,8 @@ use super::chain::ViewChain;
 use super::noise::Noise;
 use super::{Problem, State};
 use crate::geometry::quat::skew;
+use crate::geometry::rotation::so3_log;
+use crate::motion::Setup;
 use nalgebra::{DMatrix, Matrix3, Matrix6, SMatrix, Vector6};
 
 /// RMS pixel error of view `i` with the correction `d`; infinite if a point is behind the camera.
@@ -20,6 +22,29 @@ pub fn rms(p: &Problem<'_>, s: &State, i: usize, d: &Vector6<f64>) -> f64 {
     }
     (ss / view.board.len() as f64).sqrt()
 }
+
+/// The median pixel error of view `i`'s points with correction `d` (infinite if a point falls
+/// behind the camera).
+pub fn median_error(p: &Problem<'_>, s: &State, i: usize, d: &Vector6<f64>) -> f64 {
+    let view = &p.views[i];
+    let chain = ViewChain::new(p.setup, &view.robot, d, &s.x, &s.y);
+    let mut errors = Vec::with_capacity(view.board.len());
+    for (point, pixel) in view.board.iter().zip(&view.pixels) {
+        match s.camera.project(&chain.point(point)) {
+            Some(u) => errors.push((u - pixel).norm()),
+            None => return f64::INFINITY,
+        }
+    }
+    if errors.is_empty() {
+        return f64::INFINITY;
+    }
+    let middle = errors.len() / 2;
+    *errors.select_nth_unstable_by(middle, f64::total_cmp).1
+}
+
+/// A view whose points, at their own best pose, still miss by more than this many pixel sigmas
+/// (median over the points) does not show the board the model describes.
+const UNEXPLAINED: f64 = 10.0;
 
 /// The loss of view `i`'s pixels with correction `d` (units of the pixel variance).
 pub fn loss(p: &Problem<'_>, s: &State, i: usize, d: &Vector6<f64>, pixel_sigma: f64) -> f64 {
@@ -109,12 +134,38 @@ pub fn free_correction(
     (d, current)
 }
 
+/// The correction that makes the chain give view `i`'s measured camera pose exactly, if known:
+/// eye-in-hand `C = X^-1 M~^-1 Y` gives `M~ = Y C^-1 X^-1`, eye-to-hand `C = X^-1 M~ Y` gives
+/// `M~ = X C Y^-1`; the correction is `(log R, t)` of `M^-1 M~` ([`super::chain::corrected`]).
+fn implied_correction(p: &Problem<'_>, s: &State, i: usize) -> Option<Vector6<f64>> {
+    let view = &p.views[i];
+    let c = view.camera_pose?;
+    let robot = match p.setup {
+        Setup::EyeInHand => s.y * c.inverse() * s.x.inverse(),
+        Setup::EyeToHand => s.x * c * s.y.inverse(),
+    };
+    let d = view.robot.inverse() * robot;
+    let (phi, rho) = (so3_log(&d.rotation), d.translation.vector);
+    let out = Vector6::new(phi[0], phi[1], phi[2], rho[0], rho[1], rho[2]);
+    out.iter().all(|v| v.is_finite()).then_some(out)
+}
+
 /// The chi-square statistic (6 dof under the model) of view `i`'s robot pose against the chain:
 /// the correction its pixels alone call for, `d`, against its predicted spread, the robot noise
 /// plus the correction's own uncertainty from the pixels, plus (for a view not in the fit) the
 /// uncertainty of the globals carried to it. `covariance` is the globals'.
 pub fn statistic(p: &Problem<'_>, s: &State, i: usize, noise: &Noise, covariance: &DMatrix<f64>, in_fit: bool) -> f64 {
-    let (d, _) = free_correction(p, s, i, &s.corrections[i], noise.pixel);
+    let near = free_correction(p, s, i, &s.corrections[i], noise.pixel);
+    // From the view's own pose too: the pixels' optimum may lie far from the chain.
+    let own = implied_correction(p, s, i).map(|d0| free_correction(p, s, i, &d0, noise.pixel));
+    let (d, _) = match own {
+        Some(own) if own.1 < near.1 => own,
+        _ => near,
+    };
+    // Pixels no pose of the board explains (a mis-detection) say nothing of the robot pose.
+    if median_error(p, s, i, &d) > UNEXPLAINED * noise.pixel {
+        return f64::INFINITY;
+    }
     let Some((c0, b0, _)) = correction_information(p, s, i, &d, noise.pixel, false) else { return f64::INFINITY };
     let Some(c0_inv) = c0.cholesky().map(|c| c.inverse()) else { return f64::INFINITY };
     let prior = noise.prior();
