@@ -26,7 +26,7 @@ pub fn robust_keys() -> Vec<(&'static str, String)> {
         PairCount::Fraction(f) => num(f),
         PairCount::Count(n) => n.to_string(),
     };
-    let threshold = |v: f64, scale: f64| if v > 0.0 { num(v * scale) } else { "None = from the data".into() };
+    let threshold = |v: Option<f64>, scale: f64| v.map_or("None = from the data".into(), |v| num(v * scale));
     vec![
         (
             "min_angle_deg",
@@ -37,7 +37,7 @@ pub fn robust_keys() -> Vec<(&'static str, String)> {
             format!("pre-selection: largest camera rotation of a movement ({})", num(d.max_angle.to_degrees())),
         ),
         ("pairs", format!("movement pairs to select: a fraction in (0, 1] or a count ({pairs})")),
-        ("max_pairs", format!("upper bound on the pairs selected, 0 for none ({})", d.max_pairs)),
+        ("max_pairs", format!("upper bound on the pairs selected, 0 for none ({})", d.max_pairs.unwrap_or(0))),
         ("exhaustive_frames", format!("exhaustive pair search up to this many frames ({})", d.exhaustive_frames)),
         ("ransac", format!("run RANSAC against bad poses ({})", if d.ransac { "True" } else { "False" })),
         ("probability", format!("RANSAC: probability of one clean sample ({})", num(r.probability))),

@@ -32,15 +32,16 @@ pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions,
     let Some(robust) = robust.filter(|r| !r.is_none()) else { return Ok(o) };
     let r = &ROBUST;
     for (key, value) in r.entries(robust, "None or a dict")? {
-        let optional_threshold = |scale: f64| -> Result<f64, Error> {
+        // None derives the threshold from the data; a number must be a positive threshold.
+        let optional_threshold = |scale: f64| -> Result<Option<f64>, Error> {
             if value.is_none() {
-                Ok(0.0)
+                Ok(None)
             } else {
                 let t = r.number(&key, &value)?;
                 if !(t.is_finite() && t > 0.0) {
                     return Err(r.bad(&key, &format!("is {t}"), "give a positive threshold, or None to derive it"));
                 }
-                Ok(t * scale)
+                Ok(Some(t * scale))
             }
         };
         match key.as_str() {
@@ -59,7 +60,8 @@ pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions,
                     PairCount::Fraction(r.number(&key, &value)?)
                 }
             }
-            "max_pairs" => o.max_pairs = r.count(&key, &value)?,
+            // 0 is Python's "no bound" (None is refused, as it always was).
+            "max_pairs" => o.max_pairs = Some(r.count(&key, &value)?).filter(|&n| n > 0),
             "exhaustive_frames" => o.exhaustive_frames = r.count(&key, &value)?,
             "ransac" => {
                 o.ransac = value.extract::<bool>().map_err(|_| r.bad(&key, "is not True or False", "give a bool"))?

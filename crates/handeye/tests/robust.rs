@@ -119,12 +119,36 @@ fn ransac_is_deterministic_for_a_seed() {
 fn ransac_with_explicit_thresholds_and_other_inner_solver() {
     let d = random_data(31, 30, 0.2);
     let m = motions(&d, PairSelection::All);
-    let options =
-        RansacOptions { rotation_threshold: 5e-3, translation_threshold: 5e-3, seed: 3, ..RansacOptions::default() };
+    let options = RansacOptions {
+        rotation_threshold: Some(5e-3),
+        translation_threshold: Some(5e-3),
+        seed: 3,
+        ..RansacOptions::default()
+    };
     let r = ransac(&m, Method::ParkMartin, &options).unwrap();
     let (er, et) = errors(&r.x, &d.x);
     assert!(er < 0.2 && et < 2.0, "{er} deg {et} mm");
     assert_eq!(r.rotation_threshold, 5e-3);
+    // One threshold given, the other derived from the data.
+    let half = RansacOptions { rotation_threshold: Some(5e-3), seed: 3, ..RansacOptions::default() };
+    let r = ransac(&m, Method::ParkMartin, &half).unwrap();
+    assert_eq!(r.rotation_threshold, 5e-3);
+    assert!(r.translation_threshold.is_finite() && r.translation_threshold > 0.0 && r.translation_threshold != 5e-3);
+}
+
+#[test]
+fn ransac_refuses_thresholds_that_are_not_positive() {
+    let d = random_data(31, 30, 0.2);
+    let m = motions(&d, PairSelection::All);
+    for (name, options) in [
+        ("rotation_threshold", RansacOptions { rotation_threshold: Some(0.0), ..RansacOptions::default() }),
+        ("translation_threshold", RansacOptions { translation_threshold: Some(f64::NAN), ..RansacOptions::default() }),
+    ] {
+        match ransac(&m, Method::Daniilidis, &options) {
+            Err(Error::InvalidInput { location, .. }) => assert_eq!(location.argument, name),
+            other => panic!("{options:?}: {other:?}"),
+        }
+    }
 }
 
 #[test]
@@ -254,7 +278,7 @@ fn scalable_selection_matches_exhaustive_conditioning() {
         let t1 = Instant::now();
         let sc = select_scalable(&all, &cand, count, 7);
         let t2 = Instant::now();
-        let capped = select_scalable_with(&all, &cand, count, 7, 4);
+        let capped = select_scalable_with(&all, &cand, count, 7, Some(4));
         let t3 = Instant::now();
         println!(
             "{frames} frames, {} candidates, {count} pairs: cond all {:.2}, exhaustive {:.2} ({} motions, s_M {:.4}, \
@@ -290,7 +314,7 @@ fn scalable_selection_matches_exhaustive_on_a_continuous_trajectory() {
     let cand = preselect(&all, DEFAULT_MIN_ANGLE, DEFAULT_MAX_ANGLE);
     let ex = select_exhaustive(&all, &cand, 400);
     let sc = select_scalable(&all, &cand, 400, 3);
-    let capped = select_scalable_with(&all, &cand, 400, 3, 4);
+    let capped = select_scalable_with(&all, &cand, 400, 3, Some(4));
     println!(
         "continuous 100 frames, 400 pairs: exhaustive cond {:.2}, scalable {:.2}, scalable cap 4 {:.2}",
         ex.condition_after, sc.condition_after, capped.condition_after
@@ -352,7 +376,7 @@ fn exhaustive_selection_is_exactly_the_lowest_rated_pairs() {
             let ex = select_exhaustive(&all, &cand, count);
             let want: Vec<(usize, usize, f64)> = every.iter().take(count).map(|&(s, i, j)| (i, j, s)).collect();
             assert_eq!(ex.pairs, want, "{frames} frames, {count} pairs");
-            assert_eq!(select_scalable_with(&all, &cand, count, 5, 0).pairs, want);
+            assert_eq!(select_scalable_with(&all, &cand, count, 5, None).pairs, want);
         }
     }
 }

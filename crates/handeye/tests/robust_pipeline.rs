@@ -2,6 +2,7 @@
 //! solve) on the simulated continuous sequences of `sim.rs`.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use handeye::robust::ransac::RansacOptions;
 use handeye::robust::{PairCount, Refit, RobustOptions};
 use handeye::sim::{continuous_sequence, exact_rig, Sequence, SequenceOptions};
 use handeye::{calibrate, solve_axxb, CalibrateOptions, Calibration, Error, Method, PairSelection, Setup};
@@ -99,7 +100,7 @@ fn selection_reports_conditioning_and_uses_the_angle_range() {
     let count =
         run(&s, Method::Daniilidis, Some(RobustOptions { pair_count: PairCount::Count(40), ..Default::default() }));
     assert_eq!(count.robust.unwrap().selection.pairs.len(), 40);
-    let fraction = RobustOptions { pair_count: PairCount::Fraction(1e-4), max_pairs: 0, ..Default::default() };
+    let fraction = RobustOptions { pair_count: PairCount::Fraction(1e-4), max_pairs: None, ..Default::default() };
     let r = run(&s, Method::Daniilidis, Some(fraction)).robust.unwrap();
     assert_eq!(r.selection.pairs.len(), handeye::robust::selection::count_for_fraction(r.candidates, 1e-4));
 }
@@ -153,6 +154,27 @@ fn robust_refuses_solvers_it_cannot_use_and_bad_settings() {
             CalibrateOptions { robust: Some(robust.clone()), ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
         let err = calibrate(&robot, &camera, Setup::EyeInHand, &opts).unwrap_err();
         assert!(matches!(err, Error::InvalidInput { .. }), "{robust:?}: {err}");
+    }
+    // A given bound or threshold must be usable; None (not 0) means "no bound" / "from the data".
+    let with_ransac = |f: &dyn Fn(&mut RansacOptions)| {
+        let mut o = RobustOptions::default();
+        f(&mut o.ransac_options);
+        o
+    };
+    let bad_limits = [
+        ("max_pairs", RobustOptions { max_pairs: Some(0), ..Default::default() }),
+        ("ransac_options.rotation_threshold", with_ransac(&|r| r.rotation_threshold = Some(0.0))),
+        ("ransac_options.rotation_threshold", with_ransac(&|r| r.rotation_threshold = Some(f64::NAN))),
+        ("ransac_options.translation_threshold", with_ransac(&|r| r.translation_threshold = Some(-1e-3))),
+        ("ransac_options.translation_threshold", with_ransac(&|r| r.translation_threshold = Some(f64::INFINITY))),
+    ];
+    for (name, robust) in bad_limits {
+        let opts =
+            CalibrateOptions { robust: Some(robust.clone()), ..CalibrateOptions::plain(handeye::Method::Daniilidis) };
+        match calibrate(&robot, &camera, Setup::EyeInHand, &opts) {
+            Err(Error::InvalidInput { location, .. }) => assert_eq!(location.argument, name, "{robust:?}"),
+            other => panic!("{robust:?}: {other:?}"),
+        }
     }
     let mut ransac_bad = RobustOptions::default();
     ransac_bad.ransac_options.probability = 1.0;

@@ -99,8 +99,9 @@ pub struct RobustOptions {
     pub max_angle: f64,
     /// How many pairs to select.
     pub pair_count: PairCount,
-    /// Upper bound on the pairs selected whatever `pair_count` says; 0 means no bound.
-    pub max_pairs: usize,
+    /// Upper bound on the pairs selected whatever `pair_count` says (positive); `None`: no bound
+    /// but the fixed memory bound of a million pairs.
+    pub max_pairs: Option<usize>,
     /// Use the exhaustive search for up to this many frames (as candidate movements, see
     /// [`DEFAULT_EXHAUSTIVE_FRAMES`]), the scalable one above.
     pub exhaustive_frames: usize,
@@ -123,7 +124,7 @@ impl Default for RobustOptions {
             min_angle: DEFAULT_MIN_ANGLE,
             max_angle: DEFAULT_MAX_ANGLE,
             pair_count: PairCount::Fraction(DEFAULT_PAIR_FRACTION),
-            max_pairs: DEFAULT_MAX_PAIRS,
+            max_pairs: Some(DEFAULT_MAX_PAIRS),
             exhaustive_frames: DEFAULT_EXHAUSTIVE_FRAMES,
             ransac: true,
             ransac_options: RansacOptions::default(),
@@ -206,19 +207,16 @@ impl RobustOptions {
                 ),
             ));
         }
-        for (name, t) in [
-            ("ransac_options.rotation_threshold", o.rotation_threshold),
-            ("ransac_options.translation_threshold", o.translation_threshold),
-        ] {
-            if t.is_nan() || t < 0.0 || t.is_infinite() {
-                return Err(Error::invalid(
-                    Location::whole(name),
-                    format!("{t} is not a finite non-negative number"),
-                    "give a positive threshold, or 0 to derive it from the data",
-                ));
-            }
+        if self.max_pairs == Some(0) {
+            return Err(Error::invalid(
+                Location::whole("max_pairs"),
+                "is 0",
+                format!(
+                    "give a positive bound on the pairs (the default is {DEFAULT_MAX_PAIRS}), or None for no bound"
+                ),
+            ));
         }
-        Ok(())
+        o.check_thresholds("ransac_options.")
     }
 }
 
@@ -443,11 +441,10 @@ fn check_rival(
     inner: Method,
     options: &RobustOptions,
 ) -> Result<()> {
-    let given = |t: f64| t.is_finite() && t > 0.0;
     let o = &options.ransac_options;
     let out = |p: usize| !pose_inliers.get(p).copied().unwrap_or(true);
     let rejected = (0..pose_inliers.len()).filter(|&p| out(p)).count();
-    if given(o.rotation_threshold) || given(o.translation_threshold) || rejected < MIN_KEPT_POSES {
+    if o.rotation_threshold.is_some() || o.translation_threshold.is_some() || rejected < MIN_KEPT_POSES {
         return Ok(());
     }
     let among: Vec<Motion> = motions.iter().filter(|m| m.from != m.to && out(m.from) && out(m.to)).copied().collect();
@@ -538,8 +535,8 @@ fn select(motions: &[Motion], candidates: &[usize], options: &RobustOptions) -> 
         PairCount::Count(c) => c,
         PairCount::Fraction(f) => count_for_fraction(candidates.len(), f),
     };
-    if options.max_pairs > 0 {
-        count = count.min(options.max_pairs);
+    if let Some(bound) = options.max_pairs {
+        count = count.min(bound);
     }
     count = count.min(HARD_MAX_PAIRS);
     let frames = options.exhaustive_frames;

@@ -8,7 +8,7 @@
 //! `m = log(1 - P) / log(1 - (1 - eps)^e)` from `P = 1 - (1 - (1 - eps)^e)^m`, with the outlier
 //! rate `eps` re-estimated from the largest consensus as it grows.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Location, Result};
 use crate::motion::Motion;
 use crate::residuals::{motion_residuals, Residuals};
 use crate::rng::Rng;
@@ -70,9 +70,9 @@ pub struct RansacOptions {
     pub initial_outlier_rate: f64,
     /// Cap on the samples solved (2000); degenerate draws count towards a cap of 10x this.
     pub max_samples: usize,
-    /// Rotation threshold (radians) on the angle between `A X` and `X B`. Zero (the default)
-    /// means derive it from the data (the pipeline's `validate` rejects negative, NaN or infinite
-    /// values; `ransac` itself treats them as zero): among the sample solutions, the one with the
+    /// Rotation threshold (radians) on the angle between `A X` and `X B`; `None` (the default)
+    /// derives it from the data (a given threshold must be positive and finite: the pipeline's
+    /// `validate` and `ransac` itself refuse others): among the sample solutions, the one with the
     /// smallest product of the [`THRESHOLD_QUANTILE`] quantiles of the rotation and translation
     /// residuals (a least-quantile fit, unit-free) is taken as an inlier fit, and the threshold
     /// is `max(k * q_rot, ROTATION_FLOOR)` with `k` = [`THRESHOLD_K`] (for residual magnitudes of
@@ -80,11 +80,11 @@ pub struct RansacOptions {
     /// it is re-derived from the consensus refit and only tightened. An all-motions fit is not
     /// used for this: with pose outliers most movements can be outliers (40% bad poses spoil 64%
     /// of the movements), which would inflate its residuals.
-    pub rotation_threshold: f64,
-    /// Translation threshold (the data's units) on `|t(A X) - t(X B)|`; zero means derive it like
+    pub rotation_threshold: Option<f64>,
+    /// Translation threshold (the data's units) on `|t(A X) - t(X B)|`; `None` derives it like
     /// the rotation threshold, with floor `TRANSLATION_FLOOR x` the mean robot
     /// translation.
-    pub translation_threshold: f64,
+    pub translation_threshold: Option<f64>,
     /// Seed of the sampling ([`crate::rng::Rng`]); the same seed gives the same result.
     pub seed: u64,
 }
@@ -95,10 +95,29 @@ impl Default for RansacOptions {
             probability: 0.99,
             initial_outlier_rate: 0.5,
             max_samples: 2000,
-            rotation_threshold: 0.0,
-            translation_threshold: 0.0,
+            rotation_threshold: None,
+            translation_threshold: None,
             seed: 0,
         }
+    }
+}
+
+impl RansacOptions {
+    /// Refuses a given threshold that is not a positive finite number, naming it as
+    /// `{prefix}rotation_threshold` or `{prefix}translation_threshold`.
+    pub(crate) fn check_thresholds(&self, prefix: &str) -> Result<()> {
+        for (name, threshold) in
+            [("rotation_threshold", self.rotation_threshold), ("translation_threshold", self.translation_threshold)]
+        {
+            if let Some(t) = threshold.filter(|t| !(t.is_finite() && *t > 0.0)) {
+                return Err(Error::invalid(
+                    Location::whole(&format!("{prefix}{name}")),
+                    format!("{t} is not a positive finite number"),
+                    "give a positive threshold, or None to derive it from the data",
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -407,7 +426,8 @@ pub const VERDICT_PASSES: usize = 10;
 /// RANSAC hand-eye calibration (seed 001 sec. 4.2) with `inner` as the solver of the samples and
 /// of the final refit. Deterministic for `options.seed`.
 ///
-/// Errors: [`Error::InsufficientData`] for fewer than two movements; [`Error::DegenerateMotion`]
+/// Errors: [`Error::InvalidInput`] for a given threshold that is not positive and finite;
+/// [`Error::InsufficientData`] for fewer than two movements; [`Error::DegenerateMotion`]
 /// when no non-degenerate sample could be solved or no consensus of two movements was found.
 pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Result<RansacResult> {
     let n = motions.len();
@@ -421,9 +441,9 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     }
     let axes: Vec<_> = motions.iter().map(camera_axis).collect();
     let solve_options = SolveOptions { keep_trace: false, ..SolveOptions::default() };
-    let given = |t: f64| t.is_finite() && t > 0.0;
-    let auto_rot = !given(options.rotation_threshold);
-    let auto_trans = !given(options.translation_threshold);
+    options.check_thresholds("")?;
+    let auto_rot = options.rotation_threshold.is_none();
+    let auto_trans = options.translation_threshold.is_none();
     let automatic = auto_rot || auto_trans;
     let length = length_scale(motions);
 
@@ -482,7 +502,11 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
             None => break,
         }
     }
-    let (rot_thr, trans_thr) = if automatic {
+    let (rot_thr, trans_thr) = if let (Some(rot), Some(trans)) =
+        (options.rotation_threshold, options.translation_threshold)
+    {
+        (rot, trans)
+    } else {
         // The least-quantile fit at quantile q, its thresholds k * (q_rot, q_trans).
         // Per hypothesis, the rotation and translation residuals at both quantiles. Quantiles of
         // the scores are the scores of the quantiles (both are monotone).
@@ -516,12 +540,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         // quantile lies among the outliers (fewer than 20% of the movements agree).
         let outvoted = usual.0 > QUANTILE_AGREEMENT * low.0 || usual.1 > QUANTILE_AGREEMENT * low.1;
         let (rot, trans) = if outvoted { low } else { usual };
-        (
-            if auto_rot { rot } else { options.rotation_threshold },
-            if auto_trans { trans } else { options.translation_threshold },
-        )
-    } else {
-        (options.rotation_threshold, options.translation_threshold)
+        (options.rotation_threshold.unwrap_or(rot), options.translation_threshold.unwrap_or(trans))
     };
 
     // Phase 2: consensus over the hypotheses so far and new ones, adaptively many.

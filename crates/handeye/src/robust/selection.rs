@@ -293,7 +293,7 @@ fn screen_chunk<const N: usize>(
 
 /// [`select_scalable_with`] with the default bucket cap [`DEFAULT_BUCKET_CAP`].
 pub fn select_scalable(motions: &[Motion], candidates: &[usize], count: usize, seed: u64) -> Selection {
-    select_scalable_with(motions, candidates, count, seed, DEFAULT_BUCKET_CAP)
+    select_scalable_with(motions, candidates, count, seed, Some(DEFAULT_BUCKET_CAP))
 }
 
 /// Pair selection for long recordings (seed 001 sec. 4.1's criterion, eqs. 10-11, without its
@@ -302,13 +302,13 @@ pub fn select_scalable(motions: &[Motion], candidates: &[usize], count: usize, s
 /// 1. Each candidate's camera axis (as a line: sign chosen so that z >= 0) goes to one of
 ///    [`SCALABLE_DIRECTIONS`] cells of equal area on the hemisphere (8 bands of equal height in
 ///    z, 16 sectors in azimuth): O(1) per movement.
-/// 2. Cells with more than `bucket_cap` members keep `bucket_cap` of them, chosen at random with
+/// 2. Cells with more than `bucket_cap` members keep `bucket_cap` of them (`Some(0)`: none), chosen at random with
 ///    `seed` (deterministic): the axis directions stay as diverse as in the whole recording,
 ///    while crowded directions (a long recording revisits the same motions) are thinned.
 /// 3. The exact search of [`select_exhaustive`] runs on the kept movements: at most
 ///    `SCALABLE_DIRECTIONS * bucket_cap` of them (8192 by default), whatever the frame count.
 ///
-/// Without thinning (every cell within the cap, or `bucket_cap == 0` for no cap) this returns
+/// Without thinning (every cell within the cap, or `bucket_cap` `None` for no cap) this returns
 /// exactly the pairs of [`select_exhaustive`]; with it, the best pairs among the kept movements.
 /// `condition_before` is always that of all candidates. Edge cases as for [`select_exhaustive`].
 pub fn select_scalable_with(
@@ -316,7 +316,7 @@ pub fn select_scalable_with(
     candidates: &[usize],
     count: usize,
     seed: u64,
-    bucket_cap: usize,
+    bucket_cap: Option<usize>,
 ) -> Selection {
     let axes = candidate_axes(motions, candidates);
     let mut cells: Vec<Vec<usize>> = vec![Vec::new(); SCALABLE_DIRECTIONS];
@@ -324,10 +324,11 @@ pub fn select_scalable_with(
         cells[axis_cell(a)].push(*k);
     }
     let mut rng = Rng::new(seed);
-    let mut kept: Vec<usize> =
-        Vec::with_capacity(axes.len().min(SCALABLE_DIRECTIONS.saturating_mul(bucket_cap.max(1))));
+    let mut kept: Vec<usize> = Vec::with_capacity(
+        bucket_cap.map_or(axes.len(), |cap| axes.len().min(SCALABLE_DIRECTIONS.saturating_mul(cap))),
+    );
     for cell in &mut cells {
-        if bucket_cap > 0 && cell.len() > bucket_cap {
+        if let Some(bucket_cap) = bucket_cap.filter(|&cap| cell.len() > cap) {
             // Partial Fisher-Yates: the first `bucket_cap` entries become a uniform sample.
             for t in 0..bucket_cap {
                 let r = t + (rng.next_u64() % (cell.len() - t) as u64) as usize;
