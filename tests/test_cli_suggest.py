@@ -10,6 +10,8 @@ import warnings
 
 import handeye
 import numpy as np
+import yaml
+from handeye.cli_suggest import read_candidates
 
 
 def run(args) -> subprocess.CompletedProcess:
@@ -72,3 +74,11 @@ def test_suggest_fails_cleanly(tmp_path):
         proc = run(args)
         assert proc.returncode in (1, 2) and "Traceback" not in proc.stderr, proc.stderr
         assert text in proc.stderr, proc.stderr
+
+
+def test_suggest_reads_yaml_candidates(tmp_path):
+    # The YAML branch once imported a module that does not exist (handeye.io.yamlfile).
+    candidates = handeye.candidate_poses(np.eye(4), count=5, seed=2)
+    path = tmp_path / "candidates.yaml"
+    path.write_text(yaml.safe_dump({"units": "mm", "candidates": _mm(candidates).tolist()}))
+    np.testing.assert_allclose(read_candidates(str(path), None), candidates, atol=1e-12)

@@ -18,7 +18,8 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from . import __version__, cli_io, cli_suggest
+from . import cli_io, cli_suggest
+from ._core import __version__
 from .api import (
     DEFAULT_METHOD,
     INNER_METHODS,
@@ -33,6 +34,7 @@ from .api import (
     method_descriptions,
     transform_difference,
 )
+from .cli_io import UsageError
 from .errors import DegenerateMotionError, HandEyeError, InternalError, PoseFileError, WeakDataWarning
 from .io import PoseData, load_poses, read_moveit_samples
 from .io.textfile import parse_json
@@ -204,10 +206,6 @@ def _settings(items: Optional[List[str]], flag: str) -> Optional[dict]:
         except PoseFileError:  # not JSON (or nested absurdly deep): the text as it stands
             out[key] = value
     return out
-
-
-class UsageError(Exception):
-    """A wrong combination of arguments: printed as an error, exit status 2."""
 
 
 @dataclass

@@ -16,6 +16,11 @@ from .io.export import export_text, format_for, write_atomic
 from .io.rosbag import read_bag_poses
 from .io.timesync import StampedPoses, estimate_time_offset, pair_by_time, read_stamped_poses
 
+
+class UsageError(Exception):
+    """A wrong combination of arguments: printed as an error, exit status 2."""
+
+
 STREAM_HELP = ("a time-stamped pose stream: FILE with rows 't x y z qx qy qz qw' (TUM, CSV), or BAG#TOPIC "
                "(PoseStamped/TransformStamped), or BAG#tf:PARENT:CHILD (the parent_T_child transform on /tf)")
 

@@ -12,9 +12,11 @@ from typing import Any, List, Optional
 import numpy as np
 
 from .api import SETUPS
+from .cli_io import UsageError, table
 from .errors import PoseFileError, WeakDataWarning
 from .io import load_poses
 from .io.export import rpy_from_matrix
+from .io.textfile import load_yaml
 from .plan import candidate_poses, suggest_poses
 
 UNITS = {"m": 1.0, "mm": 1e-3}
@@ -30,8 +32,6 @@ def read_candidates(path: str, units: Optional[str]) -> np.ndarray:
     except OSError as exc:
         raise PoseFileError(p, "", f"cannot be read ({exc.strerror or exc})") from None
     if suffix in (".yaml", ".yml"):
-        from .io.yamlfile import load_yaml
-
         data = load_yaml(p, "reading YAML candidate files")
     else:
         try:
@@ -60,8 +60,6 @@ def read_candidates(path: str, units: Optional[str]) -> np.ndarray:
 
 
 def _start(args: argparse.Namespace, robot: np.ndarray) -> np.ndarray:
-    from .cli import UsageError
-
     if args.around == "last":
         return robot[-1]
     try:
@@ -84,8 +82,6 @@ def _image_size(text: Optional[str]) -> Optional[tuple]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .cli import UsageError
-
     data = load_poses(args.file, units=args.units, setup=args.setup)
     setup = args.setup or data.setup
     if setup is None:
@@ -130,8 +126,6 @@ def to_json(s: Any, setup: str, origin: str, count: int) -> dict:
 
 
 def text_lines(s: Any, setup: str, source: str, origin: str, count: int, n_poses: int) -> List[str]:
-    from .cli_io import table
-
     lines = [f"handeye suggest: {setup}, {n_poses} poses in {source}; candidates: {origin}",
              f"X now (1 sigma): rotation {' '.join(f'{v:.4f}' for v in s.sigma_rotation_deg)} deg, "
              f"translation {' '.join(f'{v:.3f}' for v in s.sigma_translation_mm)} mm"]

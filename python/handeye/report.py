@@ -14,7 +14,7 @@ from typing import Any, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from . import __version__
+from ._core import __version__
 from .api import Calibration, transform_difference
 from .chain import chain_transforms, fixed_transform
 from .io.export import transform_record, write_atomic

@@ -6,6 +6,7 @@ use crate::diagnostics::{
     check_determined, check_determined_verified, check_observability, Alternative, Observability, ObservabilityOptions,
 };
 use crate::error::{Error, Location, Result};
+pub use crate::motion::CameraScale;
 use crate::motion::DEFAULT_ROTATION_TOLERANCE;
 use crate::motion::{
     motions_for_pairs, motions_from_pairs, motions_from_poses, poses_from_matrices, robot_world_pairs, Motion,
@@ -15,7 +16,6 @@ use crate::profile::stage;
 use crate::refine::{mean_y, refine, refine_motions, RefineOptions, Refinement};
 use crate::robust::sample::{partners_for, sample_pairs};
 use crate::robust::{calibrate_robust, RobustOptions};
-pub use crate::scaled::CameraScale;
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 

@@ -11,6 +11,16 @@ use crate::robust::RobustReport;
 use crate::solvers::{Method, Solution};
 use nalgebra::Isometry3;
 
+/// The camera's length scale found with `scale="estimate"`: the given camera translations times
+/// `value` are in the robot's unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScaleEstimate {
+    /// `metric = value x given`.
+    pub value: f64,
+    /// One sigma of `value`, from the refinement's covariance; `None` without a refinement.
+    pub sigma: Option<f64>,
+}
+
 /// A calibration result.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
@@ -44,7 +54,7 @@ pub struct Calibration {
     /// The camera's length scale when it was estimated (`scale="estimate"`,
     /// [`crate::scaled`]); `motions` and `poses` then hold the camera translations times it.
     /// (`andreff_scale`'s own scale is `solution.scale`, its motions as given.)
-    pub scale: Option<crate::scaled::ScaleEstimate>,
+    pub scale: Option<ScaleEstimate>,
 }
 
 impl Calibration {

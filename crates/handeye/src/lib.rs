@@ -47,9 +47,9 @@ pub mod stats;
 pub mod stream;
 
 pub use calibrate::{calibrate, solve_axxb, CalibrateOptions, Calibration};
+pub use calibration::ScaleEstimate;
 pub use error::{Error, Location, Result};
-pub use motion::{Motion, PairSelection, Setup};
+pub use motion::{CameraScale, Motion, PairSelection, Setup};
 pub use plan::{suggest, Suggestion};
-pub use scaled::{CameraScale, ScaleEstimate};
 pub use solvers::{Method, Solution, SolveOptions};
 pub use stream::{Calibrator, DriftCheck, StreamOptions, Update};

@@ -88,6 +88,45 @@ impl FromStr for PairSelection {
     }
 }
 
+/// Whether the camera translations are in the robot's unit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CameraScale {
+    /// Metric camera poses (a calibrated camera and a target of known size): the default.
+    #[default]
+    Metric,
+    /// Camera translations known up to one factor, estimated with X.
+    Estimate,
+}
+
+impl CameraScale {
+    /// Names as the bindings and the command line accept them.
+    pub const NAMES: [&'static str; 2] = ["metric", "estimate"];
+
+    /// The name, as in [`CameraScale::NAMES`].
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CameraScale::Metric => "metric",
+            CameraScale::Estimate => "estimate",
+        }
+    }
+}
+
+impl FromStr for CameraScale {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "metric" => Ok(CameraScale::Metric),
+            "estimate" => Ok(CameraScale::Estimate),
+            _ => Err(Error::invalid(
+                Location::whole("scale"),
+                format!("unknown scale {s:?}"),
+                "use \"metric\" (camera translations in the robot's unit: the default) or \"estimate\" (a monocular \
+                 camera or a target of unknown size: the camera's scale is estimated with X)",
+            )),
+        }
+    }
+}
+
 /// One relative motion pair with `A X = X B`, and the absolute poses it came from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Motion {

@@ -37,7 +37,7 @@ use crate::geometry::rotation::so3_exp;
 use crate::information::{chain_robot, pose_term, spd_inverse, Matrix12, PoseModel};
 use crate::motion::Setup;
 use crate::refine::NoiseModel;
-use crate::sim::Rng;
+use crate::rng::Rng;
 use nalgebra::{Isometry3, Matrix4, Matrix6, Translation3, Vector3};
 
 /// The poses [`suggest`] picks, best first, and what it predicts for each.

@@ -35,54 +35,9 @@ use crate::refine::scale::{refine_scaled, scaled_view};
 use crate::solvers::{solve, Method, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
-/// Whether the camera translations are in the robot's unit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum CameraScale {
-    /// Metric camera poses (a calibrated camera and a target of known size): the default.
-    #[default]
-    Metric,
-    /// Camera translations known up to one factor, estimated with X.
-    Estimate,
-}
-
-impl CameraScale {
-    /// Names as the bindings and the command line accept them.
-    pub const NAMES: [&'static str; 2] = ["metric", "estimate"];
-
-    /// The name, as in [`CameraScale::NAMES`].
-    pub fn as_str(self) -> &'static str {
-        match self {
-            CameraScale::Metric => "metric",
-            CameraScale::Estimate => "estimate",
-        }
-    }
-}
-
-impl std::str::FromStr for CameraScale {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "metric" => Ok(CameraScale::Metric),
-            "estimate" => Ok(CameraScale::Estimate),
-            _ => Err(Error::invalid(
-                Location::whole("scale"),
-                format!("unknown scale {s:?}"),
-                "use \"metric\" (camera translations in the robot's unit: the default) or \"estimate\" (a monocular \
-                 camera or a target of unknown size: the camera's scale is estimated with X)",
-            )),
-        }
-    }
-}
-
-/// The camera's length scale found with `scale="estimate"`: the given camera translations times
-/// `value` are in the robot's unit.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ScaleEstimate {
-    /// `metric = value x given`.
-    pub value: f64,
-    /// One sigma of `value`, from the refinement's covariance; `None` without a refinement.
-    pub sigma: Option<f64>,
-}
+// Defined below the pipeline, whose options and result name them; re-exported where they are used.
+pub use crate::calibration::ScaleEstimate;
+pub use crate::motion::CameraScale;
 
 /// Passes of (metric pipeline, scale-free refinement) at most.
 pub const MAX_PASSES: usize = 3;
