@@ -21,6 +21,7 @@ import numpy as np
 
 from . import _core
 from .errors import InvalidInputError
+from .rotations import rotation_matrix
 
 CRITERION = ("D-optimal on X: each pose chosen greedily to shrink log det of X's 6x6 covariance most "
              "(units-free; Y is a nuisance)")
@@ -86,7 +87,7 @@ def easy_handeye_poses(start: Any, *, rotation_deg: float = 25.0, translation_m:
         for axis in np.eye(3):
             for sign in (1.0, -1.0):
                 pose = start.copy()
-                pose[:3, :3] = start[:3, :3] @ _rotation(axis * sign * angle)
+                pose[:3, :3] = start[:3, :3] @ rotation_matrix(axis * sign * angle)
                 out.append(pose)
     d = float(translation_m)
     for shift in ([d / 2, 0, 0], [-d / 2, 0, 0], [0, d, 0], [0, -d, 0], [0, 0, d / 3]):
@@ -94,16 +95,6 @@ def easy_handeye_poses(start: Any, *, rotation_deg: float = 25.0, translation_m:
         pose[:3, 3] += shift
         out.append(pose)
     return np.array(out)
-
-
-def _rotation(rotvec: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula."""
-    angle = float(np.linalg.norm(rotvec))
-    if angle < 1e-15:
-        return np.eye(3)
-    k = rotvec / angle
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * kx @ kx
 
 
 def board_outline(board: Any) -> np.ndarray:

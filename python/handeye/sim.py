@@ -14,6 +14,7 @@ import numpy as np
 from . import _core
 from .api import SETUPS
 from .errors import InvalidInputError
+from .rotations import rotation_matrix
 
 
 @dataclass(frozen=True)
@@ -61,16 +62,6 @@ def _rad_m(name: str, deg_mm: Tuple[float, float]) -> Tuple[float, float]:
     except (TypeError, ValueError):
         raise InvalidInputError(f"{name}: expected (degrees, millimetres), got {deg_mm!r}") from None
     return math.radians(deg), mm / 1e3
-
-
-def _rotation(rotvec: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula."""
-    angle = float(np.linalg.norm(rotvec))
-    if angle < 1e-15:
-        return np.eye(3)
-    k = rotvec / angle
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * kx @ kx
 
 
 def _pose(rotation: np.ndarray, translation) -> np.ndarray:
@@ -124,16 +115,17 @@ class Cell:
         self.tilt_shift = float(tilt_shift)
         rng = self.rng
         if setup == "eye_in_hand":
-            self.X = _pose(_rotation(_unit(rng) * math.radians(rng.uniform(0, 20))), [0.02, -0.01, 0.08])
+            self.X = _pose(rotation_matrix(_unit(rng) * math.radians(rng.uniform(0, 20))), [0.02, -0.01, 0.08])
             # The board on the table, 60 cm in front of the base, its z axis (into the board) down.
-            self.Y = _pose(_rotation(np.array([math.pi, 0, 0])) @ _rotation(np.array([0, 0, rng.uniform(-1, 1)])),
+            down = rotation_matrix(np.array([math.pi, 0, 0]))
+            self.Y = _pose(down @ rotation_matrix(np.array([0, 0, rng.uniform(-1, 1)])),
                            [0.6, rng.uniform(-0.1, 0.1), 0.0])
         else:
             # The camera 1.2 m in front of the base at 0.5 m height, looking back along -x.
             # Columns: image x along base y, image y down, optical axis along -x.
             look = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-            self.X = _pose(look @ _rotation(_unit(rng) * math.radians(rng.uniform(0, 10))), [1.2, 0.0, 0.5])
-            self.Y = _pose(_rotation(_unit(rng) * math.radians(rng.uniform(0, 20))), [0.0, 0.0, 0.06])
+            self.X = _pose(look @ rotation_matrix(_unit(rng) * math.radians(rng.uniform(0, 10))), [1.2, 0.0, 0.5])
+            self.Y = _pose(rotation_matrix(_unit(rng) * math.radians(rng.uniform(0, 20))), [0.0, 0.0, 0.06])
 
     def base_T_flange(self, camera_T_target: np.ndarray) -> np.ndarray:
         """The robot pose that gives this view, from the chain."""
@@ -151,13 +143,13 @@ class Cell:
     def view(self) -> np.ndarray:
         """A random view camera_T_target as described in the class documentation."""
         rng = self.rng
-        off_axis = _rotation(_unit(rng) * np.array([1, 1, 0]) * math.radians(rng.uniform(0, 15)))
+        off_axis = rotation_matrix(_unit(rng) * np.array([1, 1, 0]) * math.radians(rng.uniform(0, 15)))
         direction = off_axis @ np.array([0.0, 0.0, 1.0])
         centre = direction * self.distance * rng.uniform(0.8, 1.2)
         # The board's z axis (into the board) along the line of sight, tilted, then rolled.
         tilt_axis = np.cross(direction, _unit(rng))
         tilt_axis /= np.linalg.norm(tilt_axis)
-        normal = _rotation(tilt_axis * self.max_tilt * math.sqrt(rng.uniform())) @ direction
+        normal = rotation_matrix(tilt_axis * self.max_tilt * math.sqrt(rng.uniform())) @ direction
         x = np.cross(_unit(rng), normal)
         x /= np.linalg.norm(x)
         rot = np.stack([x, np.cross(normal, x), normal], axis=1)
@@ -177,9 +169,9 @@ class Cell:
         e_t[0] += self.tilt_shift * d * e_rot[1]
         e_t[1] -= self.tilt_shift * d * e_rot[0]
         c = self.camera_T_target(base_T_flange)
-        camera = _pose(_rotation(e_rot) @ c[:3, :3], c[:3, 3] + e_t)
+        camera = _pose(rotation_matrix(e_rot) @ c[:3, :3], c[:3, 3] + e_t)
         r_rot, r_t = self.robot_noise
-        robot = np.asarray(base_T_flange, dtype=float) @ _pose(_rotation(rng.normal(size=3) * r_rot),
+        robot = np.asarray(base_T_flange, dtype=float) @ _pose(rotation_matrix(rng.normal(size=3) * r_rot),
                                                                rng.normal(size=3) * r_t)
         return robot, camera
 
@@ -193,7 +185,7 @@ class Cell:
         """Moves the camera: X is turned by rotation_deg and shifted by translation_mm, about and
         along random axes (or the given (axis, direction))."""
         axis, shift = direction if direction is not None else (_unit(self.rng), _unit(self.rng))
-        delta = _pose(_rotation(np.asarray(axis) * math.radians(rotation_deg)),
+        delta = _pose(rotation_matrix(np.asarray(axis) * math.radians(rotation_deg)),
                       np.asarray(shift) * translation_mm * 1e-3)
         self.X = self.X @ delta
 
