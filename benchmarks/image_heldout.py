@@ -7,7 +7,8 @@ on identical images and robot poses, by the error a user of X sees.
   Y (and the pipeline's intrinsics); the score is the RMS pixel error over every held-out point.
 - Rendered: board images of a simulated UR5e (KinHEC's DH model; an exact arm, and one with DH
   parameter errors: smooth, pose-dependent robot errors) rendered through a lens with distortion,
-  with blur and noise, then detected like real images. The X error against the truth, and the held-out reprojection as above.
+  with blur and noise, then detected like real images. The X error against the truth, and the
+  held-out reprojection as above.
 
 The OpenCV pipeline (REAL_DATA.md): cv2.calibrateCamera on the training images, cv2.solvePnP per
 image, cv2.calibrateHandEye (PARK, TSAI and DANIILIDIS; the best of the three is compared), and Y

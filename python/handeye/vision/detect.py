@@ -17,9 +17,9 @@ orders the pattern's symmetries allow, only those seen from the board's front ar
 settles an asymmetric circle grid with an odd number of rows. A chessboard with an odd number of
 inner corners one way and an even number the other has its first corner put next to the black
 outer square (OpenCV's pattern), told by the colours of the inner squares, each found between
-four detected corners (the outer squares may be out of view). The remaining symmetric patterns (a chessboard with both counts
-even or both odd, a symmetric circle grid, an asymmetric grid with an even number of rows) get the
-order whose x axis points most to the right in the image: consistent while the board turns by
+four detected corners (the outer squares may be out of view). The remaining symmetric patterns
+(a chessboard with both counts even or both odd, a symmetric circle grid, an asymmetric grid with
+an even number of rows) get the order whose x axis points most to the right in the image: consistent while the board turns by
 less than 90 degrees in the image between views. Such boards are best avoided for hand-eye work.
 """
 
