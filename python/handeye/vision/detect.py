@@ -19,8 +19,8 @@ inner corners one way and an even number the other has its first corner put next
 outer square (OpenCV's pattern), told by the colours of the inner squares, each found between
 four detected corners (the outer squares may be out of view). The remaining symmetric patterns
 (a chessboard with both counts even or both odd, a symmetric circle grid, an asymmetric grid with
-an even number of rows) get the order whose x axis points most to the right in the image: consistent while the board turns by
-less than 90 degrees in the image between views. Such boards are best avoided for hand-eye work.
+an even number of rows) get the order whose x axis points most to the right in the image:
+consistent while the board turns by less than 90 degrees in the image between views. Such boards are best avoided for hand-eye work.
 """
 
 from __future__ import annotations
