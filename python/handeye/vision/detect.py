@@ -20,7 +20,8 @@ outer square (OpenCV's pattern), told by the colours of the inner squares, each 
 four detected corners (the outer squares may be out of view). The remaining symmetric patterns
 (a chessboard with both counts even or both odd, a symmetric circle grid, an asymmetric grid with
 an even number of rows) get the order whose x axis points most to the right in the image:
-consistent while the board turns by less than 90 degrees in the image between views. Such boards are best avoided for hand-eye work.
+consistent while the board turns by less than 90 degrees in the image between views. Such boards
+are best avoided for hand-eye work.
 """
 
 from __future__ import annotations
