@@ -23,12 +23,7 @@ Graph = Dict[str, Set[str]]
 # Arrows that break the order today, each with why it is not mended yet. The test fails when one
 # of them is gone, so that the list stays true.
 KNOWN_EXCEPTIONS: Dict[str, Dict[Tuple[str, str], str]] = {
-    "rust": {
-        # calibrate() hands scale="estimate" to scaled::calibrate_scaled, which runs calibrate() for
-        # its metric start: the two use each other. The fix moves that dispatch out of calibrate.rs
-        # to a caller above both; calibrate.rs is being reworked elsewhere, so it waits.
-        ("calibrate", "scaled"): "calibrate -> scaled::calibrate_scaled (scale='estimate')",
-    },
+    "rust": {},
     "python": {},
 }
 

@@ -185,18 +185,16 @@ pub fn absolute_poses(
     ))
 }
 
-/// Calibrates from absolute poses: `base_T_flange[i]` and `camera_T_target[i]`, 4x4 row-major
-/// homogeneous matrices in metres.
-pub fn calibrate(
+/// Calibrates from absolute poses with metric camera poses: `base_T_flange[i]` and
+/// `camera_T_target[i]`, 4x4 row-major homogeneous matrices in metres (`options.scale` is not
+/// read; [`crate::entry::calibrate`] sends `CameraScale::Estimate` to [`crate::scaled`]).
+pub fn calibrate_metric(
     base_t_flange: &[Matrix4<f64>],
     camera_t_target: &[Matrix4<f64>],
     setup: Setup,
     options: &CalibrateOptions,
 ) -> Result<Calibration> {
     check_warm_start(options)?;
-    if options.scale == CameraScale::Estimate {
-        return crate::scaled::calibrate_scaled(base_t_flange, camera_t_target, setup, options);
-    }
     let (robot, camera) =
         stage("checks", || absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance))?;
     if robot.len() < 3 {

@@ -28,6 +28,7 @@ pub mod camera;
 pub mod conditioning;
 pub mod diagnostics;
 pub mod doctor;
+pub mod entry;
 pub mod error;
 pub mod findings;
 pub mod geometry;
@@ -46,8 +47,9 @@ pub mod solvers;
 pub mod stats;
 pub mod stream;
 
-pub use calibrate::{calibrate, solve_axxb, CalibrateOptions, Calibration};
+pub use calibrate::{solve_axxb, CalibrateOptions, Calibration};
 pub use calibration::ScaleEstimate;
+pub use entry::calibrate;
 pub use error::{Error, Location, Result};
 pub use motion::{CameraScale, Motion, PairSelection, Setup};
 pub use plan::{suggest, Suggestion};

@@ -2,12 +2,12 @@
 //! refinement ([`crate::refine::reprojection`]) finds X, Y (and the intrinsics) from the detected
 //! board points, with the robot poses as measurements.
 
-use crate::calibrate::{absolute_poses, calibrate, CalibrateOptions, Calibration};
+use crate::calibrate::{absolute_poses, calibrate_metric, CalibrateOptions, Calibration};
 use crate::camera::Camera;
 use crate::diagnostics::check_determined;
 use crate::error::{Error, Location, Result};
 use crate::geometry::rotation::so3_log;
-use crate::motion::{motions_from_poses, robot_world_pairs, Setup};
+use crate::motion::{motions_from_poses, robot_world_pairs, CameraScale, Setup};
 use crate::refine::reprojection::{self, refine_pixels_from, PixelFit, PixelOptions, View};
 use crate::refine::{mean_y, NoiseModel, Refinement};
 use nalgebra::{DMatrix, Isometry3, Matrix4, Vector2, Vector3};
@@ -40,7 +40,16 @@ pub fn calibrate_pixels(
             remedy: "pass the detections of every image, in the order of the robot poses".into(),
         });
     }
-    let mut cal = calibrate(base_t_flange, camera_t_target, setup, options)?;
+    if options.scale == CameraScale::Estimate {
+        // The board's known size makes every image's pose metric; the pixels fit a metric chain.
+        return Err(Error::invalid(
+            Location::whole("scale"),
+            "scale=\"estimate\" is for camera poses known only up to scale; poses from a board of known size are \
+             metric",
+            "leave scale at \"metric\" and give the board's true square size",
+        ));
+    }
+    let mut cal = calibrate_metric(base_t_flange, camera_t_target, setup, options)?;
     let (robot, camera_poses) = absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance)?;
     let pairs = robot_world_pairs(&robot, &camera_poses, setup);
     let y0 = match (&cal.refinement, cal.solution.y) {

@@ -31,7 +31,8 @@
 //! by the same factor, so rotation and translation need no exchange rate. `k` poses are chosen
 //! greedily, each with the information of those chosen before it.
 
-use crate::calibrate::{absolute_poses, calibrate, CalibrateOptions};
+use crate::calibrate::{absolute_poses, CalibrateOptions};
+use crate::entry::calibrate;
 use crate::error::{Error, Location, Result};
 use crate::geometry::rotation::so3_exp;
 use crate::information::{chain_robot, pose_term, spd_inverse, Matrix12, PoseModel};

@@ -26,7 +26,7 @@
 //! residuals in one unit, and a scale known to a few percent gives them; the scale's precision
 //! then comes from the refinement over every kept pose, where it is a plain parameter.
 
-use crate::calibrate::{absolute_poses, calibrate, CalibrateOptions, Calibration};
+use crate::calibrate::{absolute_poses, calibrate_metric, CalibrateOptions, Calibration};
 use crate::diagnostics::{check_determined, check_observability};
 use crate::error::{Error, Location, Result};
 use crate::motion::{motions_for_pairs, robot_world_pairs, Motion, Setup};
@@ -59,7 +59,7 @@ fn lost_scale(detail: &str) -> Error {
     }
 }
 
-/// [`calibrate`] with `options.scale == CameraScale::Estimate` (it dispatches here).
+/// [`crate::entry::calibrate`] with `options.scale == CameraScale::Estimate` (it dispatches here).
 pub fn calibrate_scaled(
     base_t_flange: &[Matrix4<f64>],
     camera_t_target: &[Matrix4<f64>],
@@ -78,7 +78,7 @@ pub fn calibrate_scaled(
     let (robot, camera) = absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance)?;
     if robot.len() < 3 {
         // The metric pipeline's own refusal (too few poses, with its remedy).
-        return calibrate(base_t_flange, camera_t_target, setup, &metric);
+        return calibrate_metric(base_t_flange, camera_t_target, setup, &metric);
     }
     let motions = first_motions(&robot, &camera, setup)?;
     check_observability(&motions, &options.observability)?;
@@ -92,7 +92,7 @@ pub fn calibrate_scaled(
         pass += 1;
         let metric_camera: Vec<Isometry3<f64>> = camera.iter().map(|c| scaled_view(c, scale)).collect();
         let matrices: Vec<Matrix4<f64>> = metric_camera.iter().map(|c| c.to_homogeneous()).collect();
-        let mut cal = calibrate(base_t_flange, &matrices, setup, &metric)?;
+        let mut cal = calibrate_metric(base_t_flange, &matrices, setup, &metric)?;
         let settled = match &options.refine {
             Some(_) => refine_scale(&mut cal, &robot, &metric_camera, setup, options)?,
             None => fit_scale(&mut cal)?,

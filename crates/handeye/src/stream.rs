@@ -43,7 +43,8 @@
 //! of the noise model's five variances rests on, `(6 N - 12) / 5` (chi-square when the noise was
 //! stated).
 
-use crate::calibrate::{calibrate, CalibrateOptions, Calibration};
+use crate::calibrate::{CalibrateOptions, Calibration};
+use crate::entry::calibrate;
 use crate::error::{Error, Location, Result};
 use crate::information::{spd_inverse, worst_directions, Matrix12, PoseModel, Vector12};
 use crate::motion::{pose_from_matrix, Setup};
