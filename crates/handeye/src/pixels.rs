@@ -8,7 +8,7 @@ use crate::diagnostics::check_determined;
 use crate::error::{Error, Location, Result};
 use crate::geometry::rotation::so3_log;
 use crate::motion::{motions_from_poses, robot_world_pairs, CameraScale, Setup};
-use crate::refine::reprojection::{self, refine_pixels_from, PixelFit, PixelOptions, View};
+use crate::refine::reprojection::{self, refine_pixels, PixelFit, PixelOptions, View};
 use crate::refine::{mean_y, NoiseModel, Refinement};
 use nalgebra::{DMatrix, Isometry3, Matrix4, Vector2, Vector3};
 
@@ -72,13 +72,7 @@ pub fn calibrate_pixels(
             camera_pose: Some(*c),
         })
         .collect();
-    // The pose-based verdict is the pixel fit's start; the views it set aside are tested again.
-    let kept: Vec<usize> = match (&cal.refinement, &cal.robust) {
-        (Some(r), _) if !r.indices.is_empty() => r.indices.clone(),
-        (_, Some(r)) => (0..views.len()).filter(|&i| r.pose_inliers.get(i).copied().unwrap_or(true)).collect(),
-        _ => (0..views.len()).collect(),
-    };
-    let fit = refine_pixels_from(&views, setup, camera, &cal.x, &y0, &kept, pixel_options)?;
+    let fit = refine_pixels(&views, setup, camera, &cal.x, &y0, pixel_options)?;
     let pairs = if fit.intrinsics_refined {
         // The PnP poses came from the intrinsics given; with the refined ones the images say
         // otherwise, and the motions' residuals should read what they say now.

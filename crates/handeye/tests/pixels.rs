@@ -7,7 +7,7 @@ use handeye::camera::Camera;
 use handeye::geometry::se3::isometry;
 use handeye::motion::robot_world_pairs;
 use handeye::refine::mean_y;
-use handeye::refine::reprojection::{refine_pixels, refine_pixels_from, IntrinsicsMode, PixelFit, PixelOptions, View};
+use handeye::refine::reprojection::{refine_pixels, IntrinsicsMode, PixelFit, PixelOptions, View};
 use handeye::sim::{board_views, BoardOptions, BoardRig};
 use handeye::{Error, Setup};
 use nalgebra::{Isometry3, UnitQuaternion, Vector2, Vector3};
@@ -128,22 +128,15 @@ fn a_board_detected_turned_by_a_half_turn_is_set_aside() {
         views[bad].pixels.reverse();
         views[bad].camera_pose = Some(rig.camera_t_target[bad] * f);
         let (x0, y0) = start(&rig);
-        let all = refine_pixels(&views, setup, &rig.camera, &x0, &y0, &PixelOptions::default()).unwrap();
-        let others: Vec<usize> = (0..views.len()).filter(|&i| i != bad).collect();
-        let from = refine_pixels_from(&views, setup, &rig.camera, &x0, &y0, &others, &PixelOptions::default()).unwrap();
-        // The answer without that view at all.
-        let rest: Vec<View> = others.iter().map(|&i| views[i].clone()).collect();
+        let fit = refine_pixels(&views, setup, &rig.camera, &x0, &y0, &PixelOptions::default()).unwrap();
+        assert!(!fit.views[bad].used && fit.views[bad].statistic > 1e4, "{setup:?}: {:?}", fit.views[bad]);
+        assert_eq!(fit.views.iter().filter(|v| v.used).count(), views.len() - 1, "{setup:?}");
+        // The same answer as without that view at all.
+        let rest: Vec<View> = (0..views.len()).filter(|&i| i != bad).map(|i| views[i].clone()).collect();
         let clean = refine_pixels(&rest, setup, &rig.camera, &x0, &y0, &PixelOptions::default()).unwrap();
-        for fit in [&all, &from] {
-            assert!(!fit.views[bad].used && fit.views[bad].statistic > 1e4, "{setup:?}: {:?}", fit.views[bad]);
-            assert_eq!(fit.views.iter().filter(|v| v.used).count(), views.len() - 1, "{setup:?}");
-            let rotation = fit.x.rotation.angle_to(&clean.x.rotation);
-            let translation = (fit.x.translation.vector - clean.x.translation.vector).norm();
-            assert!(
-                rotation < 1e-5 && translation < 1e-5,
-                "{setup:?}: {rotation} rad, {translation} m from the clean fit"
-            );
-        }
+        let rotation = fit.x.rotation.angle_to(&clean.x.rotation);
+        let translation = (fit.x.translation.vector - clean.x.translation.vector).norm();
+        assert!(rotation < 1e-5 && translation < 1e-5, "{setup:?}: {rotation} rad, {translation} m from the clean fit");
     }
 }
 

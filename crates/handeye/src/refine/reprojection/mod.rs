@@ -291,31 +291,7 @@ pub fn refine_pixels(
     y0: &Isometry3<f64>,
     options: &PixelOptions,
 ) -> Result<PixelFit> {
-    let all: Vec<usize> = (0..views.len()).collect();
-    refine_pixels_from(views, setup, camera, x0, y0, &all, options)
-}
-
-/// [`refine_pixels`] starting on the views `initial` (those the pose-based start kept): the
-/// others do not weigh in the first fit nor in the first noise estimate, then every view is
-/// tested against the chain and one that agrees comes back. A gross outlier the pose-based
-/// RANSAC found (a board detected turned by 180 degrees, say) would otherwise pull the first fit
-/// and inflate the noise it is judged by. Fewer than three valid indices: every view.
-pub fn refine_pixels_from(
-    views: &[View],
-    setup: Setup,
-    camera: &Camera,
-    x0: &Isometry3<f64>,
-    y0: &Isometry3<f64>,
-    initial: &[usize],
-    options: &PixelOptions,
-) -> Result<PixelFit> {
     check(views, options)?;
-    let mut initial: Vec<usize> = initial.iter().copied().filter(|&i| i < views.len()).collect();
-    initial.sort_unstable();
-    initial.dedup();
-    if initial.len() < 3 {
-        initial = (0..views.len()).collect();
-    }
     let fixed = Problem { views, setup, intrinsics: 0, options };
     let start = State { x: *x0, y: *y0, camera: camera.clone(), corrections: vec![Vector6::zeros(); views.len()] };
     let rms_start: Vec<f64> = (0..views.len()).map(|i| views::rms(&fixed, &start, i, &Vector6::zeros())).collect();
@@ -326,14 +302,14 @@ pub fn refine_pixels_from(
             "check the setup and the robot poses' convention (base_T_flange), or start from a pose-based X",
         ));
     }
-    let noise = initial_noise(&fixed, &start, options, &initial);
+    let noise = initial_noise(&fixed, &start, options);
     let free = Free { pixel: options.pixel_noise.is_none(), robot: noise.robot && options.robot_noise.is_none() };
     let refined = Problem { views, setup, intrinsics: camera.parameter_count(), options };
     let (outcome, problem, test) = match options.intrinsics {
-        IntrinsicsMode::Fixed => (fit(&fixed, start, noise, free, &initial)?, &fixed, None),
-        IntrinsicsMode::Refine => (fit(&refined, start, noise, free, &initial)?, &refined, None),
+        IntrinsicsMode::Fixed => (fit(&fixed, start, noise, free)?, &fixed, None),
+        IntrinsicsMode::Refine => (fit(&refined, start, noise, free)?, &refined, None),
         IntrinsicsMode::Auto => {
-            let base = fit(&fixed, start, noise, free, &initial)?;
+            let base = fit(&fixed, start, noise, free)?;
             // The same noise for both, the intrinsics freed from the fixed fit's answer.
             let held =
                 fit_views(&refined, base.state.clone(), &base.used, base.noise, Free { pixel: false, robot: false })?;
@@ -341,7 +317,7 @@ pub fn refine_pixels_from(
             let n = base.blocks_count as f64;
             let penalty = refined.intrinsics as f64 * n.ln();
             if drop > penalty {
-                let mut out = fit(&refined, held.state, base.noise, free, &base.used)?;
+                let mut out = fit(&refined, held.state, base.noise, free)?;
                 out.iterations += base.iterations + held.iterations;
                 (out, &refined, Some((drop, penalty)))
             } else {
@@ -419,12 +395,11 @@ struct Outcome {
     converged: bool,
 }
 
-/// Fits on the views `initial`, tests every view against the chain and refits without those far
-/// beyond the noise (a few passes at most; a view set aside comes back when the refit agrees with
-/// it).
-fn fit(p: &Problem<'_>, start: State, noise: Noise, free: Free, initial: &[usize]) -> Result<Outcome> {
+/// Fits, tests every view against the chain and refits without those far beyond the noise (a few
+/// passes at most; a view set aside comes back when the refit agrees with it).
+fn fit(p: &Problem<'_>, start: State, noise: Noise, free: Free) -> Result<Outcome> {
     let limit = chi2_6_quantile(p.options.reject_quantile);
-    let mut used: Vec<usize> = initial.to_vec();
+    let mut used: Vec<usize> = (0..p.views.len()).collect();
     let mut state = start;
     let mut noise = noise;
     let mut iterations = 0;
@@ -583,20 +558,20 @@ fn prior_weights(state: &State, used: &[usize], noise: &Noise) -> Vec<f64> {
 
 /// Starting noise: the pixel noise from each view's own best fit (its correction free, i.e. a
 /// PnP pose), the robot noise from those corrections; stated values as given.
-fn initial_noise(p: &Problem<'_>, s: &State, options: &PixelOptions, initial: &[usize]) -> Noise {
+fn initial_noise(p: &Problem<'_>, s: &State, options: &PixelOptions) -> Noise {
     let robot = options.robot_noise != Some((0.0, 0.0));
     let (mut ss, mut dof, mut rot, mut trans) = (0.0, 0.0, 0.0, 0.0);
     // A first pixel scale for the robust loss: the views' own fits in plain least squares.
     let plain = PixelOptions { loss: Loss::Squared, ..options.clone() };
     let q = Problem { options: &plain, ..*p };
-    for &i in initial {
+    for i in 0..p.views.len() {
         let (d, view_ss) = views::free_correction(&q, s, i, &Vector6::zeros(), 1.0);
         ss += view_ss;
         dof += (2 * p.views[i].board.len()) as f64 - 6.0;
         rot += Vector3::new(d[0], d[1], d[2]).norm_squared();
         trans += Vector3::new(d[3], d[4], d[5]).norm_squared();
     }
-    let n = (3 * initial.len()) as f64;
+    let n = (3 * p.views.len()) as f64;
     let pixel = options.pixel_noise.unwrap_or_else(|| (ss / dof.max(1.0)).sqrt().max(1e-3));
     let (rotation, translation) = match options.robot_noise {
         Some((r, t)) if r > 0.0 => (r, t),
