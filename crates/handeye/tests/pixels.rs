@@ -208,3 +208,20 @@ fn an_iteration_cap_is_reported_as_not_converged() {
     assert!(!capped.converged);
     assert!(fit(&rig, &rig.camera, &PixelOptions::default()).unwrap().converged);
 }
+
+/// An exact robot with its noise estimated: the estimate heads for zero, which the variance
+/// step approaches only geometrically; the fit must still settle well within its cap, since a
+/// robot noise far below what the pixels leave of each pose no longer moves the weights.
+#[test]
+fn an_exact_robot_with_estimated_noise_converges() {
+    for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+        for mode in [IntrinsicsMode::Fixed, IntrinsicsMode::Refine] {
+            let options = BoardOptions { robot_noise: (0.0, 0.0), ..BoardOptions::default() };
+            let rig = board_views(11, setup, &options);
+            let f = fit(&rig, &rig.camera, &PixelOptions { intrinsics: mode, ..PixelOptions::default() }).unwrap();
+            assert!(f.converged && f.iterations < 100, "{setup:?} {mode:?}: {} iterations", f.iterations);
+            let e = error(&rig, &f.x);
+            assert!(e[..3].iter().all(|v| v.abs() < 0.05f64.to_radians()), "{setup:?} {mode:?}: {e:?}");
+        }
+    }
+}

@@ -395,6 +395,11 @@ struct Outcome {
     converged: bool,
 }
 
+/// A step of X and Y below this many of their own sigmas changes nothing the answer says...
+const NEGLIGIBLE_SIGMAS: f64 = 1e-3;
+/// ...or, where their sigmas are not at hand, below this (rad, m: a nanometre).
+const NEGLIGIBLE_STEP: f64 = 1e-9;
+
 /// Fits, tests every view against the chain and refits without those far beyond the noise (a few
 /// passes at most; a view set aside comes back when the refit agrees with it).
 fn fit(p: &Problem<'_>, start: State, noise: Noise, free: Free) -> Result<Outcome> {
@@ -431,16 +436,20 @@ fn fit_views(p: &Problem<'_>, mut state: State, used: &[usize], mut noise: Noise
     let mut lambda = 1e-4;
     let mut iterations = 0;
     let mut converged = false;
+    let reference = pose_reference(p, &state, used, noise.pixel);
     for _ in 0..cap {
         iterations += 1;
         let mut blocks = assemble(p, &state, used, &noise).ok_or_else(behind)?;
         let mut weights = prior_weights(&state, used, &noise);
         let mut change = 0.0;
+        // One sigma of each of X's and Y's parameters, where known: the scale of a negligible step.
+        let mut sigmas = None;
         if estimating {
             let lin = reduce_and_invert(blocks, &state, used, &noise, &weights)?;
+            sigmas = Some(DVector::from_fn(12, |k, _| lin.covariance[(k, k)].max(0.0).sqrt()));
             let corrections: Vec<Vector6<f64>> = used.iter().map(|&i| state.corrections[i]).collect();
             let updated = noise::update(&lin, &corrections, &weights, &noise, free);
-            change = noise.change(&updated);
+            change = noise.change(&updated, reference);
             blocks = lin.blocks;
             // The pixel blocks carry 1 / sigma^2: bring them to the new sigma.
             let scale = (noise.pixel / updated.pixel).powi(2);
@@ -463,16 +472,25 @@ fn fit_views(p: &Problem<'_>, mut state: State, used: &[usize], mut noise: Noise
             let cost = cost_at(p, &next, used, &noise, &weights);
             if cost <= current {
                 lambda = (lambda * 0.3).max(1e-10);
-                accepted = Some((next, current - cost));
+                // How far X and Y moved, in their own sigmas where known (else rad and m).
+                let moved = match &sigmas {
+                    Some(s) => {
+                        dg.rows(0, 12).iter().zip(s.iter()).map(|(d, s)| d.abs() / s.max(1e-300)).fold(0.0, f64::max)
+                    }
+                    None => dg.rows(0, 12).amax() / NEGLIGIBLE_STEP * NEGLIGIBLE_SIGMAS,
+                };
+                accepted = Some((next, current - cost, moved));
                 break;
             }
             lambda *= 10.0;
         }
         // No step lowers the cost: at a minimum to working precision.
+        // Or X and Y no longer move: with a robot noise that is still being estimated the cost
+        // itself shifts from one iteration to the next, so its gain alone need not vanish.
         let settled = match accepted {
-            Some((next, gain)) => {
+            Some((next, gain, moved)) => {
                 state = next;
-                gain <= 1e-9 * current.max(1e-300)
+                gain <= 1e-9 * current.max(1e-300) || moved < NEGLIGIBLE_SIGMAS
             }
             None => true,
         };
@@ -498,6 +516,24 @@ fn fit_views(p: &Problem<'_>, mut state: State, used: &[usize], mut noise: Noise
         iterations,
         converged,
     })
+}
+
+/// What the pixels alone leave of a view's pose, RMS over the views `used` and over the three
+/// components: (rotation rad, translation m), the scale a robot noise is judged against.
+fn pose_reference(p: &Problem<'_>, state: &State, used: &[usize], pixel: f64) -> (f64, f64) {
+    let (mut rot, mut trans, mut n) = (0.0, 0.0, 0usize);
+    for &i in used {
+        let s = views::pose_sigma(p, state, i, pixel);
+        if s.iter().all(|v| v.is_finite()) {
+            rot += s[..3].iter().map(|v| v * v).sum::<f64>();
+            trans += s[3..].iter().map(|v| v * v).sum::<f64>();
+            n += 3;
+        }
+    }
+    if n == 0 {
+        return (0.0, 0.0);
+    }
+    ((rot / n as f64).sqrt(), (trans / n as f64).sqrt())
 }
 
 /// The blocks, the undamped reduction and the globals' covariance at `state`.

@@ -38,12 +38,16 @@ impl Noise {
         d.component_mul(d).dot(&self.prior())
     }
 
-    /// Largest relative change of any component from `other`.
-    pub fn change(&self, other: &Noise) -> f64 {
+    /// Largest relative change of any component from `other`. The robot's are taken with
+    /// `reference` (rotation rad, translation m: what the pixels alone leave of one view's pose)
+    /// added in quadrature: a view's weight follows the sum, so a robot noise that heads for
+    /// zero well below it (the EM step approaches a boundary only geometrically) has settled.
+    pub fn change(&self, other: &Noise, reference: (f64, f64)) -> f64 {
         let rel = |x: f64, y: f64| ((x - y) / x.max(1e-300)).abs();
+        let total = |s: f64, r: f64| s.hypot(r);
         rel(self.pixel, other.pixel)
-            .max(rel(self.rotation, other.rotation))
-            .max(rel(self.translation, other.translation))
+            .max(rel(total(self.rotation, reference.0), total(other.rotation, reference.0)))
+            .max(rel(total(self.translation, reference.1), total(other.translation, reference.1)))
     }
 }
 
