@@ -72,13 +72,24 @@ def opencv_pipeline(detections: Sequence, robot: np.ndarray, setup: str, intr: I
     return x, chordal_mean(m @ x @ cams), intr
 
 
-def handeye_pipeline(detections: Sequence, robot: np.ndarray, setup: str, intr, board):
-    """(X, Y, intrinsics) by handeye's default from the detections."""
+def handeye_pipeline(detections: Sequence, robot: np.ndarray, setup: str, intr, board, covariance: bool = False):
+    """(X, Y, intrinsics) by handeye's default from the detections (and X's covariance)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
         cal, report = calibrate_from_detections(detections, robot, board, intr, setup=setup)
     y = cal.Y if cal.Y is not None else handeye.chain.fixed_transform(cal, robot[report.used], report.camera_poses)
-    return cal.X, y, report.final_intrinsics
+    out = (cal.X, y, report.final_intrinsics)
+    return out + (cal.covariance,) if covariance else out
+
+
+def block_z2(x, truth, covariance) -> tuple:
+    """X's error normalised by its reported covariance, per block: e^T C^-1 e / 3 for the rotation
+    (rotation vector of truth^-1 X, X's frame) and for the translation; 1 on average when the
+    covariance is right."""
+    d = np.linalg.inv(truth) @ x
+    e = np.concatenate([cv2.Rodrigues(d[:3, :3])[0].ravel(), x[:3, 3] - truth[:3, 3]])
+    return tuple(float(r @ np.linalg.solve(c, r)) / 3 for r, c in ((e[:3], covariance[:3, :3]),
+                                                                     (e[3:], covariance[3:, 3:])))
 
 
 def squared_errors(x, y, intr, detections: Sequence, robot: np.ndarray, setup: str) -> np.ndarray:
@@ -167,18 +178,20 @@ def rendered_rows(rigs: int, n_views: int, folds: int):
             keep = [i for i, d in enumerate(detections) if not isinstance(d, Exception)]
             detections, robot = [detections[i] for i in keep], v.robot_poses[keep]
             intr = calibrate_intrinsics([d.image for d in detections], v.board, detections=detections)
-            errors = {"handeye": rotation_translation_error(
-                handeye_pipeline(detections, robot, setup, intr, v.board)[0], v.X)}
+            x, _, _, covariance = handeye_pipeline(detections, robot, setup, intr, v.board, covariance=True)
+            errors = {"handeye": rotation_translation_error(x, v.X)}
             for name, method in OPENCV.items():
                 errors[f"OpenCV {name}"] = rotation_translation_error(
                     opencv_pipeline(detections, robot, setup, intr, method)[0], v.X)
             reprojection = held_out(detections, robot, setup, v.board, folds)
-            per_rig.append((arm, setup, errors, reprojection))
+            per_rig.append((arm, setup, errors, reprojection, block_z2(x, v.X, covariance)))
             bar.update()
     rows = []
     for arm in ARMS:
         for setup in ("eye_in_hand", "eye_to_hand"):
-            group = [(e, r) for a, s, e, r in per_rig if a == arm and s == setup]
+            group = [(e, r) for a, s, e, r, _ in per_rig if a == arm and s == setup]
+            z2 = np.array([z for a, s, _, _, z in per_rig if a == arm and s == setup])
+            z_rms = np.sqrt(z2.mean(axis=0))
             names = list(group[0][0])
             median = {k: np.median([e[k] for e, _ in group], axis=0) for k in names}
             reproj = {k: float(np.median([r[k] for _, r in group])) for k in names}
@@ -188,7 +201,7 @@ def rendered_rows(rigs: int, n_views: int, folds: int):
             cells = " | ".join(f"{median[k][0]:.4f} deg / {median[k][1]:.3f} mm" for k in names)
             rows.append(f"| {arm} | {setup} ({len(group)} rigs x {n_views} images) | {cells} | "
                         f"{ratio[0]:.2f} / {ratio[1]:.2f} ({best[7:]}) | {reproj['handeye']:.3f} | "
-                        f"{reproj[best]:.3f} |")
+                        f"{reproj[best]:.3f} | {z_rms[0]:.2f} / {z_rms[1]:.2f} |")
     return rows
 
 
@@ -216,12 +229,14 @@ def main() -> int:
         "",
         "Rendered images with a known truth (a UR5e, exact or with DH parameter errors, a lens with "
         "barrel distortion, rendered, blurred, noised and detected): median over rigs of X's error against the "
-        "truth, the ratio of handeye's to the best OpenCV pipeline's (target: 0.70 or less), and the median held-out "
-        "reprojection (px).",
+        "truth, the ratio of handeye's to the best OpenCV pipeline's (target: 0.70 or less), the median held-out "
+        "reprojection (px), and handeye's error normalised by the covariance it reports (RMS over rigs of "
+        "z = sqrt(e^T C^-1 e / 3) per block; 1 when the covariance is right, target 0.8 to 1.25).",
         "",
         "| arm | setup | handeye default | OpenCV PARK | OpenCV TSAI | OpenCV DANIILIDIS | handeye / best OpenCV, "
-        "rotation / translation | held out px, handeye | held out px, best OpenCV |",
-        "|---|---|---|---|---|---|---:|---:|---:|",
+        "rotation / translation | held out px, handeye | held out px, best OpenCV | handeye z RMS, rotation / "
+        "translation |",
+        "|---|---|---|---|---|---|---:|---:|---:|---:|",
         *rendered,
     ])
     print(body)
