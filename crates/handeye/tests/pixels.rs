@@ -162,6 +162,24 @@ fn auto_refines_wrong_intrinsics_and_keeps_right_ones() {
     assert!(norm(a) < norm(b), "refined {a:?} vs fixed {b:?}");
 }
 
+/// Where BIC keeps the intrinsics, X's error bars still carry their uncertainty (they were only
+/// estimated): about what the fit with them free reports, and wider than with them held as exact.
+#[test]
+fn kept_intrinsics_widen_the_error_bars_as_free_ones_would() {
+    let rig = board_views(9, Setup::EyeToHand, &BoardOptions::default());
+    let with = |mode| fit(&rig, &rig.camera, &PixelOptions { intrinsics: mode, ..PixelOptions::default() }).unwrap();
+    let (auto, held, free) = (with(IntrinsicsMode::Auto), with(IntrinsicsMode::Fixed), with(IntrinsicsMode::Refine));
+    assert!(!auto.intrinsics_refined);
+    let sigma = |f: &PixelFit, k: usize| f.covariance[(k, k)].sqrt();
+    for k in 0..6 {
+        assert!(sigma(&auto, k) >= sigma(&held, k), "{k}: {} < {}", sigma(&auto, k), sigma(&held, k));
+        let ratio = sigma(&auto, k) / sigma(&free, k);
+        assert!((0.9..1.1).contains(&ratio), "{k}: auto / free {ratio}");
+    }
+    // Rotation about the optical axis aside, the principal point and X's rotation trade off.
+    assert!((0..3).any(|k| sigma(&auto, k) > 1.5 * sigma(&held, k)));
+}
+
 #[test]
 fn bad_views_and_options_are_refused() {
     let rig = board_views(2, Setup::EyeInHand, &BoardOptions::default());

@@ -323,6 +323,7 @@ pub fn refine_pixels(
             } else {
                 let mut out = base;
                 out.iterations += held.iterations;
+                out.covariance = marginal_over_intrinsics(&refined, &out).unwrap_or(out.covariance);
                 (out, &fixed, Some((drop, penalty)))
             }
         }
@@ -516,6 +517,19 @@ fn fit_views(p: &Problem<'_>, mut state: State, used: &[usize], mut noise: Noise
         iterations,
         converged,
     })
+}
+
+/// X's and Y's covariance at `out` (a fit with the intrinsics held) with the intrinsics free
+/// (`refined`): the intrinsics were only estimated, so the error bars of X and Y carry what their
+/// uncertainty does even where BIC keeps their values. On rendered rigs with the intrinsics
+/// calibrated from the same images, X's rotation error was 14-51 times the sigma the held
+/// intrinsics gave, and 2-3 times this one. `Err` when the views cannot determine the intrinsics
+/// (the caller keeps the held intrinsics' covariance: they came from elsewhere).
+fn marginal_over_intrinsics(refined: &Problem<'_>, out: &Outcome) -> Result<DMatrix<f64>> {
+    let weights = prior_weights(&out.state, &out.used, &out.noise);
+    let lin = linearise(refined, &out.state, &out.used, &out.noise, &weights)?;
+    let g = out.covariance.nrows().min(lin.covariance.nrows());
+    Ok(lin.covariance.view((0, 0), (g, g)).into_owned())
 }
 
 /// What the pixels alone leave of a view's pose, RMS over the views `used` and over the three
