@@ -272,7 +272,8 @@ impl PyCalibration {
     /// `rms_start_px` and `rms_final_px` (the board reprojected through robot pose, X and Y,
     /// before and after), `rms_fitted_px` (with the image's fitted robot-pose correction),
     /// `correction_deg`/`correction_mm`, `statistic` (its robot pose against the chain,
-    /// chi-square with 6 dof), `used`, `points`.
+    /// chi-square with 6 dof; the largest float where the image cannot be tested, its points
+    /// fitting no pose of the board), `used`, `points`.
     #[getter]
     fn reprojection<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         self.pixels.as_ref().map(|p| p.to_dict(py)).transpose()

@@ -130,6 +130,7 @@ fn a_board_detected_turned_by_a_half_turn_is_set_aside() {
         let (x0, y0) = start(&rig);
         let fit = refine_pixels(&views, setup, &rig.camera, &x0, &y0, &PixelOptions::default()).unwrap();
         assert!(!fit.views[bad].used && fit.views[bad].statistic > 1e4, "{setup:?}: {:?}", fit.views[bad]);
+        assert!(fit.views.iter().all(|v| [v.rms_final, v.rms_fitted, v.statistic].iter().all(|x| x.is_finite())));
         assert_eq!(fit.views.iter().filter(|v| v.used).count(), views.len() - 1, "{setup:?}");
         // The same answer as without that view at all.
         let rest: Vec<View> = (0..views.len()).filter(|&i| i != bad).map(|i| views[i].clone()).collect();

@@ -190,7 +190,10 @@ pub struct ViewFit {
     pub rms_fitted: f64,
     /// The correction's rotation (rad) and translation (m).
     pub correction: (f64, f64),
-    /// The view's robot-pose test statistic (chi-square, 6 dof under the model).
+    /// The view's robot-pose test statistic (chi-square, 6 dof under the model); `f64::MAX` where
+    /// the view cannot be tested (its pixels fit no pose of the board, or say nothing of it), as
+    /// is any error here of a view whose points fall behind the camera: every number of a fit is
+    /// finite.
     pub statistic: f64,
     /// Whether the view was used in the final fit.
     pub used: bool,
@@ -334,10 +337,10 @@ pub fn refine_pixels(
             let d = state.corrections[i];
             ViewFit {
                 rms_start: rms_start[i],
-                rms_final: views::rms(problem, state, i, &Vector6::zeros()),
-                rms_fitted: views::rms(problem, state, i, &d),
+                rms_final: finite(views::rms(problem, state, i, &Vector6::zeros())),
+                rms_fitted: finite(views::rms(problem, state, i, &d)),
                 correction: (Vector3::new(d[0], d[1], d[2]).norm(), Vector3::new(d[3], d[4], d[5]).norm()),
-                statistic: outcome.statistics[i],
+                statistic: finite(outcome.statistics[i]),
                 used: outcome.used.contains(&i),
                 points: views[i].board.len(),
                 pose_sigma: views::pose_sigma(problem, state, i, outcome.noise.pixel),
@@ -530,6 +533,15 @@ fn marginal_over_intrinsics(refined: &Problem<'_>, out: &Outcome) -> Result<DMat
     let lin = linearise(refined, &out.state, &out.used, &out.noise, &weights)?;
     let g = out.covariance.nrows().min(lin.covariance.nrows());
     Ok(lin.covariance.view((0, 0), (g, g)).into_owned())
+}
+
+/// `v`, or `f64::MAX` for infinity or NaN (a number past any threshold, that stays a number).
+fn finite(v: f64) -> f64 {
+    if v.is_finite() {
+        v
+    } else {
+        f64::MAX
+    }
 }
 
 /// What the pixels alone leave of a view's pose, RMS over the views `used` and over the three
