@@ -32,6 +32,7 @@ import cv2
 import handeye
 import numpy as np
 from _common import DATASETS, machine, replace_section
+from covariance_validation import errors_of  # X's error as the covariance reads it
 from handeye.chain import chordal_mean
 from handeye.progress import Progress
 from handeye.vision import Board, calibrate_from_detections, calibrate_intrinsics, detect_images, read_intrinsics
@@ -39,6 +40,7 @@ from handeye.vision.intrinsics import Intrinsics
 from handeye.vision.pairing import image_pose_pairs
 from handeye.vision.render import render, through_lens
 from handeye.vision.simulate import board_views
+from real_uncertainty import block_z2
 
 ROOT = Path(__file__).resolve().parent.parent
 CHARUCO_DIR = DATASETS / "industrial_calibration" / "test_set_charuco"
@@ -82,14 +84,11 @@ def handeye_pipeline(detections: Sequence, robot: np.ndarray, setup: str, intr, 
     return out + (cal.covariance,) if covariance else out
 
 
-def block_z2(x, truth, covariance) -> tuple:
-    """X's error normalised by its reported covariance, per block: e^T C^-1 e / 3 for the rotation
-    (rotation vector of truth^-1 X, X's frame) and for the translation; 1 on average when the
-    covariance is right."""
-    d = np.linalg.inv(truth) @ x
-    e = np.concatenate([cv2.Rodrigues(d[:3, :3])[0].ravel(), x[:3, 3] - truth[:3, 3]])
-    return tuple(float(r @ np.linalg.solve(c, r)) / 3 for r, c in ((e[:3], covariance[:3, :3]),
-                                                                     (e[3:], covariance[3:, 3:])))
+def error_z2(x, truth, covariance) -> tuple:
+    """X's error normalised by its reported covariance (e^T C^-1 e / 3), for the rotation and the
+    translation block; 1 on average when the covariance is right."""
+    e = errors_of(x, truth)
+    return block_z2(e[:3], covariance[:3, :3]), block_z2(e[3:], covariance[3:, 3:])
 
 
 def squared_errors(x, y, intr, detections: Sequence, robot: np.ndarray, setup: str) -> np.ndarray:
@@ -184,7 +183,7 @@ def rendered_rows(rigs: int, n_views: int, folds: int):
                 errors[f"OpenCV {name}"] = rotation_translation_error(
                     opencv_pipeline(detections, robot, setup, intr, method)[0], v.X)
             reprojection = held_out(detections, robot, setup, v.board, folds)
-            per_rig.append((arm, setup, errors, reprojection, block_z2(x, v.X, covariance)))
+            per_rig.append((arm, setup, errors, reprojection, error_z2(x, v.X, covariance)))
             bar.update()
     rows = []
     for arm in ARMS:

@@ -404,6 +404,16 @@ const NEGLIGIBLE_SIGMAS: f64 = 1e-3;
 /// ...or, where their sigmas are not at hand, below this (rad, m: a nanometre).
 const NEGLIGIBLE_STEP: f64 = 1e-9;
 
+/// Whether the step `dg` leaves X and Y where they were: under [`NEGLIGIBLE_SIGMAS`] of their
+/// `sigmas` in every parameter, or under [`NEGLIGIBLE_STEP`] without them.
+fn negligible(dg: &DVector<f64>, sigmas: Option<&DVector<f64>>) -> bool {
+    let step = dg.rows(0, 12);
+    match sigmas {
+        Some(s) => step.iter().zip(s.iter()).all(|(d, s)| d.abs() < NEGLIGIBLE_SIGMAS * s),
+        None => step.amax() < NEGLIGIBLE_STEP,
+    }
+}
+
 /// Fits, tests every view against the chain and refits without those far beyond the noise (a few
 /// passes at most; a view set aside comes back when the refit agrees with it).
 fn fit(p: &Problem<'_>, start: State, noise: Noise, free: Free) -> Result<Outcome> {
@@ -476,14 +486,7 @@ fn fit_views(p: &Problem<'_>, mut state: State, used: &[usize], mut noise: Noise
             let cost = cost_at(p, &next, used, &noise, &weights);
             if cost <= current {
                 lambda = (lambda * 0.3).max(1e-10);
-                // How far X and Y moved, in their own sigmas where known (else rad and m).
-                let moved = match &sigmas {
-                    Some(s) => {
-                        dg.rows(0, 12).iter().zip(s.iter()).map(|(d, s)| d.abs() / s.max(1e-300)).fold(0.0, f64::max)
-                    }
-                    None => dg.rows(0, 12).amax() / NEGLIGIBLE_STEP * NEGLIGIBLE_SIGMAS,
-                };
-                accepted = Some((next, current - cost, moved));
+                accepted = Some((next, current - cost, negligible(&dg, sigmas.as_ref())));
                 break;
             }
             lambda *= 10.0;
@@ -492,9 +495,9 @@ fn fit_views(p: &Problem<'_>, mut state: State, used: &[usize], mut noise: Noise
         // Or X and Y no longer move: with a robot noise that is still being estimated the cost
         // itself shifts from one iteration to the next, so its gain alone need not vanish.
         let settled = match accepted {
-            Some((next, gain, moved)) => {
+            Some((next, gain, still)) => {
                 state = next;
-                gain <= 1e-9 * current.max(1e-300) || moved < NEGLIGIBLE_SIGMAS
+                gain <= 1e-9 * current.max(1e-300) || still
             }
             None => true,
         };
@@ -525,8 +528,8 @@ fn fit_views(p: &Problem<'_>, mut state: State, used: &[usize], mut noise: Noise
 /// X's and Y's covariance at `out` (a fit with the intrinsics held) with the intrinsics free
 /// (`refined`): the intrinsics were only estimated, so the error bars of X and Y carry what their
 /// uncertainty does even where BIC keeps their values. On rendered rigs with the intrinsics
-/// calibrated from the same images, X's rotation error was 14-51 times the sigma the held
-/// intrinsics gave, and 2-3 times this one. `Err` when the views cannot determine the intrinsics
+/// calibrated from the same images (benchmarks/image_heldout.py, exact arm), X's rotation error
+/// was 27-46 times (RMS) the sigma the held intrinsics gave, and 2.3-2.9 times this one. `Err` when the views cannot determine the intrinsics
 /// (the caller keeps the held intrinsics' covariance: they came from elsewhere).
 fn marginal_over_intrinsics(refined: &Problem<'_>, out: &Outcome) -> Result<DMatrix<f64>> {
     let weights = prior_weights(&out.state, &out.used, &out.noise);
