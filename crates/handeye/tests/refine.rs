@@ -373,3 +373,86 @@ fn three_sigma_keeps_its_coverage_with_few_poses() {
     // Measured 0.992 with the widening, 0.979 without it (nominal 0.9973).
     assert!(coverage > 0.99, "3-sigma coverage {coverage} at 6 poses");
 }
+
+/// Camera poses with translation noise `lateral` across and `depth` along the optical axis (z)
+/// and rotation noise 1 mrad, as `(base_T_flange, camera_T_target)` pairs of `rig`.
+fn depth_noisy_pairs(rig: &handeye::sim::Rig, rng: &mut Rng, lateral: f64, depth: f64) -> PosePairs {
+    let camera: Vec<_> = rig
+        .camera_t_target
+        .iter()
+        .map(|c| {
+            let d = rng.normal_vector(1.0).component_mul(&Vector3::new(lateral, lateral, depth));
+            let noisy = perturb(c, rng, 1e-3, 0.0);
+            Isometry3::from_parts((noisy.translation.vector + d).into(), noisy.rotation)
+        })
+        .collect();
+    robot_world_pairs(&rig.base_t_flange, &camera, rig.setup)
+}
+
+/// `n` views of a target 0.5 m in front of the camera, turned by up to 25 deg about each axis
+/// around the target and shifted by up to 5 cm (easy_handeye's kind of region): the optical axis
+/// stays within 25-45 deg of one direction, so depth noise does not average out over the views.
+fn viewing_rig(seed: u64, n: usize, setup: Setup) -> handeye::sim::Rig {
+    let mut rng = Rng::new(seed);
+    let x = Isometry3::from_parts(Vector3::new(0.05, -0.02, 0.1).into(), so3(rng.normal_vector(0.3)));
+    let fixed = Isometry3::from_parts(Vector3::new(0.0, 0.0, 0.1).into(), so3(rng.normal_vector(0.3)));
+    let anchor = rng.isometry(0.5); // base_T_target eye-in-hand, the target's pose in front of the camera eye-to-hand
+    let mut uniform = |half: f64| Vector3::from_fn(|_, _| (2.0 * rng.uniform() - 1.0) * half);
+    let robot = (0..n)
+        .map(|_| {
+            let turn = so3(uniform(25f64.to_radians()));
+            let target_t_camera = Isometry3::from_parts(Vector3::zeros().into(), turn)
+                * Isometry3::translation(0.0, 0.0, -0.5)
+                * Isometry3::from_parts(uniform(0.05).into(), nalgebra::UnitQuaternion::identity());
+            match setup {
+                Setup::EyeInHand => anchor * target_t_camera * x.inverse(),
+                Setup::EyeToHand => x * target_t_camera.inverse() * fixed.inverse(),
+            }
+        })
+        .collect();
+    common::rig_from_robot_poses(setup, x, if setup == Setup::EyeInHand { anchor } else { fixed }, robot)
+}
+
+fn so3(v: Vector3<f64>) -> nalgebra::UnitQuaternion<f64> {
+    nalgebra::UnitQuaternion::from_scaled_axis(v)
+}
+
+#[test]
+fn few_poses_take_the_per_axis_camera_noise_only_where_the_data_show_it() {
+    // Below 12 poses the camera noise is one rotation and one translation variance unless the
+    // restricted likelihood rejects that (lm.rs, SHAPE_TEST). 8 poses, depth noise 6x the lateral
+    // (PnP-like): the per-axis model is taken, and X is more accurate (0.51 of the RMS error measured) than under isotropic weights
+    // (the same data refined with the isotropic noise stated, the weights the model had before).
+    // Isotropic noise: the per-axis model is taken rarely (the test's level is 1%).
+    for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+        let rig = viewing_rig(31, 8, setup);
+        let y_true = mean_y(&pairs(&rig), &rig.x);
+        let mut rng = Rng::new(9);
+        let trials = 200;
+        let (lateral, depth) = (0.5e-3, 3e-3);
+        let rms_translation = ((2.0 * lateral * lateral + depth * depth) / 3.0f64).sqrt();
+        let isotropic = RefineOptions { camera_noise: Some((1e-3, rms_translation)), ..RefineOptions::default() };
+        let (mut per_axis, mut err_default, mut err_isotropic) = (0usize, 0.0, 0.0);
+        for _ in 0..trials {
+            let p = depth_noisy_pairs(&rig, &mut rng, lateral, depth);
+            let r = refine(&p, setup, &rig.x, &y_true, &RefineOptions::default()).unwrap();
+            let axes = r.noise.camera_axes;
+            per_axis += usize::from(axes[5] > 2.0 * axes[3]);
+            err_default += x_error(&rig.x, &r.x).fixed_rows::<3>(3).norm_squared();
+            let s = refine(&p, setup, &rig.x, &y_true, &isotropic).unwrap();
+            err_isotropic += x_error(&rig.x, &s.x).fixed_rows::<3>(3).norm_squared();
+        }
+        let gain = (err_default / err_isotropic).sqrt();
+        assert!(per_axis * 10 >= trials * 8, "{setup:?}: per-axis model taken in {per_axis} of {trials}");
+        assert!(gain < 0.8, "{setup:?}: X's translation RMS error {gain} times the isotropic weights'");
+
+        let mut taken = 0usize;
+        for _ in 0..trials {
+            let p = depth_noisy_pairs(&rig, &mut rng, 1e-3, 1e-3);
+            let r = refine(&p, setup, &rig.x, &y_true, &RefineOptions::default()).unwrap();
+            let axes = r.noise.camera_axes;
+            taken += usize::from(axes.iter().skip(3).any(|a| (a - axes[3]).abs() > 1e-9 * axes[3]));
+        }
+        assert!(taken * 100 <= trials * 4, "{setup:?}: per-axis model taken in {taken} of {trials} isotropic sets");
+    }
+}

@@ -64,11 +64,15 @@ struct Variances {
     d: f64,
     free_camera: bool,
     free_robot: bool,
+    /// Whether the last estimate held a camera variance at its floor (the moments made it
+    /// negative, or it fell below it): the data did not determine it.
+    at_floor: bool,
 }
 
 impl Variances {
+    /// The starting variances over the camera groups `groups`; the robot's rotation noise is free
+    /// only from [`MIN_DETAILED`] observations on (and when no noise is stated).
     fn from_options(options: &RefineOptions, groups: &[[bool; 6]], observations: usize, length: f64) -> Self {
-        let groups = if observations >= MIN_DETAILED { groups } else { &MOTION_GROUPS[..] };
         let (rot, trans, free_camera) = match options.camera_noise {
             Some((r, t)) => (r * r, t * t, false),
             None => (1.0, length * length, true),
@@ -80,7 +84,7 @@ impl Variances {
             None => (0.0, 0.0, options.camera_noise.is_none() && observations >= MIN_DETAILED),
         };
         let camera = groups.iter().map(|g| if is_rotation(g) { rot } else { trans }).collect();
-        Self { groups: groups.to_vec(), camera, b, d, free_camera, free_robot }
+        Self { groups: groups.to_vec(), camera, b, d, free_camera, free_robot, at_floor: false }
     }
 
     /// Largest relative change of any variance from `before`.
@@ -148,6 +152,11 @@ pub(crate) struct Fit<S> {
     pub small_sample_factor: f64,
     /// Per block of three parameters, the factor on its sigma from the misfit (1: none).
     pub misfit: Vec<f64>,
+    /// `-2` times the restricted (REML) log-likelihood of the final fit, up to a constant shared
+    /// by every noise model of the same problem (see [`restricted_deviance`]).
+    pub deviance: f64,
+    /// The final noise model's variances.
+    var: Variances,
 }
 
 /// Fewest observations for the detailed noise model (per-axis camera groups, the robot's rotation
@@ -384,8 +393,9 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
             }
         }
     }
+    let at_floor = v.free_camera && (0..groups).any(|k| value[k] <= floors[k]);
     let b = value.pop().unwrap_or(0.0);
-    Variances { camera: value, b, ..v.clone() }
+    Variances { camera: value, b, at_floor, ..v.clone() }
 }
 
 /// Estimated noise is itself uncertain, so the error of each parameter over its estimated sigma
@@ -538,8 +548,96 @@ fn widen_to_misfit(model: &DMatrix<f64>, robust: &DMatrix<f64>) -> (DMatrix<f64>
 /// free noise variances (the first round is plain least squares when any are free, so that
 /// distances mean something before a robust loss reads them).
 pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -> Result<Fit<P::State>> {
-    let length = p.length();
-    let mut var = Variances::from_options(options, p.camera_groups(), p.len(), length);
+    let (length, n) = (p.length(), p.len());
+    let groups = p.camera_groups();
+    let simple = Variances::from_options(options, &MOTION_GROUPS, n, length);
+    if n >= MIN_DETAILED || groups.len() == MOTION_GROUPS.len() || !simple.free_camera {
+        return fit_with(p, start, options, Variances::from_options(options, groups, n, length));
+    }
+    // Below MIN_DETAILED poses the camera's noise has one rotation and one translation variance,
+    // unless the data reject that: PnP poses are noisier along and about the optical axis than
+    // across it (depth several times the lateral, ../shared/design/REAL_DATA.md), and weighing
+    // them as isotropic costs 10-30% of X's accuracy. The per-axis model (two more variances) is
+    // taken when the restricted likelihood-ratio statistic exceeds SHAPE_TEST, and none of its
+    // variances sits at its floor (one the data could not estimate).
+    let one = fit_with(p, start, options, simple)?;
+    // Screened first, cheaply: the per-axis variances estimated at the simple fit's X and Y, a
+    // Gauss-Newton step of X and Y under their weights, twice (from the simple fit's minimum
+    // this lands close to the per-axis one), and the restricted likelihood there. Only where the
+    // per-axis model wins that comparison is it fitted in full, and kept if it still wins.
+    let wins = |deviance: f64, var: &Variances| deviance + SHAPE_TEST < one.deviance && !var.at_floor;
+    let loss = (options.loss, options.loss_scale);
+    let mut var = per_axis(&one.var, groups);
+    let (mut state, mut screened) = (one.state.clone(), f64::INFINITY);
+    for _ in 0..SCREEN_PASSES {
+        let Some(estimated) = estimate_at(p, &state, var, loss) else { return Ok(one) };
+        let Some(step) = gauss_newton_step(p, &state, &estimated, loss) else { return Ok(one) };
+        (var, (state, screened)) = (estimated, step);
+    }
+    if !wins(screened, &var) {
+        return Ok(one);
+    }
+    match fit_with(p, state, options, var) {
+        Ok(axes) if wins(axes.deviance, &axes.var) => Ok(axes),
+        _ => Ok(one),
+    }
+}
+
+/// The chi-square quantile (2 degrees of freedom, 99%) the restricted likelihood-ratio statistic
+/// must exceed for [`fit`] to take the per-axis camera noise below [`MIN_DETAILED`] poses. BIC's
+/// penalty (7-8 at 6-11 poses) took it on 1.7% of isotropic 6-pose sets, where its sigmas then
+/// lost the 3-sigma coverage (tests/refine.rs); at 99.9% it gave up half the gain on PnP-like noise.
+const SHAPE_TEST: f64 = 9.21;
+/// Passes of (estimate the variances, step X and Y) that screen the per-axis model in [`fit`].
+const SCREEN_PASSES: usize = 2;
+/// Most MINQUE iterations per pass of [`estimate_at`].
+const SCREEN_ROUNDS: usize = 3;
+
+/// `simple`'s variances spread over the per-axis camera `groups` (each group takes the variance
+/// of its kind, rotation or translation).
+fn per_axis(simple: &Variances, groups: &[[bool; 6]]) -> Variances {
+    let of_kind = |rotation: bool| {
+        simple.groups.iter().zip(&simple.camera).find(|(g, _)| is_rotation(g) == rotation).map_or(1.0, |(_, v)| *v)
+    };
+    let camera = groups.iter().map(|g| of_kind(is_rotation(g))).collect();
+    Variances { groups: groups.to_vec(), camera, ..simple.clone() }
+}
+
+/// The free variances estimated at `s` by iterated MINQUE from `var` (X and Y held), the
+/// observations weighted by `loss` (and its scale); `None` if a covariance is singular.
+fn estimate_at<P: Problem>(p: &P, s: &P::State, mut var: Variances, loss: (Loss, f64)) -> Option<Variances> {
+    for _ in 0..SCREEN_ROUNDS {
+        let info = inverse_covariances(p, s, &var)?;
+        let (_, weights) = distances(p, s, &info, loss.0, loss.1);
+        let next = estimate(p, s, &var, &info, &weights);
+        let change = next.relative_change(&var);
+        var = next;
+        if change < SETTLED {
+            break;
+        }
+    }
+    Some(var)
+}
+
+/// One (iteratively reweighted) Gauss-Newton step from `s` under `var`'s weights and `loss`, and
+/// [`restricted_deviance`] after it; `None` where a covariance or the information is singular.
+fn gauss_newton_step<P: Problem>(p: &P, s: &P::State, var: &Variances, loss: (Loss, f64)) -> Option<(P::State, f64)> {
+    let info = inverse_covariances(p, s, var)?;
+    let (_, weights) = distances(p, s, &info, loss.0, loss.1);
+    let (h, g) = normal_equations(p, s, &info, &weights);
+    let next = p.apply(s, &-h.cholesky()?.solve(&g));
+    let info = inverse_covariances(p, &next, var)?;
+    let deviance = restricted_deviance(p, &next, var, &info, loss);
+    Some((next, deviance))
+}
+
+/// Every observation's `W_i = S_i^-1` under `var`, or `None` if one is singular.
+fn inverse_covariances<P: Problem>(p: &P, s: &P::State, var: &Variances) -> Option<Vec<Matrix6<f64>>> {
+    (0..p.len()).map(|i| spd_inverse(&var.covariance(&p.robot_rotation_spread(s, i)))).collect()
+}
+
+/// [`fit`] with the noise model starting from `var`.
+fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var: Variances) -> Result<Fit<P::State>> {
     let rounds = if var.estimated() { 6 } else { 2 };
     let k = options.loss_scale;
     let mut state = start;
@@ -639,6 +737,7 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     })?;
     let dof = ((6 * p.len()) as f64 - p.params() as f64).max(1.0);
     let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
+    let deviance = restricted_deviance(p, &state, &var, &info, (options.loss, k));
     Ok(Fit {
         state,
         covariance,
@@ -649,5 +748,35 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
         noise_dof,
         small_sample_factor,
         misfit,
+        deviance,
+        var,
     })
+}
+
+/// `-2 l_R = sum_i (log det S_i + rho(d_i^2)) + log det(J^T U W J)`: the restricted
+/// log-likelihood of the noise model (Patterson & Thompson 1971) at the fit, with `S_i = W_i^-1`
+/// the residual covariances, `d_i` the Mahalanobis distances, `rho` the loss (`d^2` for least
+/// squares) and `U` its weights; constants dropped. Infinite where a covariance or the information
+/// is singular.
+fn restricted_deviance<P: Problem>(
+    p: &P,
+    s: &P::State,
+    var: &Variances,
+    info: &[Matrix6<f64>],
+    (loss, k): (Loss, f64),
+) -> f64 {
+    let (d2, u) = distances(p, s, info, loss, k);
+    let mut total = 0.0;
+    for (i, d) in d2.iter().enumerate() {
+        let det = var.covariance(&p.robot_rotation_spread(s, i)).determinant();
+        if !(det > 0.0 && det.is_finite()) {
+            return f64::INFINITY;
+        }
+        total += det.ln() + loss.rho(*d, k);
+    }
+    let (h, _) = normal_equations(p, s, info, &u);
+    match h.cholesky() {
+        Some(c) => total + 2.0 * c.l().diagonal().iter().map(|v| v.ln()).sum::<f64>(),
+        None => f64::INFINITY,
+    }
 }
