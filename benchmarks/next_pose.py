@@ -21,13 +21,13 @@ calibrated with the default handeye.calibrate; the error of X is against the tru
 - easy_handeye 6 (reference): the six +-25 deg poses of that pattern, the symmetric design of
   its region;
 - guided k (typical noise): the same with planning_noise="typical": the planner predicts the
-  covariance of calibrate's estimator (one rotation and one translation variance below 12 poses)
-  under typical anisotropic pose noise (the sandwich, crates/handeye/src/plan.rs), instead of
+  covariance of calibrate's estimator (one rotation and one translation variance below 12 poses
+  while the data do not reject that shape) under typical anisotropic pose noise (the sandwich, crates/handeye/src/plan.rs), instead of
   taking the calibration's noise model as the poses' noise (the default, the inverse information);
 - oracle 3+3 and oracle 6 (references, they need the truth): the 6 poses whose predicted errors of
   X come closest to those of the same trial's random 12 in both rotation and translation (the
   smallest larger ratio of mean squared errors), predicted with the true X, Y and noise for the
-  estimator calibrate runs, searched by a Fedorov exchange: 3 added to the same 3 random start
+  weights calibrate takes (see `oracle`), searched by a Fedorov exchange: 3 added to the same 3 random start
   poses (what any planner under this protocol could reach), and 6 anywhere in the pool (what any
   choice of 6 from the pool could).
 
@@ -51,6 +51,7 @@ import handeye
 import numpy as np
 from _common import machine, replace_section
 from handeye.progress import progress
+from handeye.rotations import rotation_matrix
 
 ROOT = Path(__file__).resolve().parent.parent
 STRATEGIES = ["random 6", "random 12", "guided 6", "guided 8", "guided 6 (typical noise)",
@@ -117,7 +118,7 @@ def _inverse(t):
 
 
 def _exp(w):
-    return handeye.plan._rotation(np.asarray(w, dtype=float))
+    return rotation_matrix(np.asarray(w, dtype=float))
 
 
 def _residual(m, c, x, y):
@@ -167,15 +168,19 @@ def oracle(cell, setup, pool, start, k, keep, reference):
     """Indices of k pool poses, beginning with `start` (its first `keep` kept), minimising the
     larger of the ratios of X's predicted mean squared rotation and translation errors (traces of
     the covariance blocks) to those of the `reference` poses (random 12): the set that comes
-    closest to their error in both. Predicted with the truth: below 12 poses calibrate's weighted
-    least squares (one rotation and one translation variance, here the true noise's mean per axis)
-    under the true noise, the sandwich; at 12 the reference gets the detailed model, taken as the
-    true weights. Greedy, then a Fedorov exchange (each free pose in turn swapped for the pool pose
+    closest to their error in both. Predicted with the truth for the weights calibrate takes: under
+    anisotropic camera noise its per-axis model (below 12 poses where the data reject the simple
+    shape, as they do on most of these sets), taken as the true weights, the information form;
+    under isotropic noise its simple model below 12 poses (one rotation and one translation
+    variance, here the true noise's mean per axis) under the true noise, the sandwich. Greedy, then a Fedorov exchange (each free pose in turn swapped for the pool pose
     that lowers the criterion most, until none does)."""
     jac, s = true_terms(cell, setup, pool)
-    diag = np.diagonal(s, axis1=1, axis2=2)
-    w = np.diag(np.r_[np.full(3, 1 / diag[:, :3].mean()), np.full(3, 1 / diag[:, 3:].mean())])
-    wj = w @ jac
+    tilt, roll, across, depth = cell.camera_noise
+    if tilt != roll or across != depth:
+        wj = np.linalg.solve(s, jac)
+    else:
+        diag = np.diagonal(s, axis1=1, axis2=2)
+        wj = np.diag(np.r_[np.full(3, 1 / diag[:, :3].mean()), np.full(3, 1 / diag[:, 3:].mean())]) @ jac
     a_terms = np.swapaxes(jac, -1, -2) @ wj
     b_terms = np.swapaxes(wj, -1, -2) @ s @ wj
     info = np.swapaxes(jac, -1, -2) @ np.linalg.solve(s, jac)

@@ -9,7 +9,8 @@
 //! the pose, `(H + J^T W J)^-1`, before the robot moves.
 //!
 //! Whose covariance: the one of the estimator that will run. Below 12 poses the refinement
-//! weighs every pose with one rotation and one translation variance (and no robot noise), while
+//! weighs every pose with one rotation and one translation variance (and no robot noise) unless
+//! the data reject that shape (refine/lm.rs, its likelihood-ratio test), while
 //! real camera poses are several times worse along the optical axis than across it and the
 //! robot's noise grows with the lever arm (docs/design REAL_DATA.md). Those weights `W` are not the
 //! inverse of the poses' true covariance `S`, so the estimate's covariance is the sandwich
@@ -79,8 +80,8 @@ pub fn typical_noise() -> NoiseModel {
 }
 
 /// Whether the model's noise says the data identified its shape: stated, or estimated per axis
-/// (the refinement's detailed model; below 12 poses it has one rotation and one translation
-/// variance, the same on every axis).
+/// (the refinement's per-axis model; below 12 poses it has one rotation and one translation
+/// variance, the same on every axis, unless the data rejected that shape).
 fn noise_shape_known(noise: &NoiseModel) -> bool {
     let a = &noise.camera_axes;
     let same = |v: &[f64]| v.iter().all(|x| (x - v[0]).abs() <= 1e-9 * v[0].abs().max(f64::MIN_POSITIVE));
