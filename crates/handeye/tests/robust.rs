@@ -116,6 +116,25 @@ fn ransac_is_deterministic_for_a_seed() {
 }
 
 #[test]
+fn ransac_on_few_movements_solves_every_sample_once() {
+    // 6 poses, one bad: 15 movements, 105 distinct samples, fewer than the 178 random draws of the
+    // automatic thresholds. Every sample is solved once (the degenerate ones skipped), so the
+    // answer is the same for every seed and the bad pose is found.
+    let d = random_data(41, 6, 1.0 / 6.0);
+    let m = motions(&d, PairSelection::All);
+    assert_eq!(m.len(), 15);
+    let run = |seed| ransac(&m, Method::Daniilidis, &RansacOptions { seed, ..RansacOptions::default() }).unwrap();
+    let a = run(1);
+    assert!(a.samples <= 105 && a.samples >= 100, "{} samples", a.samples);
+    for seed in [2, 3, 99] {
+        assert_eq!(run(seed), a, "seed {seed}");
+    }
+    let flagged: Vec<usize> = (0..6).filter(|&p| !a.pose_inliers[p]).collect();
+    let bad: Vec<usize> = (0..6).filter(|&p| d.corrupted[p]).collect();
+    assert_eq!(flagged, bad);
+}
+
+#[test]
 fn ransac_with_explicit_thresholds_and_other_inner_solver() {
     let d = random_data(31, 30, 0.2);
     let m = motions(&d, PairSelection::All);

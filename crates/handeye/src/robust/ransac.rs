@@ -6,7 +6,9 @@
 //! translation distance, [`crate::residuals::motion_residuals`]); the largest consistent set is
 //! kept and X re-computed from all of it (seed 001 sec. 4.2, steps 1-5). The number of samples is
 //! `m = log(1 - P) / log(1 - (1 - eps)^e)` from `P = 1 - (1 - (1 - eps)^e)^m`, with the outlier
-//! rate `eps` re-estimated from the largest consensus as it grows.
+//! rate `eps` re-estimated from the largest consensus as it grows. Where the movements form no
+//! more distinct samples than the first draws would take, every sample is solved once instead
+//! (an exhaustive search, the same answer for every seed).
 
 use crate::error::{Error, Location, Result};
 use crate::motion::Motion;
@@ -468,8 +470,23 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let mut hypotheses: Vec<(Isometry3<f64>, Scores)> = Vec::new();
     let mut draws = 0usize;
 
-    // Draws one non-degenerate sample and solves it. A sample the data cannot solve is skipped;
-    // an internal failure is a bug and ends the search (issue 14).
+    // Solves the sample of movements i and j and scores it; `None` for a degenerate sample (camera
+    // axes too close), one the data cannot solve, or non-finite scores. An internal failure is a
+    // bug and ends the search (issue 14).
+    let solve_sample = |i: usize, j: usize| -> Result<Option<(Isometry3<f64>, Scores)>> {
+        let (Some(ai), Some(aj)) = (axes[i], axes[j]) else { return Ok(None) };
+        if ai.dot(&aj).abs() > DEGENERATE_AXIS_DOT {
+            return Ok(None);
+        }
+        let sol = match solve(inner, &[motions[i], motions[j]], &solve_options) {
+            Ok(sol) => sol,
+            Err(e @ Error::Internal { .. }) => return Err(e),
+            Err(_) => return Ok(None),
+        };
+        let r = probe.score(&sol.x);
+        Ok(r.rotation.iter().chain(&r.translation).all(|v| v.is_finite()).then_some((sol.x, r)))
+    };
+    // Draws samples until one is solved.
     let draw = |rng: &mut Rng, draws: &mut usize| -> Result<Option<(Isometry3<f64>, Scores)>> {
         while *draws < max_draws {
             *draws += 1;
@@ -478,25 +495,31 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
             if j >= i {
                 j += 1;
             }
-            let (Some(ai), Some(aj)) = (axes[i], axes[j]) else { continue };
-            if ai.dot(&aj).abs() > DEGENERATE_AXIS_DOT {
-                continue;
-            }
-            let sol = match solve(inner, &[motions[i], motions[j]], &solve_options) {
-                Ok(sol) => sol,
-                Err(e @ Error::Internal { .. }) => return Err(e),
-                Err(_) => continue,
-            };
-            let r = probe.score(&sol.x);
-            if r.rotation.iter().chain(&r.translation).all(|v| v.is_finite()) {
-                return Ok(Some((sol.x, r)));
+            if let Some(h) = solve_sample(i, j)? {
+                return Ok(Some(h));
             }
         }
         Ok(None)
     };
 
+    // Where there are no more distinct samples than phase 1 (or phase 2's first count) would draw
+    // at random, every one is solved once instead: the draws would repeat samples (178 draws
+    // from the 45 of 10 movements) and still miss some; the search is then exhaustive, its
+    // answer the best consensus of all samples, the same for every seed.
+    let distinct = n.saturating_mul(n - 1) / 2;
+    let first = required_samples(options.probability, options.initial_outlier_rate, SAMPLE_SIZE);
+    let exhaustive = distinct <= scale_samples.max(first).min(options.max_samples);
+    if exhaustive {
+        for i in 0..n {
+            for j in i + 1..n {
+                if let Some(h) = solve_sample(i, j)? {
+                    hypotheses.push(h);
+                }
+            }
+        }
+    }
     // Phase 1 (automatic thresholds only): least-quantile fit among the first samples.
-    while hypotheses.len() < scale_samples.min(options.max_samples) {
+    while !exhaustive && hypotheses.len() < scale_samples.min(options.max_samples) {
         match draw(&mut rng, &mut draws)? {
             Some(h) => hypotheses.push(h),
             None => break,
@@ -556,7 +579,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         }
         let h = match pending.next() {
             Some(h) => Some(h),
-            None if samples < required.min(options.max_samples) => draw(&mut rng, &mut draws)?,
+            None if !exhaustive && samples < required.min(options.max_samples) => draw(&mut rng, &mut draws)?,
             None => None,
         };
         let Some((x, r)) = h else { break };
