@@ -172,6 +172,17 @@ const SETTLED: f64 = 1e-3;
 /// How many standard errors the robot's rotation variance must stand above zero to be kept.
 const ROBOT_IDENTIFIED: f64 = 2.0;
 
+/// [`Problem::robot_rotation_spread`] where the model has a robot rotation term (stated, or free to
+/// be estimated); zero otherwise, without computing it (below [`MIN_DETAILED`] poses every
+/// observation would pay for a Jacobian that its variance of 0 multiplies away).
+fn spread<P: Problem>(p: &P, s: &P::State, i: usize, var: &Variances) -> Matrix6<f64> {
+    if var.free_robot || var.b != 0.0 {
+        p.robot_rotation_spread(s, i)
+    } else {
+        Matrix6::zeros()
+    }
+}
+
 /// Inverse of a symmetric positive definite 6 x 6 matrix, or `None`.
 fn spd_inverse(m: &Matrix6<f64>) -> Option<Matrix6<f64>> {
     m.cholesky().map(|c| c.inverse())
@@ -313,7 +324,7 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
     for i in 0..p.len() {
         let r = p.residual(s, i);
         let w = &info[i];
-        let f = p.robot_rotation_spread(s, i);
+        let f = spread(p, s, i, v);
         let plain: Vec<Matrix6<f64>> = masks.iter().copied().chain(std::iter::once(f)).collect();
         let u = weights[i];
         for k in 0..n {
@@ -430,8 +441,7 @@ fn widen<P: Problem>(
     for i in 0..p.len() {
         let (_, j) = p.residual_and_jacobian(s, i);
         let w = &info[i];
-        let basis: Vec<Matrix6<f64>> =
-            masks.iter().copied().chain(std::iter::once(p.robot_rotation_spread(s, i))).collect();
+        let basis: Vec<Matrix6<f64>> = masks.iter().copied().chain(std::iter::once(spread(p, s, i, v))).collect();
         mul_6xn(w, j.as_slice(), &mut wj);
         for k in 0..n {
             mul_6xn(&basis[k], &wj, &mut bwj);
@@ -633,7 +643,7 @@ fn gauss_newton_step<P: Problem>(p: &P, s: &P::State, var: &Variances, loss: (Lo
 
 /// Every observation's `W_i = S_i^-1` under `var`, or `None` if one is singular.
 fn inverse_covariances<P: Problem>(p: &P, s: &P::State, var: &Variances) -> Option<Vec<Matrix6<f64>>> {
-    (0..p.len()).map(|i| spd_inverse(&var.covariance(&p.robot_rotation_spread(s, i)))).collect()
+    (0..p.len()).map(|i| spd_inverse(&var.covariance(&spread(p, s, i, var)))).collect()
 }
 
 /// [`fit`] with the noise model starting from `var`.
@@ -657,7 +667,7 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
         let tolerance = if last { options.tolerance } else { options.tolerance.max(ROUND_TOLERANCE) };
         let loss = if round == 0 && var.estimated() { Loss::Squared } else { options.loss };
         info = (0..p.len())
-            .map(|i| spd_inverse(&var.covariance(&p.robot_rotation_spread(&state, i))))
+            .map(|i| spd_inverse(&var.covariance(&spread(p, &state, i, &var))))
             .collect::<Option<_>>()
             .ok_or_else(singular)?;
         let mut lambda = 1e-6;
@@ -768,7 +778,7 @@ fn restricted_deviance<P: Problem>(
     let (d2, u) = distances(p, s, info, loss, k);
     let mut total = 0.0;
     for (i, d) in d2.iter().enumerate() {
-        let det = var.covariance(&p.robot_rotation_spread(s, i)).determinant();
+        let det = var.covariance(&spread(p, s, i, var)).determinant();
         if !(det > 0.0 && det.is_finite()) {
             return f64::INFINITY;
         }
