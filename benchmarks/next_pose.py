@@ -22,8 +22,9 @@ calibrated with the default handeye.calibrate; the error of X is against the tru
   its region;
 - guided k (typical noise): the same with planning_noise="typical": the planner predicts the
   covariance of calibrate's estimator (one rotation and one translation variance below 12 poses
-  while the data do not reject that shape) under typical anisotropic pose noise (the sandwich, crates/handeye/src/plan.rs), instead of
-  taking the calibration's noise model as the poses' noise (the default, the inverse information);
+  while the data do not reject that shape) under typical anisotropic pose noise (the sandwich,
+  crates/handeye/src/plan.rs), instead of taking the calibration's noise model as the poses'
+  noise (the default, the inverse information);
 - oracle 3+3 and oracle 6 (references, they need the truth): the 6 poses whose predicted errors of
   X come closest to those of the same trial's random 12 in both rotation and translation (the
   smallest larger ratio of mean squared errors), predicted with the true X, Y and noise for the
@@ -168,19 +169,22 @@ def oracle(cell, setup, pool, start, k, keep, reference):
     """Indices of k pool poses, beginning with `start` (its first `keep` kept), minimising the
     larger of the ratios of X's predicted mean squared rotation and translation errors (traces of
     the covariance blocks) to those of the `reference` poses (random 12): the set that comes
-    closest to their error in both. Predicted with the truth for the weights calibrate takes: under
-    anisotropic camera noise its per-axis model (below 12 poses where the data reject the simple
-    shape, as they do on most of these sets), taken as the true weights, the information form;
-    under isotropic noise its simple model below 12 poses (one rotation and one translation
-    variance, here the true noise's mean per axis) under the true noise, the sandwich. Greedy, then a Fedorov exchange (each free pose in turn swapped for the pool pose
+    closest to their error in both. Predicted with the truth for the weights calibrate takes below
+    12 poses, under the true noise (the sandwich): under anisotropic camera noise its per-axis
+    model (which it takes where the data reject the simple shape, as on most of these sets: one
+    variance per group, tilts, roll, lateral and depth translation, here the true noise's mean
+    per group), under isotropic noise its simple one (one rotation and one translation variance,
+    the true noise's mean per kind); at 12 the reference gets the per-axis model, taken as the
+    true weights. Greedy, then a Fedorov exchange (each free pose in turn swapped for the pool pose
     that lowers the criterion most, until none does)."""
     jac, s = true_terms(cell, setup, pool)
     tilt, roll, across, depth = cell.camera_noise
-    if tilt != roll or across != depth:
-        wj = np.linalg.solve(s, jac)
-    else:
-        diag = np.diagonal(s, axis1=1, axis2=2)
-        wj = np.diag(np.r_[np.full(3, 1 / diag[:, :3].mean()), np.full(3, 1 / diag[:, 3:].mean())]) @ jac
+    diag = np.diagonal(s, axis1=1, axis2=2)
+    groups = ([0, 1], [2], [3, 4], [5]) if (tilt != roll or across != depth) else ([0, 1, 2], [3, 4, 5])
+    weight = np.zeros(6)
+    for g in groups:
+        weight[g] = 1 / diag[:, g].mean()
+    wj = np.diag(weight) @ jac
     a_terms = np.swapaxes(jac, -1, -2) @ wj
     b_terms = np.swapaxes(wj, -1, -2) @ s @ wj
     info = np.swapaxes(jac, -1, -2) @ np.linalg.solve(s, jac)

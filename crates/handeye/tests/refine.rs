@@ -421,8 +421,9 @@ fn so3(v: Vector3<f64>) -> nalgebra::UnitQuaternion<f64> {
 fn few_poses_take_the_per_axis_camera_noise_only_where_the_data_show_it() {
     // Below 12 poses the camera noise is one rotation and one translation variance unless the
     // restricted likelihood rejects that (lm.rs, SHAPE_TEST). 8 poses, depth noise 6x the lateral
-    // (PnP-like): the per-axis model is taken, and X is more accurate (0.51 of the RMS error measured) than under isotropic weights
-    // (the same data refined with the isotropic noise stated, the weights the model had before).
+    // (PnP-like): the per-axis model is taken, and X is more accurate than under isotropic weights
+    // (the same data refined with the isotropic noise stated, the weights the model had before;
+    // the test prints both figures, 194 of 200 and 0.51x when written).
     // Isotropic noise: the per-axis model is taken rarely (the test's level is 1%).
     for setup in [Setup::EyeInHand, Setup::EyeToHand] {
         let rig = viewing_rig(31, 8, setup);
@@ -443,6 +444,7 @@ fn few_poses_take_the_per_axis_camera_noise_only_where_the_data_show_it() {
             err_isotropic += x_error(&rig.x, &s.x).fixed_rows::<3>(3).norm_squared();
         }
         let gain = (err_default / err_isotropic).sqrt();
+        println!("{setup:?}: per-axis model taken in {per_axis} of {trials}; X's translation RMS error {gain:.2}x");
         assert!(per_axis * 10 >= trials * 8, "{setup:?}: per-axis model taken in {per_axis} of {trials}");
         assert!(gain < 0.8, "{setup:?}: X's translation RMS error {gain} times the isotropic weights'");
 

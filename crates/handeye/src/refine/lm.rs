@@ -561,7 +561,9 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     let (length, n) = (p.length(), p.len());
     let groups = p.camera_groups();
     let simple = Variances::from_options(options, &MOTION_GROUPS, n, length);
-    if n >= MIN_DETAILED || groups.len() == MOTION_GROUPS.len() || !simple.free_camera {
+    // The test's level holds for least squares; a robust loss's pseudo-likelihood is no chi-square.
+    let squared = options.loss == Loss::Squared;
+    if n >= MIN_DETAILED || groups.len() == MOTION_GROUPS.len() || !simple.free_camera || !squared {
         return fit_with(p, start, options, Variances::from_options(options, groups, n, length));
     }
     // Below MIN_DETAILED poses the camera's noise has one rotation and one translation variance,
@@ -576,7 +578,7 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     // this lands close to the per-axis one), and the restricted likelihood there. Only where the
     // per-axis model wins that comparison is it fitted in full, and kept if it still wins.
     let wins = |deviance: f64, var: &Variances| deviance + SHAPE_TEST < one.deviance && !var.at_floor;
-    let loss = (options.loss, options.loss_scale);
+    let loss = (Loss::Squared, options.loss_scale);
     let mut var = per_axis(&one.var, groups);
     let (mut state, mut screened) = (one.state.clone(), f64::INFINITY);
     for _ in 0..SCREEN_PASSES {
@@ -588,15 +590,17 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
         return Ok(one);
     }
     match fit_with(p, state, options, var) {
-        Ok(axes) if wins(axes.deviance, &axes.var) => Ok(axes),
+        // Its iterations count the simple fit's too (both were run).
+        Ok(axes) if wins(axes.deviance, &axes.var) => Ok(Fit { iterations: axes.iterations + one.iterations, ..axes }),
         _ => Ok(one),
     }
 }
 
 /// The chi-square quantile (2 degrees of freedom, 99%) the restricted likelihood-ratio statistic
 /// must exceed for [`fit`] to take the per-axis camera noise below [`MIN_DETAILED`] poses. BIC's
-/// penalty (7-8 at 6-11 poses) took it on 1.7% of isotropic 6-pose sets, where its sigmas then
-/// lost the 3-sigma coverage (tests/refine.rs); at 99.9% it gave up half the gain on PnP-like noise.
+/// lighter penalty (7-8 at 6-11 poses) took it on enough isotropic 6-pose sets that their
+/// 3-sigma coverage fell below 99% (tests/refine.rs fails with it); a 0.1% level kept the
+/// coverage but took the per-axis model on fewer PnP-like sets, where it pays.
 const SHAPE_TEST: f64 = 9.21;
 /// Passes of (estimate the variances, step X and Y) that screen the per-axis model in [`fit`].
 const SCREEN_PASSES: usize = 2;
@@ -747,7 +751,9 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
     })?;
     let dof = ((6 * p.len()) as f64 - p.params() as f64).max(1.0);
     let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
-    let deviance = restricted_deviance(p, &state, &var, &info, (options.loss, k));
+    // At the final state (`info` is the last round's start's).
+    let deviance = inverse_covariances(p, &state, &var)
+        .map_or(f64::INFINITY, |final_info| restricted_deviance(p, &state, &var, &final_info, (options.loss, k)));
     Ok(Fit {
         state,
         covariance,

@@ -46,6 +46,9 @@ pub const TRANSLATION_FLOOR: f64 = 1e-6;
 /// samples are drawn before any consensus is counted, `m = log(1-P) / log(1 - (1-0.75)^2)` (71
 /// for `P = 0.99`).
 pub const SCALE_OUTLIER_RATE: f64 = 0.84;
+/// Most distinct samples [`ransac`] solves all of (every hypothesis is held at once): above, it
+/// draws them at random whatever the settings ask for.
+pub const MAX_EXHAUSTIVE: usize = 2000;
 /// Hard cap on the draws (degenerate ones included) of one RANSAC run.
 pub const MAX_DRAWS: usize = 10_000_000;
 /// Consensus refinement passes after the refit (re-threshold with the refit X, refit again).
@@ -508,7 +511,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     // answer the best consensus of all samples, the same for every seed.
     let distinct = n.saturating_mul(n - 1) / 2;
     let first = required_samples(options.probability, options.initial_outlier_rate, SAMPLE_SIZE);
-    let exhaustive = distinct <= scale_samples.max(first).min(options.max_samples);
+    let exhaustive = distinct <= scale_samples.max(first).min(options.max_samples).min(MAX_EXHAUSTIVE);
     if exhaustive {
         for i in 0..n {
             for j in i + 1..n {
@@ -650,7 +653,8 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         pose_inliers: pose_verdict(motions, &mask),
         motion_inliers: mask,
         samples,
-        samples_required: required,
+        // An exhaustive search asked for no more than there were.
+        samples_required: if exhaustive { required.min(distinct) } else { required },
         rotation_threshold: rot_thr,
         translation_threshold: trans_thr,
         residuals,
