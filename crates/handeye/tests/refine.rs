@@ -456,5 +456,11 @@ fn few_poses_take_the_per_axis_camera_noise_only_where_the_data_show_it() {
             taken += usize::from(axes.iter().skip(3).any(|a| (a - axes[3]).abs() > 1e-9 * axes[3]));
         }
         assert!(taken * 100 <= trials * 4, "{setup:?}: per-axis model taken in {taken} of {trials} isotropic sets");
+
+        // A robust loss keeps the simple model below 12 poses (the test's level is for least squares).
+        let huber = RefineOptions { loss: Loss::Huber, ..RefineOptions::default() };
+        let p = depth_noisy_pairs(&rig, &mut rng, lateral, depth);
+        let axes = refine(&p, setup, &rig.x, &y_true, &huber).unwrap().noise.camera_axes;
+        assert!(axes[3] == axes[5] && axes[0] == axes[2], "{setup:?}: Huber took a per-axis model {axes:?}");
     }
 }

@@ -563,8 +563,11 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     let simple = Variances::from_options(options, &MOTION_GROUPS, n, length);
     // The test's level holds for least squares; a robust loss's pseudo-likelihood is no chi-square.
     let squared = options.loss == Loss::Squared;
-    if n >= MIN_DETAILED || groups.len() == MOTION_GROUPS.len() || !simple.free_camera || !squared {
+    if n >= MIN_DETAILED || groups.len() == MOTION_GROUPS.len() {
         return fit_with(p, start, options, Variances::from_options(options, groups, n, length));
+    }
+    if !simple.free_camera || !squared {
+        return fit_with(p, start, options, simple);
     }
     // Below MIN_DETAILED poses the camera's noise has one rotation and one translation variance,
     // unless the data reject that: PnP poses are noisier along and about the optical axis than
