@@ -20,8 +20,8 @@
 //! calibrate uses), `S` from the planning noise ([`PlanningNoise`]): the model's own
 //! (`Calibration`, the default of the bindings), or, with `Typical`, a prior of the typical shape
 //! ([`typical_noise`]) scaled to the misfit the model measured until the data identify the shape
-//! (a stated noise, or the per-axis model: from 12 poses, or below where the data show the shape). With `S = W^-1` the sandwich is
-//! `A^-1`, the information form. In benchmarks/next_pose.py neither chooses better overall
+//! (a stated noise, or the per-axis model: from 12 poses, or below where the data show the shape).
+//! With `S = W^-1` the sandwich is `A^-1`, the information form. In benchmarks/next_pose.py neither chooses better overall
 //! (`Typical`: lower translation error of X, higher rotation error, under anisotropic noise);
 //! `Typical`'s sigmas match calibrate's scatter below 12 poses better.
 //!

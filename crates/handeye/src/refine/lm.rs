@@ -572,7 +572,8 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     // Below MIN_DETAILED poses the camera's noise has one rotation and one translation variance,
     // unless the data reject that: PnP poses are noisier along and about the optical axis than
     // across it (depth several times the lateral, ../shared/design/REAL_DATA.md), and weighing
-    // them as isotropic costs 10-30% of X's accuracy. The per-axis model (two more variances) is
+    // them as isotropic costs X accuracy (twice the translation error on the 8 PnP-like views of
+    // tests/refine.rs). The per-axis model (two more variances) is
     // taken when the restricted likelihood-ratio statistic exceeds SHAPE_TEST, and none of its
     // variances sits at its floor (one the data could not estimate).
     let one = fit_with(p, start, options, simple)?;
@@ -581,12 +582,11 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     // this lands close to the per-axis one), and the restricted likelihood there. Only where the
     // per-axis model wins that comparison is it fitted in full, and kept if it still wins.
     let wins = |deviance: f64, var: &Variances| deviance + SHAPE_TEST < one.deviance && !var.at_floor;
-    let loss = (Loss::Squared, options.loss_scale);
     let mut var = per_axis(&one.var, groups);
     let (mut state, mut screened) = (one.state.clone(), f64::INFINITY);
     for _ in 0..SCREEN_PASSES {
-        let Some(estimated) = estimate_at(p, &state, var, loss) else { return Ok(one) };
-        let Some(step) = gauss_newton_step(p, &state, &estimated, loss) else { return Ok(one) };
+        let Some(estimated) = estimate_at(p, &state, var) else { return Ok(one) };
+        let Some(step) = gauss_newton_step(p, &state, &estimated) else { return Ok(one) };
         (var, (state, screened)) = (estimated, step);
     }
     if !wins(screened, &var) {
@@ -620,12 +620,12 @@ fn per_axis(simple: &Variances, groups: &[[bool; 6]]) -> Variances {
     Variances { groups: groups.to_vec(), camera, ..simple.clone() }
 }
 
-/// The free variances estimated at `s` by iterated MINQUE from `var` (X and Y held), the
-/// observations weighted by `loss` (and its scale); `None` if a covariance is singular.
-fn estimate_at<P: Problem>(p: &P, s: &P::State, mut var: Variances, loss: (Loss, f64)) -> Option<Variances> {
+/// The free variances estimated at `s` by iterated MINQUE from `var` (X and Y held), least
+/// squares; `None` if a covariance is singular.
+fn estimate_at<P: Problem>(p: &P, s: &P::State, mut var: Variances) -> Option<Variances> {
+    let weights = vec![1.0; p.len()];
     for _ in 0..SCREEN_ROUNDS {
         let info = inverse_covariances(p, s, &var)?;
-        let (_, weights) = distances(p, s, &info, loss.0, loss.1);
         let next = estimate(p, s, &var, &info, &weights);
         let change = next.relative_change(&var);
         var = next;
@@ -636,15 +636,14 @@ fn estimate_at<P: Problem>(p: &P, s: &P::State, mut var: Variances, loss: (Loss,
     Some(var)
 }
 
-/// One (iteratively reweighted) Gauss-Newton step from `s` under `var`'s weights and `loss`, and
-/// [`restricted_deviance`] after it; `None` where a covariance or the information is singular.
-fn gauss_newton_step<P: Problem>(p: &P, s: &P::State, var: &Variances, loss: (Loss, f64)) -> Option<(P::State, f64)> {
+/// One Gauss-Newton step from `s` under `var`'s weights, and [`restricted_deviance`] after it
+/// (least squares); `None` where a covariance or the information is singular.
+fn gauss_newton_step<P: Problem>(p: &P, s: &P::State, var: &Variances) -> Option<(P::State, f64)> {
     let info = inverse_covariances(p, s, var)?;
-    let (_, weights) = distances(p, s, &info, loss.0, loss.1);
-    let (h, g) = normal_equations(p, s, &info, &weights);
+    let (h, g) = normal_equations(p, s, &info, &vec![1.0; p.len()]);
     let next = p.apply(s, &-h.cholesky()?.solve(&g));
     let info = inverse_covariances(p, &next, var)?;
-    let deviance = restricted_deviance(p, &next, var, &info, loss);
+    let deviance = restricted_deviance(p, &next, &info, (Loss::Squared, 0.0));
     Some((next, deviance))
 }
 
@@ -673,10 +672,7 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
         // Only the last round's X is the answer; the others' only feed the noise estimate.
         let tolerance = if last { options.tolerance } else { options.tolerance.max(ROUND_TOLERANCE) };
         let loss = if round == 0 && var.estimated() { Loss::Squared } else { options.loss };
-        info = (0..p.len())
-            .map(|i| spd_inverse(&var.covariance(&spread(p, &state, i, &var))))
-            .collect::<Option<_>>()
-            .ok_or_else(singular)?;
+        info = inverse_covariances(p, &state, &var).ok_or_else(singular)?;
         let mut lambda = 1e-6;
         for _ in 0..options.max_iterations {
             iterations += 1;
@@ -756,7 +752,7 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
     let chi2 = d2.iter().zip(&u).map(|(d, w)| d * w).sum::<f64>() / dof;
     // At the final state (`info` is the last round's start's).
     let deviance = inverse_covariances(p, &state, &var)
-        .map_or(f64::INFINITY, |final_info| restricted_deviance(p, &state, &var, &final_info, (options.loss, k)));
+        .map_or(f64::INFINITY, |final_info| restricted_deviance(p, &state, &final_info, (options.loss, k)));
     Ok(Fit {
         state,
         covariance,
@@ -774,24 +770,19 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
 
 /// `-2 l_R = sum_i (log det S_i + rho(d_i^2)) + log det(J^T U W J)`: the restricted
 /// log-likelihood of the noise model (Patterson & Thompson 1971) at the fit, with `S_i = W_i^-1`
-/// the residual covariances, `d_i` the Mahalanobis distances, `rho` the loss (`d^2` for least
-/// squares) and `U` its weights; constants dropped. Infinite where a covariance or the information
-/// is singular.
-fn restricted_deviance<P: Problem>(
-    p: &P,
-    s: &P::State,
-    var: &Variances,
-    info: &[Matrix6<f64>],
-    (loss, k): (Loss, f64),
-) -> f64 {
+/// the residual covariances (`info` holds the `W_i`), `d_i` the Mahalanobis distances, `rho` the
+/// loss (`d^2` for least squares) and `U` its weights; constants dropped. Infinite where a
+/// covariance or the information is singular.
+fn restricted_deviance<P: Problem>(p: &P, s: &P::State, info: &[Matrix6<f64>], (loss, k): (Loss, f64)) -> f64 {
     let (d2, u) = distances(p, s, info, loss, k);
     let mut total = 0.0;
-    for (i, d) in d2.iter().enumerate() {
-        let det = var.covariance(&spread(p, s, i, var)).determinant();
+    for (w, d) in info.iter().zip(&d2) {
+        // log det S_i = -log det W_i.
+        let det = w.determinant();
         if !(det > 0.0 && det.is_finite()) {
             return f64::INFINITY;
         }
-        total += det.ln() + loss.rho(*d, k);
+        total += loss.rho(*d, k) - det.ln();
     }
     let (h, _) = normal_equations(p, s, info, &u);
     match h.cholesky() {

@@ -573,7 +573,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let mut best_mask: Vec<bool> = Vec::new();
     let mut best_count = 0usize;
     let mut best_x = None;
-    let mut required = required_samples(options.probability, options.initial_outlier_rate, SAMPLE_SIZE);
+    let mut required = first;
     let mut samples = 0usize;
     let mut pending = hypotheses.into_iter();
     loop {

@@ -529,8 +529,9 @@ fn fit_views(p: &Problem<'_>, mut state: State, used: &[usize], mut noise: Noise
 /// (`refined`): the intrinsics were only estimated, so the error bars of X and Y carry what their
 /// uncertainty does even where BIC keeps their values. On rendered rigs with the intrinsics
 /// calibrated from the same images (benchmarks/image_heldout.py, exact arm), X's rotation error
-/// was 27-46 times (RMS) the sigma the held intrinsics gave, and 2.3-2.9 times this one. `Err` when the views cannot determine the intrinsics
-/// (the caller keeps the held intrinsics' covariance: they came from elsewhere).
+/// was 27-46 times (RMS) the sigma the held intrinsics gave, and 2.3-2.9 times this one. `Err`
+/// when the views cannot determine the intrinsics (the caller keeps the held intrinsics'
+/// covariance: they came from elsewhere).
 fn marginal_over_intrinsics(refined: &Problem<'_>, out: &Outcome) -> Result<DMatrix<f64>> {
     let weights = prior_weights(&out.state, &out.used, &out.noise);
     let lin = linearise(refined, &out.state, &out.used, &out.noise, &weights)?;
