@@ -464,3 +464,33 @@ fn few_poses_take_the_per_axis_camera_noise_only_where_the_data_show_it() {
         assert!(axes[3] == axes[5] && axes[0] == axes[2], "{setup:?}: Huber took a per-axis model {axes:?}");
     }
 }
+
+#[test]
+fn the_answer_and_noise_estimate_do_not_depend_on_the_start() {
+    // The rounds between the first and the last take one step each: the path of the noise
+    // estimate starts where the first round's least squares converged, so two starts a degree and
+    // centimetres apart must give the same X and noise, to a millionth of X's sigma (about 1e-11
+    // here; converging less in the first round moves it by 1e-3).
+    for (n, setup) in [(8, Setup::EyeInHand), (20, Setup::EyeInHand), (20, Setup::EyeToHand)] {
+        let rig = exact_rig(11, n, setup);
+        let mut rng = Rng::new(12);
+        let camera: Vec<_> = rig.camera_t_target.iter().map(|c| perturb(c, &mut rng, 2e-3, 3e-3)).collect();
+        let p = robot_world_pairs(&rig.base_t_flange, &camera, setup);
+        let run = |x: &Isometry3<f64>| refine(&p, setup, x, &mean_y(&p, x), &RefineOptions::default()).unwrap();
+        let near = run(&rig.x);
+        let far = run(&perturb(&rig.x, &mut rng, 1f64.to_radians(), 0.03));
+        let e = x_error(&near.x, &far.x);
+        let sigma = |k: usize| near.covariance[(k, k)].sqrt();
+        let (rot_sigma, trans_sigma) =
+            ((0..3).map(sigma).fold(f64::INFINITY, f64::min), (3..6).map(sigma).fold(f64::INFINITY, f64::min));
+        let (rot, trans) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+        assert!(
+            rot < 1e-6 * rot_sigma && trans < 1e-6 * trans_sigma,
+            "{n} poses {setup:?}: {rot:e} rad and {trans:e} m apart (sigma {rot_sigma:e}, {trans_sigma:e})"
+        );
+        eprintln!("{n} poses {setup:?}: {:.1e} / {:.1e} of sigma", rot / rot_sigma, trans / trans_sigma);
+        let noise = |r: &handeye::refine::Refinement| (r.noise.camera_rotation, r.noise.camera_translation);
+        let ((a, b), (c, d)) = (noise(&near), noise(&far));
+        assert!((a - c).abs() < 1e-4 * a && (b - d).abs() < 1e-4 * b, "{n} poses {setup:?}: noise {a} {b} vs {c} {d}");
+    }
+}

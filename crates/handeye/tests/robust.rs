@@ -12,7 +12,7 @@ use handeye::robust::selection::{
     DEFAULT_MIN_ANGLE,
 };
 use handeye::sim::{perturb, Rng};
-use handeye::{Error, Method, Motion, PairSelection, Setup};
+use handeye::{calibrate, CalibrateOptions, Error, Method, Motion, PairSelection, Setup};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use std::time::Instant;
 
@@ -433,4 +433,28 @@ fn exhaustive_selection_is_exact_on_large_sets_with_ties() {
             assert!((g.2 - w.2).abs() < 1e-15);
         }
     }
+}
+
+#[test]
+fn ten_poses_with_four_bad_take_fewer_first_samples_and_find_every_bad_pose() {
+    // A verdict keeping fewer than 6 poses is not used, so with 10 poses at least 15 of the 45
+    // movements agree in any usable consensus: 39 first samples give a clean one with
+    // probability 0.99 (178 for the general 84% of bad movements). At the worst usable share (4 of
+    // 10 poses bad), the pipeline still finds exactly the bad poses.
+    let options = CalibrateOptions { refine: None, ..CalibrateOptions::default() };
+    let mut exact = 0;
+    for seed in 0..40 {
+        let d = random_data(1000 + seed, 10, 0.4);
+        let robot: Vec<_> = d.robot.iter().map(|t| t.to_homogeneous()).collect();
+        let camera: Vec<_> = d.camera.iter().map(|t| t.to_homogeneous()).collect();
+        let cal = calibrate(&robot, &camera, Setup::EyeInHand, &options).unwrap();
+        let report = cal.robust.as_ref().unwrap();
+        let samples = report.ransac.as_ref().map_or(0, |r| r.samples);
+        assert!(samples < 178, "seed {seed}: {samples} samples");
+        let flagged: Vec<bool> = report.pose_inliers.iter().map(|ok| !ok).collect();
+        exact += usize::from(flagged == d.corrupted);
+    }
+    eprintln!("bad poses found exactly in {exact} of 40 sets");
+    // 99% per set for a clean first sample; the consensus and verdict must follow from it.
+    assert!(exact >= 38, "bad poses found exactly in {exact} of 40 sets");
 }

@@ -17,6 +17,13 @@ pub(crate) trait Problem {
     fn residual(&self, s: &Self::State, i: usize) -> Vector6<f64>;
     /// Residual of observation `i` and its 6 x params Jacobian.
     fn residual_and_jacobian(&self, s: &Self::State, i: usize) -> (Vector6<f64>, DMatrix<f64>);
+    /// [`Problem::residual_and_jacobian`] with the Jacobian written into `out` (6 x params,
+    /// column-major): the normal equations' loop, without an allocation per observation.
+    fn residual_and_jacobian_into(&self, s: &Self::State, i: usize, out: &mut [f64]) -> Vector6<f64> {
+        let (r, j) = self.residual_and_jacobian(s, i);
+        out.copy_from_slice(j.as_slice());
+        r
+    }
     /// The state after a parameter step.
     fn apply(&self, s: &Self::State, d: &DVector<f64>) -> Self::State;
     /// Size of a step for the stopping rule: radians plus translation over [`Problem::length`].
@@ -43,10 +50,6 @@ pub(crate) const POSE_GROUPS: [[bool; 6]; 4] = [
 ];
 pub(crate) const MOTION_GROUPS: [[bool; 6]; 2] =
     [[true, true, true, false, false, false], [false, false, false, true, true, true]];
-
-fn mask(group: &[bool; 6]) -> Matrix6<f64> {
-    Matrix6::from_diagonal(&Vector6::from_fn(|i, _| if group[i] { 1.0 } else { 0.0 }))
-}
 
 /// Whether a group covers rotation components (else translation).
 fn is_rotation(group: &[bool; 6]) -> bool {
@@ -163,7 +166,8 @@ pub(crate) struct Fit<S> {
 /// noise): with fewer, each extra variance would rest on a handful of residuals.
 pub(crate) const MIN_DETAILED: usize = 12;
 
-/// Step size that ends a round of Levenberg-Marquardt before the last (see [`fit`]).
+/// Step size that ends the first round of Levenberg-Marquardt (see [`fit_with`]; the rounds between
+/// it and the last take one step each).
 const ROUND_TOLERANCE: f64 = 1e-7;
 /// Largest relative change of every variance over a round for the noise estimate to count as
 /// settled (see [`fit`]).
@@ -239,6 +243,40 @@ fn trace_of_product(a: &Matrix6<f64>, b: &Matrix6<f64>) -> f64 {
     a.component_mul(&b.transpose()).sum()
 }
 
+/// The components each camera group's diagonal mask `D_k` selects.
+fn members(groups: &[[bool; 6]]) -> Vec<Vec<usize>> {
+    groups.iter().map(|g| (0..6).filter(|&a| g[a]).collect()).collect()
+}
+
+/// Adds `u tr(W B_k W B_l)` to `gram` over the basis `B = (D_1 .. D_K, F)` of one observation:
+/// the camera groups' masks (`members`), then the robot's lever-arm term `F` with `W F W`
+/// (`robot`; without it that row and column get nothing). The masks are diagonal, so their
+/// entries are sums of `W_ab^2` over the masked components, and `tr(W D_k W F) = sum_{a in k}
+/// (W F W)_aa`: no 6 x 6 products but the one in `W F W`.
+fn add_moments(
+    gram: &mut DMatrix<f64>,
+    w: &Matrix6<f64>,
+    members: &[Vec<usize>],
+    robot: Option<(&Matrix6<f64>, &Matrix6<f64>)>,
+    u: f64,
+) {
+    let squares = w.component_mul(w);
+    for (k, rows) in members.iter().enumerate() {
+        for (l, cols) in members.iter().enumerate() {
+            gram[(k, l)] += u * cols.iter().map(|&b| rows.iter().map(|&a| squares[(a, b)]).sum::<f64>()).sum::<f64>();
+        }
+    }
+    if let Some((f, wfw)) = robot {
+        let groups = members.len();
+        for (k, rows) in members.iter().enumerate() {
+            let shared = u * rows.iter().map(|&a| wfw[(a, a)]).sum::<f64>();
+            gram[(k, groups)] += shared;
+            gram[(groups, k)] += shared;
+        }
+        gram[(groups, groups)] += u * trace_of_product(wfw, f);
+    }
+}
+
 /// `J^T U W J` and `J^T U W r` at `s`.
 fn normal_equations<P: Problem>(
     p: &P,
@@ -280,9 +318,9 @@ fn accumulate<P: Problem, const N: usize>(
 ) {
     let mut hn = SMatrix::<f64, N, N>::zeros();
     let mut gn = SVector::<f64, N>::zeros();
+    let mut j = SMatrix::<f64, 6, N>::zeros();
     for i in 0..p.len() {
-        let (r, j) = p.residual_and_jacobian(s, i);
-        let j = SMatrix::<f64, 6, N>::from_column_slice(j.as_slice());
+        let r = p.residual_and_jacobian_into(s, i, j.as_mut_slice());
         let wj = (info[i] * weights[i]) * j;
         hn += j.transpose() * wj;
         gn += wj.transpose() * r;
@@ -315,28 +353,31 @@ fn well_conditioned(m: &DMatrix<f64>) -> bool {
 fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>], weights: &[f64]) -> Variances {
     let groups = v.groups.len();
     let n = groups + 1; // camera groups, then the robot's rotation
-    let masks: Vec<Matrix6<f64>> = v.groups.iter().map(mask).collect();
-    let p_trans = mask(&[false, false, false, true, true, true]);
     let mut gram = DMatrix::<f64>::zeros(n, n);
     let mut rhs = DVector::<f64>::zeros(n);
     let mut level = vec![0.0; groups];
     let mut total = 0.0;
+    // The camera groups are diagonal masks D_k: r^T W D_k W r = sum_{a in k} (W r)_a^2 and
+    // tr(W D_k W P_trans) = sum_{a in k, b in trans} W_ab^2 ([`add_moments`] for the gram).
+    let members = members(&v.groups);
+    let robot_term = v.free_robot || v.b != 0.0;
     for i in 0..p.len() {
         let r = p.residual(s, i);
         let w = &info[i];
-        let f = spread(p, s, i, v);
-        let plain: Vec<Matrix6<f64>> = masks.iter().copied().chain(std::iter::once(f)).collect();
         let u = weights[i];
-        for k in 0..n {
-            let wbw = w * plain[k] * w;
-            for l in 0..n {
-                gram[(k, l)] += u * trace_of_product(&wbw, &plain[l]);
-            }
+        let wr = w * r;
+        let f = robot_term.then(|| p.robot_rotation_spread(s, i));
+        let wfw = f.map(|f| w * f * w);
+        add_moments(&mut gram, w, &members, f.as_ref().zip(wfw.as_ref()), u);
+        for (k, rows) in members.iter().enumerate() {
             // The stated robot translation variance is known: take it off the moments.
-            rhs[k] += u * (r.dot(&(wbw * r)) - v.d * trace_of_product(&wbw, &p_trans));
+            let on_translation: f64 = (3..6).map(|b| rows.iter().map(|&a| w[(a, b)] * w[(a, b)]).sum::<f64>()).sum();
+            rhs[k] += u * (rows.iter().map(|&a| wr[a] * wr[a]).sum::<f64>() - v.d * on_translation);
+            level[k] += u * rows.iter().map(|&a| r[a] * r[a]).sum::<f64>() / rows.len() as f64;
         }
-        for (k, m) in masks.iter().enumerate() {
-            level[k] += u * (r.transpose() * m * r)[(0, 0)] / m.trace();
+        if let (Some(f), Some(wfw)) = (f, wfw) {
+            let on_translation: f64 = (3..6).map(|a| wfw[(a, a)]).sum();
+            rhs[groups] += u * ((wr.transpose() * f * wr)[(0, 0)] - v.d * on_translation);
         }
         total += u;
     }
@@ -431,7 +472,8 @@ fn widen<P: Problem>(
     }
     let groups = v.groups.len();
     let n = groups + 1;
-    let masks: Vec<Matrix6<f64>> = v.groups.iter().map(mask).collect();
+    let members = members(&v.groups);
+    let robot_term = v.free_robot || v.b != 0.0;
     let theta: Vec<f64> = v.camera.iter().copied().chain(std::iter::once(v.b)).collect();
     let free: Vec<bool> = (0..n).map(|k| if k < groups { v.free_camera } else { v.free_robot && v.b > 0.0 }).collect();
     let params = p.params();
@@ -441,16 +483,25 @@ fn widen<P: Problem>(
     for i in 0..p.len() {
         let (_, j) = p.residual_and_jacobian(s, i);
         let w = &info[i];
-        let basis: Vec<Matrix6<f64>> = masks.iter().copied().chain(std::iter::once(spread(p, s, i, v))).collect();
+        let u = weights[i];
         mul_6xn(w, j.as_slice(), &mut wj);
-        for k in 0..n {
-            mul_6xn(&basis[k], &wj, &mut bwj);
-            add_symmetric_at_b(&mut shares[k], &wj, &bwj, weights[i]);
-            let wbw = w * basis[k] * w;
-            for l in 0..n {
-                gram[(k, l)] += weights[i] * trace_of_product(&wbw, &basis[l]);
+        // M_k += (W J)^T D_k (W J): the masked rows of W J only.
+        for (k, rows) in members.iter().enumerate() {
+            bwj.iter_mut().for_each(|v| *v = 0.0);
+            for (col, masked) in wj.chunks_exact(6).zip(bwj.chunks_exact_mut(6)) {
+                for &a in rows {
+                    masked[a] = col[a];
+                }
             }
+            add_symmetric_at_b(&mut shares[k], &wj, &bwj, u);
         }
+        let f = robot_term.then(|| p.robot_rotation_spread(s, i));
+        let wfw = f.map(|f| w * f * w);
+        if let Some(f) = &f {
+            mul_6xn(f, &wj, &mut bwj);
+            add_symmetric_at_b(&mut shares[groups], &wj, &bwj, u);
+        }
+        add_moments(&mut gram, w, &members, f.as_ref().zip(wfw.as_ref()), u);
     }
     // Variances of the free components' estimates: the inverse of their REML information.
     let idx: Vec<usize> = (0..n).filter(|&k| free[k]).collect();
@@ -513,19 +564,19 @@ fn cluster_robust<P: Problem>(
     let mut meat = DMatrix::zeros(params, params);
     for i in 0..p.len() {
         let (r, j) = p.residual_and_jacobian(s, i);
-        let root = DMatrix::from_column_slice(6, 6, (info[i] * weights[i]).cholesky()?.l().as_slice());
-        let jw = root.transpose() * &j;
-        let e = root.transpose() * DVector::from_column_slice(r.as_slice());
-        let hat = &jw * h_inv * jw.transpose();
-        let rest =
-            nalgebra::SymmetricEigen::try_new(DMatrix::identity(6, 6) - (&hat + hat.transpose()) * 0.5, 1e-14, 200)?;
+        let root_t = (info[i] * weights[i]).cholesky()?.l().transpose();
+        let jw = DMatrix::from_column_slice(6, 6, root_t.as_slice()) * &j;
+        let e = root_t * r;
+        let hat = Matrix6::from_column_slice((&jw * h_inv * jw.transpose()).as_slice());
+        // Fixed-size 6 x 6 (the eigen-decomposition of a dynamic matrix costs several times more).
+        let rest = nalgebra::SymmetricEigen::try_new(Matrix6::identity() - (hat + hat.transpose()) * 0.5, 1e-14, 200)?;
         if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
             return None;
         }
-        let a = &rest.eigenvectors
-            * DMatrix::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
+        let a = rest.eigenvectors
+            * Matrix6::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
             * rest.eigenvectors.transpose();
-        let score = jw.transpose() * (a * e);
+        let score = jw.transpose() * DVector::from_column_slice((a * e).as_slice());
         meat += &score * score.transpose();
     }
     Some(h_inv * meat * h_inv)
@@ -709,6 +760,12 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
             // No step lowers the cost (at a minimum to working precision), or a negligible one.
             if step.is_none_or(|s| s < tolerance) {
                 converged = true;
+                break;
+            }
+            // Between the first round and the last, one step per round: the noise estimate
+            // changes the weights after it anyway, and X and the estimate converge together to
+            // the same fixed point, in fewer iterations than converging X for every estimate.
+            if round > 0 && !last {
                 break;
             }
         }

@@ -148,6 +148,12 @@ impl Problem for PoseProblem<'_> {
         let (r, j) = residual_and_jacobian(m, c, x, y);
         (r, DMatrix::from_column_slice(6, 12, j.as_slice()))
     }
+    fn residual_and_jacobian_into(&self, (x, y): &Self::State, i: usize, out: &mut [f64]) -> SVector<f64, 6> {
+        let (m, c) = &self.poses[i];
+        let (r, j) = residual_and_jacobian(m, c, x, y);
+        out.copy_from_slice(j.as_slice());
+        r
+    }
     fn apply(&self, (x, y): &Self::State, d: &DVector<f64>) -> Self::State {
         apply(x, y, &Vector12::from_column_slice(d.as_slice()))
     }

@@ -11,6 +11,7 @@
 //! beyond), run [`ransac::ransac`] on the selected movements, and solve again on the consistent ones
 //! ([`pipeline::calibrate_robust`], reached through [`crate::CalibrateOptions::robust`]).
 
+pub(crate) mod minimal;
 pub mod pipeline;
 pub mod ransac;
 pub mod sample;

@@ -314,7 +314,8 @@ pub fn calibrate_robust(
         return Ok((solution, report));
     }
 
-    let mut found = stage("ransac", || ransac::ransac(&selected, inner, &options.ransac_options));
+    let mut found =
+        stage("ransac", || ransac::ransac_keeping(&selected, inner, &options.ransac_options, MIN_KEPT_POSES));
     if found.as_ref().is_err_and(|e| !matches!(e, Error::Internal { .. })) && angle_range != relaxed {
         // The angle range left movements too alike for RANSAC (e.g. only half turns beyond it):
         // widen it once.
@@ -326,7 +327,7 @@ pub fn calibrate_robust(
         candidates = preselect(motions, angle_range.0, angle_range.1);
         (selection, exhaustive) = stage("selection", || select(motions, &candidates, options));
         selected = selection.motions.iter().map(|&k| motions[k]).collect();
-        found = stage("ransac", || ransac::ransac(&selected, inner, &options.ransac_options));
+        found = stage("ransac", || ransac::ransac_keeping(&selected, inner, &options.ransac_options, MIN_KEPT_POSES));
     }
     // What to return when RANSAC's verdict cannot be used: the plain solve on every movement,
     // nothing rejected, and why.
@@ -452,7 +453,7 @@ fn check_rival(
     // the same share of its movements), and keeps the check cheap on long recordings.
     let stride = among.len().div_ceil(RIVAL_MOTIONS).max(1);
     let among: Vec<Motion> = among.into_iter().step_by(stride).collect();
-    let Ok(other) = ransac::ransac(&among, inner, o) else { return Ok(()) };
+    let Ok(other) = ransac::ransac_keeping(&among, inner, o, MIN_KEPT_POSES) else { return Ok(()) };
     let verdict = ransac::pose_verdict(&among, &other.motion_inliers);
     let agreeing = (0..verdict.len()).filter(|&p| out(p) && verdict[p]).count();
     let tighter = other.rotation_threshold * RIVAL_TIGHTER < rot && other.translation_threshold * RIVAL_TIGHTER < trans;

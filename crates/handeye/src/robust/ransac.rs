@@ -1,8 +1,9 @@
 //! RANSAC over relative movements (seed 001 sec. 4.2).
 //!
-//! Samples of `e = 2` movements (the minimum for hand-eye calibration) are solved with an inner
-//! solver; every movement is checked against the sample's X by the disagreement between the robot
-//! motion mapped through X and the camera motion (`A X` against `X B`, rotation angle and
+//! Samples of `e = 2` movements (the minimum for hand-eye calibration) are solved in closed form
+//! ([`crate::robust::minimal`]; the consensus is solved again with the inner solver); every
+//! movement is checked against the sample's X by the disagreement between the robot motion
+//! mapped through X and the camera motion (`A X` against `X B`, rotation angle and
 //! translation distance, [`crate::residuals::motion_residuals`]); the largest consistent set is
 //! kept and X re-computed from all of it (seed 001 sec. 4.2, steps 1-5). The number of samples is
 //! `m = log(1 - P) / log(1 - (1 - eps)^e)` from `P = 1 - (1 - (1 - eps)^e)^m`, with the outlier
@@ -14,6 +15,7 @@ use crate::error::{Error, Location, Result};
 use crate::motion::Motion;
 use crate::residuals::{motion_residuals, Residuals};
 use crate::rng::Rng;
+use crate::robust::minimal::{solve_two, Prepared};
 use crate::robust::selection::camera_axis;
 use crate::solvers::{length_scale, solve, Method, SolveOptions};
 use nalgebra::{Isometry3, Matrix3, Quaternion};
@@ -46,6 +48,25 @@ pub const TRANSLATION_FLOOR: f64 = 1e-6;
 /// samples are drawn before any consensus is counted, `m = log(1-P) / log(1 - (1-0.75)^2)` (71
 /// for `P = 0.99`).
 pub const SCALE_OUTLIER_RATE: f64 = 0.84;
+/// The outlier rate the first samples must survive: [`SCALE_OUTLIER_RATE`], or less where the
+/// movements join few poses and a consensus of fewer than `min_good_poses` poses is of no use
+/// (the pipeline then solves on every movement, [`crate::robust::pipeline::MIN_KEPT_POSES`]):
+/// among `P` poses at least `K = min_good_poses` are good in any consensus that counts, and at
+/// least `K (K - 1) / (P (P - 1))` of the movements between them agree: 1/3 for 6 of 10 poses
+/// (39 samples for P = 0.99 instead of 178), above 0.16 up to 14 poses. Movements given
+/// directly (each its own pose) keep the general rate.
+fn scale_outlier_rate(motions: &[Motion], min_good_poses: Option<usize>) -> f64 {
+    let Some(k) = min_good_poses else { return SCALE_OUTLIER_RATE };
+    let mut poses: Vec<usize> = motions.iter().filter(|m| m.from != m.to).flat_map(|m| [m.from, m.to]).collect();
+    poses.sort_unstable();
+    poses.dedup();
+    if poses.len() < k.max(SAMPLE_SIZE) || motions.iter().any(|m| m.from == m.to) {
+        return SCALE_OUTLIER_RATE;
+    }
+    let (p, k) = (poses.len() as f64, k as f64);
+    SCALE_OUTLIER_RATE.min(1.0 - k * (k - 1.0) / (p * (p - 1.0)))
+}
+
 /// Most distinct samples [`ransac`] solves all of (every hypothesis is held at once): above, it
 /// draws them at random whatever the settings ask for.
 pub const MAX_EXHAUSTIVE: usize = 2000;
@@ -189,19 +210,38 @@ pub(crate) fn quantile(values: &[f64], q: f64) -> f64 {
 }
 
 /// [`quantile`] at `high` and at `low <= high` from one selection, in `buffer` (reused).
-fn two_quantiles(values: &[f64], high: f64, low: f64, buffer: &mut Vec<f64>) -> (f64, f64) {
+fn two_quantiles(values: &[f64], high: f64, low: f64, buffer: &mut Vec<u64>) -> (f64, f64) {
     if values.is_empty() {
         return (0.0, 0.0);
     }
     let stride = values.len().div_ceil(QUANTILE_SAMPLE);
     buffer.clear();
-    buffer.extend(values.iter().step_by(stride));
+    // Selected as integers ordered as `f64::total_cmp` orders the values: a plain integer
+    // comparison instead of a comparison closure per step (the hypotheses' quantiles are most of
+    // RANSAC's cost on a few hundred movements).
+    buffer.extend(values.iter().step_by(stride).map(|&v| total_order_key(v)));
     let at = |q: f64, len: usize| ((len as f64 * q).floor() as usize).min(len - 1);
     let (k_high, k_low) = (at(high, buffer.len()), at(low, buffer.len()));
-    let (below, &mut h, _) = buffer.select_nth_unstable_by(k_high, f64::total_cmp);
+    let (below, &mut h, _) = buffer.select_nth_unstable(k_high);
     // Everything below the high quantile's slot is at most it, so the low one is among them.
-    let l = if k_low < k_high { *below.select_nth_unstable_by(k_low, f64::total_cmp).1 } else { h };
-    (h, l)
+    let l = if k_low < k_high { *below.select_nth_unstable(k_low).1 } else { h };
+    (from_total_order_key(h), from_total_order_key(l))
+}
+
+/// An integer whose order is `f64::total_cmp`'s order of the values: the sign bit set for
+/// positive values, every bit flipped for negative ones.
+fn total_order_key(v: f64) -> u64 {
+    let bits = v.to_bits();
+    if bits >> 63 == 0 {
+        bits | (1 << 63)
+    } else {
+        !bits
+    }
+}
+
+/// The value of a [`total_order_key`].
+fn from_total_order_key(key: u64) -> f64 {
+    f64::from_bits(if key >> 63 == 1 { key & !(1 << 63) } else { !key })
 }
 
 /// Most movements a RANSAC hypothesis is rated on before the winner is chosen (see [`ransac`]).
@@ -428,13 +468,35 @@ pub fn pose_verdict(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
 /// Most passes of [`pose_verdict`]'s fixed point (it settles in two or three).
 pub const VERDICT_PASSES: usize = 10;
 
-/// RANSAC hand-eye calibration (seed 001 sec. 4.2) with `inner` as the solver of the samples and
-/// of the final refit. Deterministic for `options.seed`.
+/// RANSAC hand-eye calibration (seed 001 sec. 4.2) with `inner` as the solver of the consensus
+/// (the samples are solved in closed form, [`crate::robust::minimal`]). Deterministic for
+/// `options.seed`.
 ///
 /// Errors: [`Error::InvalidInput`] for a given threshold that is not positive and finite;
 /// [`Error::InsufficientData`] for fewer than two movements; [`Error::DegenerateMotion`]
 /// when no non-degenerate sample could be solved or no consensus of two movements was found.
 pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Result<RansacResult> {
+    search(motions, inner, options, None)
+}
+
+/// [`ransac`] for a caller that uses no consensus of fewer than `min_good_poses` poses: the first
+/// samples are as many as the worst outlier rate such a consensus allows needs
+/// ([`scale_outlier_rate`]).
+pub(crate) fn ransac_keeping(
+    motions: &[Motion],
+    inner: Method,
+    options: &RansacOptions,
+    min_good_poses: usize,
+) -> Result<RansacResult> {
+    search(motions, inner, options, Some(min_good_poses))
+}
+
+fn search(
+    motions: &[Motion],
+    inner: Method,
+    options: &RansacOptions,
+    min_good_poses: Option<usize>,
+) -> Result<RansacResult> {
     let n = motions.len();
     if n < SAMPLE_SIZE {
         return Err(Error::InsufficientData {
@@ -445,6 +507,7 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         });
     }
     let axes: Vec<_> = motions.iter().map(camera_axis).collect();
+    let prepared: Vec<Option<Prepared>> = motions.iter().map(Prepared::new).collect();
     let solve_options = SolveOptions { keep_trace: false, ..SolveOptions::default() };
     options.check_thresholds("")?;
     let auto_rot = options.rotation_threshold.is_none();
@@ -455,8 +518,11 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let mut rng = Rng::new(options.seed);
     // Degenerate draws cost O(1); the hard cap bounds the time whatever the settings.
     let max_draws = options.max_samples.saturating_mul(10).clamp(1, MAX_DRAWS);
-    let scale_samples =
-        if automatic { required_samples(options.probability, SCALE_OUTLIER_RATE, SAMPLE_SIZE) } else { 0 };
+    let scale_samples = if automatic {
+        required_samples(options.probability, scale_outlier_rate(motions, min_good_poses), SAMPLE_SIZE)
+    } else {
+        0
+    };
     let scorer = Scorer::new(motions);
     // Hypotheses are rated on an evenly strided probe of the movements (all of them up to
     // PROBE_MOTIONS): quantiles and consensus counts need a few hundred residuals, not thousands.
@@ -473,21 +539,18 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let mut hypotheses: Vec<(Isometry3<f64>, Scores)> = Vec::new();
     let mut draws = 0usize;
 
-    // Solves the sample of movements i and j and scores it; `None` for a degenerate sample (camera
-    // axes too close), one the data cannot solve, or non-finite scores. An internal failure is a
-    // bug and ends the search (issue 14).
+    // Solves the sample of movements i and j in closed form and scores it; `None` for a
+    // degenerate sample (camera axes too close), one the two movements cannot solve, or
+    // non-finite scores.
     let solve_sample = |i: usize, j: usize| -> Result<Option<(Isometry3<f64>, Scores)>> {
         let (Some(ai), Some(aj)) = (axes[i], axes[j]) else { return Ok(None) };
         if ai.dot(&aj).abs() > DEGENERATE_AXIS_DOT {
             return Ok(None);
         }
-        let sol = match solve(inner, &[motions[i], motions[j]], &solve_options) {
-            Ok(sol) => sol,
-            Err(e @ Error::Internal { .. }) => return Err(e),
-            Err(_) => return Ok(None),
-        };
-        let r = probe.score(&sol.x);
-        Ok(r.rotation.iter().chain(&r.translation).all(|v| v.is_finite()).then_some((sol.x, r)))
+        let (Some(pi), Some(pj)) = (&prepared[i], &prepared[j]) else { return Ok(None) };
+        let Some(x) = solve_two(pi, pj) else { return Ok(None) };
+        let r = probe.score(&x);
+        Ok(r.rotation.iter().chain(&r.translation).all(|v| v.is_finite()).then_some((x, r)))
     };
     // Draws samples until one is solved.
     let draw = |rng: &mut Rng, draws: &mut usize| -> Result<Option<(Isometry3<f64>, Scores)>> {
@@ -528,6 +591,9 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
             None => break,
         }
     }
+    // The quantile and k the automatic thresholds come from (the lower pair where phase 1 found
+    // the usual quantile among the outliers); the refit's re-derivation below uses the same.
+    let mut fit_quantile = (THRESHOLD_QUANTILE, THRESHOLD_K);
     let (rot_thr, trans_thr) = if let (Some(rot), Some(trans)) =
         (options.rotation_threshold, options.translation_threshold)
     {
@@ -566,6 +632,9 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         // quantile lies among the outliers (fewer than 20% of the movements agree).
         let outvoted = usual.0 > QUANTILE_AGREEMENT * low.0 || usual.1 > QUANTILE_AGREEMENT * low.1;
         let (rot, trans) = if outvoted { low } else { usual };
+        if outvoted {
+            fit_quantile = (FIT_QUANTILE, FIT_K);
+        }
         (options.rotation_threshold.unwrap_or(rot), options.translation_threshold.unwrap_or(trans))
     };
 
@@ -623,14 +692,15 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
     let mut mask = best_mask;
     let mut scores = scorer.score(&x);
     let (mut rot_thr, mut trans_thr) = (rot_thr, trans_thr);
+    let (q_refit, k_refit) = fit_quantile;
     for _ in 0..REFINE_PASSES {
         if auto_rot {
-            let q = score_angle(quantile(&scores.rotation, THRESHOLD_QUANTILE));
-            rot_thr = rot_thr.min((THRESHOLD_K * q).max(ROTATION_FLOOR));
+            let q = score_angle(quantile(&scores.rotation, q_refit));
+            rot_thr = rot_thr.min((k_refit * q).max(ROTATION_FLOOR));
         }
         if auto_trans {
-            let q = quantile(&scores.translation, THRESHOLD_QUANTILE).sqrt();
-            trans_thr = trans_thr.min((THRESHOLD_K * q).max(TRANSLATION_FLOOR * length));
+            let q = quantile(&scores.translation, q_refit).sqrt();
+            trans_thr = trans_thr.min((k_refit * q).max(TRANSLATION_FLOOR * length));
         }
         let next = consensus_scores(&scores, rot_thr, trans_thr);
         if next == mask || next.iter().filter(|&&b| b).count() < SAMPLE_SIZE {
@@ -659,4 +729,30 @@ pub fn ransac(motions: &[Motion], inner: Method, options: &RansacOptions) -> Res
         translation_threshold: trans_thr,
         residuals,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_integer_keys_order_values_as_total_cmp_and_give_them_back() {
+        let values =
+            [3.5, -0.0, 0.0, -2.0, f64::INFINITY, f64::NEG_INFINITY, 1e-300, -1e-300, f64::NAN, 7.25, -f64::NAN];
+        for a in values {
+            assert_eq!(from_total_order_key(total_order_key(a)).to_bits(), a.to_bits());
+            for b in values {
+                assert_eq!(total_order_key(a).cmp(&total_order_key(b)), a.total_cmp(&b), "{a} {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn quantiles_are_the_order_statistics() {
+        let values: Vec<f64> = (0..300).map(|k| ((k * 7919) % 300) as f64 * 0.5).collect();
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        let (high, low) = two_quantiles(&values, 0.2, 0.1, &mut Vec::new());
+        assert_eq!((high, low), (sorted[60], sorted[30]));
+    }
 }

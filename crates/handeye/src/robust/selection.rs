@@ -174,10 +174,11 @@ pub fn select_exhaustive(motions: &[Motion], candidates: &[usize], count: usize)
 }
 
 /// A rating below which a little more than `count` of the `total` pairs are expected: a high
-/// quantile of the ratings of 65536 seeded random pairs (1.0, i.e. everything, when `count` is a
-/// large share of the pairs).
+/// quantile of the ratings of 8192 seeded random pairs (1.0, i.e. everything, when `count` is a
+/// large share of the pairs). Should it still fall short, [`select_exhaustive`] raises it and
+/// passes again, so the sample's size costs time only, never exactness.
 fn sampled_threshold(axes: &[(usize, Vector3<f64>)], count: usize, total: usize) -> f64 {
-    const SAMPLES: usize = 1 << 16;
+    const SAMPLES: usize = 1 << 13;
     let m = axes.len() as u64;
     if m < 2 || count.saturating_mul(4) >= total {
         return 1.0;
@@ -200,9 +201,10 @@ fn sampled_threshold(axes: &[(usize, Vector3<f64>)], count: usize, total: usize)
             axes[i as usize].1.dot(&axes[j as usize].1).abs()
         })
         .collect();
-    // Twice the expected share plus a margin for the sampling error.
-    let share = 2.0 * count as f64 / total as f64;
-    let k = ((share * SAMPLES as f64) as usize + 64).min(SAMPLES - 1);
+    // Twice the expected share, plus three binomial standard errors and a margin for the
+    // sampling error.
+    let expected = 2.0 * count as f64 / total as f64 * SAMPLES as f64;
+    let k = ((expected + 3.0 * expected.sqrt()) as usize + 16).min(SAMPLES - 1);
     let (_, tau, _) = ratings.select_nth_unstable_by(k, f64::total_cmp);
     (*tau).min(1.0)
 }
