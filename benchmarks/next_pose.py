@@ -165,22 +165,28 @@ def true_terms(cell, setup, poses):
     return jac, s
 
 
+#: Fewest poses for which calibrate considers the per-axis camera noise below 12 (MIN_SHAPE in
+#: crates/handeye/src/refine/lm.rs).
+SHAPE_POSES = 8
+
+
 def oracle(cell, setup, pool, start, k, keep, reference):
     """Indices of k pool poses, beginning with `start` (its first `keep` kept), minimising the
     larger of the ratios of X's predicted mean squared rotation and translation errors (traces of
     the covariance blocks) to those of the `reference` poses (random 12): the set that comes
     closest to their error in both. Predicted with the truth for the weights calibrate takes below
-    12 poses, under the true noise (the sandwich): under anisotropic camera noise its per-axis
-    model (which it takes where the data reject the simple shape, as on most of these sets: one
+    12 poses, under the true noise (the sandwich): from SHAPE_POSES poses under anisotropic camera
+    noise its per-axis model (which it takes where the data reject the simple shape: one
     variance per group, tilts, roll, lateral and depth translation, here the true noise's mean
-    per group), under isotropic noise its simple one (one rotation and one translation variance,
-    the true noise's mean per kind); at 12 the reference gets the per-axis model, taken as the
-    true weights. Greedy, then a Fedorov exchange (each free pose in turn swapped for the pool pose
+    per group), else its simple one (one rotation and one translation variance, the true
+    noise's mean per kind); at 12 the reference gets the per-axis model, taken as the true
+    weights. Greedy, then a Fedorov exchange (each free pose in turn swapped for the pool pose
     that lowers the criterion most, until none does)."""
     jac, s = true_terms(cell, setup, pool)
     tilt, roll, across, depth = cell.camera_noise
     diag = np.diagonal(s, axis1=1, axis2=2)
-    groups = ([0, 1], [2], [3, 4], [5]) if (tilt != roll or across != depth) else ([0, 1, 2], [3, 4, 5])
+    anisotropic = (tilt != roll or across != depth) and k >= SHAPE_POSES
+    groups = ([0, 1], [2], [3, 4], [5]) if anisotropic else ([0, 1, 2], [3, 4, 5])
     weight = np.zeros(6)
     for g in groups:
         weight[g] = 1 / diag[:, g].mean()

@@ -42,6 +42,7 @@ STUDIES = [
     "real_heldout",
     "image_heldout",
     "covariance_validation",
+    "small_set_coverage",
     "real_uncertainty",
     "kinhec_degeneracy",
     "seed000_table1",

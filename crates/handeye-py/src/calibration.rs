@@ -211,7 +211,8 @@ impl PyCalibration {
     /// pipeline left it out), `small_sample_factor` (how much the covariance was widened because the
     /// noise was estimated from few residuals), `misfit` (per block: X's rotation, X's translation,
     /// then Y's, the factor on its sigma because the residuals spread more than the noise model
-    /// says; 1 where they agree), `noise_dof` (degrees of freedom behind an estimated noise, None
+    /// says, or, under 12 poses with the per-axis camera noise, than the simpler model says; 1
+    /// where they agree), `noise_dof` (degrees of freedom behind an estimated noise, None
     /// when stated), `covariance_x` (X's 6 x 6) and `covariance` (X then Y, 12 x 12;
     /// 6 x 6 for motions).
     #[getter]

@@ -97,7 +97,8 @@ pub fn parse_options(robust: Option<&Bound<'_, PyAny>>) -> Result<RobustOptions,
 /// poses given.
 ///
 /// Attributes:
-///     inner_method: the solver used for the samples and the final solve.
+///     inner_method: the solver of the consensus and the final solve (RANSAC's two-movement samples
+///         are solved in closed form).
 ///     formed, candidates: movements formed; movements left by the angle pre-selection.
 ///     partners: for a long recording, the partners each pose drew in the sample of movements
 ///         (stratified by time; robust={"max_motions": ...}); None when every pair was formed.

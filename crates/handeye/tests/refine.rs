@@ -462,6 +462,16 @@ fn few_poses_take_the_per_axis_camera_noise_only_where_the_data_show_it() {
         let p = depth_noisy_pairs(&rig, &mut rng, lateral, depth);
         let axes = refine(&p, setup, &rig.x, &y_true, &huber).unwrap().noise.camera_axes;
         assert!(axes[3] == axes[5] && axes[0] == axes[2], "{setup:?}: Huber took a per-axis model {axes:?}");
+
+        // Below 8 poses it is not considered at all: its variances would rest on a handful of
+        // residuals each and its error bars were too small (benchmarks/small_set_coverage.py).
+        let few = viewing_rig(32, 7, setup);
+        let y_few = mean_y(&pairs(&few), &few.x);
+        for _ in 0..20 {
+            let p = depth_noisy_pairs(&few, &mut rng, lateral, depth);
+            let axes = refine(&p, setup, &few.x, &y_few, &RefineOptions::default()).unwrap().noise.camera_axes;
+            assert!(axes[3] == axes[5] && axes[0] == axes[2], "{setup:?}: 7 poses took a per-axis model {axes:?}");
+        }
     }
 }
 

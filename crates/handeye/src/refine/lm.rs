@@ -4,7 +4,7 @@
 
 use super::{Loss, NoiseModel, RefineOptions};
 use crate::error::{Error, Result};
-use nalgebra::{DMatrix, DVector, Matrix6, SMatrix, SVector, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 /// A least-squares problem with 6-component residuals per observation.
 pub(crate) trait Problem {
@@ -24,6 +24,11 @@ pub(crate) trait Problem {
         out.copy_from_slice(j.as_slice());
         r
     }
+    /// The residual and its Jacobian as [`PoseBlocks`], for problems of that pattern (12
+    /// parameters); `None` (the default) for the others.
+    fn residual_and_blocks(&self, _s: &Self::State, _i: usize) -> Option<(Vector6<f64>, PoseBlocks)> {
+        None
+    }
     /// The state after a parameter step.
     fn apply(&self, s: &Self::State, d: &DVector<f64>) -> Self::State;
     /// Size of a step for the stopping rule: radians plus translation over [`Problem::length`].
@@ -36,6 +41,82 @@ pub(crate) trait Problem {
     fn length(&self) -> f64;
     /// The camera side's noise groups ([`POSE_GROUPS`] or [`MOTION_GROUPS`]).
     fn camera_groups(&self) -> &'static [[bool; 6]];
+}
+
+/// The Jacobian of a pose residual (rotation rows, then translation rows) over `(w_x, v_x, w_y,
+/// v_y)`, as its five non-zero 3 x 3 blocks: `[[rot_wx, 0, rot_wy, 0], [trans_wx, trans_vx, 0,
+/// trans_vy]]` (crates/handeye/src/refine/poses.rs). The normal equations over blocks take about
+/// half the products of the dense 6 x 12 ones.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PoseBlocks {
+    pub rot_wx: Matrix3<f64>,
+    pub rot_wy: Matrix3<f64>,
+    pub trans_wx: Matrix3<f64>,
+    pub trans_vx: Matrix3<f64>,
+    pub trans_vy: Matrix3<f64>,
+}
+
+impl PoseBlocks {
+    /// The dense 6 x 12 Jacobian.
+    pub fn jacobian(&self) -> SMatrix<f64, 6, 12> {
+        let mut j = SMatrix::<f64, 6, 12>::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.rot_wx);
+        j.fixed_view_mut::<3, 3>(0, 6).copy_from(&self.rot_wy);
+        j.fixed_view_mut::<3, 3>(3, 0).copy_from(&self.trans_wx);
+        j.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.trans_vx);
+        j.fixed_view_mut::<3, 3>(3, 9).copy_from(&self.trans_vy);
+        j
+    }
+
+    /// Adds `J^T W J` (upper and lower) and `J^T W r` to `h` and `g`, block by block.
+    fn accumulate(&self, w: &Matrix6<f64>, r: &Vector6<f64>, h: &mut SMatrix<f64, 12, 12>, g: &mut SVector<f64, 12>) {
+        let (a, b, c, d, e) = (&self.rot_wx, &self.rot_wy, &self.trans_wx, &self.trans_vx, &self.trans_vy);
+        let w11: Matrix3<f64> = w.fixed_view::<3, 3>(0, 0).into_owned();
+        let w12: Matrix3<f64> = w.fixed_view::<3, 3>(0, 3).into_owned();
+        let w21: Matrix3<f64> = w.fixed_view::<3, 3>(3, 0).into_owned();
+        let w22: Matrix3<f64> = w.fixed_view::<3, 3>(3, 3).into_owned();
+        // W J, column block by column block: (rotation rows, translation rows).
+        let wx = (w11 * a + w12 * c, w21 * a + w22 * c);
+        let vx = (w12 * d, w22 * d);
+        let wy = (w11 * b, w21 * b);
+        let vy = (w12 * e, w22 * e);
+        // J^T (W J): the rows of J^T are (a^T, c^T), (0, d^T), (b^T, 0), (0, e^T).
+        let at = a.transpose();
+        let bt = b.transpose();
+        let ct = c.transpose();
+        let dt = d.transpose();
+        let et = e.transpose();
+        let blocks: [(usize, usize, Matrix3<f64>); 10] = [
+            (0, 0, at * wx.0 + ct * wx.1),
+            (0, 1, at * vx.0 + ct * vx.1),
+            (0, 2, at * wy.0 + ct * wy.1),
+            (0, 3, at * vy.0 + ct * vy.1),
+            (1, 1, dt * vx.1),
+            (1, 2, dt * wy.1),
+            (1, 3, dt * vy.1),
+            (2, 2, bt * wy.0),
+            (2, 3, bt * vy.0),
+            (3, 3, et * vy.1),
+        ];
+        for (row, col, m) in blocks {
+            let mut view = h.fixed_view_mut::<3, 3>(3 * row, 3 * col);
+            view += m;
+            if row != col {
+                let mut mirror = h.fixed_view_mut::<3, 3>(3 * col, 3 * row);
+                mirror += m.transpose();
+            }
+        }
+        let wr = w * r;
+        let (w1, w2) = (wr.fixed_rows::<3>(0).into_owned(), wr.fixed_rows::<3>(3).into_owned());
+        let mut add = |k: usize, v: Vector3<f64>| {
+            let mut view = g.fixed_rows_mut::<3>(3 * k);
+            view += v;
+        };
+        add(0, at * w1 + ct * w2);
+        add(1, dt * w2);
+        add(2, bt * w1);
+        add(3, et * w2);
+    }
 }
 
 /// The camera side's independent noise groups: which of the 6 residual components each covers
@@ -319,7 +400,15 @@ fn accumulate<P: Problem, const N: usize>(
     let mut hn = SMatrix::<f64, N, N>::zeros();
     let mut gn = SVector::<f64, N>::zeros();
     let mut j = SMatrix::<f64, 6, N>::zeros();
+    // The pose problem's Jacobian blocks, where it has them (12 parameters).
+    let mut blocked = (N == 12).then(|| (SMatrix::<f64, 12, 12>::zeros(), SVector::<f64, 12>::zeros()));
     for i in 0..p.len() {
+        if let Some((hb, gb)) = blocked.as_mut() {
+            if let Some((r, blocks)) = p.residual_and_blocks(s, i) {
+                blocks.accumulate(&(info[i] * weights[i]), &r, hb, gb);
+                continue;
+            }
+        }
         let r = p.residual_and_jacobian_into(s, i, j.as_mut_slice());
         let wj = (info[i] * weights[i]) * j;
         hn += j.transpose() * wj;
@@ -327,6 +416,10 @@ fn accumulate<P: Problem, const N: usize>(
     }
     h.copy_from(&hn);
     g.copy_from(&gn);
+    if let Some((hb, gb)) = blocked {
+        *h += DMatrix::from_column_slice(12, 12, hb.as_slice());
+        *g += DVector::from_column_slice(gb.as_slice());
+    }
 }
 
 /// Whether a symmetric information matrix can be solved: finite, and its correlation form (scaled
@@ -617,7 +710,7 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
     if n >= MIN_DETAILED || groups.len() == MOTION_GROUPS.len() {
         return fit_with(p, start, options, Variances::from_options(options, groups, n, length));
     }
-    if !simple.free_camera || !squared {
+    if !simple.free_camera || !squared || n < MIN_SHAPE {
         return fit_with(p, start, options, simple);
     }
     // Below MIN_DETAILED poses the camera's noise has one rotation and one translation variance,
@@ -644,8 +737,16 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
         return Ok(one);
     }
     match fit_with(p, state, options, var) {
-        // Its iterations count the simple fit's too (both were run).
-        Ok(axes) if wins(axes.deviance, &axes.var) => Ok(Fit { iterations: axes.iterations + one.iterations, ..axes }),
+        // Its iterations count the simple fit's too (both were run). Its X stands, but not a
+        // covariance below the simple model's: the per-axis variances rest on few residuals
+        // each and were taken because they fit these residuals better, which biases them low
+        // (benchmarks/small_set_coverage.py). Each block is widened to the simple fit's
+        // covariance where that one is larger.
+        Ok(axes) if wins(axes.deviance, &axes.var) => {
+            let (covariance, factors) = widen_to_misfit(&axes.covariance, &one.covariance);
+            let misfit = axes.misfit.iter().zip(&factors).map(|(a, b)| a * b).collect();
+            Ok(Fit { iterations: axes.iterations + one.iterations, covariance, misfit, ..axes })
+        }
         _ => Ok(one),
     }
 }
@@ -656,6 +757,13 @@ pub(crate) fn fit<P: Problem>(p: &P, start: P::State, options: &RefineOptions) -
 /// 3-sigma coverage fell below 99% (tests/refine.rs fails with it); a 0.1% level kept the
 /// coverage but took the per-axis model on fewer PnP-like sets, where it pays.
 const SHAPE_TEST: f64 = 9.21;
+/// Fewest observations for [`fit`] to consider the per-axis camera noise below [`MIN_DETAILED`]:
+/// with 5 to 7 poses its four variances rest on a handful of residuals each, and the sets where
+/// the test took it were overconfident: X outside its reported 3-sigma region in 7.3%, 2.7% and
+/// 1.0% of the PnP-like sets of 5, 6 and 7 poses where it was taken (1.3%, 1.0%, 0.3% of all
+/// sets; 0.27% nominal), against 0.3%, 0.7%, 0.3% of all sets with this floor
+/// (`python benchmarks/small_set_coverage.py`, and on a build with the floor at 5).
+const MIN_SHAPE: usize = 8;
 /// Passes of (estimate the variances, step X and Y) that screen the per-axis model in [`fit`].
 const SCREEN_PASSES: usize = 2;
 /// Most MINQUE iterations per pass of [`estimate_at`].
@@ -845,5 +953,32 @@ fn restricted_deviance<P: Problem>(p: &P, s: &P::State, info: &[Matrix6<f64>], (
     match h.cholesky() {
         Some(c) => total + 2.0 * c.l().diagonal().iter().map(|v| v.ln()).sum::<f64>(),
         None => f64::INFINITY,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_block_normal_equations_are_the_dense_ones() {
+        let m = |k: f64| Matrix3::from_fn(|i, j| ((i * 3 + j) as f64 * 0.37 + k).sin());
+        let blocks =
+            PoseBlocks { rot_wx: m(0.1), rot_wy: m(0.7), trans_wx: m(1.3), trans_vx: m(2.1), trans_vy: m(2.9) };
+        let root = Matrix6::from_fn(|i, j| {
+            if j <= i {
+                ((i + 2 * j) as f64 * 0.61).cos() + if i == j { 2.0 } else { 0.0 }
+            } else {
+                0.0
+            }
+        });
+        let w = root * root.transpose();
+        let r = Vector6::from_fn(|i, _| (i as f64 * 1.7).sin());
+        let (mut h, mut g) = (SMatrix::<f64, 12, 12>::zeros(), SVector::<f64, 12>::zeros());
+        blocks.accumulate(&w, &r, &mut h, &mut g);
+        let j = blocks.jacobian();
+        let (dense_h, dense_g) = (j.transpose() * w * j, j.transpose() * w * r);
+        assert!((h - dense_h).norm() < 1e-12 * dense_h.norm(), "{}", (h - dense_h).norm());
+        assert!((g - dense_g).norm() < 1e-12 * dense_g.norm());
     }
 }

@@ -222,7 +222,9 @@ pub struct Refinement {
     pub small_sample_factor: f64,
     /// Per block of three parameters (X's rotation, X's translation, then Y's), the factor the
     /// sigma was widened by because the residuals spread more than the noise model says (the
-    /// cluster-robust covariance against the model's, docs/methods.md); 1 where they agree.
+    /// cluster-robust covariance against the model's, docs/methods.md), and, where a set of under
+    /// 12 poses took the per-axis camera noise, to the simpler model's covariance; 1 where they
+    /// agree.
     pub misfit: Vec<f64>,
 }
 

@@ -15,7 +15,7 @@
 //!
 //! Parameters: `R_X <- R_X exp([w_x])`, `t_X <- t_X + v_x`, the same for Y (12 in all).
 
-use super::lm::{fit, Problem};
+use super::lm::{fit, PoseBlocks, Problem};
 use super::{right_jacobian_inverse, NoiseModel, RefineOptions, Refinement};
 use crate::error::{Error, Result};
 use crate::geometry::quat::skew;
@@ -49,22 +49,34 @@ pub fn residual_and_jacobian(
     x: &Isometry3<f64>,
     y: &Isometry3<f64>,
 ) -> (SVector<f64, 6>, Jacobian) {
+    let (res, blocks) = residual_and_blocks(m, c, x, y);
+    (res, blocks.jacobian())
+}
+
+/// The residual and the five non-zero 3 x 3 blocks of its Jacobian ([`PoseBlocks`]).
+pub(crate) fn residual_and_blocks(
+    m: &Isometry3<f64>,
+    c: &Isometry3<f64>,
+    x: &Isometry3<f64>,
+    y: &Isometry3<f64>,
+) -> (SVector<f64, 6>, PoseBlocks) {
     let p = predicted(m, x, y);
     let r_p = p.rotation.to_rotation_matrix().into_inner();
     let r_x = x.rotation.to_rotation_matrix().into_inner();
     let r_m = m.rotation.to_rotation_matrix().into_inner();
     let res = residual(c, &p);
     let jr = right_jacobian_inverse(&res.fixed_rows::<3>(0).into_owned());
-    let mut jac = Jacobian::zeros();
-    // R_C' <- exp(-w_x) R_C', so log(R_C R_C'^T exp(w_x)) = r + J_r^-1 w_x.
-    jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&jr);
-    // R_C' <- R_C' exp(w_y), so log(R_C R_C'^T exp(-R_C' w_y)) = r - J_r^-1 R_C' w_y.
-    jac.fixed_view_mut::<3, 3>(0, 6).copy_from(&(-jr * r_p));
-    // t_C' = R_X^T (R_M^T (t_Y - t_M) - t_X): w_x turns it by exp(-w_x), v_x and v_y shift it.
-    jac.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-skew(&p.translation.vector)));
-    jac.fixed_view_mut::<3, 3>(3, 3).copy_from(&r_x.transpose());
-    jac.fixed_view_mut::<3, 3>(3, 9).copy_from(&(-(r_x.transpose() * r_m.transpose())));
-    (res, jac)
+    let blocks = PoseBlocks {
+        // R_C' <- exp(-w_x) R_C', so log(R_C R_C'^T exp(w_x)) = r + J_r^-1 w_x.
+        rot_wx: jr,
+        // R_C' <- R_C' exp(w_y), so log(R_C R_C'^T exp(-R_C' w_y)) = r - J_r^-1 R_C' w_y.
+        rot_wy: -jr * r_p,
+        // t_C' = R_X^T (R_M^T (t_Y - t_M) - t_X): w_x turns it by exp(-w_x), v_x and v_y shift it.
+        trans_wx: -skew(&p.translation.vector),
+        trans_vx: r_x.transpose(),
+        trans_vy: -(r_x.transpose() * r_m.transpose()),
+    };
+    (res, blocks)
 }
 
 /// `G`: the first-order change of the residual for a flange-frame perturbation `(phi, rho)` of
@@ -153,6 +165,10 @@ impl Problem for PoseProblem<'_> {
         let (r, j) = residual_and_jacobian(m, c, x, y);
         out.copy_from_slice(j.as_slice());
         r
+    }
+    fn residual_and_blocks(&self, (x, y): &Self::State, i: usize) -> Option<(SVector<f64, 6>, PoseBlocks)> {
+        let (m, c) = &self.poses[i];
+        Some(residual_and_blocks(m, c, x, y))
     }
     fn apply(&self, (x, y): &Self::State, d: &DVector<f64>) -> Self::State {
         apply(x, y, &Vector12::from_column_slice(d.as_slice()))
