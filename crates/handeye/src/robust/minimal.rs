@@ -14,8 +14,8 @@
 //!   (Tsai & Lenz 1989), through its 3 x 3 normal equations.
 //!
 //! It takes about a fifth of the instructions of the Daniilidis solver on the same two movements
-//! (about 1,700 against 8,400, callgrind on `examples/profile_default`; that solver forms and
-//! decomposes the whole 12 x 8 system). A hypothesis needs to be close, not optimal: the consensus
+//! (about 1,700 against 8,000 per sample, callgrind on `examples/profile_default 10 20 all`; that
+//! solver forms and decomposes the whole 12 x 8 system). A hypothesis needs to be close, not optimal: the consensus
 //! it finds is solved again by the chosen method. Its rotation's 90% error on two movements with
 //! camera noise is about a third above that solver's (it ignores what the translations say about
 //! the rotation; `noisy_movements_give_hypotheses_near_the_general_solvers` prints both), which
