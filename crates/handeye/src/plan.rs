@@ -20,10 +20,11 @@
 //! calibrate uses), `S` from the planning noise ([`PlanningNoise`]): the model's own
 //! (`Calibration`, the default of the bindings), or, with `Typical`, a prior of the typical shape
 //! ([`typical_noise`]) scaled to the misfit the model measured until the data identify the shape
-//! (a stated noise, or the per-axis model: from 12 poses, or below where the data show the shape).
-//! With `S = W^-1` the sandwich is `A^-1`, the information form. In benchmarks/next_pose.py neither chooses better overall
-//! (`Typical`: lower translation error of X, higher rotation error, under anisotropic noise);
-//! `Typical`'s sigmas match calibrate's scatter below 12 poses better.
+//! (a stated noise, or the per-axis model: from 12 poses, or from 8 where the data show the
+//! shape). With `S = W^-1` the sandwich is `A^-1`, the information form. In
+//! benchmarks/next_pose.py neither chooses better overall (`Typical`: lower translation error of
+//! X, higher rotation error, under anisotropic noise); `Typical`'s sigmas match calibrate's
+//! scatter below 12 poses better.
 //!
 //! Criterion: D-optimality on X alone (Ds-optimality, Y being a nuisance): the candidate that most
 //! reduces `log det` of X's 6 x 6 block of the predicted covariance, i.e. shrinks the volume of

@@ -17,13 +17,6 @@ pub(crate) trait Problem {
     fn residual(&self, s: &Self::State, i: usize) -> Vector6<f64>;
     /// Residual of observation `i` and its 6 x params Jacobian.
     fn residual_and_jacobian(&self, s: &Self::State, i: usize) -> (Vector6<f64>, DMatrix<f64>);
-    /// [`Problem::residual_and_jacobian`] with the Jacobian written into `out` (6 x params,
-    /// column-major): the normal equations' loop, without an allocation per observation.
-    fn residual_and_jacobian_into(&self, s: &Self::State, i: usize, out: &mut [f64]) -> Vector6<f64> {
-        let (r, j) = self.residual_and_jacobian(s, i);
-        out.copy_from_slice(j.as_slice());
-        r
-    }
     /// The residual and its Jacobian as [`PoseBlocks`], for problems of that pattern (12
     /// parameters); `None` (the default) for the others.
     fn residual_and_blocks(&self, _s: &Self::State, _i: usize) -> Option<(Vector6<f64>, PoseBlocks)> {
@@ -261,11 +254,12 @@ const ROBOT_IDENTIFIED: f64 = 2.0;
 /// be estimated); zero otherwise, without computing it (below [`MIN_DETAILED`] poses every
 /// observation would pay for a Jacobian that its variance of 0 multiplies away).
 fn spread<P: Problem>(p: &P, s: &P::State, i: usize, var: &Variances) -> Matrix6<f64> {
-    if var.free_robot || var.b != 0.0 {
-        p.robot_rotation_spread(s, i)
-    } else {
-        Matrix6::zeros()
-    }
+    robot_spread(p, s, i, var).unwrap_or_else(Matrix6::zeros)
+}
+
+/// [`Problem::robot_rotation_spread`] where the model has a robot rotation term, else `None`.
+fn robot_spread<P: Problem>(p: &P, s: &P::State, i: usize, var: &Variances) -> Option<Matrix6<f64>> {
+    (var.free_robot || var.b != 0.0).then(|| p.robot_rotation_spread(s, i))
 }
 
 /// Inverse of a symmetric positive definite 6 x 6 matrix, or `None`.
@@ -399,7 +393,6 @@ fn accumulate<P: Problem, const N: usize>(
 ) {
     let mut hn = SMatrix::<f64, N, N>::zeros();
     let mut gn = SVector::<f64, N>::zeros();
-    let mut j = SMatrix::<f64, 6, N>::zeros();
     // The pose problem's Jacobian blocks, where it has them (12 parameters).
     let mut blocked = (N == 12).then(|| (SMatrix::<f64, 12, 12>::zeros(), SVector::<f64, 12>::zeros()));
     for i in 0..p.len() {
@@ -409,7 +402,8 @@ fn accumulate<P: Problem, const N: usize>(
                 continue;
             }
         }
-        let r = p.residual_and_jacobian_into(s, i, j.as_mut_slice());
+        let (r, j) = p.residual_and_jacobian(s, i);
+        let j = SMatrix::<f64, 6, N>::from_column_slice(j.as_slice());
         let wj = (info[i] * weights[i]) * j;
         hn += j.transpose() * wj;
         gn += wj.transpose() * r;
@@ -453,13 +447,12 @@ fn estimate<P: Problem>(p: &P, s: &P::State, v: &Variances, info: &[Matrix6<f64>
     // The camera groups are diagonal masks D_k: r^T W D_k W r = sum_{a in k} (W r)_a^2 and
     // tr(W D_k W P_trans) = sum_{a in k, b in trans} W_ab^2 ([`add_moments`] for the gram).
     let members = members(&v.groups);
-    let robot_term = v.free_robot || v.b != 0.0;
     for i in 0..p.len() {
         let r = p.residual(s, i);
         let w = &info[i];
         let u = weights[i];
         let wr = w * r;
-        let f = robot_term.then(|| p.robot_rotation_spread(s, i));
+        let f = robot_spread(p, s, i, v);
         let wfw = f.map(|f| w * f * w);
         add_moments(&mut gram, w, &members, f.as_ref().zip(wfw.as_ref()), u);
         for (k, rows) in members.iter().enumerate() {
@@ -566,7 +559,6 @@ fn widen<P: Problem>(
     let groups = v.groups.len();
     let n = groups + 1;
     let members = members(&v.groups);
-    let robot_term = v.free_robot || v.b != 0.0;
     let theta: Vec<f64> = v.camera.iter().copied().chain(std::iter::once(v.b)).collect();
     let free: Vec<bool> = (0..n).map(|k| if k < groups { v.free_camera } else { v.free_robot && v.b > 0.0 }).collect();
     let params = p.params();
@@ -588,7 +580,7 @@ fn widen<P: Problem>(
             }
             add_symmetric_at_b(&mut shares[k], &wj, &bwj, u);
         }
-        let f = robot_term.then(|| p.robot_rotation_spread(s, i));
+        let f = robot_spread(p, s, i, v);
         let wfw = f.map(|f| w * f * w);
         if let Some(f) = &f {
             mul_6xn(f, &wj, &mut bwj);

@@ -160,12 +160,6 @@ impl Problem for PoseProblem<'_> {
         let (r, j) = residual_and_jacobian(m, c, x, y);
         (r, DMatrix::from_column_slice(6, 12, j.as_slice()))
     }
-    fn residual_and_jacobian_into(&self, (x, y): &Self::State, i: usize, out: &mut [f64]) -> SVector<f64, 6> {
-        let (m, c) = &self.poses[i];
-        let (r, j) = residual_and_jacobian(m, c, x, y);
-        out.copy_from_slice(j.as_slice());
-        r
-    }
     fn residual_and_blocks(&self, (x, y): &Self::State, i: usize) -> Option<(SVector<f64, 6>, PoseBlocks)> {
         let (m, c) = &self.poses[i];
         Some(residual_and_blocks(m, c, x, y))

@@ -38,24 +38,23 @@ pub(crate) struct Prepared {
     tb: Vector3<f64>,
 }
 
-/// Rotation axis of a unit quaternion with its angle in `[0, pi]`; `None` without an axis.
-fn axis(q: &UnitQuaternion<f64>) -> Option<Vector3<f64>> {
-    let v = q.imag() * q.w.signum();
-    let norm = v.norm();
-    (norm > 1e-12 && norm.is_finite()).then(|| v / norm)
-}
-
 impl Prepared {
     /// `None` for a movement whose robot or camera rotation has no axis.
     pub(crate) fn new(m: &Motion) -> Option<Self> {
-        let sign = |q: &UnitQuaternion<f64>| if q.w < 0.0 { -q.imag() } else { q.imag() };
-        let (va, vb) = (sign(&m.a.rotation), sign(&m.b.rotation));
-        let d = va - vb;
+        // Vector parts with the angle in [0, pi] (w >= 0): sin(theta / 2) times the axis.
+        let vector = |q: &UnitQuaternion<f64>| if q.w < 0.0 { -q.imag() } else { q.imag() };
+        let (va, vb) = (vector(&m.a.rotation), vector(&m.b.rotation));
+        let unit = |v: &Vector3<f64>| v.try_normalize(1e-12).filter(|u| u.iter().all(|x| x.is_finite()));
         let s = (va + vb).cross_matrix();
         Some(Self {
-            a: axis(&m.a.rotation)?,
-            b: axis(&m.b.rotation)?,
-            rows: nalgebra::Matrix3x4::from_columns(&[d, s.column(0).into(), s.column(1).into(), s.column(2).into()]),
+            a: unit(&va)?,
+            b: unit(&vb)?,
+            rows: nalgebra::Matrix3x4::from_columns(&[
+                va - vb,
+                s.column(0).into(),
+                s.column(1).into(),
+                s.column(2).into(),
+            ]),
             ra_minus_i: m.a.rotation.to_rotation_matrix().into_inner() - Matrix3::identity(),
             ta: m.a.translation.vector,
             tb: m.b.translation.vector,
