@@ -221,7 +221,11 @@ pub fn calibrate_metric(
     // as confidently as with right ones (issue 14).
     let units = options.method != Method::AndreffScale; // it estimates the camera's scale
     let convention = match options.check {
-        true => stage("checks", || ConventionCheck::before_solving(&robot, &camera, setup, units))?,
+        true => {
+            // With every pair formed, the check reads its motions from them.
+            let every_pair = (sample.is_none() && options.pairs == PairSelection::All).then_some(&motions[..]);
+            stage("checks", || ConventionCheck::before_solving_with(&robot, &camera, setup, units, every_pair))?
+        }
         false => None,
     };
     // The robust pipeline is checked before it runs (wrong conventions would show as its refusals);

@@ -53,12 +53,17 @@ const UNIT_FACTOR: f64 = 30.0;
 pub(crate) const MIN_AXIS_MOTIONS: usize = 4;
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
+    median_in_place(&mut v)
+}
+
+/// The upper median of the finite values of `v` (which it drops and reorders); `None` if none.
+fn median_in_place(v: &mut Vec<f64>) -> Option<f64> {
     v.retain(|x| x.is_finite());
     if v.is_empty() {
         return None;
     }
-    v.sort_by(f64::total_cmp);
-    Some(v[v.len() / 2])
+    let middle = v.len() / 2;
+    Some(*v.select_nth_unstable_by(middle, f64::total_cmp).1)
 }
 
 /// The ratio `d_B / d_A` of the translations along the screw axes over motions whose robot `d` is
@@ -69,29 +74,42 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 /// data say nothing about units. Returns the median, the number of motions and the standard
 /// error of the median's logarithm (1.25 MAD / sqrt(m)).
 pub(crate) fn along_axis_ratio(motions: &[Motion]) -> Option<(f64, usize, f64)> {
-    let typical = median(motions.iter().map(|m| m.a.translation.vector.norm()).collect())?;
-    let ratios: Vec<f64> = motions
-        .iter()
-        .filter_map(|m| {
-            let (ta, da) = angle_and_along_axis(&m.a);
-            let (tb, db) = angle_and_along_axis(&m.b);
-            let big = axis_comparable(ta)
-                && axis_comparable(tb)
-                && da.abs() > 0.2 * m.a.translation.vector.norm()
-                && da.abs() > 0.01 * typical;
-            big.then_some(db / da)
-        })
-        .filter(|v| v.is_finite() && *v != 0.0)
-        .collect();
-    let positive = ratios.iter().filter(|&&r| r > 0.0).count();
-    if (positive as f64) < SAME_SIGN * ratios.len() as f64 {
+    let mut values: Vec<f64> = motions.iter().map(|m| m.a.translation.vector.norm()).collect();
+    let typical = median_in_place(&mut values)?;
+    values.clear();
+    values.extend(motions.iter().filter_map(|m| {
+        let da = comparable_along_axis(&m.a)?;
+        let db = comparable_along_axis(&m.b)?;
+        let big = da.abs() > 0.2 * m.a.translation.vector.norm() && da.abs() > 0.01 * typical;
+        big.then_some(db / da)
+    }));
+    values.retain(|v| v.is_finite() && *v != 0.0);
+    let positive = values.iter().filter(|&&r| r > 0.0).count();
+    if (positive as f64) < SAME_SIGN * values.len() as f64 {
         return None;
     }
-    let logs: Vec<f64> = ratios.iter().map(|r| r.abs().ln()).collect();
-    let n = logs.len();
-    let mid = median(logs.clone())?;
-    let mad = median(logs.iter().map(|v| (v - mid).abs()).collect()).unwrap_or(0.0) * 1.4826;
+    // The ratios' logarithms, their median, and their deviations from it for the MAD.
+    values.iter_mut().for_each(|r| *r = r.abs().ln());
+    let n = values.len();
+    let mid = median_in_place(&mut values)?;
+    values.iter_mut().for_each(|v| *v = (*v - mid).abs());
+    let mad = median_in_place(&mut values).unwrap_or(0.0) * 1.4826;
     Some((mid.exp(), n, 1.25 * mad / (n as f64).sqrt()))
+}
+
+/// The translation along the screw axis of `t` when its rotation angle is comparable
+/// ([`axis_comparable`]), else `None`: [`Screw::from_isometry`]'s `translation_along_axis` without
+/// the rest of the screw. The angle test reads `|w| = cos(angle / 2)` (no inverse trigonometry):
+/// the angle lies in `[a, pi - a]` when `|w|` lies in `[cos((pi - a) / 2), cos(a / 2)]`.
+fn comparable_along_axis(t: &Isometry3<f64>) -> Option<f64> {
+    let q = t.rotation.quaternion();
+    let w = q.w.abs() / q.norm();
+    let (lo, hi) = ((0.5 * (std::f64::consts::PI - MIN_AXIS_ANGLE)).cos(), (0.5 * MIN_AXIS_ANGLE).cos());
+    if !(lo..=hi).contains(&w) {
+        return None;
+    }
+    let v = if q.w < 0.0 { -q.imag() } else { q.imag() };
+    Some(v.dot(&t.translation.vector) / v.norm())
 }
 
 /// Axis spread (radians, 10 deg) below which the fitted scale is not read as a unit factor.
@@ -159,7 +177,7 @@ const SCALE_CONFIDENCE: f64 = 5.0;
 /// Pose index pairs for the convention check: for each pose, partners a quarter and half of the
 /// recording away (about 1.5 N motions, large ones on a continuous recording, not N^2).
 pub(crate) fn sparse_pairs(n: usize) -> Vec<(usize, usize)> {
-    let mut out = Vec::new();
+    let mut out = Vec::with_capacity(2 * n);
     for k in [n / 4, n / 2] {
         if k == 0 {
             continue;
@@ -254,10 +272,33 @@ impl ConventionCheck {
         setup: Setup,
         units: bool,
     ) -> Result<Option<Self>> {
-        if robot.len() < 4 || robot.len() != camera.len() {
+        Self::before_solving_with(robot, camera, setup, units, None)
+    }
+
+    /// [`ConventionCheck::before_solving`], taking the sparse motions from `every_pair` when
+    /// given: the motions of every pair `(i, j)`, `i < j`, in [`crate::motion::pair_indices`]'s
+    /// order (as [`crate::motion::PairSelection::All`] forms them), so none is formed twice.
+    pub(crate) fn before_solving_with(
+        robot: &[Isometry3<f64>],
+        camera: &[Isometry3<f64>],
+        setup: Setup,
+        units: bool,
+        every_pair: Option<&[Motion]>,
+    ) -> Result<Option<Self>> {
+        let n = robot.len();
+        if n < 4 || n != camera.len() {
             return Ok(None);
         }
-        let motions = motions_for_pairs(robot, camera, setup, &sparse_pairs(robot.len()))?;
+        let pairs = sparse_pairs(n);
+        let index = |p: (usize, usize)| every_pair_index(n, p);
+        let laid_out = |all: &[Motion]| {
+            all.len() == n * (n - 1) / 2
+                && pairs.iter().all(|&(i, j)| (all[index((i, j))].from, all[index((i, j))].to) == (i, j))
+        };
+        let motions = match every_pair {
+            Some(all) if laid_out(all) => pairs.iter().map(|&p| all[index(p)]).collect(),
+            _ => motions_for_pairs(robot, camera, setup, &pairs)?,
+        };
         if units {
             check_units_on(&motions)?;
         }
@@ -278,6 +319,12 @@ impl ConventionCheck {
         }
         check_readings(robot, camera, self.setup, rotation_misfit_on(&self.motions))
     }
+}
+
+/// Where pair `(i, j)`, `i < j < n`, stands among every pair in [`crate::motion::pair_indices`]'s
+/// order: after the `(n - 1) + ... + (n - i)` pairs that start before `i`.
+fn every_pair_index(n: usize, (i, j): (usize, usize)) -> usize {
+    i * (2 * n - i - 1) / 2 + (j - i - 1)
 }
 
 /// The unit check (a factor of 30 or more between the two sides) and the scale check (a
@@ -421,3 +468,72 @@ fn check_readings(
 /// Rotation misfit (median, radians) below which the stated reading is accepted without looking
 /// at others: 0.5 deg, well above the noise of usable calibration data.
 const MISFIT_FLOOR: f64 = 0.5 * std::f64::consts::PI / 180.0;
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::motion::{motions_from_poses, PairSelection};
+    use crate::rng::Rng;
+    use crate::sim::{exact_rig, perturb};
+
+    #[test]
+    fn every_pair_index_finds_each_pair_in_the_all_pairs_order() {
+        for n in 2..12 {
+            for (k, &pair) in crate::motion::pair_indices(n, PairSelection::All).iter().enumerate() {
+                assert_eq!(every_pair_index(n, pair), k, "n = {n}, pair {pair:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_check_reads_the_same_motions_from_every_pair_as_it_forms() {
+        for n in [4, 5, 10, 17] {
+            for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+                let rig = exact_rig(n as u64, n, setup);
+                let (robot, camera) = (&rig.base_t_flange, &rig.camera_t_target);
+                let all = motions_from_poses(robot, camera, setup, PairSelection::All).unwrap();
+                let formed = ConventionCheck::before_solving_with(robot, camera, setup, true, None).unwrap().unwrap();
+                let read =
+                    ConventionCheck::before_solving_with(robot, camera, setup, true, Some(&all)).unwrap().unwrap();
+                assert_eq!(formed.motions, read.motions, "n = {n}, {setup:?}");
+                // Motions in another layout (consecutive pairs) are not read as every pair.
+                let consecutive = motions_from_poses(robot, camera, setup, PairSelection::Consecutive).unwrap();
+                let other = ConventionCheck::before_solving_with(robot, camera, setup, true, Some(&consecutive));
+                assert_eq!(formed.motions, other.unwrap().unwrap().motions);
+            }
+        }
+    }
+
+    #[test]
+    fn the_along_axis_translation_is_the_screws_where_the_angle_is_comparable() {
+        let mut rng = Rng::new(7);
+        let (mut compared, mut skipped) = (0, 0);
+        for k in 0..2000 {
+            // Angles from 0 to 180 deg, so that both sides of both limits are drawn.
+            let angle = std::f64::consts::PI * (k as f64 + 0.5) / 2000.0;
+            let axis = rng.normal_vector(1.0).normalize();
+            let t = Isometry3::from_parts(
+                nalgebra::Translation3::from(rng.normal_vector(0.3)),
+                nalgebra::UnitQuaternion::from_scaled_axis(axis * angle),
+            );
+            let t = perturb(&t, &mut rng, 0.0, 0.0);
+            let (theta, d) = angle_and_along_axis(&t);
+            match comparable_along_axis(&t) {
+                Some(got) => {
+                    assert!(axis_comparable(theta), "angle {theta}");
+                    assert!((got - d).abs() <= 1e-12 * (1.0 + d.abs()), "{got} against {d}");
+                    compared += 1;
+                }
+                None => {
+                    // Only angles within rounding of a limit may disagree with the screw's test.
+                    let near_limit =
+                        (theta - MIN_AXIS_ANGLE).abs().min((std::f64::consts::PI - MIN_AXIS_ANGLE - theta).abs());
+                    assert!(!axis_comparable(theta) || near_limit < 1e-9, "angle {theta}");
+                    skipped += 1;
+                }
+            }
+        }
+        assert!(compared > 1500 && skipped > 100, "{compared} compared, {skipped} skipped");
+    }
+}

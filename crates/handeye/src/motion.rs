@@ -155,9 +155,19 @@ pub const MAX_TRANSLATION: f64 = 1e9;
 
 /// Checks one 4x4 homogeneous matrix and returns it as a rigid transform.
 pub fn pose_from_matrix(m: &Matrix4<f64>, location: Location, rotation_tolerance: f64) -> Result<Isometry3<f64>> {
+    checked_pose(m, || location, rotation_tolerance)
+}
+
+/// [`pose_from_matrix`] with the location made only for an error (a pose list's checks then
+/// allocate nothing per pose).
+fn checked_pose(
+    m: &Matrix4<f64>,
+    location: impl FnOnce() -> Location,
+    rotation_tolerance: f64,
+) -> Result<Isometry3<f64>> {
     if m.iter().any(|v| !v.is_finite()) {
         return Err(Error::invalid(
-            location,
+            location(),
             "contains NaN or infinity",
             "replace it with finite values (remove or re-measure the pose)",
         ));
@@ -165,23 +175,24 @@ pub fn pose_from_matrix(m: &Matrix4<f64>, location: Location, rotation_tolerance
     let bottom = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)] - 1.0];
     if bottom.iter().any(|v| v.abs() > BOTTOM_ROW_TOLERANCE) {
         return Err(Error::invalid(
-            location,
+            location(),
             format!("last row is [{}, {}, {}, {}], not [0, 0, 0, 1]", m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)]),
             "pass 4x4 homogeneous rigid transforms, row-major (translation in the last column); \
              if your matrices are column-major, transpose them",
         ));
     }
-    let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
+    // Element by element: a view's into_owned goes through nalgebra's generic iterator path.
+    let r = Matrix3::from_fn(|i, j| m[(i, j)]);
     let t = Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]);
     if t.amax() > MAX_TRANSLATION {
         return Err(Error::invalid(
-            location,
+            location(),
             format!("translation [{:e}, {:e}, {:e}] is longer than {MAX_TRANSLATION:e}", t.x, t.y, t.z),
             "give translations in metres (one length unit for all poses); the value looks corrupt or wrongly scaled",
         ));
     }
     let rotation =
-        checked_rotation(&r, rotation_tolerance).map_err(|d| rotation_error(location, d, rotation_tolerance))?;
+        checked_rotation(&r, rotation_tolerance).map_err(|d| rotation_error(location(), d, rotation_tolerance))?;
     Ok(isometry(rotation, t))
 }
 
@@ -216,7 +227,12 @@ pub fn poses_from_matrices(
     argument: &str,
     rotation_tolerance: f64,
 ) -> Result<Vec<Isometry3<f64>>> {
-    poses.iter().enumerate().map(|(i, m)| pose_from_matrix(m, Location::at(argument, i), rotation_tolerance)).collect()
+    // Sized up front: collecting Results hides the length, and the vector would grow by copies.
+    let mut out = Vec::with_capacity(poses.len());
+    for (i, m) in poses.iter().enumerate() {
+        out.push(checked_pose(m, || Location::at(argument, i), rotation_tolerance)?);
+    }
+    Ok(out)
 }
 
 /// Index pairs `(i, j)` of the motions to form from `n` poses.

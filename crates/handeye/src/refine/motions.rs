@@ -20,7 +20,7 @@ fn residual(a: &Isometry3<f64>, b: &Isometry3<f64>, x: &Isometry3<f64>) -> SVect
     let r = so3_log(&(a.rotation * x.rotation * b.rotation.inverse() * x.rotation.inverse()));
     let e = (a.rotation * x.translation.vector + a.translation.vector)
         - (x.rotation * b.translation.vector + x.translation.vector);
-    SVector::<f64, 6>::from_iterator(r.iter().chain(e.iter()).copied())
+    SVector::<f64, 6>::new(r.x, r.y, r.z, e.x, e.y, e.z)
 }
 
 /// The residual of one motion and its 6 x 6 Jacobian with respect to `(w, v)`.

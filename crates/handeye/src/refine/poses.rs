@@ -31,7 +31,8 @@ type Jacobian = SMatrix<f64, 6, 12>;
 
 /// The camera pose that `x` and `y` predict for the pair `(m, _)`: `X^-1 M^-1 Y`.
 fn predicted(m: &Isometry3<f64>, x: &Isometry3<f64>, y: &Isometry3<f64>) -> Isometry3<f64> {
-    x.inverse() * m.inverse() * y
+    // (M X)^-1 Y: one inverse, not two.
+    (m * x).inverse() * y
 }
 
 /// The residual of one pose pair against the camera pose `p` that X and Y predict for it:
@@ -39,7 +40,8 @@ fn predicted(m: &Isometry3<f64>, x: &Isometry3<f64>, y: &Isometry3<f64>) -> Isom
 fn residual(c: &Isometry3<f64>, p: &Isometry3<f64>) -> SVector<f64, 6> {
     let r = so3_log(&(c.rotation * p.rotation.inverse()));
     let e = c.translation.vector - p.translation.vector;
-    SVector::<f64, 6>::from_iterator(r.iter().chain(e.iter()).copied())
+    // Element by element: from_iterator goes through nalgebra's generic (and slow) path.
+    SVector::<f64, 6>::new(r.x, r.y, r.z, e.x, e.y, e.z)
 }
 
 /// The 6-vector residual of one pose (rotation first) and its 6 x 12 Jacobian.
