@@ -164,9 +164,10 @@ fn auto_refines_wrong_intrinsics_and_keeps_right_ones() {
 }
 
 /// Where BIC keeps the intrinsics, X's error bars still carry their uncertainty (they were only
-/// estimated): about what the fit with them free reports, and wider than with them held as exact.
+/// estimated): wider than with them held as exact, and wider than the chain's own marginal (the
+/// chain pins the intrinsics better than the free-pose calibration they come from).
 #[test]
-fn kept_intrinsics_widen_the_error_bars_as_free_ones_would() {
+fn kept_intrinsics_widen_the_error_bars() {
     let rig = board_views(9, Setup::EyeToHand, &BoardOptions::default());
     let with = |mode| fit(&rig, &rig.camera, &PixelOptions { intrinsics: mode, ..PixelOptions::default() }).unwrap();
     let (auto, held, free) = (with(IntrinsicsMode::Auto), with(IntrinsicsMode::Fixed), with(IntrinsicsMode::Refine));
@@ -174,11 +175,55 @@ fn kept_intrinsics_widen_the_error_bars_as_free_ones_would() {
     let sigma = |f: &PixelFit, k: usize| f.covariance[(k, k)].sqrt();
     for k in 0..6 {
         assert!(sigma(&auto, k) >= sigma(&held, k), "{k}: {} < {}", sigma(&auto, k), sigma(&held, k));
-        let ratio = sigma(&auto, k) / sigma(&free, k);
-        assert!((0.9..1.1).contains(&ratio), "{k}: auto / free {ratio}");
+        assert!(sigma(&auto, k) >= 0.99 * sigma(&free, k), "{k}: {} < {}", sigma(&auto, k), sigma(&free, k));
     }
     // Rotation about the optical axis aside, the principal point and X's rotation trade off.
     assert!((0..3).any(|k| sigma(&auto, k) > 1.5 * sigma(&held, k)));
+}
+
+/// The intrinsics a user brings are calibrated from the same images with a free board pose per
+/// image (cv2.calibrateCamera): their error is that calibration's, not the chain's. Emulated
+/// here by the pixel refinement with the robot poses all but free (a robot noise of 1 rad / 1 m
+/// leaves each view's pose to its pixels). Kept by BIC, they must give X error bars that match
+/// X's spread over repeated rigs; the chain's marginal alone (the intrinsics free with X and Y,
+/// the error bars before) falls short of it, in translation by a third on this rig.
+#[test]
+fn intrinsics_calibrated_from_the_same_images_are_in_the_error_bars() {
+    for setup in [Setup::EyeInHand, Setup::EyeToHand] {
+        let draws = 100;
+        // A precise arm (0.01 mrad, 0.01 mm) ties the views tightly, and views at most 15 deg
+        // from the board's normal leave the free-pose calibration loose: the two differ most.
+        let precise = BoardOptions { robot_noise: (1e-5, 1e-5), tilt: 15f64.to_radians(), ..BoardOptions::default() };
+        let (mut ss_err, mut ss_sigma, mut ss_chain) = ([0.0; 6], [0.0; 6], [0.0; 6]);
+        for seed in 0..draws {
+            let rig = board_views(3000 + seed, setup, &precise);
+            let (x0, y0) = start(&rig);
+            let free_pose = PixelOptions {
+                intrinsics: IntrinsicsMode::Refine,
+                robot_noise: Some((1.0, 1.0)),
+                ..PixelOptions::default()
+            };
+            let calibrated = refine_pixels(&views(&rig), setup, &rig.camera, &x0, &y0, &free_pose).unwrap().camera;
+            let auto = PixelOptions { intrinsics: IntrinsicsMode::Auto, ..PixelOptions::default() };
+            let f = fit(&rig, &calibrated, &auto).unwrap();
+            let joint = PixelOptions { intrinsics: IntrinsicsMode::Refine, ..PixelOptions::default() };
+            let chain = fit(&rig, &calibrated, &joint).unwrap();
+            let e = error(&rig, &f.x);
+            for k in 0..6 {
+                ss_err[k] += e[k] * e[k];
+                ss_sigma[k] += f.covariance[(k, k)];
+                ss_chain[k] += chain.covariance[(k, k)];
+            }
+        }
+        let ratio = |ss: &[f64; 6], k: usize| (ss[k] / ss_err[k]).sqrt();
+        for k in 0..6 {
+            let r = ratio(&ss_sigma, k);
+            assert!((0.8..1.25).contains(&r), "{setup:?} component {k}: reported / empirical {r:.3}");
+        }
+        // The chain's marginal alone (what the error bars were before): overconfident.
+        let worst = (0..6).map(|k| ratio(&ss_chain, k)).fold(f64::INFINITY, f64::min);
+        assert!(worst < 0.8, "{setup:?}: the chain's marginal covers X ({worst:.3})");
+    }
 }
 
 #[test]

@@ -672,7 +672,7 @@ fn cluster_robust<P: Problem>(
 /// covariance `S` to the model's `M` scales the block's rows and columns by `sqrt(f)` when `f > 1`.
 /// Blocks keep the model's correlations; only their size changes. Returns the widened covariance
 /// and each block's factor on its sigma.
-fn widen_to_misfit(model: &DMatrix<f64>, robust: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
+pub(crate) fn widen_to_misfit(model: &DMatrix<f64>, robust: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
     let n = model.nrows();
     let factors: Vec<f64> = (0..n / 3)
         .map(|b| {

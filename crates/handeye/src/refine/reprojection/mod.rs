@@ -525,18 +525,95 @@ fn fit_views(p: &Problem<'_>, mut state: State, used: &[usize], mut noise: Noise
     })
 }
 
-/// X's and Y's covariance at `out` (a fit with the intrinsics held) with the intrinsics free
-/// (`refined`): the intrinsics were only estimated, so the error bars of X and Y carry what their
-/// uncertainty does even where BIC keeps their values. On rendered rigs with the intrinsics
-/// calibrated from the same images (benchmarks/image_heldout.py, exact arm), X's rotation error
-/// was 27-46 times (RMS) the sigma the held intrinsics gave, and 2.3-2.9 times this one. `Err`
-/// when the views cannot determine the intrinsics (the caller keeps the held intrinsics'
-/// covariance: they came from elsewhere).
+/// X's and Y's covariance at `out` (a fit with the intrinsics held at estimated values, as BIC
+/// chose): their own plus what the intrinsics' error carries into them,
+/// `C = S_gg^-1 + G C_K G^T`, with `G = -S_gg^-1 S_gK` how X and Y follow the intrinsics in the
+/// chain's reduced system (`refined`'s, the intrinsics free) and `C_K` the intrinsics' covariance
+/// where they were estimated: a calibration of these views with a free board pose per view (as
+/// `cv2.calibrateCamera` does), `C_K = (sum_i A_KK,i - B_K,i C_i^-1 B_K,i^T)^-1`, each view's
+/// pose eliminated by its Schur complement. Its error is uncorrelated with the chain's (the
+/// chain's information about X and Y lies in the span of the views' poses, which the free
+/// calibration projects out), so the two terms add.
+///
+/// The chain alone pins the intrinsics far better than a free-pose calibration does (the robot
+/// ties the views together), so the chain's marginal `[S^-1]_gg` understated what the intrinsics
+/// left in X: on rendered rigs with the intrinsics calibrated from the same images
+/// (benchmarks/image_heldout.py, exact arm), X's rotation error was 2.3-2.9 times (RMS) that
+/// marginal's sigma, and 27-46 times the held intrinsics' own. `Err` when the views cannot
+/// determine the intrinsics without the chain (the chain's marginal is taken instead) or X and Y.
 fn marginal_over_intrinsics(refined: &Problem<'_>, out: &Outcome) -> Result<DMatrix<f64>> {
     let weights = prior_weights(&out.state, &out.used, &out.noise);
     let lin = linearise(refined, &out.state, &out.used, &out.noise, &weights)?;
-    let g = out.covariance.nrows().min(lin.covariance.nrows());
-    Ok(lin.covariance.view((0, 0), (g, g)).into_owned())
+    let g = 12;
+    let k = refined.intrinsics;
+    let s = &lin.reduced.s;
+    let s_gg = s.view((0, 0), (g, g)).clone_owned().cholesky().ok_or_else(singular)?;
+    let follow = -s_gg.solve(&s.view((0, g), (g, k)).clone_owned());
+    let (free, robust) = free_pose_intrinsics_covariance(refined, out)?;
+    let own = s_gg.inverse();
+    let covariance = &own + &follow * free * follow.transpose();
+    if !covariance.iter().all(|v| v.is_finite()) {
+        return Err(singular());
+    }
+    // Where the views' scatter says the intrinsics are less certain than the model does, X and Y
+    // carry that (per block of three, as the pose refinement widens).
+    Ok(match robust {
+        Some(r) => crate::refine::lm::widen_to_misfit(&covariance, &(&own + &follow * r * follow.transpose())).0,
+        None => covariance,
+    })
+}
+
+/// The intrinsics' covariance from a calibration of the views `out.used` alone, each with its
+/// own free board pose ([`marginal_over_intrinsics`]): the model's, `Phi^-1` with
+/// `Phi = sum_i Phi_i` and `Phi_i = A_KK,i - B_K,i C_i^-1 B_K,i^T`, and the views' cluster-robust
+/// (sandwich) one, `sum_i v_i v_i^T` with `v_i = L^-T (I - M_i)^-1/2 L^-1 s_i`, `Phi = L L^T`,
+/// `M_i = L^-1 Phi_i L^-T` (view i's leverage) and `s_i = g_K,i - B_K,i C_i^-1 g_c,i` the view's
+/// score with its pose eliminated: Bell and McCaffrey's CR2 (2002) in the intrinsics' space,
+/// unbiased under the model and consistent when a view's points share errors (a detector's
+/// bias over one image) the model takes as independent. `None` for the robust one where a view
+/// alone decides an intrinsic.
+fn free_pose_intrinsics_covariance(
+    refined: &Problem<'_>,
+    out: &Outcome,
+) -> Result<(DMatrix<f64>, Option<DMatrix<f64>>)> {
+    let k = refined.intrinsics;
+    let mut information = DMatrix::<f64>::zeros(k, k);
+    let mut shares = Vec::with_capacity(out.used.len());
+    for &i in &out.used {
+        // With the pose block (`robot = true`) whatever the robot noise: here it stands for the
+        // view's free pose (a correction is a full-rank change of the camera pose).
+        let b = view_blocks(refined, &out.state, i, out.noise.pixel, true).ok_or_else(behind)?;
+        let pose = DMatrix::from_column_slice(6, 6, b.c.cholesky().ok_or_else(singular)?.inverse().as_slice());
+        let b_k = b.b.rows(12, k).clone_owned();
+        let share = b.a.view((12, 12), (k, k)) - &b_k * &pose * b_k.transpose();
+        let score = b.ga.rows(12, k) - &b_k * &pose * DVector::from_column_slice(b.gc.as_slice());
+        information += &share;
+        shares.push((share, score));
+    }
+    let root = information.clone().cholesky().ok_or_else(singular)?;
+    let model = root.inverse();
+    if !model.iter().all(|v| v.is_finite()) {
+        return Err(singular());
+    }
+    let l = root.l();
+    let robust = (|| {
+        let l_inv = l.clone().try_inverse()?;
+        let mut meat = DMatrix::<f64>::zeros(k, k);
+        for (share, score) in &shares {
+            let leverage = &l_inv * share * l_inv.transpose();
+            let rest = nalgebra::SymmetricEigen::try_new(DMatrix::identity(k, k) - leverage, 1e-14, 500)?;
+            if rest.eigenvalues.iter().any(|&v| !(v > 1e-9)) {
+                return None;
+            }
+            let a = &rest.eigenvectors
+                * DMatrix::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
+                * rest.eigenvectors.transpose();
+            let v = l_inv.transpose() * (a * (&l_inv * score));
+            meat += &v * v.transpose();
+        }
+        meat.iter().all(|v| v.is_finite()).then_some(meat)
+    })();
+    Ok((model, robust))
 }
 
 /// `v`, or `f64::MAX` for infinity or NaN (a number past any threshold, that stays a number).
