@@ -602,7 +602,7 @@ fn free_pose_intrinsics_covariance(
         for (share, score) in &shares {
             let leverage = &l_inv * share * l_inv.transpose();
             let rest = nalgebra::SymmetricEigen::try_new(DMatrix::identity(k, k) - leverage, 1e-14, 500)?;
-            if rest.eigenvalues.iter().any(|&v| !(v > 1e-9)) {
+            if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
                 return None;
             }
             let a = &rest.eigenvectors
