@@ -216,6 +216,12 @@ fn intrinsics_calibrated_from_the_same_images_are_in_the_error_bars() {
             }
         }
         let ratio = |ss: &[f64; 6], k: usize| (ss[k] / ss_err[k]).sqrt();
+        let row = |ss: &[f64; 6]| (0..6).map(|k| format!("{:.2}", ratio(ss, k))).collect::<Vec<_>>().join(" ");
+        eprintln!(
+            "{setup:?}, reported / empirical sigma per component: {}; the chain's marginal: {}",
+            row(&ss_sigma),
+            row(&ss_chain)
+        );
         for k in 0..6 {
             let r = ratio(&ss_sigma, k);
             assert!((0.8..1.25).contains(&r), "{setup:?} component {k}: reported / empirical {r:.3}");
