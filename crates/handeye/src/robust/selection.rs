@@ -211,9 +211,157 @@ fn sampled_threshold(axes: &[(usize, Vector3<f64>)], count: usize, total: usize)
 
 /// Every pair `(i, j)` of `axes` with `|a_i . a_j| <= tau`, except that when more than a few times
 /// `count` have been kept (many equal ratings, say), only the `count` lowest are kept and `tau`
-/// drops to the worst of them: pairs come in increasing (i, j) order, so a later pair with that
-/// rating loses the tie-break, and the result's `count` lowest are still exact.
+/// drops to the worst of them, and the result's `count` lowest are still exact (below).
+///
+/// Many candidates and a low `tau` (the usual case: a thousand pairs out of millions) go through
+/// cells of the sphere ([`AxisCells`]): each axis is screened only against the cells that can
+/// hold a partner rated `<= tau`; otherwise against every later axis.
 fn pairs_rated_below(axes: &[(usize, Vector3<f64>)], tau: f64, count: usize) -> Vec<Rated> {
+    if axes.len() >= CELLED_CANDIDATES && tau <= CELLED_TAU {
+        let cells = AxisCells::new(axes);
+        let near = cells.partner_cells(tau);
+        // Pairs come out of (i, j) order here: ties at a lowered tau are kept (not strict).
+        return screened_pairs(&cells.axes, tau, count, false, |p, out| cells.partner_runs(p, &near, tau, out));
+    }
+    // In (i, j) order: a later pair with the lowered tau's rating loses the tie-break (strict).
+    let m = axes.len();
+    screened_pairs(axes, tau, count, true, |p, out| {
+        out.clear();
+        out.push((p + 1, m));
+    })
+}
+
+/// Candidate movements from which [`pairs_rated_below`] searches through cells (at 1,000, half a
+/// million pairs)...
+const CELLED_CANDIDATES: usize = 1000;
+/// ...when the threshold is this low: the pairs it keeps lie in thin bands about each axis's
+/// perpendicular great circle, which few cells of the sphere meet.
+const CELLED_TAU: f64 = 0.05;
+
+/// The axes laid out by cell of the sphere, each axis as a line (`a` and `-a` in one cell): a cube
+/// map, the face of the largest component and a `g x g` grid on it, about eight axes per cell.
+struct AxisCells {
+    /// The axes (index, unit vector), cell by cell.
+    axes: Vec<(usize, Vector3<f64>)>,
+    /// Per position in `axes`, its cell.
+    cell_of_position: Vec<usize>,
+    /// Per cell, its first position in `axes` (and one past the last cell's end).
+    starts: Vec<usize>,
+    /// Per cell, its centre direction and the largest chord from it to the cell, with a margin.
+    geometry: Vec<(Vector3<f64>, f64)>,
+}
+
+impl AxisCells {
+    fn new(axes: &[(usize, Vector3<f64>)]) -> Self {
+        let g = ((axes.len() as f64 / 96.0).sqrt().ceil() as usize).clamp(2, 64);
+        let cells = 3 * g * g;
+        let cell_of = |a: &Vector3<f64>| {
+            let (ax, ay, az) = (a.x.abs(), a.y.abs(), a.z.abs());
+            let (face, big, u, v) = if ax >= ay && ax >= az {
+                (0, a.x, a.y, a.z)
+            } else if ay >= az {
+                (1, a.y, a.z, a.x)
+            } else {
+                (2, a.z, a.x, a.y)
+            };
+            // The line's point on the face where its largest component is +1: u, v in [-1, 1].
+            let step = |w: f64| (((w / big + 1.0) * 0.5 * g as f64) as usize).min(g - 1);
+            face * g * g + step(u) * g + step(v)
+        };
+        let mut order: Vec<(usize, usize)> = axes.iter().enumerate().map(|(p, (_, a))| (cell_of(a), p)).collect();
+        order.sort_unstable();
+        let mut starts = vec![0; cells + 1];
+        for &(c, _) in &order {
+            starts[c + 1] += 1;
+        }
+        for c in 0..cells {
+            starts[c + 1] += starts[c];
+        }
+        let direction = |face: usize, u: f64, v: f64| {
+            let w = match face {
+                0 => Vector3::new(1.0, u, v),
+                1 => Vector3::new(v, 1.0, u),
+                _ => Vector3::new(u, v, 1.0),
+            };
+            w.normalize()
+        };
+        // A cell is a geodesic quadrilateral: the farthest of its points from the centre is a corner.
+        let geometry = (0..cells)
+            .map(|c| {
+                let (face, iu, iv) = (c / (g * g), (c / g) % g, c % g);
+                let edge = |k: usize| -1.0 + 2.0 * k as f64 / g as f64;
+                let half = 1.0 / g as f64;
+                let centre = direction(face, edge(iu) + half, edge(iv) + half);
+                let reach = [(iu, iv), (iu + 1, iv), (iu, iv + 1), (iu + 1, iv + 1)]
+                    .iter()
+                    .map(|&(a, b)| (direction(face, edge(a), edge(b)) - centre).norm())
+                    .fold(0.0, f64::max);
+                (centre, reach * (1.0 + 1e-9) + 1e-12)
+            })
+            .collect();
+        Self {
+            axes: order.iter().map(|&(_, p)| axes[p]).collect(),
+            cell_of_position: order.iter().map(|&(c, _)| c).collect(),
+            starts,
+            geometry,
+        }
+    }
+
+    /// Per cell A, the cells B >= A that may hold a pair rated `<= tau` with one of A's: for unit
+    /// `p`, `q` within chords `r_A`, `r_B` of the centres, `|p . q| >= |c_A . c_B| - r_A - r_B`.
+    fn partner_cells(&self, tau: f64) -> Vec<Vec<usize>> {
+        let cells = self.geometry.len();
+        let occupied: Vec<usize> = (0..cells).filter(|&c| self.starts[c + 1] > self.starts[c]).collect();
+        let mut out = vec![Vec::new(); cells];
+        for (x, &a) in occupied.iter().enumerate() {
+            let (centre_a, reach_a) = self.geometry[a];
+            out[a] = occupied[x..]
+                .iter()
+                .copied()
+                .filter(|&b| {
+                    let (centre_b, reach_b) = self.geometry[b];
+                    centre_a.dot(&centre_b).abs() - reach_a - reach_b <= tau
+                })
+                .collect();
+        }
+        out
+    }
+
+    /// Into `out`, the runs of later positions that may hold a partner of the axis at position
+    /// `p` rated `<= tau`: of its cell's [`AxisCells::partner_cells`], those with
+    /// `|a . c_B| - r_B <= tau`, consecutive ones merged.
+    fn partner_runs(&self, p: usize, near: &[Vec<usize>], tau: f64, out: &mut Vec<(usize, usize)>) {
+        out.clear();
+        let a = self.axes[p].1;
+        for &b in &near[self.cell_of_position[p]] {
+            let (centre, reach) = self.geometry[b];
+            if a.dot(&centre).abs() - reach > tau {
+                continue;
+            }
+            let (s, e) = (self.starts[b].max(p + 1), self.starts[b + 1]);
+            if s >= e {
+                continue;
+            }
+            match out.last_mut() {
+                Some(last) if last.1 == s => last.1 = e,
+                _ => out.push((s, e)),
+            }
+        }
+    }
+}
+
+/// The pairs rated `<= tau` between each axis `p` of `axes` and the positions of `partners(p)`
+/// (runs of later positions), screened in single precision and confirmed in double. When more
+/// than a few times `count` are kept, the `count` lowest (in the (rating, indices) order) stay and
+/// `tau` drops to the worst of them; `strict` then drops later pairs of exactly that rating, right
+/// only when pairs come in increasing (i, j) order.
+fn screened_pairs(
+    axes: &[(usize, Vector3<f64>)],
+    tau: f64,
+    count: usize,
+    strict_after_cut: bool,
+    mut partners: impl FnMut(usize, &mut Vec<(usize, usize)>),
+) -> Vec<Rated> {
     let mut tau = tau;
     let mut strict = false;
     let limit = count.saturating_mul(4).max(1 << 16);
@@ -227,45 +375,53 @@ fn pairs_rated_below(axes: &[(usize, Vector3<f64>)], tau: f64, count: usize) -> 
     const CHUNK: usize = 32;
     let mut ratings = [0.0f32; CHUNK];
     let mut kept = Vec::new();
+    let mut runs = Vec::new();
     for (p, (i, ai)) in axes.iter().enumerate() {
         let (x, y, z) = (xs[p], ys[p], zs[p]);
-        let mut start = p + 1;
-        while start < axes.len() {
-            let end = (start + CHUNK).min(axes.len());
-            let len = end - start;
-            let any = match (
-                <&[f32; CHUNK]>::try_from(&xs[start..end]),
-                <&[f32; CHUNK]>::try_from(&ys[start..end]),
-                <&[f32; CHUNK]>::try_from(&zs[start..end]),
-            ) {
-                (Ok(u), Ok(v), Ok(w)) => screen_chunk((x, y, z), u, v, w, screen, &mut ratings),
-                _ => {
-                    for (k, r) in ratings[..len].iter_mut().enumerate() {
-                        let q = start + k;
-                        *r = (x * xs[q] + y * ys[q] + z * zs[q]).abs();
+        partners(p, &mut runs);
+        for &(first, last) in &runs {
+            let mut start = first;
+            while start < last {
+                let end = (start + CHUNK).min(last);
+                let len = end - start;
+                let any = match (
+                    <&[f32; CHUNK]>::try_from(&xs[start..end]),
+                    <&[f32; CHUNK]>::try_from(&ys[start..end]),
+                    <&[f32; CHUNK]>::try_from(&zs[start..end]),
+                ) {
+                    (Ok(u), Ok(v), Ok(w)) => screen_chunk((x, y, z), u, v, w, screen, &mut ratings),
+                    _ => {
+                        let mut hits = false;
+                        for (k, r) in ratings[..len].iter_mut().enumerate() {
+                            let q = start + k;
+                            *r = (x * xs[q] + y * ys[q] + z * zs[q]).abs();
+                            hits |= *r <= screen;
+                        }
+                        hits
                     }
-                    true
-                }
-            };
-            // Most chunks hold no pair below the threshold: one test skips them.
-            if any {
-                for (offset, &r) in ratings[..len].iter().enumerate() {
-                    if r <= screen {
-                        let (j, aj) = &axes[start + offset];
-                        let s = ai.dot(aj).abs().min(1.0);
-                        if s < tau || (s == tau && !strict) {
-                            kept.push(Rated { s, i: *i, j: *j });
-                            if kept.len() > limit && count > 0 {
-                                kept.select_nth_unstable(count - 1);
-                                kept.truncate(count);
-                                tau = kept.iter().map(|r| r.s).fold(0.0, f64::max);
-                                strict = true;
+                };
+                // Most chunks hold no pair below the threshold: one test skips them.
+                if any {
+                    for (offset, &r) in ratings[..len].iter().enumerate() {
+                        if r <= screen {
+                            let (j, aj) = &axes[start + offset];
+                            // Rated with the lower motion index first, as every pass does.
+                            let (lo, hi, a, b) = if i < j { (*i, *j, ai, aj) } else { (*j, *i, aj, ai) };
+                            let s = a.dot(b).abs().min(1.0);
+                            if s < tau || (s == tau && !strict) {
+                                kept.push(Rated { s, i: lo, j: hi });
+                                if kept.len() > limit && count > 0 {
+                                    kept.select_nth_unstable(count - 1);
+                                    kept.truncate(count);
+                                    tau = kept.iter().map(|r| r.s).fold(0.0, f64::max);
+                                    strict = strict_after_cut;
+                                }
                             }
                         }
                     }
                 }
+                start = end;
             }
-            start = end;
         }
     }
     kept
@@ -357,4 +513,75 @@ fn axis_cell(a: &Vector3<f64>) -> usize {
     let turn = (a.y.atan2(a.x) + std::f64::consts::PI) / std::f64::consts::TAU;
     let sector = ((turn * CELL_SECTORS as f64) as usize).min(CELL_SECTORS - 1);
     band * CELL_SECTORS + sector
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `m` unit axes: spread over the sphere, near one plane, or in two tight clusters; motion
+    /// indices with gaps, increasing.
+    fn axes(m: usize, kind: usize, seed: u64) -> Vec<(usize, Vector3<f64>)> {
+        let mut rng = Rng::new(seed);
+        (0..m)
+            .map(|k| {
+                let v = rng.normal_vector(1.0);
+                let a = match kind {
+                    0 => v,
+                    1 => Vector3::new(v.x, v.y, 0.05 * v.z),
+                    _ => {
+                        let centre = if k % 2 == 0 { Vector3::x() } else { Vector3::new(0.1, 1.0, 0.0) };
+                        centre + v * 0.05
+                    }
+                };
+                (3 * k + 1, a.normalize())
+            })
+            .collect()
+    }
+
+    /// Every pair against every later axis, in (i, j) order: the pass the cells stand in for.
+    fn all_pairs(axes: &[(usize, Vector3<f64>)], tau: f64, count: usize) -> Vec<Rated> {
+        let m = axes.len();
+        screened_pairs(axes, tau, count, true, |p, out| {
+            out.clear();
+            out.push((p + 1, m));
+        })
+    }
+
+    /// The `count` lowest in the (rating, indices) order, as select_exhaustive takes them.
+    fn lowest(mut kept: Vec<Rated>, count: usize) -> Vec<Rated> {
+        kept.sort_unstable();
+        kept.truncate(count);
+        kept
+    }
+
+    #[test]
+    fn the_cells_find_the_pairs_of_the_all_pairs_pass() {
+        for kind in 0..3 {
+            for (m, count) in [(1200, 50), (1500, 1000), (2500, 3000)] {
+                let a = axes(m, kind, 11 + kind as u64);
+                for tau in [1e-5, 1e-4, 1e-3, 1e-2, CELLED_TAU] {
+                    let (x, y) =
+                        (lowest(all_pairs(&a, tau, count), count), lowest(pairs_rated_below(&a, tau, count), count));
+                    assert_eq!(x, y, "kind {kind}, m {m}, count {count}, tau {tau}");
+                    if tau >= 1e-3 && kind == 0 {
+                        assert_eq!(x.len(), count, "kind {kind}, m {m}, tau {tau}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_pass_that_keeps_too_many_still_finds_the_lowest() {
+        // Many equal ratings: axes on a few directions, so that the pass cuts to `count` while
+        // running (its limit is 65,536 pairs), in and out of (i, j) order.
+        let a: Vec<(usize, Vector3<f64>)> =
+            (0..1200).map(|k| (k, [Vector3::x(), Vector3::y(), Vector3::z()][k % 3])).collect();
+        for count in [10, 1000] {
+            let (x, y) = (lowest(all_pairs(&a, 0.01, count), count), lowest(pairs_rated_below(&a, 0.01, count), count));
+            assert_eq!(x.len(), count);
+            assert_eq!(x, y, "count {count}");
+        }
+    }
 }
