@@ -645,6 +645,13 @@ fn cluster_robust<P: Problem>(
     weights: &[f64],
     h_inv: &DMatrix<f64>,
 ) -> Option<DMatrix<f64>> {
+    // Fixed sizes for the pose (12) and motion (6) problems: the same sums without a heap
+    // allocation per product.
+    match p.params() {
+        12 => return cluster_robust_fixed::<P, 12>(p, s, info, weights, h_inv),
+        6 => return cluster_robust_fixed::<P, 6>(p, s, info, weights, h_inv),
+        _ => {}
+    }
     let params = p.params();
     let mut meat = DMatrix::zeros(params, params);
     for i in 0..p.len() {
@@ -665,6 +672,37 @@ fn cluster_robust<P: Problem>(
         meat += &score * score.transpose();
     }
     Some(h_inv * meat * h_inv)
+}
+
+/// [`cluster_robust`] for `N` parameters, in fixed-size matrices.
+fn cluster_robust_fixed<P: Problem, const N: usize>(
+    p: &P,
+    s: &P::State,
+    info: &[Matrix6<f64>],
+    weights: &[f64],
+    h_inv: &DMatrix<f64>,
+) -> Option<DMatrix<f64>> {
+    let h_inv = SMatrix::<f64, N, N>::from_column_slice(h_inv.as_slice());
+    let mut meat = SMatrix::<f64, N, N>::zeros();
+    for i in 0..p.len() {
+        let (r, j) = p.residual_and_jacobian(s, i);
+        let j = SMatrix::<f64, 6, N>::from_column_slice(j.as_slice());
+        let root_t = (info[i] * weights[i]).cholesky()?.l().transpose();
+        let jw = root_t * j;
+        let e = root_t * r;
+        let hat = jw * h_inv * jw.transpose();
+        let rest = nalgebra::SymmetricEigen::try_new(Matrix6::identity() - (hat + hat.transpose()) * 0.5, 1e-14, 200)?;
+        if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
+            return None;
+        }
+        let a = rest.eigenvectors
+            * Matrix6::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
+            * rest.eigenvectors.transpose();
+        let score = jw.transpose() * (a * e);
+        meat += score * score.transpose();
+    }
+    let out = h_inv * meat * h_inv;
+    Some(DMatrix::from_column_slice(N, N, out.as_slice()))
 }
 
 /// `model` widened where the residuals spread more than it says: per block of three parameters
