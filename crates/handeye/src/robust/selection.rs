@@ -239,9 +239,9 @@ const CELLED_CANDIDATES: usize = 1000;
 const CELLED_TAU: f64 = 0.05;
 
 /// The axes laid out by cell of the sphere, each axis as a line (`a` and `-a` in one cell): a cube
-/// map, the face of the largest component and a `g x g` grid on it, about 32 axes per cell (three faces of
-/// `g x g`, `g^2` about a 96th of the axes: fewer and larger cells cost more pairs, more and smaller
-/// ones more cell tests; measured best at 4,950 movements).
+/// map, the face of the largest component and a `g x g` grid on it, `g^2` about a 96th of the
+/// axes, so about 32 axes per cell (larger cells cost more pairs, smaller ones more cell tests;
+/// the best of those tried at 4,950 movements).
 struct AxisCells {
     /// The axes (index, unit vector), cell by cell.
     axes: Vec<(usize, Vector3<f64>)>,
