@@ -660,18 +660,26 @@ fn cluster_robust<P: Problem>(
         let jw = DMatrix::from_column_slice(6, 6, root_t.as_slice()) * &j;
         let e = root_t * r;
         let hat = Matrix6::from_column_slice((&jw * h_inv * jw.transpose()).as_slice());
-        // Fixed-size 6 x 6 (the eigen-decomposition of a dynamic matrix costs several times more).
-        let rest = nalgebra::SymmetricEigen::try_new(Matrix6::identity() - (hat + hat.transpose()) * 0.5, 1e-14, 200)?;
-        if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
-            return None;
-        }
-        let a = rest.eigenvectors
-            * Matrix6::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
-            * rest.eigenvectors.transpose();
+        let a = cr2_adjustment(&hat)?;
         let score = jw.transpose() * DVector::from_column_slice((a * e).as_slice());
         meat += &score * score.transpose();
     }
     Some(h_inv * meat * h_inv)
+}
+
+/// CR2's `(I - P_ii)^(-1/2)` for an observation's 6 x 6 block `hat` of the hat matrix (its
+/// symmetric part), in fixed size (the eigen-decomposition of a dynamic matrix costs several
+/// times more); `None` when the observation alone decides a parameter (`I - P_ii` singular).
+fn cr2_adjustment(hat: &Matrix6<f64>) -> Option<Matrix6<f64>> {
+    let rest = nalgebra::SymmetricEigen::try_new(Matrix6::identity() - (hat + hat.transpose()) * 0.5, 1e-14, 200)?;
+    if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
+        return None;
+    }
+    Some(
+        rest.eigenvectors
+            * Matrix6::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
+            * rest.eigenvectors.transpose(),
+    )
 }
 
 /// [`cluster_robust`] for `N` parameters, in fixed-size matrices.
@@ -690,14 +698,7 @@ fn cluster_robust_fixed<P: Problem, const N: usize>(
         let root_t = (info[i] * weights[i]).cholesky()?.l().transpose();
         let jw = root_t * j;
         let e = root_t * r;
-        let hat = jw * h_inv * jw.transpose();
-        let rest = nalgebra::SymmetricEigen::try_new(Matrix6::identity() - (hat + hat.transpose()) * 0.5, 1e-14, 200)?;
-        if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
-            return None;
-        }
-        let a = rest.eigenvectors
-            * Matrix6::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
-            * rest.eigenvectors.transpose();
+        let a = cr2_adjustment(&(jw * h_inv * jw.transpose()))?;
         let score = jw.transpose() * (a * e);
         meat += score * score.transpose();
     }
