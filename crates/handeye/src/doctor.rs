@@ -290,14 +290,9 @@ impl ConventionCheck {
             return Ok(None);
         }
         let pairs = sparse_pairs(n);
-        let index = |p: (usize, usize)| every_pair_index(n, p);
-        let laid_out = |all: &[Motion]| {
-            all.len() == n * (n - 1) / 2
-                && pairs.iter().all(|&(i, j)| (all[index((i, j))].from, all[index((i, j))].to) == (i, j))
-        };
-        let motions = match every_pair {
-            Some(all) if laid_out(all) => pairs.iter().map(|&p| all[index(p)]).collect(),
-            _ => motions_for_pairs(robot, camera, setup, &pairs)?,
+        let motions = match every_pair.and_then(|all| motions_from_every_pair(all, n, &pairs)) {
+            Some(motions) => motions,
+            None => motions_for_pairs(robot, camera, setup, &pairs)?,
         };
         if units {
             check_units_on(&motions)?;
@@ -319,6 +314,15 @@ impl ConventionCheck {
         }
         check_readings(robot, camera, self.setup, rotation_misfit_on(&self.motions))
     }
+}
+
+/// The motions of `pairs` read from `all`, the motions of every pair of `n` poses in
+/// [`crate::motion::pair_indices`]'s order; `None` when `all` is not laid out so.
+fn motions_from_every_pair(all: &[Motion], n: usize, pairs: &[(usize, usize)]) -> Option<Vec<Motion>> {
+    if all.len() != n * n.saturating_sub(1) / 2 {
+        return None;
+    }
+    pairs.iter().map(|&p| all.get(every_pair_index(n, p)).filter(|m| (m.from, m.to) == p).copied()).collect()
 }
 
 /// Where pair `(i, j)`, `i < j < n`, stands among every pair in [`crate::motion::pair_indices`]'s
@@ -475,7 +479,7 @@ mod tests {
     use super::*;
     use crate::motion::{motions_from_poses, PairSelection};
     use crate::rng::Rng;
-    use crate::sim::{exact_rig, perturb};
+    use crate::sim::exact_rig;
 
     #[test]
     fn every_pair_index_finds_each_pair_in_the_all_pairs_order() {
@@ -494,11 +498,15 @@ mod tests {
                 let (robot, camera) = (&rig.base_t_flange, &rig.camera_t_target);
                 let all = motions_from_poses(robot, camera, setup, PairSelection::All).unwrap();
                 let formed = ConventionCheck::before_solving_with(robot, camera, setup, true, None).unwrap().unwrap();
-                let read =
+                // Read from every pair, not formed again: the same motions.
+                let read = motions_from_every_pair(&all, n, &sparse_pairs(n));
+                assert_eq!(read.as_ref(), Some(&formed.motions), "n = {n}, {setup:?}");
+                let checked =
                     ConventionCheck::before_solving_with(robot, camera, setup, true, Some(&all)).unwrap().unwrap();
-                assert_eq!(formed.motions, read.motions, "n = {n}, {setup:?}");
+                assert_eq!(formed.motions, checked.motions, "n = {n}, {setup:?}");
                 // Motions in another layout (consecutive pairs) are not read as every pair.
                 let consecutive = motions_from_poses(robot, camera, setup, PairSelection::Consecutive).unwrap();
+                assert!(motions_from_every_pair(&consecutive, n, &sparse_pairs(n)).is_none());
                 let other = ConventionCheck::before_solving_with(robot, camera, setup, true, Some(&consecutive));
                 assert_eq!(formed.motions, other.unwrap().unwrap().motions);
             }
@@ -513,11 +521,10 @@ mod tests {
             // Angles from 0 to 180 deg, so that both sides of both limits are drawn.
             let angle = std::f64::consts::PI * (k as f64 + 0.5) / 2000.0;
             let axis = rng.normal_vector(1.0).normalize();
-            let t = Isometry3::from_parts(
-                nalgebra::Translation3::from(rng.normal_vector(0.3)),
-                nalgebra::UnitQuaternion::from_scaled_axis(axis * angle),
-            );
-            let t = perturb(&t, &mut rng, 0.0, 0.0);
+            // Both signs of the quaternion (q and -q are one rotation; products of poses give either).
+            let q = nalgebra::UnitQuaternion::from_scaled_axis(axis * angle);
+            let q = if k % 2 == 0 { q } else { nalgebra::UnitQuaternion::new_unchecked(-q.into_inner()) };
+            let t = Isometry3::from_parts(nalgebra::Translation3::from(rng.normal_vector(0.3)), q);
             let (theta, d) = angle_and_along_axis(&t);
             match comparable_along_axis(&t) {
                 Some(got) => {

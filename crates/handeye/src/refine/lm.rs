@@ -4,7 +4,11 @@
 
 use super::{Loss, NoiseModel, RefineOptions};
 use crate::error::{Error, Result};
-use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
+use nalgebra::allocator::Allocator;
+use nalgebra::{
+    DMatrix, DVector, DefaultAllocator, DimDiff, DimSub, Matrix3, Matrix6, OMatrix, SMatrix, SVector, Vector3, Vector6,
+    U1,
+};
 
 /// A least-squares problem with 6-component residuals per observation.
 pub(crate) trait Problem {
@@ -671,15 +675,24 @@ fn cluster_robust<P: Problem>(
 /// symmetric part), in fixed size (the eigen-decomposition of a dynamic matrix costs several
 /// times more); `None` when the observation alone decides a parameter (`I - P_ii` singular).
 fn cr2_adjustment(hat: &Matrix6<f64>) -> Option<Matrix6<f64>> {
-    let rest = nalgebra::SymmetricEigen::try_new(Matrix6::identity() - (hat + hat.transpose()) * 0.5, 1e-14, 200)?;
+    inverse_sqrt_of_rest((hat + hat.transpose()) * 0.5)
+}
+
+/// `(I - L)^(-1/2)` for a symmetric leverage `L` (a cluster's share of the hat matrix, in
+/// residual or in parameter space): CR2's adjustment (Bell and McCaffrey 2002). `None` when
+/// `I - L` is singular or not positive: the cluster alone decides a parameter.
+pub(crate) fn inverse_sqrt_of_rest<D>(leverage: OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+where
+    D: DimSub<U1>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D> + Allocator<DimDiff<D, U1>>,
+{
+    let (rows, cols) = leverage.shape_generic();
+    let rest = nalgebra::SymmetricEigen::try_new(OMatrix::identity_generic(rows, cols) - leverage, 1e-14, 500)?;
     if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
         return None;
     }
-    Some(
-        rest.eigenvectors
-            * Matrix6::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
-            * rest.eigenvectors.transpose(),
-    )
+    let scale = OMatrix::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()));
+    Some(&rest.eigenvectors * scale * rest.eigenvectors.transpose())
 }
 
 /// [`cluster_robust`] for `N` parameters, in fixed-size matrices.

@@ -600,14 +600,7 @@ fn free_pose_intrinsics_covariance(
         let l_inv = l.clone().try_inverse()?;
         let mut meat = DMatrix::<f64>::zeros(k, k);
         for (share, score) in &shares {
-            let leverage = &l_inv * share * l_inv.transpose();
-            let rest = nalgebra::SymmetricEigen::try_new(DMatrix::identity(k, k) - leverage, 1e-14, 500)?;
-            if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
-                return None;
-            }
-            let a = &rest.eigenvectors
-                * DMatrix::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()))
-                * rest.eigenvectors.transpose();
+            let a = crate::refine::lm::inverse_sqrt_of_rest(&l_inv * share * l_inv.transpose())?;
             let v = l_inv.transpose() * (a * (&l_inv * score));
             meat += &v * v.transpose();
         }
