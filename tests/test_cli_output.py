@@ -96,3 +96,16 @@ def test_the_doctor_passes_right_data_with_exit_status_0(tmp_path, capsys):
     rig = make_rig(32, 15, "eye_to_hand", noisy=True)
     code, out, err = _doctor(tmp_path, capsys, rig.robot_poses, rig.camera_poses, "eye_to_hand")
     assert code == 0 and "conventions and units: consistent" in out and "PROBLEM" not in out
+
+
+def test_camera_errors_that_accumulate_are_named_in_the_summary(tmp_path, capsys):
+    import handeye
+
+    s = handeye.sim.continuous_sequence(8, frames=60, step_rotation_deg=6.0, step_translation_mm=30.0,
+                                        smoothness=0.7, camera_noise_deg_mm=(0.0, 0.0),
+                                        camera_drift_deg_mm=(np.degrees(1e-3), 1.0))
+    path = write_json(tmp_path / "odometry.json", s)
+    assert cli.main(["calibrate", str(path)]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("camera errors:"))
+    assert "accumulating along the path (odometry)" in line and "von Neumann ratios" in line, line

@@ -6,6 +6,7 @@ import handeye
 import numpy as np
 import pytest
 from rigs import as_version_1, make_rig
+from scipy.spatial.transform import Rotation
 
 
 def test_refined_answer_and_uncertainty_on_exact_and_noisy_data():
@@ -98,13 +99,15 @@ def test_refinement_settings_are_checked_key_by_key():
         ({"max_iterations": 0}, "max_iterations"),
         ({"max_iterations": True}, "max_iterations"),
         ({"lossy": "huber"}, "unknown key"),
+        ({"camera_errors": "drifting"}, "camera_errors"),
+        ({"camera_errors": 1}, "camera_errors"),
         ("yes", "refine"),
     ]
     for settings, needle in bad:
         with pytest.raises(handeye.InvalidInputError, match=needle):
             handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup, refine=settings)
     assert set(handeye.REFINE_KEYS) == {"loss", "loss_scale", "camera_noise_deg_mm", "robot_noise_deg_mm",
-                                        "max_iterations"}
+                                        "max_iterations", "camera_errors"}
 
 
 def test_stated_noise_is_used_and_checked():
@@ -143,3 +146,36 @@ def test_refine_refuses_an_unknown_camera_scale():
     rig = make_rig(4, 10, "eye_in_hand", noisy=True)
     with pytest.raises(handeye.InvalidInputError, match="andreff_scale"):
         handeye.calibrate(rig.robot_poses, rig.camera_poses, setup=rig.setup, method="andreff_scale", refine=True)
+
+
+def test_camera_poses_from_odometry_are_refined_over_their_steps():
+    # Camera poses integrated from steps (visual odometry): their errors accumulate along the path,
+    # the pose residuals in time order show it, and X comes from the steps (refine/drift.rs).
+    s = handeye.sim.continuous_sequence(8, frames=60, step_rotation_deg=6.0, step_translation_mm=30.0,
+                                        smoothness=0.7, camera_noise_deg_mm=(0.0, 0.0),
+                                        camera_drift_deg_mm=(np.degrees(1e-3), 1.0))
+    cal = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup)
+    r = cal.refinement
+    assert r["camera_errors"] == "accumulating"
+    rotation, translation = r["serial_ratios"]
+    assert min(rotation, translation) < 0.6, r["serial_ratios"]
+    independent = handeye.calibrate(s.robot_poses, s.camera_poses, setup=s.setup,
+                                    refine={"camera_errors": "independent"})
+    assert independent.refinement["camera_errors"] == "independent"
+    assert independent.refinement["serial_ratios"] is None
+    # The steps' answer lies within its error bars; the pose model's does not.
+    def mahalanobis(c):
+        dr = handeye.transform_difference(c.X, s.X)
+        e = np.r_[Rotation.from_matrix((np.linalg.inv(s.X) @ c.X)[:3, :3]).as_rotvec(), c.X[:3, 3] - s.X[:3, 3]]
+        assert dr[0] < 5
+        return float(e @ np.linalg.solve(c.covariance, e))
+    assert mahalanobis(cal) < 20.06 < mahalanobis(independent)
+    # Round trips keep the model.
+    back = handeye.Calibration.from_json(cal.to_json())
+    assert back.refinement["camera_errors"] == "accumulating"
+    assert back.refinement["serial_ratios"] == r["serial_ratios"]
+    # Independent camera noise on the same path keeps the pose refinement.
+    white = handeye.sim.continuous_sequence(8, frames=60, step_rotation_deg=6.0, step_translation_mm=30.0,
+                                            smoothness=0.7)
+    assert handeye.calibrate(white.robot_poses, white.camera_poses, setup=white.setup).refinement[
+        "camera_errors"] == "independent"

@@ -332,6 +332,7 @@ def continuous_sequence(
     robot_noise: Tuple[float, float] = ...,
     outlier_fraction: float = 0.0,
     outlier_error: Tuple[float, float] = ...,
+    camera_drift: Tuple[float, float] = ...,
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], List[bool]]: ...
 
 @final

@@ -85,6 +85,12 @@ def _format_text(cal: Calibration, seconds: float, source: str, image_seconds: O
         sr, st = cal.sigma_rotation_deg, cal.sigma_translation_mm
         lines.append(f"uncertainty (1 sigma): rotation {sr[0]:.4f} {sr[1]:.4f} {sr[2]:.4f} deg (about X's camera "
                      f"axes), translation {st[0]:.3f} {st[1]:.3f} {st[2]:.3f} mm")
+    if cal.refinement is not None and cal.refinement.get("camera_errors") == "accumulating":
+        ratios = cal.refinement.get("serial_ratios")
+        found = (f"the pose residuals in time order move like a random walk (von Neumann ratios {ratios[0]:.2f}, "
+                 f"{ratios[1]:.2f}; 2 for independent errors)") if ratios else "as stated"
+        lines.append(f"camera errors: accumulating along the path (odometry), {found}; X from the steps "
+                     "between successive poses")
     if cal.scale is not None:
         sigma = f" +- {cal.scale_sigma:.6f} (1 sigma)" if cal.scale_sigma is not None else ""
         lines.append(f"camera translation scale: {cal.scale:.6f}{sigma} (metric = scale x given)")

@@ -40,18 +40,22 @@ def continuous_sequence(
     robot_noise_deg_mm: Tuple[float, float] = (math.degrees(2e-4), 0.2),
     outlier_fraction: float = 0.0,
     outlier_error: Tuple[float, float] = (3.0, 10.0),
+    camera_drift_deg_mm: Tuple[float, float] = (0.0, 0.0),
 ) -> Sequence:
     """A smooth, endoscope-like sequence (seed 001 sec. 4.2): small rotations between neighbouring
     frames about slowly changing axes; robot pose errors of `outlier_error` at the
     `outlier_fraction` of frames where the direction of motion turns most. Every argument is in
     degrees and millimetres: the steps, the noise standard deviations (per axis: rotation deg,
     translation mm; by default 0.0286 deg / 0.5 mm for the camera, 0.0115 deg / 0.2 mm for the
-    robot) and the outlier errors. The poses returned are in metres."""
+    robot) and the outlier errors. `camera_drift_deg_mm` gives each frame's camera step an error
+    of its own, integrated as visual odometry integrates its steps, so that the camera poses'
+    errors accumulate (KinHEC's vo_drift). The poses returned are in metres."""
     robot, camera, x, outliers = _core.continuous_sequence(
         seed, setup, frames=frames, step_rotation_deg=step_rotation_deg, step_translation_mm=step_translation_mm,
         smoothness=smoothness, camera_noise=_rad_m("camera_noise_deg_mm", camera_noise_deg_mm),
         robot_noise=_rad_m("robot_noise_deg_mm", robot_noise_deg_mm),
-        outlier_fraction=outlier_fraction, outlier_error=outlier_error)
+        outlier_fraction=outlier_fraction, outlier_error=outlier_error,
+        camera_drift=_rad_m("camera_drift_deg_mm", camera_drift_deg_mm))
     return Sequence(robot, camera, x, np.array(outliers, dtype=bool), setup)
 
 

@@ -236,6 +236,15 @@ impl PyCalibration {
                     "calibrate with the default (refine on) from absolute poses",
                 )
             };
+            if self.refinement.as_ref().is_some_and(|r| r.camera_errors == "accumulating") {
+                return Err(handeye::Error::invalid(
+                    handeye::Location::whole("predict"),
+                    "this calibration's camera errors accumulate along the path (odometry): X came from the steps \
+                     between poses, and a pose's prediction has no fixed uncertainty under that model",
+                    "predict from a calibration with refine={\"camera_errors\": \"independent\"} if the poses are \
+                     from a target seen in each image",
+                ));
+            }
             let r = self.refinement.as_ref().filter(|r| r.covariance.len() == 144).ok_or_else(none)?;
             let (y, setup) = match (self.y, self.setup.as_deref()) {
                 (Some(y), Some(s)) => (y, s.parse::<handeye::Setup>()?),

@@ -88,6 +88,15 @@ pub fn refine_keys() -> Vec<(&'static str, String)> {
         ("camera_noise_deg_mm", "stated camera pose noise (rotation deg, translation mm), None = estimate".into()),
         ("robot_noise_deg_mm", "stated robot pose noise (rotation deg, translation mm), None = estimate".into()),
         ("max_iterations", format!("Levenberg-Marquardt iteration cap per round ({})", d.max_iterations)),
+        (
+            "camera_errors",
+            format!(
+                "'independent' (a target seen in each image), 'accumulating' (camera poses from visual odometry or SLAM: \
+                 X from the steps between successive poses) or 'auto' (accumulating when the pose residuals in time \
+                 order show it) ('{}')",
+                d.camera_errors.as_str()
+            ),
+        ),
     ]
 }
 

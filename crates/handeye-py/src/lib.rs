@@ -428,7 +428,7 @@ fn transform_difference(
 /// A seeded continuous, endoscope-like sequence (`handeye.sim.continuous_sequence`):
 /// `(base_T_flange (N, 4, 4), camera_T_target (N, 4, 4), X (4, 4), outliers (N,) bool)`.
 #[pyfunction]
-#[pyo3(signature = (seed, setup="eye_in_hand", *, frames=100, step_rotation_deg=2.0, step_translation_mm=5.0, smoothness=0.9, camera_noise=(5e-4, 5e-4), robot_noise=(2e-4, 2e-4), outlier_fraction=0.0, outlier_error=(3.0, 10.0)))]
+#[pyo3(signature = (seed, setup="eye_in_hand", *, frames=100, step_rotation_deg=2.0, step_translation_mm=5.0, smoothness=0.9, camera_noise=(5e-4, 5e-4), robot_noise=(2e-4, 2e-4), outlier_fraction=0.0, outlier_error=(3.0, 10.0), camera_drift=(0.0, 0.0)))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn continuous_sequence<'py>(
     py: Python<'py>,
@@ -442,6 +442,7 @@ fn continuous_sequence<'py>(
     robot_noise: (f64, f64),
     outlier_fraction: f64,
     outlier_error: (f64, f64),
+    camera_drift: (f64, f64),
 ) -> PyResult<(
     Bound<'py, numpy::PyArray3<f64>>,
     Bound<'py, numpy::PyArray3<f64>>,
@@ -450,7 +451,7 @@ fn continuous_sequence<'py>(
 )> {
     let setup = Setup::from_str(setup).or_py(py)?;
     let values = [step_rotation_deg, step_translation_mm, smoothness, camera_noise.0, camera_noise.1, robot_noise.0];
-    let more = [robot_noise.1, outlier_fraction, outlier_error.0, outlier_error.1];
+    let more = [robot_noise.1, outlier_fraction, outlier_error.0, outlier_error.1, camera_drift.0, camera_drift.1];
     if frames < 2 || !values.iter().chain(&more).all(|v| v.is_finite() && *v >= 0.0) || outlier_fraction > 1.0 {
         return Err(errors::to_py(
             py,
@@ -468,6 +469,7 @@ fn continuous_sequence<'py>(
         smoothness,
         camera_noise,
         robot_noise,
+        camera_drift,
         outlier_fraction,
         outlier_error: (outlier_error.0.to_radians(), outlier_error.1 * 1e-3),
     };

@@ -2,7 +2,7 @@
 //! for a named solver), a bool, or a dict of settings, checked key by key.
 
 use crate::settings::{NoiseRule, REFINE};
-use handeye::refine::RefineOptions;
+use handeye::refine::{CameraErrors, RefineOptions};
 use handeye::Error;
 use pyo3::prelude::*;
 use pyo3::types::PyBool;
@@ -33,6 +33,12 @@ pub fn parse_refine(refine: Option<&Bound<'_, PyAny>>, robust: bool) -> Result<O
             "camera_noise_deg_mm" => o.camera_noise = REFINE.noise(&key, &value, NoiseRule::Positive)?,
             "robot_noise_deg_mm" => o.robot_noise = REFINE.noise(&key, &value, NoiseRule::NonNegative)?,
             "max_iterations" => o.max_iterations = REFINE.iterations(&key, &value)?,
+            "camera_errors" => {
+                let name = REFINE.string(&key, &value, "auto")?;
+                o.camera_errors = CameraErrors::from_name(&name).map_err(|_| {
+                    REFINE.bad(&key, &format!("is {name:?}"), &format!("use one of {}", CameraErrors::NAMES.join(", ")))
+                })?;
+            }
             _ => return Err(REFINE.unknown(&key)),
         }
     }

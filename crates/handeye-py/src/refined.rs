@@ -34,6 +34,10 @@ pub(crate) struct Refined {
     pub(crate) misfit: Vec<f64>,
     /// Degrees of freedom behind the estimated noise (infinite when stated or not recorded).
     pub(crate) noise_dof: f64,
+    /// "independent" (per pose) or "accumulating" (odometry: X from the steps between poses).
+    pub(crate) camera_errors: String,
+    /// Von Neumann's ratios of the pose residuals in time order (rotation, translation), where tested.
+    pub(crate) serial_ratios: Option<(f64, f64)>,
 }
 
 impl Refined {
@@ -70,6 +74,8 @@ impl Refined {
             small_sample_factor: r.small_sample_factor,
             misfit: r.misfit.clone(),
             noise_dof: r.noise_dof,
+            camera_errors: r.camera_errors.as_str().to_owned(),
+            serial_ratios: r.serial.map(|s| (s.rotation, s.translation)),
         }
     }
 
@@ -119,6 +125,8 @@ impl Refined {
         rd.set_item("small_sample_factor", self.small_sample_factor)?;
         rd.set_item("misfit", PyList::new(py, &self.misfit)?)?;
         rd.set_item("noise_dof", Some(self.noise_dof).filter(|v| v.is_finite()))?;
+        rd.set_item("camera_errors", &self.camera_errors)?;
+        rd.set_item("serial_ratios", self.serial_ratios)?;
         Ok(rd)
     }
 }

@@ -200,6 +200,27 @@ pub(crate) fn from_dict(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<PyCali
                     None => Vec::new(),
                 },
                 noise_dof: optional_number("noise_dof", f64::INFINITY)?,
+                camera_errors: match present("camera_errors") {
+                    Some(v) => {
+                        let name: String =
+                            v.extract().map_err(|_| bad("refinement", "camera_errors is not a string"))?;
+                        if !["independent", "accumulating"].contains(&name.as_str()) {
+                            return Err(bad("refinement", "camera_errors is not 'independent' or 'accumulating'"));
+                        }
+                        name
+                    }
+                    None => "independent".to_owned(),
+                },
+                serial_ratios: match present("serial_ratios") {
+                    Some(v) => {
+                        let values = floats(py, &v, "refinement.serial_ratios")?.0;
+                        match values[..] {
+                            [r, t] if r.is_finite() && t.is_finite() => Some((r, t)),
+                            _ => return Err(bad("refinement", "serial_ratios is not two finite numbers")),
+                        }
+                    }
+                    None => None,
+                },
             })
         }
     };

@@ -14,7 +14,9 @@ use crate::motion::{
     PairSelection, Setup,
 };
 use crate::profile::stage;
-use crate::refine::{mean_y, refine, refine_motions, RefineOptions, Refinement};
+use crate::refine::{
+    mean_y, refine, refine_motions, refine_steps, under_camera_errors, CameraErrors, RefineOptions, Refinement,
+};
 use crate::robust::sample::{partners_for, sample_pairs};
 use crate::robust::{calibrate_robust, RobustOptions};
 use crate::solvers::{solve, solve_robot_world, Method, Solution, SolveOptions};
@@ -236,6 +238,23 @@ pub fn calibrate_metric(
     }
     let poses =
         if options.method.is_robot_world() && plain { robot_world_pairs(&robot, &camera, setup) } else { Vec::new() };
+    // Camera errors that accumulate (odometry) would trip the robust stage's rival-group refusal:
+    // a late stretch of the path agrees on its own X. The steps judge the poses then (refine::drift).
+    let drifting = match (&options.robust, &options.refine) {
+        (Some(_), Some(r)) if r.camera_errors != CameraErrors::Independent => stage("checks", || {
+            crate::refine::drift::accumulating_at_first_sight(&robot_world_pairs(&robot, &camera, setup))
+        }),
+        _ => false,
+    };
+    let relaxed;
+    let options = match (drifting, &options.robust) {
+        (true, Some(r)) => {
+            relaxed =
+                CalibrateOptions { robust: Some(RobustOptions { rival_check: false, ..r.clone() }), ..options.clone() };
+            &relaxed
+        }
+        _ => options,
+    };
     let solved = run(motions, observability, poses, Some(setup), options);
     if let (Some(check), true) = (&convention, plain) {
         let x = solved.as_ref().ok().map(|cal| cal.x);
@@ -287,14 +306,20 @@ pub fn calibrate_metric(
                 report.note = Some(report.note.take().map_or(text.clone(), |n| format!("{n}; {text}")));
             }
         }
+        // Camera poses from odometry: X from the steps between successive poses (refine::drift).
+        let before = refined.indices.clone();
+        let (refined, _) = stage("refinement", || under_camera_errors(refined, &all, None, refine_options))?;
+        judged_again(&mut cal, &before, &refined.indices);
+        let kept = refined.indices.clone();
         let frame = match setup {
             Setup::EyeInHand => "flange",
             Setup::EyeToHand => "base",
         };
         let yardstick = "the camera's mean distance to the target";
-        // A refusal must hold on the plain solve of the kept poses too (issue 16).
-        let kept = refined.indices.clone();
-        let alternatives = refusal_checks(&cal, &all, &kept, setup, options, refine_options);
+        // A refusal must hold on the plain solve of the kept poses too (issue 16), under the same
+        // camera error model.
+        let steps = refined.camera_errors == CameraErrors::Accumulating;
+        let alternatives = refusal_checks(&cal, &all, &kept, setup, options, refine_options, steps);
         let (refined, note) = stage("diagnostics", || {
             check_determined_verified(refined, alternatives, read_uncertainty, frame, yardstick, &options.observability)
         })?;
@@ -335,13 +360,17 @@ fn refusal_checks<'a>(
     setup: Setup,
     options: &'a CalibrateOptions,
     refine_options: &'a RefineOptions,
+    steps: bool,
 ) -> Vec<Alternative<'a, Refinement>> {
     let plain = move |poses: Vec<usize>| -> Result<Refinement> {
         let inside = |p: usize| poses.binary_search(&p).is_ok();
         let motions: Vec<Motion> = cal.motions.iter().filter(|m| inside(m.from) && inside(m.to)).copied().collect();
         let x0 = solve(options.method, &motions, &options.solve)?.x;
         let pairs: Vec<_> = poses.iter().map(|&i| all[i]).collect();
-        let mut refined = refine(&pairs, setup, &x0, &mean_y(&pairs, &x0), refine_options)?;
+        let mut refined = match steps {
+            true => refine_steps(&pairs, &x0, false, refine_options)?.0,
+            false => refine(&pairs, setup, &x0, &mean_y(&pairs, &x0), refine_options)?,
+        };
         refined.indices = poses;
         Ok(refined)
     };
@@ -353,6 +382,25 @@ fn refusal_checks<'a>(
         checks.push(("the plain solve on every pose, refined", Box::new(move || plain((0..all.len()).collect()))));
     }
     checks
+}
+
+/// Where the refinement judged the poses itself (camera errors that accumulate, refine::drift),
+/// the robust report's pose verdict follows it, and its note says what changed.
+pub(crate) fn judged_again(cal: &mut Calibration, before: &[usize], after: &[usize]) {
+    if before == after {
+        return;
+    }
+    let Some(report) = cal.robust.as_mut() else { return };
+    for (i, inlier) in report.pose_inliers.iter_mut().enumerate() {
+        *inlier = after.binary_search(&i).is_ok();
+    }
+    let back = after.iter().filter(|i| !before.contains(i)).count();
+    let out = before.iter().filter(|i| !after.contains(i)).count();
+    let text = format!(
+        "the camera errors accumulate along the path (odometry): the poses were judged by their steps, {back} set \
+         aside by RANSAC came back, {out} more were set aside"
+    );
+    report.note = Some(report.note.take().map_or(text.clone(), |n| format!("{n}; {text}")));
 }
 
 /// Up to this many poses a set counts as small: poses RANSAC set aside are tested again against

@@ -89,6 +89,14 @@ impl PoseModel {
     /// Errors: [`Error::DegenerateMotion`] when the refinement has no Y or no 12 x 12 covariance
     /// (it was a refinement over motions, which carries no target pose).
     pub fn from_refinement(setup: Setup, r: &Refinement) -> Result<Self> {
+        if r.camera_errors == crate::refine::CameraErrors::Accumulating {
+            return Err(Error::DegenerateMotion {
+                reason: "the camera errors accumulate along the path (odometry): X came from the steps between poses, \
+                         and planning or streaming needs the model of independent pose errors; calibrate with \
+                         refine={\"camera_errors\": \"independent\"} if the poses are from a target seen in each image"
+                    .into(),
+            });
+        }
         let (Some(y), true) = (r.y, r.covariance.shape() == (12, 12)) else {
             return Err(Error::DegenerateMotion {
                 reason: "the refinement is over motions, not poses: it gives no target pose to plan or stream with"

@@ -149,5 +149,7 @@ fn as_refinement(fit: &PixelFit, pairs: &[(Isometry3<f64>, Isometry3<f64>)], opt
         noise_dof: f64::INFINITY,
         small_sample_factor: 1.0,
         misfit: vec![1.0; 4],
+        camera_errors: crate::refine::CameraErrors::Independent,
+        serial: None,
     }
 }

@@ -30,8 +30,8 @@ use crate::calibrate::{absolute_poses, calibrate_metric, CalibrateOptions, Calib
 use crate::diagnostics::{check_determined, check_observability};
 use crate::error::{Error, Location, Result};
 use crate::motion::{motions_for_pairs, robot_world_pairs, Motion, Setup};
-use crate::refine::mean_y;
 use crate::refine::scale::{refine_scaled, scaled_view};
+use crate::refine::{mean_y, under_camera_errors, CameraErrors, RefineOptions};
 use crate::solvers::{solve, Method, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
@@ -74,7 +74,16 @@ pub fn calibrate_scaled(
              metric camera poses. Use scale=\"estimate\" with the default method=\"robust\" or an A X = X B solver",
         ));
     }
-    let metric = CalibrateOptions { scale: crate::CameraScale::Metric, check: false, ..options.clone() };
+    // The passes take the camera errors as independent: a scale still off by a percent leaves
+    // translation residuals smooth along the path, which the test for accumulating errors would
+    // read as drift. The test runs on the scale-free refinement ([`refine_scale`]).
+    let independent = |r: &RefineOptions| RefineOptions { camera_errors: CameraErrors::Independent, ..r.clone() };
+    let metric = CalibrateOptions {
+        scale: crate::CameraScale::Metric,
+        check: false,
+        refine: options.refine.as_ref().map(independent),
+        ..options.clone()
+    };
     let (robot, camera) = absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance)?;
     if robot.len() < 3 {
         // The metric pipeline's own refusal (too few poses, with its remedy).
@@ -170,12 +179,17 @@ fn refine_scale(
     let kept = metric.indices.clone();
     let pairs: Vec<_> = kept.iter().filter_map(|&i| all.get(i).copied()).collect();
     let y0 = metric.y.unwrap_or_else(|| mean_y(&pairs, &cal.x));
-    let (mut refined, log_scale) =
-        refine_scaled(&pairs, setup, &metric.x, &y0, refine_options).map_err(|e| match e {
-            Error::DegenerateMotion { reason } => lost_scale(&reason),
-            e => e,
-        })?;
+    let lost = |e| match e {
+        Error::DegenerateMotion { reason } => lost_scale(&reason),
+        e => e,
+    };
+    let (mut refined, log_scale) = refine_scaled(&pairs, setup, &metric.x, &y0, refine_options).map_err(lost)?;
+    let kept_before = kept.clone();
     refined.indices = kept;
+    // Camera poses from odometry (monocular SLAM): X and the scale from the steps (refine::drift).
+    let (refined, log_scale) = under_camera_errors(refined, &all, Some(log_scale), refine_options).map_err(lost)?;
+    crate::calibrate::judged_again(cal, &kept_before, &refined.indices);
+    let log_scale = log_scale.ok_or_else(|| Error::internal("the scale-free refinement lost its scale"))?;
     let limit = options.observability.max_sigma_translation;
     if log_scale.sigma > limit {
         return Err(lost_scale(&format!(

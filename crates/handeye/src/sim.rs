@@ -59,6 +59,11 @@ pub struct SequenceOptions {
     pub camera_noise: (f64, f64),
     /// Per-axis standard deviation of the ordinary robot pose noise (radians, metres).
     pub robot_noise: (f64, f64),
+    /// Per-axis standard deviation of each frame's own camera step error (radians, metres): the
+    /// camera poses are integrated from their steps as visual odometry integrates them,
+    /// `world_T_camera_k = world_T_camera_(k-1) step_k exp(xi_k)` with the target as the world
+    /// (KinHEC's vo_drift), so their errors accumulate; zero for none.
+    pub camera_drift: (f64, f64),
     /// Fraction of frames whose robot pose is an outlier; they are the frames where the direction
     /// of motion changes most, as seed 001 observed on the AESOP robot.
     pub outlier_fraction: f64,
@@ -75,6 +80,7 @@ impl Default for SequenceOptions {
             smoothness: 0.9,
             camera_noise: (5e-4, 5e-4),
             robot_noise: (2e-4, 2e-4),
+            camera_drift: (0.0, 0.0),
             outlier_fraction: 0.0,
             outlier_error: (3f64.to_radians(), 0.01),
         }
@@ -118,16 +124,26 @@ pub fn continuous_sequence(seed: u64, setup: Setup, options: &SequenceOptions) -
         let step = isometry(UnitQuaternion::from_scaled_axis(omega), velocity);
         pose *= step; // motion expressed in the flange frame
     }
-    let camera_t_target: Vec<Isometry3<f64>> = truth
+    let exact: Vec<Isometry3<f64>> = truth
         .iter()
-        .map(|b| {
-            let c = match setup {
-                Setup::EyeInHand => x.inverse() * b.inverse() * fixed,
-                Setup::EyeToHand => x.inverse() * b * fixed,
-            };
-            perturb(&c, &mut rng, options.camera_noise.0, options.camera_noise.1)
+        .map(|b| match setup {
+            Setup::EyeInHand => x.inverse() * b.inverse() * fixed,
+            Setup::EyeToHand => x.inverse() * b * fixed,
         })
         .collect();
+    let mut camera_t_target: Vec<Isometry3<f64>> =
+        exact.iter().map(|c| perturb(c, &mut rng, options.camera_noise.0, options.camera_noise.1)).collect();
+    if options.camera_drift != (0.0, 0.0) {
+        // camera_T_target = world_T_camera^-1: each step's error enters on the left. `walk` is the
+        // integrated pose; its error relative to the truth multiplies the independent noise's.
+        let (rot, trans) = options.camera_drift;
+        let mut walk = exact[0];
+        for k in 1..n {
+            let error = perturb(&Isometry3::identity(), &mut rng, rot, trans);
+            walk = error.inverse() * exact[k] * exact[k - 1].inverse() * walk;
+            camera_t_target[k] = walk * exact[k].inverse() * camera_t_target[k];
+        }
+    }
     let count = ((options.outlier_fraction.clamp(0.0, 1.0) * n as f64).round() as usize).min(n);
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&i, &j| turns[j].total_cmp(&turns[i]));

@@ -10,6 +10,7 @@
 //! Both take a loss (squared, Huber or Cauchy on each observation's Mahalanobis distance) and
 //! weights from stated pose noise, or from noise estimated from the residuals ([`NoiseModel`]).
 
+pub mod drift;
 mod lm;
 pub mod motions;
 pub mod poses;
@@ -17,6 +18,7 @@ pub mod quantile;
 pub mod reprojection;
 pub mod scale;
 
+pub use drift::{refine_steps, serial_ratios, under_camera_errors, CameraErrors, SerialRatios};
 pub use motions::{motion_residual_and_jacobian, refine_motions};
 pub use poses::{
     apply, mean_y, pose_covariance, predictive_factor, refine, residual_and_jacobian, robot_noise_jacobian,
@@ -110,6 +112,9 @@ pub struct RefineOptions {
     /// too (the translation part cannot be told from the camera's and is counted in the camera
     /// translation noise), and means zero when the camera noise is stated.
     pub robot_noise: Option<(f64, f64)>,
+    /// Whether the camera poses' errors are independent or accumulate along the path (odometry);
+    /// read by [`crate::calibrate`]'s pipeline over absolute poses ([`drift`]).
+    pub camera_errors: CameraErrors,
 }
 
 impl Default for RefineOptions {
@@ -121,6 +126,7 @@ impl Default for RefineOptions {
             loss_scale: DEFAULT_LOSS_SCALE,
             camera_noise: None,
             robot_noise: None,
+            camera_errors: CameraErrors::Auto,
         }
     }
 }
@@ -226,6 +232,11 @@ pub struct Refinement {
     /// 12 poses took the per-axis camera noise, to the simpler model's covariance; 1 where they
     /// agree.
     pub misfit: Vec<f64>,
+    /// The camera error model the estimate rests on: [`CameraErrors::Independent`] (per pose), or
+    /// [`CameraErrors::Accumulating`] (X from the steps between successive poses, [`drift`]).
+    pub camera_errors: CameraErrors,
+    /// Von Neumann's ratios of the pose residuals in time order, where the pipeline tested them.
+    pub serial: Option<SerialRatios>,
 }
 
 impl Refinement {
@@ -255,6 +266,8 @@ impl Refinement {
             noise_dof: fit.noise_dof,
             small_sample_factor: fit.small_sample_factor,
             misfit: fit.misfit,
+            camera_errors: CameraErrors::Independent,
+            serial: None,
         }
     }
 

@@ -45,7 +45,7 @@ pub fn motion_residual_and_jacobian(
 
 /// First-order change of the residual for a right perturbation `(alpha, rho)` of A
 /// (`R_A <- R_A exp(alpha)`, `t_A <- t_A + R_A rho`).
-fn robot_noise_jacobian(a: &Isometry3<f64>, b: &Isometry3<f64>, x: &Isometry3<f64>) -> Matrix6<f64> {
+pub(crate) fn robot_noise_jacobian(a: &Isometry3<f64>, b: &Isometry3<f64>, x: &Isometry3<f64>) -> Matrix6<f64> {
     let res = residual(a, b, x);
     let r_a = a.rotation.to_rotation_matrix().into_inner();
     // exp(R_A alpha) on the left of E: J_l^-1(r) = J_r^-1(r)^T.

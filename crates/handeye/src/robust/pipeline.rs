@@ -116,6 +116,10 @@ pub struct RobustOptions {
     /// [`sample::MIN_PARTNERS`] partners per pose ([`sample`]); `None`: every pair, whatever the
     /// length (quadratic in time and memory).
     pub max_motions: Option<usize>,
+    /// Refuse when the poses set aside agree on another X ([`check_rival`]). Off where the
+    /// camera's errors accumulate along the path ([`crate::refine::drift`]): a late stretch of a
+    /// drifting path agrees on its own X, and the steps judge the poses instead.
+    pub rival_check: bool,
 }
 
 impl Default for RobustOptions {
@@ -130,6 +134,7 @@ impl Default for RobustOptions {
             ransac_options: RansacOptions::default(),
             refit: Refit::Consensus,
             max_motions: Some(sample::DEFAULT_MAX_MOTIONS),
+            rival_check: true,
         }
     }
 }
@@ -445,7 +450,11 @@ fn check_rival(
     let o = &options.ransac_options;
     let out = |p: usize| !pose_inliers.get(p).copied().unwrap_or(true);
     let rejected = (0..pose_inliers.len()).filter(|&p| out(p)).count();
-    if o.rotation_threshold.is_some() || o.translation_threshold.is_some() || rejected < MIN_KEPT_POSES {
+    if !options.rival_check
+        || o.rotation_threshold.is_some()
+        || o.translation_threshold.is_some()
+        || rejected < MIN_KEPT_POSES
+    {
         return Ok(());
     }
     let among: Vec<Motion> = motions.iter().filter(|m| m.from != m.to && out(m.from) && out(m.to)).copied().collect();
