@@ -158,7 +158,8 @@ def handeye_outcomes(inputs) -> list:
                 if isinstance(r, Exception):
                     result = {"fail": type(r).__name__, "message": str(r), "weak": weak[b]}
                 else:
-                    result = {"X": r.X, "Y": r.Y, "scale": r.scale, "weak": weak[b]}
+                    result = {"X": r.X, "Y": r.Y, "scale": r.scale, "weak": weak[b], "covariance": r.covariance,
+                              "camera_errors": (r.refinement or {}).get("camera_errors")}
                     if not rigid(result["X"]):
                         result = {"fail": "non-rigid X", "message": "non-finite X or not a rotation", "weak": weak[b]}
                 out[k][label] = result
@@ -294,7 +295,28 @@ def evaluate(data: Path, tracks, unscaled_only: bool = False) -> list:
         for r in row["results"].values():
             if "X" in r:
                 r["err"] = handeye.transform_difference(r["X"], row["seq"].X)
+                if r.get("covariance") is not None:
+                    r["z2"] = mahalanobis(r["X"], row["seq"].X, r["covariance"])
     return rows
+
+
+#: chi-square (6 dof) at the probability of a Gaussian 3 sigma: the 3-sigma region of X.
+CHI2_6_3SIGMA = 20.06
+
+
+def mahalanobis(x: np.ndarray, truth: np.ndarray, covariance: np.ndarray) -> float:
+    """e^T C^-1 e of X's true error e (rotation log(R_true^T R_est), then t_est - t_true, as the
+    covariance) against the covariance handeye reported."""
+    d = np.linalg.inv(truth) @ x
+    angle = np.arccos(np.clip((np.trace(d[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
+    skew = d[:3, :3] - d[:3, :3].T
+    axis = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
+    w = axis * (angle / (2.0 * np.sin(angle))) if angle > 1e-9 else axis / 2.0
+    e = np.r_[w, x[:3, 3] - truth[:3, 3]]
+    try:
+        return float(e @ np.linalg.solve(covariance, e))
+    except np.linalg.LinAlgError:
+        return float("inf")
 
 
 # ---------------------------------------------------------------- report
@@ -559,6 +581,17 @@ def paired_lines(cols) -> list:
     return lines
 
 
+def coverage_cell(sub, label) -> str:
+    """Answers outside the reported 3-sigma region over answers with a covariance, and how many of
+    them took the accumulating camera errors (refine/drift.rs)."""
+    answers = [r["results"][label] for r in sub if "z2" in r["results"][label]]
+    if not answers:
+        return "-"
+    outside = sum(a["z2"] > CHI2_6_3SIGMA for a in answers)
+    steps = sum(a.get("camera_errors") == "accumulating" for a in answers)
+    return f"{outside} of {len(answers)}" + (f" ({steps} steps)" if steps else "")
+
+
 def scaled_lines(rows) -> list:
     """The default with scale=estimate on the sequences whose camera is not metric, against every peer."""
     cols = unscaled_columns(rows)
@@ -615,6 +648,13 @@ def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
         "handeye calls that raised a WeakDataWarning (silenced in the loop, counted here; sequences):",
         "",
         *matrix(cols, list(HANDEYE), weak_cell),
+        "",
+        f"Answers of handeye's refined methods whose true error lies outside the 3-sigma region of the covariance "
+        f"they report (e^T C^-1 e > {CHI2_6_3SIGMA}, 6 dof: confident wrong answers), over the answers; \"steps\": "
+        "how many took the camera errors as accumulating along the path (odometry) and X from the steps between "
+        "poses:",
+        "",
+        *matrix(cols, [DEFAULT_LABEL, SCALED_LABEL], coverage_cell),
         "",
         f"Refusals of {DEFAULT_LABEL} (DegenerateMotionError) of sequences that some peer (OpenCV's or KinHEC's "
         f"methods above) solves within {SOLVED_DEG:g} deg / {SOLVED_MM:g} mm, per track (target 0, unless answering "

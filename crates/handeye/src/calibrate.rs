@@ -196,6 +196,36 @@ pub fn calibrate_metric(
     setup: Setup,
     options: &CalibrateOptions,
 ) -> Result<Calibration> {
+    let first = calibrate_metric_once(base_t_flange, camera_t_target, setup, options);
+    // A drifting path (camera poses from odometry) trips the robust stage's rival-group refusal:
+    // a late stretch of the path agrees on its own X. Where the poses show accumulating errors at
+    // first sight, the calibration runs again without that refusal, and its answer stands only
+    // if the refinement confirms the accumulating errors and answers (refine::drift); else the
+    // refusal does.
+    let Err(Error::DegenerateMotion { reason }) = &first else { return first };
+    let (Some(robust), Some(refine_options)) = (&options.robust, &options.refine) else { return first };
+    if !reason.starts_with(crate::robust::RIVAL_REFUSAL) || refine_options.camera_errors == CameraErrors::Independent {
+        return first;
+    }
+    let poses = absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance)?;
+    if !crate::refine::drift::accumulating_at_first_sight(&robot_world_pairs(&poses.0, &poses.1, setup)) {
+        return first;
+    }
+    let relaxed =
+        CalibrateOptions { robust: Some(RobustOptions { rival_check: false, ..robust.clone() }), ..options.clone() };
+    match calibrate_metric_once(base_t_flange, camera_t_target, setup, &relaxed) {
+        Ok(cal) if cal.refinement.as_ref().is_some_and(|r| r.camera_errors == CameraErrors::Accumulating) => Ok(cal),
+        _ => first,
+    }
+}
+
+/// One pass of [`calibrate_metric`].
+fn calibrate_metric_once(
+    base_t_flange: &[Matrix4<f64>],
+    camera_t_target: &[Matrix4<f64>],
+    setup: Setup,
+    options: &CalibrateOptions,
+) -> Result<Calibration> {
     check_warm_start(options)?;
     let (robot, camera) =
         stage("checks", || absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance))?;
@@ -238,23 +268,6 @@ pub fn calibrate_metric(
     }
     let poses =
         if options.method.is_robot_world() && plain { robot_world_pairs(&robot, &camera, setup) } else { Vec::new() };
-    // Camera errors that accumulate (odometry) would trip the robust stage's rival-group refusal:
-    // a late stretch of the path agrees on its own X. The steps judge the poses then (refine::drift).
-    let drifting = match (&options.robust, &options.refine) {
-        (Some(_), Some(r)) if r.camera_errors != CameraErrors::Independent => stage("checks", || {
-            crate::refine::drift::accumulating_at_first_sight(&robot_world_pairs(&robot, &camera, setup))
-        }),
-        _ => false,
-    };
-    let relaxed;
-    let options = match (drifting, &options.robust) {
-        (true, Some(r)) => {
-            relaxed =
-                CalibrateOptions { robust: Some(RobustOptions { rival_check: false, ..r.clone() }), ..options.clone() };
-            &relaxed
-        }
-        _ => options,
-    };
     let solved = run(motions, observability, poses, Some(setup), options);
     if let (Some(check), true) = (&convention, plain) {
         let x = solved.as_ref().ok().map(|cal| cal.x);

@@ -31,7 +31,7 @@ use crate::diagnostics::{check_determined, check_observability};
 use crate::error::{Error, Location, Result};
 use crate::motion::{motions_for_pairs, robot_world_pairs, Motion, Setup};
 use crate::refine::scale::{refine_scaled, scaled_view};
-use crate::refine::{mean_y, under_camera_errors, CameraErrors, RefineOptions};
+use crate::refine::{mean_y, under_camera_errors};
 use crate::solvers::{solve, Method, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
@@ -74,16 +74,10 @@ pub fn calibrate_scaled(
              metric camera poses. Use scale=\"estimate\" with the default method=\"robust\" or an A X = X B solver",
         ));
     }
-    // The passes take the camera errors as independent: a scale still off by a percent leaves
-    // translation residuals smooth along the path, which the test for accumulating errors would
-    // read as drift. The test runs on the scale-free refinement ([`refine_scale`]).
-    let independent = |r: &RefineOptions| RefineOptions { camera_errors: CameraErrors::Independent, ..r.clone() };
-    let metric = CalibrateOptions {
-        scale: crate::CameraScale::Metric,
-        check: false,
-        refine: options.refine.as_ref().map(independent),
-        ..options.clone()
-    };
+    // A scale still off by a percent leaves the translation residuals of a pass smooth along the
+    // path; the test for accumulating camera errors reads the rotations (refine::drift), and runs
+    // again on the scale-free refinement ([`refine_scale`]).
+    let metric = CalibrateOptions { scale: crate::CameraScale::Metric, check: false, ..options.clone() };
     let (robot, camera) = absolute_poses(base_t_flange, camera_t_target, options.rotation_tolerance)?;
     if robot.len() < 3 {
         // The metric pipeline's own refusal (too few poses, with its remedy).

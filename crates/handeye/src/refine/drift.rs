@@ -9,8 +9,8 @@
 //!   (1941) of the mean squared successive difference to the variance,
 //!   `eta = [sum |r_(i+1) - r_i|^2 / (N - 1)] / [sum |r_i - mean r|^2 / N]`, is 2 for independent
 //!   residuals, `2 (1 - rho)` for residuals correlated `rho` from one pose to the next, and near
-//!   `6 / N` for a random walk. [`SerialRatios::accumulating`] asks for a strong signal: one block
-//!   (rotation or translation) below 0.6 (`rho > 0.7`) and the product of both below 1.5, on at least
+//!   `6 / N` for a random walk. [`SerialRatios::accumulating`] asks for a strong signal: the
+//!   rotation block below 0.6 (`rho > 0.7`) and the product of both below 1.5, on at least
 //!   [`MIN_POSES`] poses. Stations recorded with smooth robot errors stay above it (the shared
 //!   robot_arm_real recording: 1.38 and 1.02).
 //! - **Estimate.** The errors of the steps between successive poses are independent under that
@@ -88,10 +88,12 @@ pub struct SerialRatios {
 }
 
 impl SerialRatios {
-    /// Whether the residuals accumulate beyond doubt (finite ratios only).
+    /// Whether the residuals accumulate beyond doubt (finite ratios only). The rotation block must
+    /// show it: a camera scale that drifts along the path (monocular SLAM) leaves the translation
+    /// residuals smooth while the rotations stay independent, and the steps do not model that.
     pub fn accumulating(&self) -> bool {
         let (r, t) = (self.rotation, self.translation);
-        r.is_finite() && t.is_finite() && r.min(t) < STRONG && r * t < JOINT
+        r.is_finite() && t.is_finite() && r < STRONG && r * t < JOINT
     }
 }
 

@@ -17,6 +17,6 @@ pub mod ransac;
 pub mod sample;
 pub mod selection;
 
-pub use pipeline::{calibrate_robust, PairCount, Refit, RobustOptions, RobustReport};
+pub use pipeline::{calibrate_robust, PairCount, Refit, RobustOptions, RobustReport, RIVAL_REFUSAL};
 pub use ransac::{ransac, RansacOptions, RansacResult};
 pub use selection::{preselect, select_exhaustive, select_scalable, Selection};

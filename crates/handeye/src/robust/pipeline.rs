@@ -471,7 +471,7 @@ fn check_rival(
         let kept = pose_inliers.len() - rejected;
         return Err(Error::DegenerateMotion {
             reason: format!(
-                "two groups of poses describe two different X: {kept} poses agree within {:.2} deg / {:.1} mm, \
+                "{RIVAL_REFUSAL}: {kept} poses agree within {:.2} deg / {:.1} mm, \
                  {agreeing} of the other {rejected} within {:.2} deg / {:.1} mm on an X {:.1} deg away; check the \
                  camera poses for mirrored (planar-ambiguity) board detections and the robot poses for a change of \
                  tool or mounting, and remove the wrong group",
@@ -485,6 +485,9 @@ fn check_rival(
     }
     Ok(())
 }
+
+/// How [`check_rival`]'s refusal begins (the calibration reads it: a drifting path trips it).
+pub const RIVAL_REFUSAL: &str = "two groups of poses describe two different X";
 
 /// Most movements among the poses set aside that [`check_rival`] runs RANSAC on.
 const RIVAL_MOTIONS: usize = 2000;
