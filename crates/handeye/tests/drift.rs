@@ -147,3 +147,37 @@ fn the_scale_is_estimated_with_accumulating_errors() {
     }
     assert!(inside >= 7, "only {inside} of 8 within their 3-sigma region");
 }
+
+#[test]
+fn short_steps_against_their_noise_do_not_shrink_the_scale() {
+    // Steps of about 1 cm with 3 mm of odometry error each: fitted in the robot's unit, the scale
+    // came out low (errors in variables), far outside its sigma.
+    let s = 0.5;
+    let (mut inside, mut low) = (0, 0);
+    for seed in 0..8u64 {
+        let options = SequenceOptions {
+            frames: 80,
+            step_rotation: 6f64.to_radians(),
+            step_translation: 0.01,
+            smoothness: 0.7,
+            camera_noise: (0.0, 0.0),
+            robot_noise: ROBOT,
+            camera_drift: (1e-3, 3e-3),
+            ..SequenceOptions::default()
+        };
+        let mut rig = continuous_sequence(400 + seed, Setup::EyeInHand, &options).rig;
+        for c in &mut rig.camera_t_target {
+            *c = Isometry3::from_parts((c.translation.vector / s).into(), c.rotation);
+        }
+        let options = CalibrateOptions { scale: CameraScale::Estimate, ..CalibrateOptions::default() };
+        let cal = calibrate(&robot_matrices(&rig), &camera_matrices(&rig), rig.setup, &options).unwrap();
+        assert_eq!(camera_errors(&cal), CameraErrors::Accumulating, "seed {seed}");
+        let scale = cal.scale.unwrap();
+        let sigma = scale.sigma.unwrap();
+        inside += usize::from((scale.value - s).abs() <= 3.0 * sigma);
+        low += usize::from(scale.value < s);
+        println!("seed {seed}: scale {:.4} +- {sigma:.4}", scale.value);
+    }
+    assert!(inside >= 7, "only {inside} of 8 scales within 3 sigma");
+    assert!((2..=6).contains(&low), "{low} of 8 scales below the truth");
+}

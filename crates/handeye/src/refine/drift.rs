@@ -160,12 +160,22 @@ impl Problem for StepProblem<'_> {
     }
     fn residual_and_jacobian(&self, (x, l): &State, i: usize) -> (SVector<f64, 6>, DMatrix<f64>) {
         let b = self.camera_step(i, *l);
-        let (r, j) = motion_residual_and_jacobian(&self.steps[i].0, &b, x);
+        let (mut r, j) = motion_residual_and_jacobian(&self.steps[i].0, &b, x);
         let mut jac = DMatrix::zeros(6, self.params());
         jac.view_mut((0, 0), (6, 6)).copy_from(&j);
         if self.scaled {
-            // e = (R_A t_X + t_A) - (R_X s t_B + t_X): d e / d ln s = -R_X s t_B.
-            jac.view_mut((3, 6), (3, 1)).copy_from(&(-(x.rotation * b.translation.vector)));
+            // The translation residual in the camera's unit, e' = e / s with
+            // e = (R_A t_X + t_A) - (R_X s t_B + t_X): the camera's noise then does not shrink with
+            // s. In the robot's unit the fit would shrink s to shrink it (errors in variables: the
+            // steps' translations are short against their noise, so the scale came out 10% low on
+            // KinHEC's monocular vo_drift sequences). d e' / d ln s = -R_X t_B - e'.
+            let inv = (-*l).exp();
+            let mut trans = r.fixed_rows_mut::<3>(3);
+            trans *= inv;
+            let mut rows = jac.view_mut((3, 0), (3, 6));
+            rows *= inv;
+            let column = -(x.rotation * b.translation.vector) * inv - r.fixed_rows::<3>(3);
+            jac.view_mut((3, 6), (3, 1)).copy_from(&column);
         }
         (r, jac)
     }
@@ -180,7 +190,13 @@ impl Problem for StepProblem<'_> {
         d.rows(0, 3).norm() + d.rows(3, 3).norm() / self.length + scale
     }
     fn robot_rotation_spread(&self, (x, l): &State, i: usize) -> Matrix6<f64> {
-        let g = robot_noise_jacobian(&self.steps[i].0, &self.camera_step(i, *l), x).fixed_columns::<3>(0).into_owned();
+        let mut g =
+            robot_noise_jacobian(&self.steps[i].0, &self.camera_step(i, *l), x).fixed_columns::<3>(0).into_owned();
+        if self.scaled {
+            // The translation residual is in the camera's unit (see residual_and_jacobian).
+            let mut rows = g.fixed_rows_mut::<3>(3);
+            rows *= (-*l).exp();
+        }
         g * g.transpose()
     }
     fn length(&self) -> f64 {
