@@ -105,12 +105,21 @@ def prediction_scores(robot, camera, setup, kwargs):
     return np.array(out)
 
 
+def camera_errors_line(folder, robot, camera, setup) -> str:
+    """What the default's camera error test says on a whole recording."""
+    r = handeye.calibrate(robot, camera, setup=setup).refinement
+    ratios = r["serial_ratios"]
+    said = f"ratios {ratios[0]:.2f}, {ratios[1]:.2f}" if ratios else "not tested (under 20 poses)"
+    return f"- {folder} ({len(robot)} poses): {said}; model taken: {r['camera_errors']}"
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--write-docs", action="store_true")
     args = parser.parse_args()
     lines = ["| data | folds | " + " | ".join(m for m, _ in METHODS) + " |", "|---|---|" + "---|" * len(METHODS)]
     loo = ["| data | " + " | ".join(m for m, _ in METHODS) + " |", "|---|" + "---|" * len(METHODS)]
+    errors_model = []
     for folder in FOLDERS:
         loaded = load_recording(folder)
         if loaded is None:
@@ -118,6 +127,7 @@ def main() -> int:
         robot, camera, setup = loaded
         n = len(robot)
         k = 5 if n > 20 else 3
+        errors_model.append(camera_errors_line(folder, robot, camera, setup))
         order = np.random.default_rng(0).permutation(n)
         scores = {m: [] for m, _ in METHODS}
         with Progress(2 * len(METHODS), f"real_heldout: {folder} (folds, then leave-one-out, per method)") as bar:
@@ -154,6 +164,12 @@ def main() -> int:
         "bad ones too); lower is better.",
         "",
         *loo,
+        "",
+        "The default's camera error model on all poses (docs/methods.md, \"Camera poses from odometry\"): von "
+        "Neumann's ratios of the pose residuals in time order, rotation and translation (2 for independent "
+        "errors; accumulating below 0.6 in rotation with a product below 1.5, from 20 poses):",
+        "",
+        *errors_model,
     ])
     print(body)
     if args.write_docs:

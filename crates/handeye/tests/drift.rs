@@ -128,17 +128,23 @@ fn a_bad_robot_pose_is_set_aside_by_its_steps() {
     assert!(mahalanobis(&cal, &rig.x) <= CHI2_6_3SIGMA);
 }
 
+/// The default with `scale="estimate"` on `rig` as a camera of scale `s` sees it (metric = s x given).
+fn with_unknown_scale(rig: &Rig, s: f64) -> Calibration {
+    let mut rig = rig.clone();
+    for c in &mut rig.camera_t_target {
+        *c = Isometry3::from_parts((c.translation.vector / s).into(), c.rotation);
+    }
+    let options = CalibrateOptions { scale: CameraScale::Estimate, ..CalibrateOptions::default() };
+    calibrate(&robot_matrices(&rig), &camera_matrices(&rig), rig.setup, &options).unwrap()
+}
+
 #[test]
 fn the_scale_is_estimated_with_accumulating_errors() {
     let s = 2.0;
     let mut inside = 0;
     for seed in 0..8u64 {
-        let mut rig = odometry(300 + seed, 60, (1e-3, 1e-3), (0.0, 0.0), ROBOT);
-        for c in &mut rig.camera_t_target {
-            *c = Isometry3::from_parts((c.translation.vector / s).into(), c.rotation);
-        }
-        let options = CalibrateOptions { scale: CameraScale::Estimate, ..CalibrateOptions::default() };
-        let cal = calibrate(&robot_matrices(&rig), &camera_matrices(&rig), rig.setup, &options).unwrap();
+        let rig = odometry(300 + seed, 60, (1e-3, 1e-3), (0.0, 0.0), ROBOT);
+        let cal = with_unknown_scale(&rig, s);
         assert_eq!(camera_errors(&cal), CameraErrors::Accumulating, "seed {seed}");
         let scale = cal.scale.unwrap();
         let sigma = scale.sigma.unwrap();
@@ -165,12 +171,7 @@ fn short_steps_against_their_noise_do_not_shrink_the_scale() {
             camera_drift: (1e-3, 3e-3),
             ..SequenceOptions::default()
         };
-        let mut rig = continuous_sequence(400 + seed, Setup::EyeInHand, &options).rig;
-        for c in &mut rig.camera_t_target {
-            *c = Isometry3::from_parts((c.translation.vector / s).into(), c.rotation);
-        }
-        let options = CalibrateOptions { scale: CameraScale::Estimate, ..CalibrateOptions::default() };
-        let cal = calibrate(&robot_matrices(&rig), &camera_matrices(&rig), rig.setup, &options).unwrap();
+        let cal = with_unknown_scale(&continuous_sequence(400 + seed, Setup::EyeInHand, &options).rig, s);
         assert_eq!(camera_errors(&cal), CameraErrors::Accumulating, "seed {seed}");
         let scale = cal.scale.unwrap();
         let sigma = scale.sigma.unwrap();

@@ -12,7 +12,7 @@
 //!   `6 / N` for a random walk. [`SerialRatios::accumulating`] asks for a strong signal: the
 //!   rotation block below 0.6 (`rho > 0.7`) and the product of both below 1.5, on at least
 //!   [`MIN_POSES`] poses. Stations recorded with smooth robot errors stay above it (the shared
-//!   robot_arm_real recording: 1.38 and 1.02).
+//!   recordings' ratios: `python benchmarks/real_heldout.py`).
 //! - **Estimate.** The errors of the steps between successive poses are independent under that
 //!   model, so the maximum-likelihood X comes from the steps alone: `A_k X = X B_k` with
 //!   `A_k = M_(k+1)^-1 M_k` and `B_k = C_(k+1) C_k^-1` (from `M X C = Y`), refined as the motion
@@ -262,7 +262,8 @@ pub fn refine_steps(
 /// `log_scale`, the camera translations of `all` times `exp(log_scale)` are those it fitted)
 /// under the camera error model of `options`: as it is for independent errors, or, when they
 /// accumulate (stated, or found by [`SerialRatios::accumulating`] on at least [`MIN_POSES`] poses),
-/// replaced by [`refine_steps`] from its X. Then the poses are judged by their steps instead of
+/// replaced by [`refine_steps`] from its X (below [`MIN_POSES`] poses nothing is tested: the
+/// ratios need more). Then the poses are judged by their steps instead of
 /// by the robust pipeline's verdict, which took the late poses of a drifting path for bad ones
 /// ([`judged_by_steps`]), and X is refitted once on the poses that verdict keeps. The ratios are
 /// recorded where tested; `indices` name the poses of the answer.
@@ -272,17 +273,15 @@ pub fn under_camera_errors(
     log_scale: Option<LogScale>,
     options: &RefineOptions,
 ) -> Result<(Refinement, Option<LogScale>)> {
-    if options.camera_errors == CameraErrors::Independent {
+    let stated = options.camera_errors == CameraErrors::Accumulating;
+    if options.camera_errors == CameraErrors::Independent || (!stated && refined.indices.len() < MIN_POSES) {
         return Ok((refined, log_scale));
     }
     let s = log_scale.map_or(1.0, |l| l.value.exp());
     let kept: Vec<_> =
         refined.indices.iter().filter_map(|&i| all.get(i)).map(|(m, c)| (*m, scaled_view(c, s))).collect();
     let serial = refined.y.and_then(|y| serial_ratios(&kept, &refined.x, &y));
-    let accumulate = match options.camera_errors {
-        CameraErrors::Accumulating => true,
-        _ => kept.len() >= MIN_POSES && serial.is_some_and(|r| r.accumulating()),
-    };
+    let accumulate = stated || serial.is_some_and(|r| r.accumulating());
     if !accumulate {
         refined.serial = serial;
         return Ok((refined, log_scale));
