@@ -75,6 +75,7 @@ from kinhec.config import SequenceConfig, default_camera_noise, default_robot_no
 from kinhec.io import load_manifest, load_sequence
 from kinhec.motions import motion_pairs
 from kinhec.plans import TRACKS
+from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
@@ -307,11 +308,7 @@ CHI2_6_3SIGMA = 20.06
 def mahalanobis(x: np.ndarray, truth: np.ndarray, covariance: np.ndarray) -> float:
     """e^T C^-1 e of X's true error e (rotation log(R_true^T R_est), then t_est - t_true, as the
     covariance) against the covariance handeye reported."""
-    d = np.linalg.inv(truth) @ x
-    angle = np.arccos(np.clip((np.trace(d[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
-    skew = d[:3, :3] - d[:3, :3].T
-    axis = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
-    w = axis * (angle / (2.0 * np.sin(angle))) if angle > 1e-9 else axis / 2.0
+    w = Rotation.from_matrix(truth[:3, :3].T @ x[:3, :3]).as_rotvec()
     e = np.r_[w, x[:3, 3] - truth[:3, 3]]
     try:
         return float(e @ np.linalg.solve(covariance, e))

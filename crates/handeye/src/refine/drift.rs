@@ -24,6 +24,7 @@
 
 use super::lm::{fit, Problem};
 use super::motions::{motion_residual_and_jacobian, robot_noise_jacobian};
+use super::poses::pose_residual;
 use super::scale::{scaled_view, LogScale};
 use super::{mean_y, RefineOptions, Refinement};
 use crate::error::{Error, Location, Result};
@@ -107,15 +108,7 @@ pub fn serial_ratios(
     if poses.len() < 3 {
         return None;
     }
-    let residuals: Vec<SVector<f64, 6>> = poses
-        .iter()
-        .map(|(m, c)| {
-            let p = (m * x).inverse() * y;
-            let r = crate::geometry::rotation::so3_log(&(c.rotation * p.rotation.inverse()));
-            let e = c.translation.vector - p.translation.vector;
-            SVector::<f64, 6>::new(r.x, r.y, r.z, e.x, e.y, e.z)
-        })
-        .collect();
+    let residuals: Vec<SVector<f64, 6>> = poses.iter().map(|(m, c)| pose_residual(m, c, x, y)).collect();
     let n = residuals.len() as f64;
     let mean = residuals.iter().sum::<SVector<f64, 6>>() / n;
     let ratio = |k: usize| {
@@ -243,7 +236,7 @@ pub fn refine_steps(
     let residuals: Vec<(f64, f64)> = metric
         .iter()
         .map(|(m, c)| {
-            let (r, _) = super::poses::residual_and_jacobian(m, c, &x, &y);
+            let r = pose_residual(m, c, &x, &y);
             (r.fixed_rows::<3>(0).norm(), r.fixed_rows::<3>(3).norm())
         })
         .collect();
@@ -304,8 +297,9 @@ pub fn under_camera_errors(
 
 /// Whether `poses` (time order) show accumulating camera errors before anything is refined:
 /// Daniilidis' solve on the steps between successive poses, Y the chordal mean of `M_i X C_i`,
-/// and [`SerialRatios::accumulating`] on their residuals, from [`MIN_POSES`] poses. The pipeline
-/// reads it before the robust stage, whose rival-group refusal a drifting path would trip.
+/// and [`SerialRatios::accumulating`] on their residuals, from [`MIN_POSES`] poses. The
+/// calibration reads it after the robust stage's rival-group refusal, which a drifting path trips,
+/// to decide whether to run again without it.
 pub fn accumulating_at_first_sight(poses: &[(Isometry3<f64>, Isometry3<f64>)]) -> bool {
     if poses.len() < MIN_POSES {
         return false;
@@ -407,5 +401,13 @@ mod tests {
             assert!(v < 0.2, "random walk: {drift:?}");
         }
         assert!(drift.accumulating());
+    }
+
+    #[test]
+    fn smooth_translations_alone_are_not_taken_for_accumulating_errors() {
+        // A drifting monocular scale: the translations smooth, the rotations independent.
+        assert!(!SerialRatios { rotation: 2.0, translation: 0.05 }.accumulating());
+        assert!(SerialRatios { rotation: 0.3, translation: 2.0 }.accumulating());
+        assert!(!SerialRatios { rotation: 0.5, translation: 3.5 }.accumulating());
     }
 }

@@ -649,26 +649,17 @@ fn cluster_robust<P: Problem>(
     weights: &[f64],
     h_inv: &DMatrix<f64>,
 ) -> Option<DMatrix<f64>> {
-    // Fixed sizes for the pose (12) and motion (6) problems: the same sums without a heap
-    // allocation per product.
+    // In fixed-size matrices, without a heap allocation per product. The problems have 6
+    // (motions, steps), 7 (steps with the scale), 12 (poses) or 13 (poses with the scale)
+    // parameters; a problem of another size needs its arm here (until then it keeps the model's
+    // covariance unwidened).
     match p.params() {
-        12 => return cluster_robust_fixed::<P, 12>(p, s, info, weights, h_inv),
-        6 => return cluster_robust_fixed::<P, 6>(p, s, info, weights, h_inv),
-        _ => {}
+        6 => cluster_robust_fixed::<P, 6>(p, s, info, weights, h_inv),
+        7 => cluster_robust_fixed::<P, 7>(p, s, info, weights, h_inv),
+        12 => cluster_robust_fixed::<P, 12>(p, s, info, weights, h_inv),
+        13 => cluster_robust_fixed::<P, 13>(p, s, info, weights, h_inv),
+        _ => None,
     }
-    let params = p.params();
-    let mut meat = DMatrix::zeros(params, params);
-    for i in 0..p.len() {
-        let (r, j) = p.residual_and_jacobian(s, i);
-        let root_t = (info[i] * weights[i]).cholesky()?.l().transpose();
-        let jw = DMatrix::from_column_slice(6, 6, root_t.as_slice()) * &j;
-        let e = root_t * r;
-        let hat = Matrix6::from_column_slice((&jw * h_inv * jw.transpose()).as_slice());
-        let a = cr2_adjustment(&hat)?;
-        let score = jw.transpose() * DVector::from_column_slice((a * e).as_slice());
-        meat += &score * score.transpose();
-    }
-    Some(h_inv * meat * h_inv)
 }
 
 /// CR2's `(I - P_ii)^(-1/2)` for an observation's 6 x 6 block `hat` of the hat matrix (its

@@ -44,6 +44,17 @@ fn residual(c: &Isometry3<f64>, p: &Isometry3<f64>) -> SVector<f64, 6> {
     SVector::<f64, 6>::new(r.x, r.y, r.z, e.x, e.y, e.z)
 }
 
+/// The 6-vector residual of one pose pair `(m, c)` at `(x, y)`: `(log(R_C R_P^T), t_C - t_P)`
+/// against the camera pose they predict, in the camera frame.
+pub(crate) fn pose_residual(
+    m: &Isometry3<f64>,
+    c: &Isometry3<f64>,
+    x: &Isometry3<f64>,
+    y: &Isometry3<f64>,
+) -> SVector<f64, 6> {
+    residual(c, &predicted(m, x, y))
+}
+
 /// The 6-vector residual of one pose (rotation first) and its 6 x 12 Jacobian.
 pub fn residual_and_jacobian(
     m: &Isometry3<f64>,
