@@ -74,14 +74,15 @@ def opencv_pipeline(detections: Sequence, robot: np.ndarray, setup: str, intr: I
     return x, chordal_mean(m @ x @ cams), intr
 
 
-def handeye_pipeline(detections: Sequence, robot: np.ndarray, setup: str, intr, board, covariance: bool = False):
+def handeye_pipeline(detections: Sequence, robot: np.ndarray, setup: str, intr, board, covariance: bool = False,
+                     pixels=None):
     """(X, Y, intrinsics) by handeye's default from the detections (and X's covariance)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
-        cal, report = calibrate_from_detections(detections, robot, board, intr, setup=setup)
+        cal, report = calibrate_from_detections(detections, robot, board, intr, setup=setup, pixels=pixels)
     y = cal.Y if cal.Y is not None else handeye.chain.fixed_transform(cal, robot[report.used], report.camera_poses)
     out = (cal.X, y, report.final_intrinsics)
-    return out + (cal.covariance,) if covariance else out
+    return out + (cal.covariance, cal.reprojection) if covariance else out
 
 
 def error_z2(x, truth, covariance) -> tuple:
@@ -168,40 +169,86 @@ def rotation_translation_error(x, truth):
     return handeye.transform_difference(x, truth)
 
 
+#: Where the rendered rigs' intrinsics come from: calibrated from the same images
+#: (cv2.calibrateCamera, both pipelines), or given as the lens's true values.
+SOURCES = ("calibrated from the images", "given (the lens's true values)")
+#: The pixel refinement's intrinsics test as plain BIC, without a detector's bias (docs/methods.md).
+PLAIN_BIC = {"detector_bias_px": 0.0}
+
+
 def rendered_rows(rigs: int, n_views: int, folds: int):
     per_rig = []
+    plain_bic = []  # (refined, rotation error, test, pixel sigma, detection error): true intrinsics, plain BIC
+    default_refined = []  # whether the default refined the true intrinsics given
     cases = [(arm, setup, seed) for arm in ARMS for setup in ("eye_in_hand", "eye_to_hand") for seed in range(rigs)]
     with tempfile.TemporaryDirectory() as tmp, Progress(len(cases), "image_heldout: rendered rigs") as bar:
         for arm, setup, seed in cases:
             v, detections = rendered_views(seed, setup, n_views, Path(tmp), ARMS[arm])
             keep = [i for i, d in enumerate(detections) if not isinstance(d, Exception)]
             detections, robot = [detections[i] for i in keep], v.robot_poses[keep]
-            intr = calibrate_intrinsics([d.image for d in detections], v.board, detections=detections)
-            x, _, _, covariance = handeye_pipeline(detections, robot, setup, intr, v.board, covariance=True)
-            errors = {"handeye": rotation_translation_error(x, v.X)}
-            for name, method in OPENCV.items():
-                errors[f"OpenCV {name}"] = rotation_translation_error(
-                    opencv_pipeline(detections, robot, setup, intr, method)[0], v.X)
-            reprojection = held_out(detections, robot, setup, v.board, folds)
-            per_rig.append((arm, setup, errors, reprojection, error_z2(x, v.X, covariance)))
+            calibrated = calibrate_intrinsics([d.image for d in detections], v.board, detections=detections)
+            for source, intr in zip(SOURCES, (calibrated, LENS)):
+                x, _, _, covariance, fit = handeye_pipeline(detections, robot, setup, intr, v.board, covariance=True)
+                errors = {"handeye": rotation_translation_error(x, v.X)}
+                for name, method in OPENCV.items():
+                    errors[f"OpenCV {name}"] = rotation_translation_error(
+                        opencv_pipeline(detections, robot, setup, intr, method)[0], v.X)
+                reprojection = held_out(detections, robot, setup, v.board, folds,
+                                        intrinsics=None if intr is calibrated else intr)
+                per_rig.append((arm, setup, source, errors, reprojection, error_z2(x, v.X, covariance)))
+                if intr is LENS:
+                    default_refined.append((arm, setup, fit["intrinsics_refined"]))
+            x, _, _, _, fit = handeye_pipeline(detections, robot, setup, LENS, v.board, covariance=True,
+                                               pixels=PLAIN_BIC)
+            plain_bic.append((arm, setup, fit["intrinsics_refined"], rotation_translation_error(x, v.X)[0],
+                              fit["intrinsics_test"], fit["pixel_sigma_px"], detection_error(v, keep, detections)))
             bar.update()
     rows = []
     for arm in ARMS:
         for setup in ("eye_in_hand", "eye_to_hand"):
-            group = [(e, r) for a, s, e, r, _ in per_rig if a == arm and s == setup]
-            z2 = np.array([z for a, s, _, _, z in per_rig if a == arm and s == setup])
-            z_rms = np.sqrt(z2.mean(axis=0))
-            names = list(group[0][0])
-            median = {k: np.median([e[k] for e, _ in group], axis=0) for k in names}
-            reproj = {k: float(np.median([r[k] for _, r in group])) for k in names}
-            # The best OpenCV method: the smallest rotation error plus translation error / 10 mm per deg.
-            best = min((k for k in names if k.startswith("OpenCV")), key=lambda k: median[k][0] + median[k][1] / 10)
-            ratio = (median["handeye"][0] / median[best][0], median["handeye"][1] / median[best][1])
-            cells = " | ".join(f"{median[k][0]:.4f} deg / {median[k][1]:.3f} mm" for k in names)
-            rows.append(f"| {arm} | {setup} ({len(group)} rigs x {n_views} images) | {cells} | "
-                        f"{ratio[0]:.2f} / {ratio[1]:.2f} ({best[7:]}) | {reproj['handeye']:.3f} | "
-                        f"{reproj[best]:.3f} | {z_rms[0]:.2f} / {z_rms[1]:.2f} |")
-    return rows
+            for source in SOURCES:
+                group = [(e, r) for a, s, o, e, r, _ in per_rig if (a, s, o) == (arm, setup, source)]
+                z2 = np.array([z for a, s, o, _, _, z in per_rig if (a, s, o) == (arm, setup, source)])
+                z_rms = np.sqrt(z2.mean(axis=0))
+                names = list(group[0][0])
+                median = {k: np.median([e[k] for e, _ in group], axis=0) for k in names}
+                reproj = {k: float(np.median([r[k] for _, r in group])) for k in names}
+                # The best OpenCV method: the smallest rotation error plus translation error / 10 mm per deg.
+                best = min((k for k in names if k.startswith("OpenCV")),
+                           key=lambda k: median[k][0] + median[k][1] / 10)
+                ratio = (median["handeye"][0] / median[best][0], median["handeye"][1] / median[best][1])
+                cells = " | ".join(f"{median[k][0]:.4f} deg / {median[k][1]:.3f} mm" for k in names)
+                rows.append(f"| {arm} | {setup} ({len(group)} rigs x {n_views} images) | {source} | {cells} | "
+                            f"{ratio[0]:.2f} / {ratio[1]:.2f} ({best[7:]}) | {reproj['handeye']:.3f} | "
+                            f"{reproj[best]:.3f} | {z_rms[0]:.2f} / {z_rms[1]:.2f} |")
+    notes = []
+    for arm in ARMS:
+        for setup in ("eye_in_hand", "eye_to_hand"):
+            got = [g[2:] for g in plain_bic if g[:2] == (arm, setup)]
+            ours = [e["handeye"][0] for a, s, o, e, _, _ in per_rig if (a, s, o) == (arm, setup, SOURCES[1])]
+            drops = [t[0] for _, _, t, _, _ in got]
+            notes.append(f"{arm}, {setup}: plain BIC refined the given intrinsics on {sum(g[0] for g in got)} of "
+                         f"{len(got)} rigs (chi-square drop {min(drops):.0f}-{max(drops):.0f} against a penalty of "
+                         f"{np.median([t[1] for _, _, t, _, _ in got]):.0f}, at a fitted pixel sigma of "
+                         f"{np.median([g[3] for g in got]):.3f} px; the detections lie "
+                         f"{np.median([g[4] for g in got]):.3f} px (mean) from the true projections), X's median "
+                         f"rotation error {np.median([g[1] for g in got]):.4f} deg (the default: "
+                         f"{np.median(ours):.4f} deg, refining them on "
+                         f"{sum(r for a, s, r in default_refined if (a, s) == (arm, setup))} of {len(ours)})")
+    return rows, notes
+
+
+def detection_error(v, keep, detections) -> float:
+    """Mean distance (px) of the detected corners from the nearest true projection of a board corner
+    through the lens (the nearest: a board seen turned is detected in another corner order)."""
+    out = []
+    corners = v.board.object_points()
+    for i, d in zip(keep, detections):
+        cam = v.true_camera_poses[i]
+        truth = LENS.project(corners, cv2.Rodrigues(cam[:3, :3])[0], cam[:3, 3])
+        gaps = np.linalg.norm(d.image_points.reshape(-1, 1, 2) - truth[None], axis=2)
+        out.append(gaps.min(axis=1))
+    return float(np.mean(np.concatenate(out)))
 
 
 def main() -> int:
@@ -212,7 +259,7 @@ def main() -> int:
     parser.add_argument("--write-docs", action="store_true")
     args = parser.parse_args()
     real = real_rows(args.folds)
-    rendered = rendered_rows(args.rigs, args.views, args.folds)
+    rendered, plain_notes = rendered_rows(args.rigs, args.views, args.folds)
     info = machine()
     body = "\n".join([
         f"Measured {info['date']}, handeye {info['handeye']}, OpenCV {info['opencv']}; "
@@ -232,11 +279,15 @@ def main() -> int:
         "reprojection (px), and handeye's error normalised by the covariance it reports (RMS over rigs of "
         "z = sqrt(e^T C^-1 e / 3) per block; 1 when the covariance is right, target 0.8 to 1.25).",
         "",
-        "| arm | setup | handeye default | OpenCV PARK | OpenCV TSAI | OpenCV DANIILIDIS | handeye / best OpenCV, "
-        "rotation / translation | held out px, handeye | held out px, best OpenCV | handeye z RMS, rotation / "
-        "translation |",
-        "|---|---|---|---|---|---|---:|---:|---:|---:|",
+        "| arm | setup | intrinsics | handeye default | OpenCV PARK | OpenCV TSAI | OpenCV DANIILIDIS | handeye / "
+        "best OpenCV, rotation / translation | held out px, handeye | held out px, best OpenCV | handeye z RMS, "
+        "rotation / translation |",
+        "|---|---|---|---|---|---|---|---:|---:|---:|---:|",
         *rendered,
+        "",
+        "With the lens's true intrinsics given, the default's test of refining them counts a corner detector's "
+        "systematic error of 0.05 px with the pixel noise (`pixels={\"detector_bias_px\": 0.05}`, docs/methods.md); "
+        "as plain BIC (`detector_bias_px` 0) it reads: " + "; ".join(plain_notes) + ".",
     ])
     print(body)
     if args.write_docs:

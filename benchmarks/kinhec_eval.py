@@ -167,6 +167,22 @@ def handeye_outcomes(inputs) -> list:
     return out
 
 
+def oracle_outcomes(inputs) -> list:
+    """The default's outcome on each (robot, camera, setup) of inputs: the outlier track's good poses only."""
+    out = [{} for _ in inputs]
+    for setup in handeye.SETUPS:
+        group = [k for k, (_, _, s) in enumerate(inputs) if s == setup]
+        if not group:
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", handeye.WeakDataWarning)
+            results = handeye.calibrate_many([inputs[k][:2] for k in group], setup=setup,
+                                             **HANDEYE_KWARGS[DEFAULT_LABEL])
+        for k, r in zip(group, results):
+            out[k] = {"fail": type(r).__name__} if isinstance(r, Exception) else {"X": r.X}
+    return out
+
+
 def peer_outcomes(robot: np.ndarray, camera: np.ndarray, setup: str, rng_seed: int) -> dict:
     """{label: outcome} for OpenCV's and KinHEC's methods on the keyframe poses; every X is handeye's X."""
     flange = robot if setup == "eye_in_hand" else np.linalg.inv(robot)
@@ -286,12 +302,21 @@ def evaluate(data: Path, tracks, unscaled_only: bool = False) -> list:
                 idx = keyframes(seq.robot_poses)
                 row["n_keyframes"] = len(idx)
                 row["inputs"] = (seq.robot_poses[idx], seq.camera_poses[idx], seq.setup)
+                if seq.track == "outliers":
+                    # The oracle: the same default on the keyframes KinHEC did not replace by an outlier.
+                    good = np.asarray(idx)[~np.asarray(seq.outlier, bool)[idx]]
+                    row["oracle_inputs"] = (seq.robot_poses[good], seq.camera_poses[good], seq.setup)
                 row["results"] = peer_outcomes(*row["inputs"], k)
             rows.append(row)
     # The handeye methods on every sequence at once (calibrate_many), first in each row as before.
     solved = [r for r in rows if "inputs" in r]
     for row, ours in zip(solved, handeye_outcomes([r.pop("inputs") for r in solved])):
         row["results"] = {**ours, **row["results"]}
+    known = [r for r in rows if "oracle_inputs" in r]
+    for row, ours in zip(known, oracle_outcomes([r.pop("oracle_inputs") for r in known])):
+        row["oracle"] = ours
+        if "X" in ours:
+            ours["err"] = handeye.transform_difference(ours["X"], row["seq"].X)
     for row in rows:
         for r in row["results"].values():
             if "X" in r:
@@ -449,11 +474,16 @@ def outlier_fractions(rows) -> list:
         errs = [r["results"][label]["err"] for r in rs if "err" in r["results"][label]]
         return np.median(np.array(errs), axis=0) if errs else np.array([np.nan, np.nan])
 
+    def oracle_med(rs) -> np.ndarray:
+        errs = [r["oracle"]["err"] for r in rs if "err" in r.get("oracle", {})]
+        return np.median(np.array(errs), axis=0) if errs else np.array([np.nan, np.nan])
+
     levels = sorted({frac(r) for r in sub})
     clean = med([r for r in sub if frac(r) == 0.0], DEFAULT_LABEL)
     lines = ["| bad poses | sequences | default: rot (deg) / trans (mm) | default refused | over its 0% median "
-             "(rot, trans) | best peer by median rotation: rot / trans | that peer failed |",
-             "|---:|---:|---:|---:|---:|---|---:|"]
+             "(rot, trans) | oracle: rot / trans | default over oracle (rot, trans) | best peer by median rotation: "
+             "rot / trans | that peer failed |",
+             "|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
     for f in levels:
         rs = [r for r in sub if frac(r) == f]
         ours = med(rs, DEFAULT_LABEL)
@@ -463,8 +493,10 @@ def outlier_fractions(rows) -> list:
                    default=None)
         peer_cell = f"{best}: {fmt(peers[best][0])} / {fmt(peers[best][1])}" if best else "-"
         peer_fail = sum("err" not in r["results"][best] for r in rs) if best else 0
+        oracle = oracle_med(rs)
         lines.append(f"| {f:.0%} | {len(rs)} | {fmt(ours[0])} / {fmt(ours[1])} | {refused} | "
-                     f"{ours[0] / clean[0]:.2f}x, {ours[1] / clean[1]:.2f}x | {peer_cell} | {peer_fail} |")
+                     f"{ours[0] / clean[0]:.2f}x, {ours[1] / clean[1]:.2f}x | {fmt(oracle[0])} / {fmt(oracle[1])} | "
+                     f"{ours[0] / oracle[0]:.2f}x, {ours[1] / oracle[1]:.2f}x | {peer_cell} | {peer_fail} |")
     return lines
 
 
@@ -661,6 +693,8 @@ def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
         "",
         f"The outlier track by share of bad poses (KinHEC's `fraction`): {DEFAULT_LABEL}'s median error and "
         f"refusals, its median over its own median without bad poses (target at most {OUTLIER_RATIO}x at 50%), "
+        "the oracle's (the same default on the keyframes KinHEC did not make outliers, by its per-frame label; "
+        "KinHEC draws new sequences per level, so the 0% row is other sequences, the oracle the same ones) "
         "and the peer with the lowest median rotation error (over the sequences it answered):",
         "",
         *outlier_fractions(rows),

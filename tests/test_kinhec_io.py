@@ -126,6 +126,21 @@ def test_asynchronous_streams_are_paired_at_the_offset(tmp_path):
         handeye.calibrate(wrong.robot_poses, wrong.camera_poses, setup=wrong.setup).X, seq.X)) > 0.1
 
 
+def test_camera_stamps_out_of_order_under_clock_jitter(tmp_path):
+    """KinHEC's clock jitter (here 10 ms at 60 Hz) puts some camera stamps before the previous frame's
+    (its mixed track does so): each frame still pairs with the robot pose at its own instant."""
+    cfg = SequenceConfig(
+        "test-000000", "test", "x", seed=5, robot="ur5e", family="joint_sinusoid",
+        sampling={**default_sampling(), "sync": "asynchronous", "duration_s": 4.0, "robot_rate_hz": 500.0,
+                  "camera_rate_hz": 60.0},
+        timing={**default_timing(), "jitter_std_s": 0.01}, robot_noise=NO_ROBOT_NOISE, camera_noise=NO_CAMERA_NOISE)
+    seq = handeye.io.read_kinhec_sequence(write_sequences(tmp_path / "jitter", [cfg]))
+    assert np.any(np.diff(seq.times) <= 0)
+    np.testing.assert_array_equal(np.diff(seq.frames) > 0, True)
+    cal = handeye.calibrate(seq.robot_poses, seq.camera_poses, setup=seq.setup)
+    assert max(handeye.transform_difference(cal.X, seq.X)) < 0.5
+
+
 def test_monocular_scale_is_reported_and_can_be_undone(tmp_path):
     cfg = SequenceConfig(
         "test-000000", "test", "x", seed=6, robot="ur5e", family="joint_sinusoid",

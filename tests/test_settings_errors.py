@@ -110,6 +110,8 @@ PIXEL_CASES = [
     ({"reject_quantile": 2}, "reject_quantile"),  # the core's check
     ({"reject_quantile": [0.9]}, "reject_quantile"),
     ({"max_iterations": 0}, "max_iterations"),
+    ({"detector_bias_px": -0.1}, "detector_bias_px"),  # the core's check, renamed
+    ({"detector_bias_px": "x"}, "detector_bias_px"),
 ]
 
 

@@ -267,6 +267,43 @@ def test_rendered_images_to_x(tmp_path):
     np.testing.assert_allclose(np.stack([p.camera_T_target for p in poses]), report.camera_poses)
 
 
+#: A 1280 x 960 lens with barrel distortion, and the wider pinhole the images are first rendered
+#: through (benchmarks/image_heldout.py's rendered rigs).
+LENS = Intrinsics(np.array([[1000.0, 0.0, 641.5], [0.0, 1002.0, 478.2], [0.0, 0.0, 1.0]]),
+                  np.array([-0.12, 0.09, 0.0004, -0.0003, -0.02]), (1280, 960), "rendered lens")
+PINHOLE_K = np.array([[1000.0, 0.0, 832.0], [0.0, 1000.0, 624.0], [0.0, 0.0, 1.0]])
+
+
+@pytest.mark.filterwarnings("ignore::handeye.WeakDataWarning")
+def test_given_right_intrinsics_are_not_bent_to_the_detectors_bias(tmp_path):
+    """Rendered, blurred and detected chessboards of an exact arm, with the lens's true intrinsics
+    given: the detector's errors (0.13 px from the true projections, shared over each image) are
+    no reason to refine the intrinsics. Without the detector's bias in the test (DETECTOR_BIAS_PX)
+    BIC refined them here (chi-square drop 119 at the fitted 0.02 px against a penalty of 66), the
+    principal point moved 0.37 px and X's rotation error rose from 0.0012 to 0.022 deg."""
+    from handeye.vision.render import through_lens
+    from handeye.vision.simulate import board_views
+
+    v = board_views(0, "eye_in_hand", 15, board="chessboard:9x6:0.03", intrinsics=LENS, pixel_noise_px=0.0,
+                    dh_error=(0.0, 0.0), min_points=54)
+    paths = []
+    for i, cam in enumerate(v.true_camera_poses):
+        image = render(v.board, cam, K=PINHOLE_K, size=(1664, 1248), seed=i)
+        paths.append(tmp_path / f"view{i:02d}.png")
+        cv2.imwrite(str(paths[-1]), through_lens(image, LENS.K, LENS.dist, K_pinhole=PINHOLE_K, size=LENS.image_size))
+    detections = vision.detect_images(paths, v.board)
+    assert not any(isinstance(d, Exception) for d in detections)
+    cal, report = vision.calibrate_from_detections(detections, v.robot_poses, v.board, LENS, setup="eye_in_hand")
+    drop, penalty = cal.reprojection["intrinsics_test"]
+    assert not cal.reprojection["intrinsics_refined"] and drop < penalty, (drop, penalty)
+    np.testing.assert_array_equal(report.final_intrinsics.K, LENS.K)
+    assert rotation_error_deg(cal.X, v.X) < 0.005 and translation_error_mm(cal.X, v.X) < 0.05
+    # Plain BIC (no detector bias) refines them, and X's rotation follows the principal point.
+    plain, _ = vision.calibrate_from_detections(detections, v.robot_poses, v.board, LENS, setup="eye_in_hand",
+                                                pixels={"detector_bias_px": 0.0})
+    assert plain.reprojection["intrinsics_refined"] and rotation_error_deg(plain.X, v.X) > 0.01
+
+
 # --- the fisheye model ----------------------------------------------------------------------------
 
 K_FISHEYE = np.array([[520.0, 0.0, 398.0], [0.0, 522.0, 303.0], [0.0, 0.0, 1.0]])

@@ -131,6 +131,14 @@ pub fn pixel_keys() -> Vec<(&'static str, String)> {
             "max_iterations",
             format!("Levenberg-Marquardt iterations per variance round, and the rounds' cap ({})", d.max_iterations),
         ),
+        (
+            "detector_bias_px",
+            format!(
+                "the corner detector's systematic error the 'auto' intrinsics test adds to the pixel noise ({} px; 0 \
+                 for plain BIC)",
+                num(d.detector_bias)
+            ),
+        ),
     ]
 }
 

@@ -14,13 +14,14 @@ use pyo3::prelude::*;
 use std::str::FromStr;
 
 /// The fields of `PixelOptions` the core's check names, and their keys in `pixels=`.
-const CORE_NAMES: [(&str, &str); 6] = [
+const CORE_NAMES: [(&str, &str); 7] = [
     ("intrinsics", "intrinsics"),
     ("pixel_noise", "pixel_noise_px"),
     ("robot_noise", "robot_noise_deg_mm"),
     ("loss_scale", "loss_scale"),
     ("max_iterations", "max_iterations"),
     ("reject_quantile", "reject_quantile"),
+    ("detector_bias", "detector_bias_px"),
 ];
 
 /// The settings `pixels` asks for.
@@ -42,6 +43,7 @@ fn parse_options(pixels: Option<&Bound<'_, PyAny>>) -> Result<PixelOptions, Erro
             "loss" => o.loss = PIXELS.loss(&key, &value)?,
             "loss_scale" => o.loss_scale = PIXELS.number(&key, &value)?,
             "reject_quantile" => o.reject_quantile = PIXELS.number(&key, &value)?,
+            "detector_bias_px" => o.detector_bias = PIXELS.number(&key, &value)?,
             "max_iterations" => o.max_iterations = PIXELS.iterations(&key, &value)?,
             _ => return Err(PIXELS.unknown(&key)),
         }

@@ -143,11 +143,16 @@ def _stream_poses(cols: Dict[str, np.ndarray], prefix: str, path: str, where: st
                   path, where, prefix, frames)
 
 
-def _increasing(t: np.ndarray, path: str, where: str, what: str) -> None:
+def _increasing(t: np.ndarray, path: str, where: str, what: str, strictly: bool = True) -> None:
+    """Time stamps: finite, at least 2, and (`strictly`) increasing. The robot stream is interpolated,
+    so its stamps must increase; the camera's are only read at their frames, and KinHEC's clock
+    jitter may put a frame's stamp before the previous one's."""
     if len(t) < 2:
         raise PoseFileError(path, where, f"the {what} stream has {len(t)} samples; a sequence needs at least 2")
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise PoseFileError(path, where, f"{what} time stamps are not finite and strictly increasing")
+    if not np.all(np.isfinite(t)):
+        raise PoseFileError(path, where, f"{what} time stamps are not finite")
+    if strictly and np.any(np.diff(t) <= 0):
+        raise PoseFileError(path, where, f"{what} time stamps are not strictly increasing")
 
 
 def _interpolate(times: np.ndarray, q: np.ndarray, t: np.ndarray, query: np.ndarray) -> np.ndarray:
@@ -338,7 +343,7 @@ def read_kinhec_sequence(path_or_dir: Union[str, Path], sequence_id: Optional[st
         f"{p}_{c}" for p in ("base_ee_gt", "cam_target_gt", "cam_target_meas") for c in POSE_FIELDS)])
     robot_times, camera_times = rc["t"], cc["t"]
     _increasing(robot_times, rpath, rwhere, "robot")
-    _increasing(camera_times, cpath, cwhere, "camera")
+    _increasing(camera_times, cpath, cwhere, "camera", strictly=False)
     robot_stream = _stream_poses(rc, "base_ee_meas", rpath, rwhere, rc["frame"])
     if not np.all(np.isfinite(robot_stream)):
         bad = int(rc["frame"][np.flatnonzero(~np.isfinite(robot_stream).all(axis=(1, 2)))[0]])

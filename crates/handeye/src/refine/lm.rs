@@ -72,29 +72,47 @@ impl PoseBlocks {
         let w12: Matrix3<f64> = w.fixed_view::<3, 3>(0, 3).into_owned();
         let w21: Matrix3<f64> = w.fixed_view::<3, 3>(3, 0).into_owned();
         let w22: Matrix3<f64> = w.fixed_view::<3, 3>(3, 3).into_owned();
-        // W J, column block by column block: (rotation rows, translation rows).
-        let wx = (w11 * a + w12 * c, w21 * a + w22 * c);
-        let vx = (w12 * d, w22 * d);
-        let wy = (w11 * b, w21 * b);
-        let vy = (w12 * e, w22 * e);
-        // J^T (W J): the rows of J^T are (a^T, c^T), (0, d^T), (b^T, 0), (0, e^T).
         let at = a.transpose();
         let bt = b.transpose();
         let ct = c.transpose();
         let dt = d.transpose();
         let et = e.transpose();
-        let blocks: [(usize, usize, Matrix3<f64>); 10] = [
-            (0, 0, at * wx.0 + ct * wx.1),
-            (0, 1, at * vx.0 + ct * vx.1),
-            (0, 2, at * wy.0 + ct * wy.1),
-            (0, 3, at * vy.0 + ct * vy.1),
-            (1, 1, dt * vx.1),
-            (1, 2, dt * wy.1),
-            (1, 3, dt * vy.1),
-            (2, 2, bt * wy.0),
-            (2, 3, bt * vy.0),
-            (3, 3, et * vy.1),
-        ];
+        // J^T (W J): the rows of J^T are (a^T, c^T), (0, d^T), (b^T, 0), (0, e^T).
+        let blocks: [(usize, usize, Matrix3<f64>); 10] = if w12 == Matrix3::zeros() && w21 == Matrix3::zeros() {
+            // No rotation-translation coupling in W (no robot rotation term, the usual case): the
+            // products with the zero blocks, and the two blocks they alone made, drop out.
+            let (wa, wb, wc, wd, we) = (w11 * a, w11 * b, w22 * c, w22 * d, w22 * e);
+            [
+                (0, 0, at * wa + ct * wc),
+                (0, 1, ct * wd),
+                (0, 2, at * wb),
+                (0, 3, ct * we),
+                (1, 1, dt * wd),
+                (1, 2, Matrix3::zeros()),
+                (1, 3, dt * we),
+                (2, 2, bt * wb),
+                (2, 3, Matrix3::zeros()),
+                (3, 3, et * we),
+            ]
+        } else {
+            // W J, column block by column block: (rotation rows, translation rows).
+            let wx = (w11 * a + w12 * c, w21 * a + w22 * c);
+            let vx = (w12 * d, w22 * d);
+            let wy = (w11 * b, w21 * b);
+            let vy = (w12 * e, w22 * e);
+            [
+                (0, 0, at * wx.0 + ct * wx.1),
+                (0, 1, at * vx.0 + ct * vx.1),
+                (0, 2, at * wy.0 + ct * wy.1),
+                (0, 3, at * vy.0 + ct * vy.1),
+                (1, 1, dt * vx.1),
+                (1, 2, dt * wy.1),
+                (1, 3, dt * vy.1),
+                (2, 2, bt * wy.0),
+                (2, 3, bt * vy.0),
+                (3, 3, et * vy.1),
+            ]
+        };
         for (row, col, m) in blocks {
             let mut view = h.fixed_view_mut::<3, 3>(3 * row, 3 * col);
             view += m;
@@ -356,6 +374,28 @@ fn add_moments(
     }
 }
 
+/// The observations' weights in the normal equations: given, or the loss's at each residual's
+/// Mahalanobis distance (computed with the Jacobian, from the same residual).
+#[derive(Clone, Copy)]
+enum Weights<'a> {
+    Given(&'a [f64]),
+    Loss(Loss, f64),
+}
+
+impl Weights<'_> {
+    /// Observation `i`'s weight at residual `r` under `w`, and its loss `rho(d^2)` (0 for given
+    /// weights).
+    fn at(&self, i: usize, r: &Vector6<f64>, w: &Matrix6<f64>) -> (f64, f64) {
+        match *self {
+            Weights::Given(u) => (u[i], 0.0),
+            Weights::Loss(loss, k) => {
+                let d2 = (r.transpose() * w * r)[(0, 0)];
+                (loss.weight(d2, k), loss.rho(d2, k))
+            }
+        }
+    }
+}
+
 /// `J^T U W J` and `J^T U W r` at `s`.
 fn normal_equations<P: Problem>(
     p: &P,
@@ -363,52 +403,73 @@ fn normal_equations<P: Problem>(
     info: &[Matrix6<f64>],
     weights: &[f64],
 ) -> (DMatrix<f64>, DVector<f64>) {
+    let (h, g, _) = weighted_normal_equations(p, s, info, Weights::Given(weights));
+    (h, g)
+}
+
+/// `J^T U W J`, `J^T U W r` and (under [`Weights::Loss`]) the cost `sum_i rho(d_i^2)` at `s`, each
+/// residual computed once.
+fn weighted_normal_equations<P: Problem>(
+    p: &P,
+    s: &P::State,
+    info: &[Matrix6<f64>],
+    weights: Weights<'_>,
+) -> (DMatrix<f64>, DVector<f64>, f64) {
     let n = p.params();
     let mut h = DMatrix::zeros(n, n);
     let mut g = DVector::zeros(n);
-    match n {
+    let cost = match n {
         // Fixed sizes for the pose (12) and motion (6) problems: a general matrix product spends
         // more on packing than on arithmetic for 6-row blocks (issue 15).
         12 => accumulate::<P, 12>(p, s, info, weights, &mut h, &mut g),
         6 => accumulate::<P, 6>(p, s, info, weights, &mut h, &mut g),
         _ => {
+            let mut cost = 0.0;
             let mut wj = vec![0.0; 6 * n];
-            for i in 0..p.len() {
+            for (i, w) in info.iter().enumerate().take(p.len()) {
                 let (r, j) = p.residual_and_jacobian(s, i);
-                mul_6xn(&(info[i] * weights[i]), j.as_slice(), &mut wj);
+                let (u, rho) = weights.at(i, &r, w);
+                cost += rho;
+                mul_6xn(&(w * u), j.as_slice(), &mut wj);
                 for (a, col) in wj.chunks_exact(6).enumerate() {
                     g[a] += col.iter().zip(r.iter()).map(|(x, y)| x * y).sum::<f64>();
                 }
                 add_symmetric_at_b(&mut h, j.as_slice(), &wj, 1.0);
             }
+            cost
         }
-    }
-    (h, g)
+    };
+    (h, g, cost)
 }
 
-/// [`normal_equations`] for `N` parameters, in fixed-size matrices.
+/// [`weighted_normal_equations`] for `N` parameters, in fixed-size matrices; returns the cost.
 fn accumulate<P: Problem, const N: usize>(
     p: &P,
     s: &P::State,
     info: &[Matrix6<f64>],
-    weights: &[f64],
+    weights: Weights<'_>,
     h: &mut DMatrix<f64>,
     g: &mut DVector<f64>,
-) {
+) -> f64 {
     let mut hn = SMatrix::<f64, N, N>::zeros();
     let mut gn = SVector::<f64, N>::zeros();
+    let mut cost = 0.0;
     // The pose problem's Jacobian blocks, where it has them (12 parameters).
     let mut blocked = (N == 12).then(|| (SMatrix::<f64, 12, 12>::zeros(), SVector::<f64, 12>::zeros()));
-    for i in 0..p.len() {
+    for (i, w) in info.iter().enumerate().take(p.len()) {
         if let Some((hb, gb)) = blocked.as_mut() {
             if let Some((r, blocks)) = p.residual_and_blocks(s, i) {
-                blocks.accumulate(&(info[i] * weights[i]), &r, hb, gb);
+                let (u, rho) = weights.at(i, &r, w);
+                cost += rho;
+                blocks.accumulate(&(w * u), &r, hb, gb);
                 continue;
             }
         }
         let (r, j) = p.residual_and_jacobian(s, i);
+        let (u, rho) = weights.at(i, &r, w);
+        cost += rho;
         let j = SMatrix::<f64, 6, N>::from_column_slice(j.as_slice());
-        let wj = (info[i] * weights[i]) * j;
+        let wj = (w * u) * j;
         hn += j.transpose() * wj;
         gn += wj.transpose() * r;
     }
@@ -418,6 +479,7 @@ fn accumulate<P: Problem, const N: usize>(
         *h += DMatrix::from_column_slice(12, 12, hb.as_slice());
         *g += DVector::from_column_slice(gb.as_slice());
     }
+    cost
 }
 
 /// Whether a symmetric information matrix can be solved: finite, and its correlation form (scaled
@@ -841,8 +903,17 @@ fn gauss_newton_step<P: Problem>(p: &P, s: &P::State, var: &Variances) -> Option
     Some((next, deviance))
 }
 
-/// Every observation's `W_i = S_i^-1` under `var`, or `None` if one is singular.
+/// Every observation's `W_i = S_i^-1` under `var`, or `None` if one is singular. Without a robot
+/// rotation term every `S_i` is the same diagonal (the camera groups are diagonal masks, the robot
+/// translation adds to the diagonal): one reciprocal per component, no lever arm, no Cholesky.
 fn inverse_covariances<P: Problem>(p: &P, s: &P::State, var: &Variances) -> Option<Vec<Matrix6<f64>>> {
+    if var.b == 0.0 {
+        let d = var.covariance(&Matrix6::zeros()).diagonal();
+        if !d.iter().all(|&v| v > 0.0 && v.is_finite()) {
+            return None;
+        }
+        return Some(vec![Matrix6::from_diagonal(&d.map(|v| 1.0 / v)); p.len()]);
+    }
     (0..p.len()).map(|i| spd_inverse(&var.covariance(&spread(p, s, i, var)))).collect()
 }
 
@@ -870,9 +941,7 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
         let mut lambda = 1e-6;
         for _ in 0..options.max_iterations {
             iterations += 1;
-            let (d2, u) = distances(p, &state, &info, loss, k);
-            let (h, g) = normal_equations(p, &state, &info, &u);
-            let current: f64 = d2.iter().map(|&v| loss.rho(v, k)).sum();
+            let (h, g, current) = weighted_normal_equations(p, &state, &info, Weights::Loss(loss, k));
             let mut step = None;
             for _ in 0..20 {
                 let mut damped = h.clone();
@@ -974,17 +1043,17 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
 /// loss (`d^2` for least squares) and `U` its weights; constants dropped. Infinite where a
 /// covariance or the information is singular.
 fn restricted_deviance<P: Problem>(p: &P, s: &P::State, info: &[Matrix6<f64>], (loss, k): (Loss, f64)) -> f64 {
-    let (d2, u) = distances(p, s, info, loss, k);
     let mut total = 0.0;
-    for (w, d) in info.iter().zip(&d2) {
+    for w in info {
         // log det S_i = -log det W_i.
         let det = w.determinant();
         if !(det > 0.0 && det.is_finite()) {
             return f64::INFINITY;
         }
-        total += loss.rho(*d, k) - det.ln();
+        total -= det.ln();
     }
-    let (h, _) = normal_equations(p, s, info, &u);
+    let (h, _, cost) = weighted_normal_equations(p, s, info, Weights::Loss(loss, k));
+    total += cost;
     match h.cholesky() {
         Some(c) => total + 2.0 * c.l().diagonal().iter().map(|v| v.ln()).sum::<f64>(),
         None => f64::INFINITY,
@@ -1007,13 +1076,19 @@ mod tests {
                 0.0
             }
         });
-        let w = root * root.transpose();
+        let full = root * root.transpose();
+        // And one without rotation-translation coupling (its own branch).
+        let mut uncoupled = full;
+        uncoupled.fixed_view_mut::<3, 3>(0, 3).fill(0.0);
+        uncoupled.fixed_view_mut::<3, 3>(3, 0).fill(0.0);
         let r = Vector6::from_fn(|i, _| (i as f64 * 1.7).sin());
-        let (mut h, mut g) = (SMatrix::<f64, 12, 12>::zeros(), SVector::<f64, 12>::zeros());
-        blocks.accumulate(&w, &r, &mut h, &mut g);
-        let j = blocks.jacobian();
-        let (dense_h, dense_g) = (j.transpose() * w * j, j.transpose() * w * r);
-        assert!((h - dense_h).norm() < 1e-12 * dense_h.norm(), "{}", (h - dense_h).norm());
-        assert!((g - dense_g).norm() < 1e-12 * dense_g.norm());
+        for w in [full, uncoupled] {
+            let (mut h, mut g) = (SMatrix::<f64, 12, 12>::zeros(), SVector::<f64, 12>::zeros());
+            blocks.accumulate(&w, &r, &mut h, &mut g);
+            let j = blocks.jacobian();
+            let (dense_h, dense_g) = (j.transpose() * w * j, j.transpose() * w * r);
+            assert!((h - dense_h).norm() < 1e-12 * dense_h.norm(), "{}", (h - dense_h).norm());
+            assert!((g - dense_g).norm() < 1e-12 * dense_g.norm());
+        }
     }
 }

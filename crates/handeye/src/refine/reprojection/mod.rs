@@ -29,8 +29,9 @@
 //! a view set aside comes back if the refit agrees with it.
 //!
 //! Intrinsics: [`IntrinsicsMode::Auto`] refines them only when the data call for it, by BIC: with
-//! the noise of the fit with the intrinsics fixed, refining them must lower the chi-square by more
-//! than `k ln n` (k intrinsics, n pixel coordinates). Intrinsics calibrated from the same images
+//! the noise of the fit with the intrinsics fixed plus a detector's systematic error
+//! ([`DETECTOR_BIAS_PX`]), refining them must lower the chi-square by more than `k ln n` (k
+//! intrinsics, n pixel coordinates). Intrinsics calibrated from the same images
 //! already fit their pixels; refining them with the chain then mostly lets them absorb robot
 //! errors (on the real ChArUco recording this made held-out images worse), while intrinsics that
 //! do not fit (a missing distortion model) gain far beyond the penalty.
@@ -124,6 +125,9 @@ pub struct PixelOptions {
     pub max_iterations: usize,
     /// Chi-square (6 dof) quantile beyond which a view's robot pose is set aside; 1 keeps all.
     pub reject_quantile: f64,
+    /// The corner detector's systematic error (px) that [`IntrinsicsMode::Auto`] adds to the
+    /// pixel noise in its test ([`DETECTOR_BIAS_PX`]); 0 for plain BIC.
+    pub detector_bias: f64,
 }
 
 impl Default for PixelOptions {
@@ -136,6 +140,7 @@ impl Default for PixelOptions {
             loss_scale: 3.0,
             max_iterations: 50,
             reject_quantile: 0.999,
+            detector_bias: DETECTOR_BIAS_PX,
         }
     }
 }
@@ -172,6 +177,13 @@ impl PixelOptions {
                 Location::whole("reject_quantile"),
                 "must be a probability in (0, 1]",
                 "use e.g. 0.999 (1 keeps every view)",
+            ));
+        }
+        if !(self.detector_bias.is_finite() && self.detector_bias >= 0.0) {
+            return Err(Error::invalid(
+                Location::whole("detector_bias"),
+                "must be a number of pixels, 0 or more",
+                format!("e.g. {DETECTOR_BIAS_PX} (0 for plain BIC)"),
             ));
         }
         Ok(())
@@ -216,8 +228,8 @@ pub struct PixelFit {
     pub camera: Camera,
     /// Whether the intrinsics were refined (with [`IntrinsicsMode::Auto`], what BIC chose).
     pub intrinsics_refined: bool,
-    /// BIC's chi-square drop from refining the intrinsics and its penalty `k ln n`, when
-    /// [`IntrinsicsMode::Auto`] compared them.
+    /// BIC's chi-square drop from refining the intrinsics (in units of the pixel noise plus
+    /// [`DETECTOR_BIAS_PX`]) and its penalty `k ln n`, when [`IntrinsicsMode::Auto`] compared them.
     pub intrinsics_test: Option<(f64, f64)>,
     /// Covariance of `(w_x, v_x, w_y, v_y[, intrinsics])`.
     pub covariance: DMatrix<f64>,
@@ -316,7 +328,11 @@ pub fn refine_pixels(
             // The same noise for both, the intrinsics freed from the fixed fit's answer.
             let held =
                 fit_views(&refined, base.state.clone(), &base.used, base.noise, Free { pixel: false, robot: false })?;
-            let drop = (base.cost - held.cost).max(0.0);
+            // The drop in units of the pixel noise plus a detector's systematic error: a change of
+            // the intrinsics that moves the pixels by less than that is not told from the
+            // detector's bias ([`DETECTOR_BIAS_PX`]).
+            let (sigma2, bias2) = (base.noise.pixel * base.noise.pixel, options.detector_bias * options.detector_bias);
+            let drop = (base.cost - held.cost).max(0.0) * sigma2 / (sigma2 + bias2);
             let n = base.blocks_count as f64;
             let penalty = refined.intrinsics as f64 * n.ln();
             if drop > penalty {
@@ -608,6 +624,19 @@ fn free_pose_intrinsics_covariance(
     })();
     Ok((model, robust))
 }
+
+/// A corner detector's systematic error (px), the part of the pixel error that
+/// [`IntrinsicsMode::Auto`] does not take for an error of the intrinsics (the default of
+/// [`PixelOptions::detector_bias`]). Detected corners carry errors shared over an image and from
+/// image to image (blur, the corner's perspective, the sampling grid) that the fitted pixel noise
+/// does not show as such. On the rendered rigs of benchmarks/image_heldout.py (exact arm, the
+/// lens's true intrinsics given) the detections lie 0.030-0.035 px from the true projections and
+/// the chain's fit leaves 0.022-0.026 px; there plain BIC (no bias) found chi-square drops of
+/// 62-123 against a penalty of 67, refined the true intrinsics on 10 of 12 rigs, and X's median
+/// rotation error rose from 0.0014-0.0015 deg to 0.0165-0.0179 deg: X's rotation trades off with
+/// the principal point, which took up the detector's errors. Intrinsics that do not fit (a missing
+/// distortion model, a focal length 1% off) move pixels by far more and are refined as before.
+pub const DETECTOR_BIAS_PX: f64 = 0.05;
 
 /// `v`, or `f64::MAX` for infinity or NaN (a number past any threshold, that stays a number).
 fn finite(v: f64) -> f64 {
