@@ -318,9 +318,13 @@ def evaluate(data: Path, tracks, unscaled_only: bool = False) -> list:
         if "X" in ours:
             ours["err"] = handeye.transform_difference(ours["X"], row["seq"].X)
     for row in rows:
-        for r in row["results"].values():
+        for label, r in row["results"].items():
             if "X" in r:
-                r["err"] = handeye.transform_difference(r["X"], row["seq"].X)
+                try:
+                    r["err"] = handeye.transform_difference(r["X"], row["seq"].X)
+                except handeye.InvalidInputError as exc:  # an X no pose could have (a translation of 1e14 m)
+                    row["results"][label] = {"fail": "absurd X", "message": str(exc), "weak": r.get("weak", 0)}
+                    continue
                 if r.get("covariance") is not None:
                     r["z2"] = mahalanobis(r["X"], row["seq"].X, r["covariance"])
     return rows
