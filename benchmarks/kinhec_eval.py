@@ -75,11 +75,11 @@ from kinhec.config import SequenceConfig, default_camera_noise, default_robot_no
 from kinhec.io import load_manifest, load_sequence
 from kinhec.motions import motion_pairs
 from kinhec.plans import TRACKS
-from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
 from _kinhec import KEYFRAME_DEG, KEYFRAME_M, MAX_KEYFRAMES, as_pose, generate, keyframes, split  # noqa: E402
+from covariance_validation import errors_of  # noqa: E402  (X's error as the covariance reads it)
 
 ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- kinhec_eval:start -->", "<!-- kinhec_eval:end -->"
@@ -139,19 +139,20 @@ def outcome(call) -> dict:
     return out
 
 
-def handeye_outcomes(inputs) -> list:
-    """[{label: outcome}] of every handeye method on each (robot, camera, setup) of inputs: one
-    handeye.calibrate_many call per method and setup, on every core; each answer is what calibrate gives."""
+def handeye_outcomes(inputs, labels=tuple(HANDEYE_KWARGS)) -> list:
+    """[{label: outcome}] of the handeye methods `labels` (every one by default) on each (robot, camera,
+    setup) of inputs: one handeye.calibrate_many call per method and setup, on every core; each answer is
+    what calibrate gives."""
     out = [{} for _ in inputs]
     for setup in handeye.SETUPS:
         group = [k for k, (_, _, s) in enumerate(inputs) if s == setup]
         if not group:
             continue
         pairs = [inputs[k][:2] for k in group]
-        for label, kwargs in HANDEYE_KWARGS.items():
+        for label in labels:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                results = handeye.calibrate_many(pairs, setup=setup, **kwargs)
+                results = handeye.calibrate_many(pairs, setup=setup, **HANDEYE_KWARGS[label])
             # Each warning names its input ("calibrate_many input B: ..."), as calibrate would have warned it.
             weak = Counter(int(str(w.message).split(":", 1)[0].rsplit(" ", 1)[1]) for w in caught
                            if issubclass(w.category, handeye.WeakDataWarning))
@@ -164,22 +165,6 @@ def handeye_outcomes(inputs) -> list:
                     if not rigid(result["X"]):
                         result = {"fail": "non-rigid X", "message": "non-finite X or not a rotation", "weak": weak[b]}
                 out[k][label] = result
-    return out
-
-
-def oracle_outcomes(inputs) -> list:
-    """The default's outcome on each (robot, camera, setup) of inputs: the outlier track's good poses only."""
-    out = [{} for _ in inputs]
-    for setup in handeye.SETUPS:
-        group = [k for k, (_, _, s) in enumerate(inputs) if s == setup]
-        if not group:
-            continue
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", handeye.WeakDataWarning)
-            results = handeye.calibrate_many([inputs[k][:2] for k in group], setup=setup,
-                                             **HANDEYE_KWARGS[DEFAULT_LABEL])
-        for k, r in zip(group, results):
-            out[k] = {"fail": type(r).__name__} if isinstance(r, Exception) else {"X": r.X}
     return out
 
 
@@ -313,7 +298,8 @@ def evaluate(data: Path, tracks, unscaled_only: bool = False) -> list:
     for row, ours in zip(solved, handeye_outcomes([r.pop("inputs") for r in solved])):
         row["results"] = {**ours, **row["results"]}
     known = [r for r in rows if "oracle_inputs" in r]
-    for row, ours in zip(known, oracle_outcomes([r.pop("oracle_inputs") for r in known])):
+    oracles = handeye_outcomes([r.pop("oracle_inputs") for r in known], labels=[DEFAULT_LABEL])
+    for row, ours in zip(known, (o[DEFAULT_LABEL] for o in oracles)):
         row["oracle"] = ours
         if "X" in ours:
             ours["err"] = handeye.transform_difference(ours["X"], row["seq"].X)
@@ -337,8 +323,7 @@ CHI2_6_3SIGMA = 20.06
 def mahalanobis(x: np.ndarray, truth: np.ndarray, covariance: np.ndarray) -> float:
     """e^T C^-1 e of X's true error e (rotation log(R_true^T R_est), then t_est - t_true, as the
     covariance) against the covariance handeye reported."""
-    w = Rotation.from_matrix(truth[:3, :3].T @ x[:3, :3]).as_rotvec()
-    e = np.r_[w, x[:3, 3] - truth[:3, 3]]
+    e = errors_of(x, truth)
     try:
         return float(e @ np.linalg.solve(covariance, e))
     except np.linalg.LinAlgError:
