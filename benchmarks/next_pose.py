@@ -8,14 +8,14 @@ up to the range, shifts up to +-10 cm). Every strategy's poses are measured by t
 calibrated with the default handeye.calibrate; the error of X is against the truth.
 
 - random k: the first k of a random order of the pool;
-- guided k: the first 3 of that random order, then one pose at a time chosen by
-  handeye.suggest_poses from the poses measured so far (until they determine X, the next random
-  pose);
-- axes k: the same 3, then one pose at a time that best spreads the rotation axes alone: the pose
-  maximising the smallest eigenvalue of the axis scatter sum(v v^T) of all robot motions, v the
-  vector part of the motion's quaternion (sin(angle/2) times the axis, the scatter behind
-  Calibration.observability's axis spread): large rotations about every axis, with no noise model
-  and no uncertainty;
+- guided k: the first pose of that random order (where the robot starts), then one pose at a
+  time chosen by handeye.suggest_poses from the poses measured so far (which spreads the robot's
+  rotation axes until the poses determine X, handeye.plan.spread_suggestion, and then picks by
+  the information about X);
+- axes k: the same first pose, then one pose at a time by the rotation-axis spread alone
+  (handeye.plan.spread_suggestion throughout: the eigenvalues, smallest first, of the scatter
+  sum(v v^T) of all robot motions, v the vector part of the motion's quaternion, sin(angle/2)
+  times the axis): large rotations about every axis, with no noise model and no uncertainty;
 - easy_handeye 17: easy_handeye's fixed pattern around the start pose (+-25 and +-12.5 deg about
   each flange axis, five shifts), handeye.easy_handeye_poses;
 - easy_handeye 6 (reference): the six +-25 deg poses of that pattern, the symmetric design of
@@ -23,13 +23,13 @@ calibrated with the default handeye.calibrate; the error of X is against the tru
 - guided k (typical noise): the same with planning_noise="typical": the planner predicts the
   covariance of calibrate's estimator (one rotation and one translation variance below 12 poses
   while the data do not reject that shape) under typical anisotropic pose noise (the sandwich,
-  crates/handeye/src/plan.rs), instead of taking the calibration's noise model as the poses'
+  crates/handeye/src/plan/mod.rs), instead of taking the calibration's noise model as the poses'
   noise (the default, the inverse information);
-- oracle 3+3 and oracle 6 (references, they need the truth): the 6 poses whose predicted errors of
+- oracle 1+5 and oracle 6 (references, they need the truth): the 6 poses whose predicted errors of
   X come closest to those of the same trial's random 12 in both rotation and translation (the
   smallest larger ratio of mean squared errors), predicted with the true X, Y and noise for the
-  weights calibrate takes (see `oracle`), searched by a Fedorov exchange: 3 added to the same 3 random start
-  poses (what any planner under this protocol could reach), and 6 anywhere in the pool (what any
+  weights calibrate takes (see `oracle`), searched by a Fedorov exchange: 5 added to the same first
+  pose (what any planner under this protocol could reach), and 6 anywhere in the pool (what any
   choice of 6 from the pool could).
 
 OpenCV's cv2.calibrateHandEye (TSAI) is run on the same guided, random and easy_handeye poses too:
@@ -56,7 +56,7 @@ from handeye.rotations import rotation_matrix
 
 ROOT = Path(__file__).resolve().parent.parent
 STRATEGIES = ["random 6", "random 12", "guided 6", "guided 8", "guided 6 (typical noise)",
-              "guided 8 (typical noise)", "axes 6", "axes 8", "easy_handeye 17", "easy_handeye 6", "oracle 3+3",
+              "guided 8 (typical noise)", "axes 6", "axes 8", "easy_handeye 17", "easy_handeye 6", "oracle 1+5",
               "oracle 6"]
 #: Pools: (name, rotation range deg, translation range mm, pivot on the target).
 POOLS = [("+-25 deg, +-10 cm about the flange (easy_handeye's region)", 25.0, 100.0, False),
@@ -67,7 +67,7 @@ POOLS = [("+-25 deg, +-10 cm about the flange (easy_handeye's region)", 25.0, 10
 NOISE = [("realistic: 0.05/0.02 deg, 0.2/1.0 mm across/along the optical axis", {}),
          ("isotropic: 0.042 deg, 0.61 mm", {"camera_noise_deg": (0.042, 0.042), "camera_noise_mm": (0.61, 0.61)})]
 POOL_SIZE = 300
-START = 3
+START = 1  # poses of the random order every guided and axes run starts from
 
 
 def error(x, truth):
@@ -90,24 +90,6 @@ def opencv(robot, camera, setup):
     x = np.eye(4)
     x[:3, :3], x[:3, 3] = r, np.ravel(t)
     return x if np.all(np.isfinite(x)) else None
-
-
-def axis_spread(robot, setup):
-    """Smallest eigenvalue of sum(v v^T) over the robot motions A_ij = inv(M_i) M_j of each stack of
-    poses (C, N, 4, 4) (M = base_T_flange eye-in-hand, its inverse eye-to-hand), v the vector part of
-    A_ij's quaternion: sin(angle/2) times the unit axis."""
-    g = robot if setup == "eye_in_hand" else np.linalg.inv(robot)
-    n = g.shape[1]
-    i, j = np.triu_indices(n, 1)
-    rel = np.linalg.inv(g[:, i]) @ g[:, j]  # (C, M, 4, 4)
-    r = rel[..., :3, :3]
-    v = np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], axis=-1)
-    angle = np.arccos(np.clip((np.trace(r, axis1=-2, axis2=-1) - 1) / 2, -1, 1))
-    norm = np.linalg.norm(v, axis=-1, keepdims=True)
-    unit = np.where(norm > 1e-12, v / np.maximum(norm, 1e-12), 0.0)
-    q = unit * np.sin(angle / 2)[..., None]
-    scatter = np.einsum("cmi,cmj->cij", q, q)
-    return np.linalg.eigvalsh(scatter)[:, 0]
 
 
 def _inverse(t):
@@ -199,7 +181,9 @@ def oracle(cell, setup, pool, start, k, keep, reference):
 
     def scores(fixed):
         a = a_terms[list(fixed)].sum(axis=0) + a_terms
-        ai = np.linalg.inv(a + 1e-18 * np.eye(12))
+        # A ridge relative to the information's size: with one or two poses fixed it is singular
+        # (the greedy start), and the exchange that follows settles the choice.
+        ai = np.linalg.inv(a + 1e-12 * np.trace(a, axis1=1, axis2=2)[:, None, None] * np.eye(12))
         cov = ai @ (b_terms[list(fixed)].sum(axis=0) + b_terms) @ ai
         rot = np.trace(cov[:, :3, :3], axis1=1, axis2=2) / ref_rot
         trans = np.trace(cov[:, 3:6, 3:6], axis1=1, axis2=2) / ref_trans
@@ -261,14 +245,14 @@ def trial(seed, setup, pool_spec, noise):
         picks[f"guided 8{label}"] = guided
     axes = list(order[:START])
     while len(axes) < 8:
-        stacks = np.stack([pool[axes + [j]] for j in range(POOL_SIZE)])
-        score = axis_spread(stacks, setup)
-        score[axes] = -np.inf
-        axes.append(int(np.argmax(score)))
+        allowed = np.ones(POOL_SIZE, bool)
+        allowed[axes] = False
+        spread = handeye.plan.spread_suggestion(pool[axes], pool[allowed], setup=setup)
+        axes.append(int(np.flatnonzero(allowed)[spread.indices[0]]))
         if len(axes) == 6:
             picks["axes 6"] = list(axes)
     picks["axes 8"] = axes
-    picks["oracle 3+3"], bound_start = oracle(cell, setup, pool, list(order[:START]), 6, START, order[:12])
+    picks["oracle 1+5"], bound_start = oracle(cell, setup, pool, list(order[:START]), 6, START, order[:12])
     picks["oracle 6"], bound_free = oracle(cell, setup, pool, list(order[:START]), 6, 0, order[:12])
     out, out_cv = {}, {}
     for name, indices in picks.items():
@@ -300,6 +284,11 @@ def summarise(results):
     return table
 
 
+def worse_ratio(t, a, b):
+    """The larger of the rotation and translation median ratios of strategy a over strategy b."""
+    return max(t[a][0] / t[b][0], t[a][1] / t[b][1])
+
+
 def verdicts(t):
     def le(a, b):
         return t[a][0] <= t[b][0] and t[a][1] <= t[b][1]
@@ -310,7 +299,7 @@ def verdicts(t):
         ("spreading the rotation axes alone does not reach the 12-random error with 6 poses",
          not le("axes 6", "random 12")),
         ("... and does with 8", le("axes 8", "random 12")),
-        ("the truth's best 3 added to the same start reach the 12-random error", le("oracle 3+3", "random 12")),
+        ("the truth's best 5 added to the same first pose reach the 12-random error", le("oracle 1+5", "random 12")),
         ("the truth's best 6 of the pool reach the 12-random error", le("oracle 6", "random 12")),
     ]
 
@@ -336,9 +325,9 @@ def main() -> int:
         f"Measured {info['date']}, handeye {info['handeye']}, OpenCV {info['opencv']}; "
         f"`python benchmarks/next_pose.py{' --quick' if args.quick else ''}"
         f"{f' --trials {args.trials}' if args.trials else ''}`, {trials} seeded trials per setup and pool, "
-        f"pools of {POOL_SIZE} candidates, guided and axes runs start from {START} random pool poses. Error of X "
-        "against the truth, median (90th percentile) over trials, calibrated with the default handeye.calibrate; "
-        "the OpenCV columns are cv2.calibrateHandEye (TSAI) on the same poses.",
+        f"pools of {POOL_SIZE} candidates, guided and axes runs start from the first pose of a random order of "
+        "the pool. Error of X against the truth, median (90th percentile) over trials, calibrated with the "
+        "default handeye.calibrate; the OpenCV columns are cv2.calibrateHandEye (TSAI) on the same poses.",
         "",
     ]
     summary = []
@@ -346,7 +335,8 @@ def main() -> int:
         for s in setups:
             t = summarise([r[0] for r in results[(n, p, s)]])
             cv = summarise([r[1] for r in results[(n, p, s)]])
-            summary.append((NOISE[n][0].split(":")[0], POOLS[p][0].split(" (")[0], s, verdicts(t)))
+            ratios = [worse_ratio(t, a, "random 12") for a in ("guided 6", "axes 6")]
+            summary.append((NOISE[n][0].split(":")[0], POOLS[p][0].split(" (")[0], s, verdicts(t), ratios))
             bounds = np.median(np.array([r[2] for r in results[(n, p, s)]]), axis=0)
             lines += [f"**{s}, camera noise {NOISE[n][0]}, pool {POOLS[p][0]}**", "",
                       "| poses | rotation deg | translation mm | refused | OpenCV TSAI rotation deg | "
@@ -356,15 +346,18 @@ def main() -> int:
                 c = cv.get(name)
                 cv_cells = (f"{c[0]:.4f} ({c[2]:.4f}) | {c[1]:.3f} ({c[3]:.3f})" if c else "|")
                 lines.append(f"| {name} | {m[0]:.4f} ({m[2]:.4f}) | {m[1]:.3f} ({m[3]:.3f}) | {m[4]} | {cv_cells} |")
-            lines += ["", f"Predicted with the truth, the oracle sets' error of X is {bounds[0]:.2f} (oracle 3+3) and "
+            lines += ["", f"Predicted with the truth, the oracle sets' error of X is {bounds[0]:.2f} (oracle 1+5) and "
                       f"{bounds[1]:.2f} (oracle 6) times random 12's (median over trials of the larger of the "
                       "rotation and translation ratios of root mean squared errors).", ""]
-    lines += ["Targets (MET / NOT MET per configuration):", "",
+    lines += ["Targets (MET / NOT MET per configuration); the last two columns: the larger of the rotation and "
+              "translation median ratios over random 12's:", "",
               "| camera noise | pool | setup | 6 guided <= 12 random | 8 guided < easy_handeye 17 | "
-              "axes 6 > 12 random | axes 8 <= 12 random | (reference) oracle 3+3 <= 12 random | "
-              "(reference) oracle 6 <= 12 random |", "|---|---|---|---|---|---|---|---|---|"]
-    for noise, pool, s, v in summary:
-        cells = ["MET" if ok else "NOT MET" for _, ok in v[:4]] + ["yes" if ok else "no" for _, ok in v[4:]]
+              "axes 6 > 12 random | axes 8 <= 12 random | (reference) oracle 1+5 <= 12 random | "
+              "(reference) oracle 6 <= 12 random | guided 6 / random 12 | axes 6 / random 12 |",
+              "|---|---|---|---|---|---|---|---|---|---:|---:|"]
+    for noise, pool, s, v, ratios in summary:
+        cells = (["MET" if ok else "NOT MET" for _, ok in v[:4]] + ["yes" if ok else "no" for _, ok in v[4:]]
+                 + [f"{r:.2f}" for r in ratios])
         lines.append(f"| {noise} | {pool} | {s} | " + " | ".join(cells) + " |")
     body = "\n".join(lines).rstrip()
     print(body)

@@ -82,3 +82,22 @@ def test_suggest_reads_yaml_candidates(tmp_path):
     path = tmp_path / "candidates.yaml"
     path.write_text(yaml.safe_dump({"units": "mm", "candidates": _mm(candidates).tolist()}))
     np.testing.assert_allclose(read_candidates(str(path), None), candidates, atol=1e-12)
+
+
+def test_suggest_from_two_poses_spreads_the_axes(tmp_path):
+    # Two poses do not determine X: the command still answers, with the rotation-axis spread and no
+    # sigma (JSON null, not the non-JSON Infinity).
+    robot, camera, candidates, _, cands = write_inputs(tmp_path)
+    poses = tmp_path / "two.json"
+    poses.write_text(json.dumps({"setup": "eye_in_hand", "units": "mm", "robot_poses": _mm(robot[:2]).tolist(),
+                                 "camera_poses": _mm(camera[:2]).tolist()}))
+    proc = run([poses, "--candidates", cands, "-k", 2, "--format", "json"])
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["x_determined"] is False and out["sigma_rotation_deg"] is None
+    assert out["suggestions"][0]["predicted_sigma_translation_mm"] is None
+    expected = handeye.suggest_poses(robot[:2], camera[:2], candidates, setup="eye_in_hand", k=2)
+    assert [s["index"] for s in out["suggestions"]] == expected.indices.tolist()
+    text = run([poses, "--candidates", cands, "-k", 2])
+    assert text.returncode == 0, text.stderr
+    assert "X is not determined by these poses yet" in text.stdout and "rotation-axis spread" in text.stdout

@@ -1,7 +1,8 @@
 """handeye.suggest_poses (python/handeye/plan.py, crates/handeye/src/plan.rs): its shapes and
 errors, that its predicted sigma is what calibrating with the pose gives, that the visibility
-filter keeps exactly the views that hold the board, the candidate generators, and that guided
-poses beat random ones on a small seeded set."""
+filter keeps exactly the views that hold the board, the candidate generators, that guided
+poses beat random ones on a small seeded set, and that before the poses determine X the
+suggestion spreads the rotation axes (from the first pose on)."""
 
 from __future__ import annotations
 
@@ -105,8 +106,8 @@ def test_errors_name_what_is_wrong():
         handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand", intrinsics=K)
     with pytest.raises(handeye.InvalidInputError, match="image size"):
         handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand", intrinsics=K, board=BOARD)
-    with pytest.raises(handeye.DegenerateMotionError):
-        handeye.suggest_poses(robot[:2], camera[:2], candidates, setup="eye_in_hand")
+    with pytest.raises(handeye.InvalidInputError, match="robot_poses: is empty.*record one pose first"):
+        handeye.suggest_poses(robot[:0], camera[:0], candidates, setup="eye_in_hand")
     bad = candidates.copy()
     bad[2, 0, 0] = np.nan
     with pytest.raises(handeye.InvalidInputError, match=r"candidates\[2\]: contains NaN"):
@@ -156,6 +157,97 @@ def test_guided_poses_beat_random_ones():
             for picks, out in ((chosen, guided), (first + extra, random)):
                 r = np.array([m[0] for m in picks])
                 c = np.array([m[1] for m in picks])
+                out.append(handeye.transform_difference(handeye.calibrate(r, c, setup="eye_in_hand").X, cell.X))
+    guided, random = np.array(guided), np.array(random)
+    assert np.median(guided[:, 0]) < np.median(random[:, 0])
+    assert np.median(guided[:, 1]) < np.median(random[:, 1])
+
+
+def half_angle_scatter(robot, setup):
+    """The axis scatter sum v v^T over every pair of robot poses, v = sin(angle/2) * axis of the
+    motion A = inv(M_i) M_j (M = base_T_flange eye-in-hand, its inverse eye-to-hand), computed here
+    from rotation matrices, apart from the core's quaternions."""
+    g = robot if setup == "eye_in_hand" else np.linalg.inv(robot)
+    s = np.zeros((3, 3))
+    for i in range(len(g)):
+        for j in range(i + 1, len(g)):
+            r = (np.linalg.inv(g[i]) @ g[j])[:3, :3]
+            axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+            angle = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1) / 2)))
+            v = axis / np.linalg.norm(axis) * math.sin(angle / 2) if np.linalg.norm(axis) > 1e-12 else np.zeros(3)
+            s += np.outer(v, v)
+    return s
+
+
+def test_before_x_is_determined_the_rotation_axes_are_spread(setup):
+    cell = handeye.sim.Cell(41, setup)
+    start = cell.start()
+    pool = handeye.candidate_poses(start, rotation_deg=45, count=120, seed=3)
+    robot, camera = (np.array(v) for v in zip(cell.measure(start)))
+    s = handeye.suggest_poses(robot, camera, pool, setup=setup, k=3)
+    assert not s.x_determined and s.camera_poses is None and s.visible is None
+    assert np.all(np.isinf(s.predicted_sigma_rotation_deg)) and np.all(np.isinf(s.sigma_translation_mm))
+    assert np.all(s.gains == 0) and s.axis_spread.shape == (3, 3) and "rotation-axis spread" in s.criterion
+    # From one pose (as the robot measured it): the largest rotation first; then, with the first
+    # pick, the largest spread.
+    angles = [handeye.transform_difference(robot[0], p)[0] for p in pool]
+    assert s.indices[0] == int(np.argmax(angles))
+    with_first = [np.linalg.eigvalsh(half_angle_scatter(np.array([robot[0], pool[s.indices[0]], p]), setup))
+                  for p in pool]
+    best = max(range(len(pool)), key=lambda j: (round(with_first[j][0], 9), round(with_first[j][1], 9))
+               if j != s.indices[0] else (-1.0, -1.0))
+    assert s.indices[1] == best
+    assert np.allclose(s.axis_spread[1], with_first[best], atol=1e-12)
+    # Recording the suggestions, one at a time, soon determines X, and the planner takes over.
+    poses = [start]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", handeye.WeakDataWarning)
+        for _ in range(6):
+            robot, camera = (np.array(v) for v in zip(*[cell.measure(p) for p in poses]))
+            s = handeye.suggest_poses(robot, camera, pool, setup=setup)
+            if s.x_determined:
+                break
+            poses.append(pool[s.indices[0]])
+    assert s.x_determined and np.all(np.isfinite(s.predicted_sigma_rotation_deg)) and len(poses) <= 5
+
+
+def test_before_x_is_determined_the_visibility_filter_is_said_to_be_off():
+    cell = handeye.sim.Cell(42, "eye_in_hand")
+    pool = handeye.candidate_poses(cell.start(), count=30, seed=1)
+    robot, camera = (np.array(v) for v in zip(cell.measure(cell.start())))
+    with pytest.warns(handeye.WeakDataWarning, match="visibility filter is not applied"):
+        s = handeye.suggest_poses(robot, camera, pool, setup="eye_in_hand", intrinsics=K, image_size=SIZE,
+                                  board=BOARD)
+    assert not s.x_determined and s.visible is None
+    stream = handeye.Calibrator(setup="eye_in_hand")
+    with pytest.raises(handeye.InvalidInputError, match="no pose yet"):
+        stream.suggest_poses(pool)
+    stream.add(*cell.measure(cell.start()))
+    live = stream.suggest_poses(pool, k=2)
+    assert not live.x_determined and list(live.indices) == list(s.indices[:1]) + list(live.indices[1:])
+
+
+def test_guidance_from_the_first_pose_beats_random_poses():
+    guided, random = [], []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", handeye.WeakDataWarning)
+        for t in range(10):
+            cell = handeye.sim.Cell(400 + t, "eye_in_hand")
+            pool = handeye.candidate_poses(cell.start(), rotation_deg=45, count=150, seed=t)
+            order = np.random.default_rng(t).permutation(len(pool))
+            measured = {}
+
+            def measure(i, cell=cell, pool=pool, measured=measured):
+                if i not in measured:
+                    measured[i] = cell.measure(pool[i])
+                return measured[i]
+
+            chosen = [int(order[0])]
+            while len(chosen) < 6:
+                r, c = (np.array(v) for v in zip(*[measure(i) for i in chosen]))
+                chosen.append(int(handeye.suggest_poses(r, c, pool, setup="eye_in_hand").indices[0]))
+            for picks, out in ((chosen, guided), (list(order[:6]), random)):
+                r, c = (np.array(v) for v in zip(*[measure(i) for i in picks]))
                 out.append(handeye.transform_difference(handeye.calibrate(r, c, setup="eye_in_hand").X, cell.X))
     guided, random = np.array(guided), np.array(random)
     assert np.median(guided[:, 0]) < np.median(random[:, 0])

@@ -17,6 +17,7 @@ __all__ = [
     "PoseModel",
     "pose_model",
     "candidate_poses",
+    "spread_poses",
     "DEFAULT_METHOD",
     "ROBUST_KEYS",
     "REFINE_KEYS",
@@ -413,6 +414,14 @@ def pose_model(
     refine: Union[None, bool, Dict[str, Any]] = None,
     check: bool = True,
 ) -> PoseModel: ...
+def spread_poses(
+    recorded: Any,
+    candidates: Any,
+    *,
+    setup: str,
+    k: int = 1,
+    allowed: Optional[List[bool]] = None,
+) -> Dict[str, Any]: ...
 def candidate_poses(
     start: Any,
     *,

@@ -112,23 +112,32 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sigmas(values: np.ndarray) -> Optional[list]:
+    """A sigma triple for JSON: None while X is not determined (inf, which JSON cannot hold)."""
+    return values.tolist() if np.all(np.isfinite(values)) else None
+
+
 def to_json(s: Any, setup: str, origin: str, count: int) -> dict:
     rows = []
     for rank, (i, pose, sr, st, g) in enumerate(zip(s.indices, s.poses, s.predicted_sigma_rotation_deg,
                                                     s.predicted_sigma_translation_mm, s.gains), 1):
         rows.append({"rank": rank, "index": int(i), "base_T_flange": pose.tolist(),
-                     "predicted_sigma_rotation_deg": sr.tolist(), "predicted_sigma_translation_mm": st.tolist(),
+                     "predicted_sigma_rotation_deg": _sigmas(sr), "predicted_sigma_translation_mm": _sigmas(st),
                      "gain_nats": float(g)})
-    return {"setup": setup, "criterion": s.criterion, "candidates": origin, "candidate_count": count,
-            "visible": None if s.visible is None else int(np.sum(s.visible)),
-            "sigma_rotation_deg": s.sigma_rotation_deg.tolist(),
-            "sigma_translation_mm": s.sigma_translation_mm.tolist(), "suggestions": rows}
+    return {"setup": setup, "criterion": s.criterion, "x_determined": bool(s.x_determined), "candidates": origin,
+            "candidate_count": count, "visible": None if s.visible is None else int(np.sum(s.visible)),
+            "sigma_rotation_deg": _sigmas(s.sigma_rotation_deg),
+            "sigma_translation_mm": _sigmas(s.sigma_translation_mm), "suggestions": rows}
 
 
 def text_lines(s: Any, setup: str, source: str, origin: str, count: int, n_poses: int) -> List[str]:
-    lines = [f"handeye suggest: {setup}, {n_poses} poses in {source}; candidates: {origin}",
-             f"X now (1 sigma): rotation {' '.join(f'{v:.4f}' for v in s.sigma_rotation_deg)} deg, "
-             f"translation {' '.join(f'{v:.3f}' for v in s.sigma_translation_mm)} mm"]
+    lines = [f"handeye suggest: {setup}, {n_poses} poses in {source}; candidates: {origin}"]
+    if s.x_determined:
+        lines.append(f"X now (1 sigma): rotation {' '.join(f'{v:.4f}' for v in s.sigma_rotation_deg)} deg, "
+                     f"translation {' '.join(f'{v:.3f}' for v in s.sigma_translation_mm)} mm")
+    else:
+        lines.append("X is not determined by these poses yet: the poses below spread the robot's rotation axes "
+                     "(no sigma is predicted until X is determined)")
     if s.visible is not None:
         lines.append(f"{int(np.sum(s.visible))} of {count} candidates see the whole board at a usable angle")
     rows = []
@@ -136,7 +145,8 @@ def text_lines(s: Any, setup: str, source: str, origin: str, count: int, n_poses
                                                     s.predicted_sigma_translation_mm, s.gains), 1):
         t = pose[:3, 3] * 1e3
         rpy = np.degrees(rpy_from_matrix(pose[:3, :3]))
-        rows.append([str(rank), str(int(i)), f"{max(sr):.4f}", f"{max(st):.3f}", f"{g:.2f}",
+        sigma = (f"{max(sr):.4f}", f"{max(st):.3f}") if np.all(np.isfinite(sr)) else ("-", "-")
+        rows.append([str(rank), str(int(i)), *sigma, f"{g:.2f}",
                      " ".join(f"{v:+.1f}" for v in t), " ".join(f"{v:+.2f}" for v in rpy)])
     lines.append("next poses, best first (sigma: X's largest per-axis 1 sigma predicted after this pose and the "
                  "ones above it):")

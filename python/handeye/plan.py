@@ -6,25 +6,31 @@ arXiv 2303.06766).
 >>> candidates[s.indices[0]]         # the robot pose to go to next                  # doctest: +SKIP
 >>> s.predicted_sigma_rotation_deg   # (3, 3): X's sigma predicted after each pose    # doctest: +SKIP
 
-The planning is the Rust core's (crates/handeye/src/plan.rs: D-optimal on X's covariance, greedy);
-this module adds the visibility filter (the predicted view must hold the whole board at a usable
-angle), the candidate generators and the result's dataclass.
+The planning is the Rust core's (crates/handeye/src/plan/: D-optimal on X's covariance, greedy;
+before the poses determine X, the spread of the robot's rotation axes, spread.rs); this module adds
+the visibility filter (the predicted view must hold the whole board at a usable angle), the
+candidate generators and the result's dataclass.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any, Optional, Tuple
 
 import numpy as np
 
 from . import _core
-from .errors import InvalidInputError
+from .errors import DegenerateMotionError, InvalidInputError, WeakDataWarning
 from .rotations import rotation_matrix
 
 CRITERION = ("D-optimal on X: each pose chosen greedily to shrink log det of X's 6x6 covariance most "
              "(units-free; Y is a nuisance)")
+SPREAD_CRITERION = ("rotation-axis spread: the poses so far do not determine X ({reason}), so each pose is chosen "
+                    "greedily to widen the spread of the robot's rotation axes (the eigenvalues, smallest first, of "
+                    "the scatter of sin(angle/2) * axis over every pair of poses); no sigma is predicted until X is "
+                    "determined")
 
 
 @dataclass(frozen=True)
@@ -38,12 +44,19 @@ class Suggestion:
     sigma_rotation_deg: np.ndarray  #: (3,) X's 1 sigma now (the calibration's)
     sigma_translation_mm: np.ndarray  #: (3,)
     gains: np.ndarray  #: (k,) reduction of log det of X's covariance by each pose (nats)
-    camera_poses: np.ndarray  #: (k, 4, 4) camera_T_target predicted for each suggested pose
+    #: (k, 4, 4) camera_T_target predicted for each suggested pose; None while X is not determined
+    camera_poses: Optional[np.ndarray]
     visible: Optional[np.ndarray] = None  #: (M,) bool: candidates that passed the visibility filter
     #: (3,) X's 1 sigma now as the planner predicts it (the start of predicted_sigma_*)
     planned_sigma_rotation_deg: Optional[np.ndarray] = None
     planned_sigma_translation_mm: Optional[np.ndarray] = None  #: (3,)
     criterion: str = CRITERION
+    #: False while the poses so far do not determine X: the poses are then chosen to spread the robot's
+    #: rotation axes (SPREAD_CRITERION), every sigma is inf and every gain 0
+    x_determined: bool = True
+    #: (k, 3) while X is not determined: the eigenvalues (ascending) of the robot motions' axis scatter
+    #: sum v v^T, v = sin(angle / 2) * axis, after each suggested pose
+    axis_spread: Optional[np.ndarray] = None
 
 
 def candidate_poses(start: Any, *, rotation_deg: float = 25.0, translation_mm: float = 100.0, count: int = 500,
@@ -186,14 +199,8 @@ def plan_from_model(model: Any, recorded_robot_poses: Any, candidates: Any, *, k
                     planning_noise: str = "calibration") -> Suggestion:
     """`suggest_poses` from a model (handeye._core.PoseModel: a Calibrator's, or
     handeye._core.pose_model's) and the robot poses (N, 4, 4) it was estimated from."""
-    try:
-        cands = np.asarray(candidates, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidInputError("candidates: expected an (M, 4, 4) array of base_T_flange poses") from None
-    if cands.ndim == 2 and cands.shape == (4, 4):
-        cands = cands[None]
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise InvalidInputError(f"k: expected a positive integer, got {k!r}")
+    cands = _candidates(candidates)
+    _check_k(k)
     predicted = model.predicted_camera_poses(cands)
     visible = None
     if intrinsics is not None or image_size is not None or board is not None:
@@ -222,6 +229,49 @@ def plan_from_model(model: Any, recorded_robot_poses: Any, candidates: Any, *, k
     )
 
 
+def _candidates(candidates: Any) -> np.ndarray:
+    try:
+        cands = np.asarray(candidates, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidInputError("candidates: expected an (M, 4, 4) array of base_T_flange poses") from None
+    return cands[None] if cands.ndim == 2 and cands.shape == (4, 4) else cands
+
+
+def _check_k(k: Any) -> None:
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+        raise InvalidInputError(f"k: expected a positive integer, got {k!r}")
+
+
+def spread_suggestion(recorded_robot_poses: Any, candidates: Any, *, setup: str, k: int = 1, reason: str = "",
+                      visibility_asked: bool = False) -> Suggestion:
+    """The k candidates that best spread the robot's rotation axes over the recorded robot poses (at
+    least one): the first poses, before they determine X (crates/handeye/src/plan/spread.rs).
+    `suggest_poses` and `Calibrator.suggest_poses` answer with it while X is not determined."""
+    cands = _candidates(candidates)
+    _check_k(k)
+    if visibility_asked:
+        warnings.warn("suggest_poses: the poses so far do not determine X, so the views of the candidates cannot be "
+                      "predicted and the visibility filter is not applied; check that the target is in view at each "
+                      "suggested pose (candidates turning about the target, candidate_poses(pivot=...), keep it there)",
+                      WeakDataWarning, stacklevel=3)
+    d = _core.spread_poses(recorded_robot_poses, cands, setup=setup, k=int(k))
+    idx = np.array(d["indices"], dtype=np.int64)
+    inf = np.full((len(idx), 3), np.inf)
+    return Suggestion(
+        indices=idx,
+        poses=cands[idx],
+        predicted_sigma_rotation_deg=inf.copy(),
+        predicted_sigma_translation_mm=inf.copy(),
+        sigma_rotation_deg=np.full(3, np.inf),
+        sigma_translation_mm=np.full(3, np.inf),
+        gains=np.zeros(len(idx)),
+        camera_poses=None,
+        criterion=SPREAD_CRITERION.format(reason=reason.rstrip(".") or "too few poses"),
+        x_determined=False,
+        axis_spread=np.asarray(d["spread"]),
+    )
+
+
 def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup: str, k: int = 1,
                   intrinsics: Any = None, image_size: Optional[Tuple[int, int]] = None, board: Any = None,
                   max_view_angle_deg: float = 60.0, planning_noise: str = "calibration", **options: Any) -> Suggestion:
@@ -235,7 +285,7 @@ def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup
     planning_noise: "calibration" (default) takes the calibration's noise model as the poses'
     noise (the covariance is the inverse information); "typical" predicts the covariance of
     calibrate's estimator (its weights) under the typical anisotropic noise of real poses
-    (crates/handeye/src/plan.rs, typical_noise) at the measured level while the calibration's noise
+    (crates/handeye/src/plan/mod.rs, typical_noise) at the measured level while the calibration's noise
     is one rotation and one translation variance (below 12 poses): a sandwich, whose sigmas match
     calibrate's errors below 12 poses better, but whose choice is not better (docs/next_pose.md).
 
@@ -244,16 +294,26 @@ def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup
     only candidates whose predicted view holds the whole board inside the image, in front of the
     camera, on the side recorded so far and within max_view_angle_deg of face-on are considered.
 
-    Raises InvalidInputError for bad poses or options, or fewer usable candidates than k;
-    DegenerateMotionError when the poses so far cannot determine X (record a few poses that rotate
-    about two different axes first, e.g. from easy_handeye_poses).
+    While the poses so far do not determine X (one or two poses, or rotations about one axis), the
+    suggestion spreads the robot's rotation axes instead (`spread_suggestion`, x_determined False,
+    sigmas inf): guidance can start from the first pose. The visibility filter needs X's prediction
+    of the views and is not applied then (WeakDataWarning).
+
+    Raises InvalidInputError for bad poses or options, no recorded pose, or fewer usable candidates
+    than k.
     """
-    model = _core.pose_model(robot_poses, camera_poses, setup=setup, **options)
+    try:
+        model = _core.pose_model(robot_poses, camera_poses, setup=setup, **options)
+    except DegenerateMotionError as exc:
+        asked = intrinsics is not None or image_size is not None or board is not None
+        return spread_suggestion(robot_poses, candidates, setup=setup, k=k, reason=str(exc).split(";")[0],
+                                 visibility_asked=asked)
     return plan_from_model(model, robot_poses, candidates, k=k, intrinsics=intrinsics, image_size=image_size,
                            board=board,
                            max_view_angle_deg=max_view_angle_deg, recorded_camera_poses=camera_poses,
                            planning_noise=planning_noise)
 
 
-__all__ = ["Suggestion", "suggest_poses", "plan_from_model", "candidate_poses", "easy_handeye_poses", "target_pivot",
-           "visible_views", "board_outline", "facing_of", "CRITERION"]
+__all__ = ["Suggestion", "suggest_poses", "plan_from_model", "spread_suggestion", "candidate_poses",
+           "easy_handeye_poses", "target_pivot", "visible_views", "board_outline", "facing_of", "CRITERION",
+           "SPREAD_CRITERION"]

@@ -141,11 +141,16 @@ class Calibrator:
     def suggest_poses(self, candidates: Any, *, k: int = 1, **visibility: Any) -> Any:
         """The next poses to record from the live estimate: `handeye.suggest_poses` without
         recalibrating (visibility: intrinsics, image_size, board, max_view_angle_deg)."""
-        from .plan import plan_from_model
+        from .plan import plan_from_model, spread_suggestion
 
         model = self._core.model()
         if model is None:
-            raise InvalidInputError(f"Calibrator.suggest_poses: no estimate yet ({self.status().message})")
+            if self.n_poses == 0:
+                raise InvalidInputError(f"Calibrator.suggest_poses: no pose yet ({self.status().message})")
+            # Before X is determined: spread the rotation axes of the poses so far.
+            asked = any(visibility.get(key) is not None for key in ("intrinsics", "image_size", "board"))
+            return spread_suggestion(self.robot_poses, candidates, k=k, setup=self.setup,
+                                     reason=f"no estimate yet: {self.status().message}", visibility_asked=asked)
         return plan_from_model(model, self.robot_poses, candidates, k=k, recorded_camera_poses=self.camera_poses,
                                **visibility)
 

@@ -496,6 +496,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<plan::PyPoseModel>()?;
     m.add_function(wrap_pyfunction!(plan::pose_model, m)?)?;
     m.add_function(wrap_pyfunction!(plan::candidate_poses, m)?)?;
+    m.add_function(wrap_pyfunction!(plan::spread_poses, m)?)?;
     m.add("DEFAULT_METHOD", DEFAULT_METHOD)?;
     m.add("ROBUST_KEYS", keys::robust_keys())?;
     m.add("REFINE_KEYS", keys::refine_keys())?;

@@ -1,5 +1,5 @@
 //! `handeye._core.PoseModel` (X, Y, their covariance and the noise model, to plan from) and the
-//! planner's functions (crates/handeye/src/plan.rs); `handeye.suggest_poses`
+//! planner's functions (crates/handeye/src/plan/mod.rs); `handeye.suggest_poses`
 //! (python/handeye/plan.py) is the user's entry point.
 
 use crate::convert;
@@ -94,7 +94,7 @@ impl PyPoseModel {
     /// `recorded` (N, 4, 4) it was estimated from; `allowed`: (M,) bool or None. A dict of
     /// indices, predicted sigmas (k, 3) after each, gains (nats), the current sigmas (the model's)
     /// and the planned ones (the planner's prediction for the recorded poses); `planning_noise`:
-    /// "typical" or "calibration" (crates/handeye/src/plan.rs, `PlanningNoise`).
+    /// "typical" or "calibration" (crates/handeye/src/plan/mod.rs, `PlanningNoise`).
     #[pyo3(signature = (recorded, candidates, k=1, allowed=None, planning_noise="calibration"))]
     fn suggest<'py>(
         &self,
@@ -168,6 +168,31 @@ pub fn pose_model(
     let (setup, opts, robot, camera) = prepared.or_py(py)?;
     let model = py.detach(|| handeye::plan::model_from_poses(&robot, &camera, setup, &opts)).or_py(py)?;
     Ok(PyPoseModel::new(model))
+}
+
+/// Greedy choice of k candidates (M, 4, 4) by the spread of the robot's rotation axes over the
+/// recorded robot poses (N >= 1, (N, 4, 4)): the first poses, before they determine X
+/// (crates/handeye/src/plan/spread.rs). A dict of indices and the axis scatter's eigenvalues
+/// (k, 3), ascending, after each.
+#[pyfunction]
+#[pyo3(signature = (recorded, candidates, *, setup, k=1, allowed=None))]
+pub fn spread_poses<'py>(
+    py: Python<'py>,
+    recorded: &Bound<'py, PyAny>,
+    candidates: &Bound<'py, PyAny>,
+    setup: &str,
+    k: usize,
+    allowed: Option<Vec<bool>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let setup = Setup::from_str(setup).or_py(py)?;
+    let recorded = isometries(py, recorded, "robot_poses").or_py(py)?;
+    let cands = isometries(py, candidates, "candidates").or_py(py)?;
+    let s = py.detach(|| handeye::plan::suggest_spread(&recorded, setup, &cands, k, allowed.as_deref())).or_py(py)?;
+    let spread: Vec<Vec<f64>> = s.spread.iter().map(|e| e.to_vec()).collect();
+    let d = PyDict::new(py);
+    d.set_item("indices", s.indices.clone())?;
+    d.set_item("spread", rows(py, &spread))?;
+    Ok(d)
 }
 
 /// `count` seeded robot poses around `start` (4, 4): rotated about the flange's axes (about

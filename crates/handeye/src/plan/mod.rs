@@ -33,6 +33,9 @@
 //! by the same factor, so rotation and translation need no exchange rate. `k` poses are chosen
 //! greedily, each with the information of those chosen before it.
 
+pub mod spread;
+pub use spread::{suggest_spread, SpreadSuggestion};
+
 use crate::calibrate::{absolute_poses, CalibrateOptions};
 use crate::entry::calibrate;
 use crate::error::{Error, Location, Result};
