@@ -90,9 +90,23 @@ def test_weak_data_warn_and_say_what_to_record():
 
 
 def test_nearly_parallel_axes_with_noise_raise_naming_the_direction():
-    robot, camera, _ = cone_rig(3, 12, 2.0, noise=2e-3)
+    robot, camera, _ = cone_rig(3, 12, 2.0, noise=4e-3)
     with pytest.raises(handeye.DegenerateMotionError, match=r"cannot determine X.*perpendicular"):
         handeye.calibrate(robot, camera, setup="eye_in_hand")
+
+
+def test_loosely_determined_axes_warn_and_answer_within_their_error_bar():
+    # Half the noise: one sigma of X's translation between 5% and tan(5 deg) of the camera's
+    # distance is answered, with a warning that says so and what to record.
+    robot, camera, X = cone_rig(3, 12, 2.0, noise=2e-3)
+    cal, caught = calibrate_quietly(robot, camera)
+    assert "weakly_determined" in cal.diagnostics.codes
+    text = " ".join(str(w.message) for w in caught)
+    assert "X is weakly determined" in text and "perpendicular" in text
+    cov = np.asarray(cal.refinement["covariance_x"])[3:, 3:]
+    lam, vec = np.linalg.eigh(cov)
+    along = abs(vec[:, -1] @ (cal.X[:3, 3] - X[:3, 3]))
+    assert along < 3 * np.sqrt(lam[-1])
 
 
 def test_a_bad_pose_is_pointed_at_by_the_screw_check():
@@ -169,7 +183,7 @@ def test_cli_prints_uncertainty_and_diagnostics(tmp_path):
 
 
 def test_doctor_reports_a_refusal_as_its_finding(tmp_path):
-    robot, camera, _ = cone_rig(3, 12, 2.0, noise=2e-3)
+    robot, camera, _ = cone_rig(3, 12, 2.0, noise=4e-3)
     path = tmp_path / "poses.json"
     path.write_text(json.dumps({"setup": "eye_in_hand", "units": "m", "robot_poses": robot.tolist(),
                                 "camera_poses": camera.tolist()}))

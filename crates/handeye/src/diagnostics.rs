@@ -17,7 +17,12 @@ pub struct ObservabilityOptions {
     /// (radians)...
     pub max_sigma_rotation: f64,
     /// ... or one sigma of its translation exceeds this fraction of the data's length scale
-    /// (the camera's mean distance to the target).
+    /// (the camera's mean distance to the target): `tan(5 deg)`, 8.7%, the rotation's limit in
+    /// what the camera sees (X's translation off by `t` at distance `d` moves the target in view
+    /// as X's rotation off by `t / d` radians does). Between [`WEAK_SIGMA_TRANSLATION`] and this,
+    /// X is given with a warning (`crate::findings`, code `weakly_determined`): the data determine
+    /// it, loosely, and its sigma says how loosely (refusing there withheld answers a user can
+    /// judge: KinHEC's mixed-000142, 12 mm off with sigma 9-14 mm at 202 mm, issue 16).
     pub max_sigma_translation: f64,
 }
 
@@ -27,10 +32,15 @@ impl Default for ObservabilityOptions {
             min_rotation: 1f64.to_radians(),
             min_axis_spread: 1f64.to_radians(),
             max_sigma_rotation: 5f64.to_radians(),
-            max_sigma_translation: 0.05,
+            max_sigma_translation: 5f64.to_radians().tan(),
         }
     }
 }
+
+/// One sigma of X's translation, as a fraction of the camera's mean distance to the target, above
+/// which X counts as weakly determined: answered, with a warning (up to
+/// [`ObservabilityOptions::max_sigma_translation`], beyond which it is refused).
+pub const WEAK_SIGMA_TRANSLATION: f64 = 0.05;
 
 /// How well the rotation axes of the motions cover directions.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -119,6 +119,25 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
                 fmt(&dir)
             ),
         });
+        // Answered, but loosely (diagnostics::WEAK_SIGMA_TRANSLATION; refused beyond the limit).
+        if st > crate::diagnostics::WEAK_SIGMA_TRANSLATION * r.length {
+            // The refinement's yardstick: over poses the camera's distance, over motions the robot's.
+            let yardstick =
+                if r.y.is_some() { "the camera's mean distance to the target" } else { "the mean robot translation" };
+            out.push(Finding {
+                severity: Severity::Warning,
+                code: "weakly_determined",
+                message: format!(
+                    "X is weakly determined: its translation along {} ({frame}) is uncertain by {:.1} mm (1 sigma), \
+                     over {:.0}% of {yardstick} ({:.0} mm); record motions that rotate about axes perpendicular \
+                     to it, by 20 deg or more",
+                    fmt(&dir),
+                    st * 1e3,
+                    crate::diagnostics::WEAK_SIGMA_TRANSLATION * 100.0,
+                    r.length * 1e3
+                ),
+            });
+        }
         if !r.converged {
             out.push(Finding {
                 severity: Severity::Warning,

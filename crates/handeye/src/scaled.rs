@@ -35,6 +35,10 @@ use crate::refine::{mean_y, under_camera_errors};
 use crate::solvers::{solve, Method, SolveOptions};
 use nalgebra::{Isometry3, Matrix4};
 
+/// Largest one sigma of the scale's logarithm (about its relative sigma) for which the scale
+/// counts as determined: 5%.
+pub const MAX_LOG_SCALE_SIGMA: f64 = 0.05;
+
 // Defined below the pipeline, whose options and result name them; re-exported where they are used.
 pub use crate::calibration::ScaleEstimate;
 pub use crate::motion::CameraScale;
@@ -184,7 +188,7 @@ fn refine_scale(
     let (refined, log_scale) = under_camera_errors(refined, &all, Some(log_scale), refine_options).map_err(lost)?;
     crate::calibrate::judged_again(cal, &kept_before, &refined.indices);
     let log_scale = log_scale.ok_or_else(|| Error::internal("the scale-free refinement lost its scale"))?;
-    let limit = options.observability.max_sigma_translation;
+    let limit = MAX_LOG_SCALE_SIGMA;
     if log_scale.sigma > limit {
         return Err(lost_scale(&format!(
             "one sigma of its logarithm is {:.3}, limit {limit}: the scale is uncertain by {:.1}%",

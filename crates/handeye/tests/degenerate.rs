@@ -42,8 +42,9 @@ fn cone_rig(seed: u64, n: usize, cone_deg: f64, noise: f64) -> (Vec<Matrix4<f64>
 #[test]
 fn nearly_parallel_axes_with_noise_are_refused_not_answered() {
     // Axes within 2 degrees: the 1-degree spread check alone lets them through, but the
-    // covariance shows the translation along z is not determined.
-    let (robot, camera, _) = cone_rig(3, 12, 2.0, 2e-3);
+    // covariance shows the translation along z is not determined (one sigma over tan(5 deg) of
+    // the camera's distance).
+    let (robot, camera, _) = cone_rig(3, 12, 2.0, 4e-3);
     let result = calibrate(&robot, &camera, Setup::EyeInHand, &pipeline());
     let sigma = result.as_ref().ok().and_then(|c| c.refinement.as_ref()).map(|r| r.worst_translation().0);
     let Err(err) = result else { panic!("answered, with translation sigma {sigma:?}") };
@@ -53,6 +54,23 @@ fn nearly_parallel_axes_with_noise_are_refused_not_answered() {
         }
         other => panic!("expected DegenerateMotion, got {other}"),
     }
+}
+
+#[test]
+fn loosely_determined_axes_are_answered_with_a_warning_and_an_honest_error_bar() {
+    // The same axes with less noise: X's translation along z is uncertain by 5-8.7% of the
+    // camera's distance, answered with the weakly-determined warning, and its error within the
+    // error bar it reports.
+    let (robot, camera, x) = cone_rig(3, 12, 2.0, 1.5e-3);
+    let cal = calibrate(&robot, &camera, Setup::EyeInHand, &pipeline()).unwrap();
+    let r = cal.refinement.as_ref().unwrap();
+    let (sigma, dir) = r.worst_translation();
+    assert!(sigma > 0.05 * r.length && sigma <= 5f64.to_radians().tan() * r.length, "{sigma} of {}", r.length);
+    let found = handeye::findings::findings(&cal);
+    let weak = found.iter().find(|f| f.code == "weakly_determined").expect("no weakly_determined finding");
+    assert!(weak.message.contains("perpendicular"), "{}", weak.message);
+    let along = (cal.x.translation.vector - x.translation.vector).dot(&dir).abs();
+    assert!(along < 3.0 * sigma, "{along} against sigma {sigma}");
 }
 
 #[test]
