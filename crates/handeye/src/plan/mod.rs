@@ -197,6 +197,23 @@ fn log_det(p: &Matrix6<f64>) -> Option<f64> {
     Some(2.0 * chol.l().diagonal().iter().map(|d| d.ln()).sum::<f64>())
 }
 
+/// Refuses `k = 0` and an `allowed` mask whose length is not the candidates' (shared by
+/// [`suggest`] and [`suggest_spread`]).
+fn check_request(k: usize, candidates: usize, allowed: Option<&[bool]>) -> Result<()> {
+    if k == 0 {
+        return Err(Error::invalid(Location::whole("k"), "is 0", "ask for at least one pose"));
+    }
+    match allowed {
+        Some(a) if a.len() != candidates => Err(Error::ShapeMismatch {
+            location: Location::whole("allowed"),
+            expected: format!("one flag per candidate ({candidates})"),
+            got: format!("{} flags", a.len()),
+            remedy: "pass a boolean mask as long as the candidates".into(),
+        }),
+        _ => Ok(()),
+    }
+}
+
 /// Picks `k` of `candidates` (robot poses `base_T_flange`) greedily by the criterion of the
 /// module documentation, from `model` and the robot poses `recorded` it was estimated from
 /// (`base_T_flange`, all of them; they carry the sandwich's recorded part), with the planning
@@ -213,19 +230,7 @@ pub fn suggest(
     allowed: Option<&[bool]>,
     choice: PlanningNoise,
 ) -> Result<Suggestion> {
-    if k == 0 {
-        return Err(Error::invalid(Location::whole("k"), "is 0", "ask for at least one pose"));
-    }
-    if let Some(a) = allowed {
-        if a.len() != candidates.len() {
-            return Err(Error::ShapeMismatch {
-                location: Location::whole("allowed"),
-                expected: format!("one flag per candidate ({})", candidates.len()),
-                got: format!("{} flags", a.len()),
-                remedy: "pass a boolean mask as long as the candidates".into(),
-            });
-        }
-    }
+    check_request(k, candidates.len(), allowed)?;
     let undetermined = || {
         Error::invalid(
             Location::whole("recorded"),

@@ -79,23 +79,13 @@ pub fn suggest_spread(
     k: usize,
     allowed: Option<&[bool]>,
 ) -> Result<SpreadSuggestion> {
-    if k == 0 {
-        return Err(Error::invalid(Location::whole("k"), "is 0", "ask for at least one pose"));
-    }
+    super::check_request(k, candidates.len(), allowed)?;
     if recorded.is_empty() {
         return Err(Error::invalid(
             Location::whole("robot_poses"),
             "is empty: the poses to suggest are motions from the ones recorded",
             "record one pose first (where the robot is now, with the target in view)",
         ));
-    }
-    if let Some(a) = allowed.filter(|a| a.len() != candidates.len()) {
-        return Err(Error::ShapeMismatch {
-            location: Location::whole("allowed"),
-            expected: format!("one flag per candidate ({})", candidates.len()),
-            got: format!("{} flags", a.len()),
-            remedy: "pass a boolean mask as long as the candidates".into(),
-        });
     }
     let mut usable: Vec<bool> = (0..candidates.len()).map(|j| allowed.is_none_or(|m| m[j])).collect();
     let count = usable.iter().filter(|&&u| u).count();
