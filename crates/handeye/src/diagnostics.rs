@@ -22,7 +22,7 @@ pub struct ObservabilityOptions {
     /// as X's rotation off by `t / d` radians does). Between [`WEAK_SIGMA_TRANSLATION`] and this,
     /// X is given with a warning (`crate::findings`, code `weakly_determined`): the data determine
     /// it, loosely, and its sigma says how loosely (refusing there withheld answers a user can
-    /// judge: KinHEC's mixed-000142, 12 mm off with sigma 9-14 mm at 202 mm, issue 16).
+    /// judge, KinHEC's mixed-000142 among them: issue 16, docs/methods.md).
     pub max_sigma_translation: f64,
 }
 
