@@ -96,6 +96,7 @@ def test_suggest_from_two_poses_spreads_the_axes(tmp_path):
     out = json.loads(proc.stdout)
     assert out["x_determined"] is False and out["sigma_rotation_deg"] is None
     assert out["suggestions"][0]["predicted_sigma_translation_mm"] is None
+    assert out["suggestions"][0]["gain_nats"] is None and len(out["suggestions"][1]["axis_spread"]) == 3
     expected = handeye.suggest_poses(robot[:2], camera[:2], candidates, setup="eye_in_hand", k=2)
     assert [s["index"] for s in out["suggestions"]] == expected.indices.tolist()
     text = run([poses, "--candidates", cands, "-k", 2])

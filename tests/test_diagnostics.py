@@ -95,6 +95,13 @@ def test_nearly_parallel_axes_with_noise_raise_naming_the_direction():
         handeye.calibrate(robot, camera, setup="eye_in_hand")
 
 
+def test_a_refusal_of_too_alike_motions_is_answered_by_the_rotation_axis_spread():
+    robot, camera, _ = cone_rig(3, 12, 2.0, noise=4e-3)
+    candidates = handeye.candidate_poses(robot[0], rotation_deg=45, count=60, seed=2)
+    s = handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand")
+    assert not s.x_determined and "cannot determine X" in s.criterion
+
+
 def test_loosely_determined_axes_warn_and_answer_within_their_error_bar():
     # Half the noise: one sigma of X's translation between 5% and tan(5 deg) of the camera's
     # distance is answered, with a warning that says so and what to record.

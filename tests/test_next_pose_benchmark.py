@@ -1,8 +1,7 @@
 """benchmarks/next_pose.py runs: one trial of each pool and noise (the benchmark imports the
 package's internals, which a refactor can move; its numbers are the benchmark's, not checked
 here), and its free oracle search comes at least as close to its target as the one that keeps
-the random start poses (it may choose them, so an exchange search that did not would be
-broken)."""
+the random first pose (it may choose it, so an exchange search that did not would be broken)."""
 
 from __future__ import annotations
 

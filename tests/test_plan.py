@@ -1,4 +1,4 @@
-"""handeye.suggest_poses (python/handeye/plan.py, crates/handeye/src/plan.rs): its shapes and
+"""handeye.suggest_poses (python/handeye/plan.py, crates/handeye/src/plan/): its shapes and
 errors, that its predicted sigma is what calibrating with the pose gives, that the visibility
 filter keeps exactly the views that hold the board, the candidate generators, that guided
 poses beat random ones on a small seeded set, and that before the poses determine X the
@@ -284,3 +284,24 @@ def test_a_bad_planning_noise_is_named():
     candidates = handeye.candidate_poses(robot[-1], count=10, seed=1)
     with pytest.raises(handeye.InvalidInputError, match="planning_noise.*typical.*calibration"):
         handeye.suggest_poses(robot, camera, candidates, setup="eye_in_hand", planning_noise="isotropic")
+
+
+def test_only_refusals_of_too_few_or_too_alike_motions_are_answered_by_the_spread():
+    # What the core says when more rotation helps, and when it does not (read from real refusals).
+    cell = handeye.sim.Cell(43, "eye_in_hand")
+    start = cell.start()
+    robot, camera = (np.array(v) for v in zip(*[cell.measure(start), cell.measure(start)]))
+    with pytest.raises(handeye.DegenerateMotionError) as few:
+        handeye.calibrate(robot, camera, setup="eye_in_hand")
+    assert handeye.plan.too_few_or_too_alike(str(few.value))
+    # Rotations about the flange origin only: the camera's scale is lost, which rotation cannot give.
+    poses = []
+    for w in ([0.4, 0, 0], [0, 0.4, 0], [0, 0, 0.4], [0.3, 0.3, 0], [0, 0.3, -0.3], [0.2, -0.3, 0.1], [0, 0, 0]):
+        p = start.copy()
+        p[:3, :3] = start[:3, :3] @ handeye.rotations.rotation_matrix(np.array(w))
+        poses.append(p)
+    robot, camera = (np.array(v) for v in zip(*[cell.measure(p) for p in poses]))
+    with pytest.raises(handeye.DegenerateMotionError, match="length scale is undetermined") as lost:
+        handeye.calibrate(robot, camera, setup="eye_in_hand", scale="estimate")
+    assert not handeye.plan.too_few_or_too_alike(str(lost.value))
+    assert not handeye.plan.too_few_or_too_alike("two groups of poses describe two different X: ...")

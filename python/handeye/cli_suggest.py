@@ -105,10 +105,11 @@ def run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", WeakDataWarning)
         s = suggest_poses(data.robot_poses, data.camera_poses, cands, setup=setup, k=args.k, **visibility)
+    filtered = bool(visibility)
     if args.format == "json":
-        print(json.dumps(to_json(s, setup, origin, len(cands)), indent=2))
+        print(json.dumps(to_json(s, setup, origin, len(cands), filtered), indent=2))
     else:
-        print("\n".join(text_lines(s, setup, args.file, origin, len(cands), len(data.robot_poses))))
+        print("\n".join(text_lines(s, setup, args.file, origin, len(cands), len(data.robot_poses), filtered)))
     return 0
 
 
@@ -117,20 +118,28 @@ def _sigmas(values: np.ndarray) -> Optional[list]:
     return values.tolist() if np.all(np.isfinite(values)) else None
 
 
-def to_json(s: Any, setup: str, origin: str, count: int) -> dict:
+def to_json(s: Any, setup: str, origin: str, count: int, filtered: bool = False) -> dict:
+    """The suggestion as JSON: while X is not determined the sigmas and gains are null and each row
+    has the axis scatter's eigenvalues (`axis_spread`); `visibility_applied` says whether the
+    visibility filter asked for (`filtered`) could run."""
     rows = []
     for rank, (i, pose, sr, st, g) in enumerate(zip(s.indices, s.poses, s.predicted_sigma_rotation_deg,
                                                     s.predicted_sigma_translation_mm, s.gains), 1):
-        rows.append({"rank": rank, "index": int(i), "base_T_flange": pose.tolist(),
-                     "predicted_sigma_rotation_deg": _sigmas(sr), "predicted_sigma_translation_mm": _sigmas(st),
-                     "gain_nats": float(g)})
+        row = {"rank": rank, "index": int(i), "base_T_flange": pose.tolist(),
+               "predicted_sigma_rotation_deg": _sigmas(sr), "predicted_sigma_translation_mm": _sigmas(st),
+               "gain_nats": float(g) if s.x_determined else None}
+        if s.axis_spread is not None:
+            row["axis_spread"] = s.axis_spread[rank - 1].tolist()
+        rows.append(row)
     return {"setup": setup, "criterion": s.criterion, "x_determined": bool(s.x_determined), "candidates": origin,
-            "candidate_count": count, "visible": None if s.visible is None else int(np.sum(s.visible)),
+            "candidate_count": count, "visibility_applied": bool(filtered and s.visible is not None),
+            "visible": None if s.visible is None else int(np.sum(s.visible)),
             "sigma_rotation_deg": _sigmas(s.sigma_rotation_deg),
             "sigma_translation_mm": _sigmas(s.sigma_translation_mm), "suggestions": rows}
 
 
-def text_lines(s: Any, setup: str, source: str, origin: str, count: int, n_poses: int) -> List[str]:
+def text_lines(s: Any, setup: str, source: str, origin: str, count: int, n_poses: int,
+               filtered: bool = False) -> List[str]:
     lines = [f"handeye suggest: {setup}, {n_poses} poses in {source}; candidates: {origin}"]
     if s.x_determined:
         lines.append(f"X now (1 sigma): rotation {' '.join(f'{v:.4f}' for v in s.sigma_rotation_deg)} deg, "
@@ -138,6 +147,9 @@ def text_lines(s: Any, setup: str, source: str, origin: str, count: int, n_poses
     else:
         lines.append("X is not determined by these poses yet: the poses below spread the robot's rotation axes "
                      "(no sigma is predicted until X is determined)")
+        if filtered:
+            lines.append("the visibility filter needs X to predict the views: not applied; check that the board is "
+                         "in view at each pose")
     if s.visible is not None:
         lines.append(f"{int(np.sum(s.visible))} of {count} candidates see the whole board at a usable angle")
     rows = []
@@ -145,11 +157,11 @@ def text_lines(s: Any, setup: str, source: str, origin: str, count: int, n_poses
                                                     s.predicted_sigma_translation_mm, s.gains), 1):
         t = pose[:3, 3] * 1e3
         rpy = np.degrees(rpy_from_matrix(pose[:3, :3]))
-        sigma = (f"{max(sr):.4f}", f"{max(st):.3f}") if np.all(np.isfinite(sr)) else ("-", "-")
-        rows.append([str(rank), str(int(i)), *sigma, f"{g:.2f}",
+        sigma = (f"{max(sr):.4f}", f"{max(st):.3f}", f"{g:.2f}") if s.x_determined else ("-", "-", "-")
+        rows.append([str(rank), str(int(i)), *sigma,
                      " ".join(f"{v:+.1f}" for v in t), " ".join(f"{v:+.2f}" for v in rpy)])
     lines.append("next poses, best first (sigma: X's largest per-axis 1 sigma predicted after this pose and the "
-                 "ones above it):")
+                 "ones above it):" if s.x_determined else "next poses, best first:")
     lines += table(["rank", "candidate", "sigma deg", "sigma mm", "gain", "base_T_flange xyz (mm)",
                     "roll pitch yaw (deg)"], rows)
     lines.append(f"criterion: {s.criterion}")
@@ -159,7 +171,8 @@ def text_lines(s: Any, setup: str, source: str, origin: str, count: int, n_poses
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("suggest", help="the next robot poses to record, chosen by the information they add",
                        description="Calibrates the poses so far and ranks candidate robot poses (base_T_flange) "
-                       "by how much each would shrink X's uncertainty (D-optimal, greedy); docs/next_pose.md.")
+                       "by how much each would shrink X's uncertainty (D-optimal, greedy); while the poses do not "
+                       "determine X, by how much each spreads the robot's rotation axes; docs/next_pose.md.")
     p.add_argument("file", help="the poses so far: a pose file (docs/file_formats.md)")
     p.add_argument("--candidates", metavar="FILE", help='candidate robot poses: JSON/YAML {"units": "m", '
                    '"candidates": [4x4, ...]} or a pose file; without, candidates are generated around --around')

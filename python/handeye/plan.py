@@ -242,6 +242,20 @@ def _check_k(k: Any) -> None:
         raise InvalidInputError(f"k: expected a positive integer, got {k!r}")
 
 
+#: What the core's refusals say when the motions are too few or rotate too alike to determine X:
+#: fewer than three poses or two rotating motions, parallel axes, or an error bar past its limit.
+GEOMETRIC_REFUSALS = ("need at least", "all rotation axes are parallel", "rotate the camera by more than",
+                      "the data cannot determine X")
+#: Refusals that spreading the rotation axes does not cure, even when they quote one of the above.
+OTHER_REFUSALS = ("length scale is undetermined", "two groups of poses")
+
+
+def too_few_or_too_alike(message: str) -> bool:
+    """Whether a DegenerateMotionError's message says the motions are too few or too alike to
+    determine X, which the rotation-axis spread answers (and not that the data disagree)."""
+    return any(m in message for m in GEOMETRIC_REFUSALS) and not any(m in message for m in OTHER_REFUSALS)
+
+
 def spread_suggestion(recorded_robot_poses: Any, candidates: Any, *, setup: str, k: int = 1, reason: str = "",
                       visibility_asked: bool = False) -> Suggestion:
     """The k candidates that best spread the robot's rotation axes over the recorded robot poses (at
@@ -294,17 +308,21 @@ def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup
     only candidates whose predicted view holds the whole board inside the image, in front of the
     camera, on the side recorded so far and within max_view_angle_deg of face-on are considered.
 
-    While the poses so far do not determine X (one or two poses, or rotations about one axis), the
-    suggestion spreads the robot's rotation axes instead (`spread_suggestion`, x_determined False,
-    sigmas inf): guidance can start from the first pose. The visibility filter needs X's prediction
-    of the views and is not applied then (WeakDataWarning).
+    While the poses so far do not determine X (one or two poses, rotations about one axis, or an
+    error bar past calibrate's limit), the suggestion spreads the robot's rotation axes instead
+    (`spread_suggestion`, x_determined False, sigmas inf): guidance can start from the first pose.
+    The visibility filter needs X's prediction of the views and is not applied then
+    (WeakDataWarning).
 
     Raises InvalidInputError for bad poses or options, no recorded pose, or fewer usable candidates
-    than k.
+    than k; DegenerateMotionError for refusals more rotation would not cure (two groups of poses
+    describing two X, a camera scale the motions cannot give).
     """
     try:
         model = _core.pose_model(robot_poses, camera_poses, setup=setup, **options)
     except DegenerateMotionError as exc:
+        if not too_few_or_too_alike(str(exc)):
+            raise  # bad data (two groups of poses, a lost camera scale): more rotation does not help
         asked = intrinsics is not None or image_size is not None or board is not None
         return spread_suggestion(robot_poses, candidates, setup=setup, k=k, reason=str(exc).split(";")[0],
                                  visibility_asked=asked)
@@ -314,6 +332,6 @@ def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup
                            planning_noise=planning_noise)
 
 
-__all__ = ["Suggestion", "suggest_poses", "plan_from_model", "spread_suggestion", "candidate_poses",
-           "easy_handeye_poses", "target_pivot", "visible_views", "board_outline", "facing_of", "CRITERION",
-           "SPREAD_CRITERION"]
+__all__ = ["Suggestion", "suggest_poses", "plan_from_model", "spread_suggestion", "too_few_or_too_alike",
+           "candidate_poses", "easy_handeye_poses", "target_pivot", "visible_views", "board_outline", "facing_of",
+           "CRITERION", "SPREAD_CRITERION"]

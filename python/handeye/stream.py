@@ -140,7 +140,9 @@ class Calibrator:
 
     def suggest_poses(self, candidates: Any, *, k: int = 1, **visibility: Any) -> Any:
         """The next poses to record from the live estimate: `handeye.suggest_poses` without
-        recalibrating (visibility: intrinsics, image_size, board, max_view_angle_deg)."""
+        recalibrating (visibility: intrinsics, image_size, board, max_view_angle_deg). Before the
+        calibrator has an estimate, the rotation-axis spread of the poses so far
+        (`handeye.plan.spread_suggestion`); InvalidInputError before any pose."""
         from .plan import plan_from_model, spread_suggestion
 
         model = self._core.model()

@@ -196,7 +196,7 @@ pub fn check_determined(
         return Err(Error::DegenerateMotion {
             reason: format!(
                 "the data cannot determine X: its translation along {} ({frame} frame) is uncertain by {:.1} mm \
-                 (1 sigma), over {:.0}% of {yardstick} ({:.0} mm); record motions that rotate about axes \
+                 (1 sigma), over {:.1}% of {yardstick} ({:.0} mm); record motions that rotate about axes \
                  perpendicular to it, by 20 deg or more",
                 fmt(&dir_t),
                 sigma_t * 1e3,

@@ -87,6 +87,19 @@ pub fn suggest_spread(
             "record one pose first (where the robot is now, with the target in view)",
         ));
     }
+    // The bindings check the poses; a caller of the crate may not have (a NaN would win every comparison's tie).
+    for (name, poses) in [("robot_poses", recorded), ("candidates", candidates)] {
+        if let Some(k) = poses
+            .iter()
+            .position(|p| !(p.translation.vector.iter().chain(p.rotation.coords.iter()).all(|v| v.is_finite())))
+        {
+            return Err(Error::invalid(
+                Location::at(name, k),
+                "contains NaN or infinity",
+                "pass finite rigid transforms (4x4 base_T_flange)",
+            ));
+        }
+    }
     let mut usable: Vec<bool> = (0..candidates.len()).map(|j| allowed.is_none_or(|m| m[j])).collect();
     let count = usable.iter().filter(|&&u| u).count();
     if count < k {
@@ -205,6 +218,9 @@ mod tests {
         assert!(suggest_spread(&one, Setup::EyeInHand, &cands, 2, None).is_err());
         assert!(suggest_spread(&one, Setup::EyeInHand, &cands, 1, Some(&[false])).is_err());
         assert!(suggest_spread(&one, Setup::EyeInHand, &cands, 1, Some(&[true, true])).is_err());
+        let mut bad = cands;
+        bad[0].translation.vector.x = f64::NAN;
+        assert!(matches!(suggest_spread(&one, Setup::EyeInHand, &bad, 1, None), Err(Error::InvalidInput { .. })));
         assert_eq!(suggest_spread(&one, Setup::EyeInHand, &cands, 1, Some(&[true])).unwrap().indices, vec![0]);
     }
 }
