@@ -305,3 +305,17 @@ def test_only_refusals_of_too_few_or_too_alike_motions_are_answered_by_the_sprea
         handeye.calibrate(robot, camera, setup="eye_in_hand", scale="estimate")
     assert not handeye.plan.too_few_or_too_alike(str(lost.value))
     assert not handeye.plan.too_few_or_too_alike("two groups of poses describe two different X: ...")
+
+
+def test_a_refusal_more_rotation_does_not_cure_is_raised(monkeypatch):
+    # The wiring of suggest_poses: the core's refusal of two groups of poses reaches the caller.
+    cell = handeye.sim.Cell(44, "eye_in_hand")
+    robot, camera = cell.record(3)
+    pool = handeye.candidate_poses(cell.start(), count=20, seed=1)
+
+    def rival(*args, **kwargs):
+        raise handeye.DegenerateMotionError("degenerate motions: two groups of poses describe two different X: ...")
+
+    monkeypatch.setattr(handeye.plan._core, "pose_model", rival)
+    with pytest.raises(handeye.DegenerateMotionError, match="two groups of poses"):
+        handeye.suggest_poses(robot, camera, pool, setup="eye_in_hand")

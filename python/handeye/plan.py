@@ -203,7 +203,7 @@ def plan_from_model(model: Any, recorded_robot_poses: Any, candidates: Any, *, k
     _check_k(k)
     predicted = model.predicted_camera_poses(cands)
     visible = None
-    if intrinsics is not None or image_size is not None or board is not None:
+    if visibility_asked(intrinsics, image_size, board):
         if intrinsics is None or board is None:
             raise InvalidInputError("suggest_poses: the visibility filter needs intrinsics=, image_size= (unless the "
                                     "intrinsics state it) and board= (a board spec such as 'charuco:5x7:0.036:0.018:"
@@ -227,6 +227,11 @@ def plan_from_model(model: Any, recorded_robot_poses: Any, candidates: Any, *, k
         planned_sigma_rotation_deg=np.asarray(d["planned_sigma_rotation_deg"]),
         planned_sigma_translation_mm=np.asarray(d["planned_sigma_translation_mm"]),
     )
+
+
+def visibility_asked(intrinsics: Any = None, image_size: Any = None, board: Any = None, **_: Any) -> bool:
+    """Whether the visibility filter's arguments were given (any of them)."""
+    return intrinsics is not None or image_size is not None or board is not None
 
 
 def _candidates(candidates: Any) -> np.ndarray:
@@ -323,9 +328,8 @@ def suggest_poses(robot_poses: Any, camera_poses: Any, candidates: Any, *, setup
     except DegenerateMotionError as exc:
         if not too_few_or_too_alike(str(exc)):
             raise  # bad data (two groups of poses, a lost camera scale): more rotation does not help
-        asked = intrinsics is not None or image_size is not None or board is not None
         return spread_suggestion(robot_poses, candidates, setup=setup, k=k, reason=str(exc).split(";")[0],
-                                 visibility_asked=asked)
+                                 visibility_asked=visibility_asked(intrinsics, image_size, board))
     return plan_from_model(model, robot_poses, candidates, k=k, intrinsics=intrinsics, image_size=image_size,
                            board=board,
                            max_view_angle_deg=max_view_angle_deg, recorded_camera_poses=camera_poses,

@@ -143,16 +143,16 @@ class Calibrator:
         recalibrating (visibility: intrinsics, image_size, board, max_view_angle_deg). Before the
         calibrator has an estimate, the rotation-axis spread of the poses so far
         (`handeye.plan.spread_suggestion`); InvalidInputError before any pose."""
-        from .plan import plan_from_model, spread_suggestion
+        from .plan import plan_from_model, spread_suggestion, visibility_asked
 
         model = self._core.model()
         if model is None:
             if self.n_poses == 0:
                 raise InvalidInputError(f"Calibrator.suggest_poses: no pose yet ({self.status().message})")
             # Before X is determined: spread the rotation axes of the poses so far.
-            asked = any(visibility.get(key) is not None for key in ("intrinsics", "image_size", "board"))
             return spread_suggestion(self.robot_poses, candidates, k=k, setup=self.setup,
-                                     reason=f"no estimate yet: {self.status().message}", visibility_asked=asked)
+                                     reason=f"no estimate yet: {self.status().message}",
+                                     visibility_asked=visibility_asked(**visibility))
         return plan_from_model(model, self.robot_poses, candidates, k=k, recorded_camera_poses=self.camera_poses,
                                **visibility)
 

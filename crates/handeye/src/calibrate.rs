@@ -328,7 +328,7 @@ fn calibrate_metric_once(
             Setup::EyeInHand => "flange",
             Setup::EyeToHand => "base",
         };
-        let yardstick = "the camera's mean distance to the target";
+        let yardstick = crate::diagnostics::POSE_YARDSTICK;
         // A refusal must hold on the plain solve of the kept poses too (issue 16), under the same
         // camera error model.
         let steps = refined.camera_errors == CameraErrors::Accumulating;
@@ -473,7 +473,13 @@ pub fn solve_axxb(a: &[Matrix4<f64>], b: &[Matrix4<f64>], options: &CalibrateOpt
         let kept: Vec<Motion> = indices.iter().map(|&i| cal.motions[i]).collect();
         let mut refined = refine_motions(&kept, &cal.x, refine_options)?;
         refined.indices = indices;
-        check_determined(&refined, &refined.x.rotation, "A's", "the mean robot translation", &options.observability)?;
+        check_determined(
+            &refined,
+            &refined.x.rotation,
+            "A's",
+            crate::diagnostics::MOTION_YARDSTICK,
+            &options.observability,
+        )?;
         cal.x = refined.x;
         cal.solution.x = refined.x;
         cal.refinement = Some(refined);

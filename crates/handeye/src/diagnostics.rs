@@ -193,19 +193,40 @@ pub fn check_determined(
         });
     }
     if sigma_t > limit_t {
-        return Err(Error::DegenerateMotion {
-            reason: format!(
-                "the data cannot determine X: its translation along {} ({frame} frame) is uncertain by {:.1} mm \
-                 (1 sigma), over {:.1}% of {yardstick} ({:.0} mm); record motions that rotate about axes \
-                 perpendicular to it, by 20 deg or more",
-                fmt(&dir_t),
-                sigma_t * 1e3,
-                options.max_sigma_translation * 100.0,
-                length * 1e3
-            ),
-        });
+        let words = &format!("{frame} frame");
+        let what = translation_uncertainty(&dir_t, sigma_t, words, options.max_sigma_translation, yardstick, length);
+        return Err(Error::DegenerateMotion { reason: format!("the data cannot determine X: {what}") });
     }
     Ok(())
+}
+
+/// The length a refinement over absolute poses measures X's translation against.
+pub const POSE_YARDSTICK: &str = "the camera's mean distance to the target";
+/// The length a refinement over relative motions measures it against.
+pub const MOTION_YARDSTICK: &str = "the mean robot translation";
+
+/// "its translation along (x, y, z) (`frame`) is uncertain by ... mm (1 sigma), over `share` of
+/// `yardstick` (`length`); record ...": the words of the refusal ([`check_determined`]) and of the
+/// warning below it (`crate::findings`, `weakly_determined`).
+pub(crate) fn translation_uncertainty(
+    dir: &Vector3<f64>,
+    sigma: f64,
+    frame: &str,
+    share: f64,
+    yardstick: &str,
+    length: f64,
+) -> String {
+    // A percentage to a tenth, without a trailing ".0" (5%, 8.7%).
+    let percent = (share * 1000.0).round() / 10.0;
+    format!(
+        "its translation along ({:.2}, {:.2}, {:.2}) ({frame}) is uncertain by {:.1} mm (1 sigma), over {percent}% of \
+         {yardstick} ({:.0} mm); record motions that rotate about axes perpendicular to it, by 20 deg or more",
+        dir.x,
+        dir.y,
+        dir.z,
+        sigma * 1e3,
+        length * 1e3
+    )
 }
 
 /// Another estimate of the same data that a refusal is checked against: what it is (for the

@@ -6,6 +6,7 @@
 //! every motion's screw congruence (Chen 1991) and is computed on request.
 
 use crate::calibration::Calibration;
+use crate::diagnostics::{translation_uncertainty, MOTION_YARDSTICK, POSE_YARDSTICK};
 use crate::doctor::screw_congruence;
 use crate::motion::{Motion, Setup};
 use nalgebra::Vector3;
@@ -120,22 +121,15 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
             ),
         });
         // Answered, but loosely (diagnostics::WEAK_SIGMA_TRANSLATION; refused beyond the limit).
-        if st > crate::diagnostics::WEAK_SIGMA_TRANSLATION * r.length {
+        let weak = crate::diagnostics::WEAK_SIGMA_TRANSLATION;
+        if st > weak * r.length {
             // The refinement's yardstick: over poses the camera's distance, over motions the robot's.
-            let yardstick =
-                if r.y.is_some() { "the camera's mean distance to the target" } else { "the mean robot translation" };
+            let yardstick = if r.y.is_some() { POSE_YARDSTICK } else { MOTION_YARDSTICK };
+            let what = translation_uncertainty(&dir, st, frame, weak, yardstick, r.length);
             out.push(Finding {
                 severity: Severity::Warning,
                 code: "weakly_determined",
-                message: format!(
-                    "X is weakly determined: its translation along {} ({frame}) is uncertain by {:.1} mm (1 sigma), \
-                     over {:.0}% of {yardstick} ({:.0} mm); record motions that rotate about axes perpendicular \
-                     to it, by 20 deg or more",
-                    fmt(&dir),
-                    st * 1e3,
-                    crate::diagnostics::WEAK_SIGMA_TRANSLATION * 100.0,
-                    r.length * 1e3
-                ),
+                message: format!("X is weakly determined: {what}"),
             });
         }
         if !r.converged {

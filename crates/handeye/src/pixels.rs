@@ -87,13 +87,7 @@ pub fn calibrate_pixels(
         Setup::EyeInHand => "flange",
         Setup::EyeToHand => "base",
     };
-    check_determined(
-        &refined,
-        &refined.x.rotation,
-        frame,
-        "the camera's mean distance to the target",
-        &options.observability,
-    )?;
+    check_determined(&refined, &refined.x.rotation, frame, crate::diagnostics::POSE_YARDSTICK, &options.observability)?;
     cal.x = fit.x;
     cal.solution.x = fit.x;
     cal.solution.y = Some(fit.y);

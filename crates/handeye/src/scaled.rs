@@ -200,7 +200,7 @@ fn refine_scale(
         Setup::EyeInHand => "flange",
         Setup::EyeToHand => "base",
     };
-    let yardstick = "the camera's mean distance to the target";
+    let yardstick = crate::diagnostics::POSE_YARDSTICK;
     // With the scale free X's translation is looser (they trade off): the metric pass's verdict
     // is checked again on the scale-free covariance.
     check_determined(&refined, &refined.x.rotation, frame, yardstick, &options.observability)?;
