@@ -56,6 +56,7 @@ the script aborts. This settles KinHEC's X/Y naming per setup (handeye/io/kinhec
 from __future__ import annotations
 
 import argparse
+import copy
 import sys
 import tempfile
 import time
@@ -74,7 +75,7 @@ from kinhec import se3
 from kinhec.config import SequenceConfig, default_camera_noise, default_robot_noise, default_sampling, default_scale
 from kinhec.io import load_manifest, load_sequence
 from kinhec.motions import motion_pairs
-from kinhec.plans import TRACKS
+from kinhec.plans import TRACKS, load_tier, plan_outliers
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, replace_section  # noqa: E402
@@ -260,10 +261,35 @@ def pairing_difference(seq, kseq, offset):
     return len(seq.robot_poses), len(A_abs), diff
 
 
-def evaluate(data: Path, tracks, unscaled_only: bool = False) -> list:
+def undone_outliers(configs: dict, seq):
+    """The camera poses of an outlier-track sequence as KinHEC measured them before it replaced some by
+    outliers: the sequence generated again from its own configuration (same seed) with an outlier
+    fraction of 0. KinHEC replaces the outliers last, after every other draw, so the robot poses and the
+    camera poses it kept are the same to the bit (checked; None if not, or if the configuration is not
+    in the tier's plan)."""
+    cfg = configs.get(seq.sequence_id)
+    if cfg is None:
+        return None
+    cfg = copy.deepcopy(cfg)
+    cfg.outliers = dict(cfg.outliers, fraction=0.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        writer = kinhec.DatasetWriter(Path(tmp))
+        writer.add(kinhec.generate_sequence(cfg))
+        writer.close()
+        clean = handeye.io.read_kinhec_sequence(tmp, seq.sequence_id)
+    kept = ~np.asarray(seq.outlier, bool)
+    same = (clean.robot_poses.shape == seq.robot_poses.shape
+            and np.array_equal(clean.robot_poses, seq.robot_poses)
+            and np.array_equal(clean.camera_poses[kept], seq.camera_poses[kept]))
+    return clean.camera_poses if same else None
+
+
+def evaluate(data: Path, tracks, unscaled_only: bool = False, tier: str = "smoke") -> list:
     """One row per (sequence, synchronisation mode): every method's error of X or its failure (with
     `unscaled_only`, of the sequences whose camera translations are not metric)."""
     manifest = load_manifest(data, tracks).sort_values("sequence_id").reset_index(drop=True)
+    # The outlier track's configurations, to undo its outliers (the paired clean reading of issue 16).
+    configs = {c.sequence_id: c for c in plan_outliers(load_tier(tier))} if "outliers" in tracks else {}
     if unscaled_only:
         manifest = manifest[(manifest["scale"] != 1.0) | (manifest["scale_drift_std"] != 0.0)].reset_index(drop=True)
     ids = list(manifest["sequence_id"])
@@ -291,18 +317,22 @@ def evaluate(data: Path, tracks, unscaled_only: bool = False) -> list:
                     # The oracle: the same default on the keyframes KinHEC did not replace by an outlier.
                     good = np.asarray(idx)[~np.asarray(seq.outlier, bool)[idx]]
                     row["oracle_inputs"] = (seq.robot_poses[good], seq.camera_poses[good], seq.setup)
+                    clean = undone_outliers(configs, seq) if np.any(seq.outlier) else None
+                    if clean is not None:
+                        row["clean_inputs"] = (seq.robot_poses[idx], clean[idx], seq.setup)
                 row["results"] = peer_outcomes(*row["inputs"], k)
             rows.append(row)
     # The handeye methods on every sequence at once (calibrate_many), first in each row as before.
     solved = [r for r in rows if "inputs" in r]
     for row, ours in zip(solved, handeye_outcomes([r.pop("inputs") for r in solved])):
         row["results"] = {**ours, **row["results"]}
-    known = [r for r in rows if "oracle_inputs" in r]
-    oracles = handeye_outcomes([r.pop("oracle_inputs") for r in known], labels=[DEFAULT_LABEL])
-    for row, ours in zip(known, (o[DEFAULT_LABEL] for o in oracles)):
-        row["oracle"] = ours
-        if "X" in ours:
-            ours["err"] = handeye.transform_difference(ours["X"], row["seq"].X)
+    for key in ("oracle", "clean"):
+        known = [r for r in rows if f"{key}_inputs" in r]
+        answers = handeye_outcomes([r.pop(f"{key}_inputs") for r in known], labels=[DEFAULT_LABEL])
+        for row, ours in zip(known, (o[DEFAULT_LABEL] for o in answers)):
+            row[key] = ours
+            if "X" in ours:
+                ours["err"] = handeye.transform_difference(ours["X"], row["seq"].X)
     for row in rows:
         for label, r in row["results"].items():
             if "X" in r:
@@ -463,16 +493,22 @@ def outlier_fractions(rows) -> list:
         errs = [r["results"][label]["err"] for r in rs if "err" in r["results"][label]]
         return np.median(np.array(errs), axis=0) if errs else np.array([np.nan, np.nan])
 
-    def oracle_med(rs) -> np.ndarray:
-        errs = [r["oracle"]["err"] for r in rs if "err" in r.get("oracle", {})]
+    def oracle_med(rs, key="oracle") -> np.ndarray:
+        errs = [r[key]["err"] for r in rs if "err" in r.get(key, {})]
         return np.median(np.array(errs), axis=0) if errs else np.array([np.nan, np.nan])
+
+    def paired(rs) -> tuple:
+        """The default's median over the same sequences with their outliers undone, where both answered."""
+        both = [r for r in rs if "err" in r.get("clean", {}) and "err" in r["results"][DEFAULT_LABEL]]
+        return len(both), med(both, DEFAULT_LABEL), oracle_med(both, "clean")
 
     levels = sorted({frac(r) for r in sub})
     clean = med([r for r in sub if frac(r) == 0.0], DEFAULT_LABEL)
     lines = ["| bad poses | sequences | default: rot (deg) / trans (mm) | default refused | over its 0% median "
-             "(rot, trans) | oracle: rot / trans | default over oracle (rot, trans) | best peer by median rotation: "
+             "(rot, trans) | outliers undone: sequences, rot / trans | over the same sequences undone (rot, trans) | "
+             "oracle: rot / trans | default over oracle (rot, trans) | best peer by median rotation: "
              "rot / trans | that peer failed |",
-             "|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
     for f in levels:
         rs = [r for r in sub if frac(r) == f]
         ours = med(rs, DEFAULT_LABEL)
@@ -483,8 +519,12 @@ def outlier_fractions(rows) -> list:
         peer_cell = f"{best}: {fmt(peers[best][0])} / {fmt(peers[best][1])}" if best else "-"
         peer_fail = sum("err" not in r["results"][best] for r in rs) if best else 0
         oracle = oracle_med(rs)
+        n_both, ours_both, undone = paired(rs)
+        undone_cells = (f"{n_both}, {fmt(undone[0])} / {fmt(undone[1])} | {ours_both[0] / undone[0]:.2f}x, "
+                        f"{ours_both[1] / undone[1]:.2f}x" if n_both else "- | -")
         lines.append(f"| {f:.0%} | {len(rs)} | {fmt(ours[0])} / {fmt(ours[1])} | {refused} | "
-                     f"{ours[0] / clean[0]:.2f}x, {ours[1] / clean[1]:.2f}x | {fmt(oracle[0])} / {fmt(oracle[1])} | "
+                     f"{ours[0] / clean[0]:.2f}x, {ours[1] / clean[1]:.2f}x | {undone_cells} | "
+                     f"{fmt(oracle[0])} / {fmt(oracle[1])} | "
                      f"{ours[0] / oracle[0]:.2f}x, {ours[1] / oracle[1]:.2f}x | {peer_cell} | {peer_fail} |")
     return lines
 
@@ -682,9 +722,13 @@ def report(rows, args, seconds: float, t_gen: float, check_notes) -> str:
         "",
         f"The outlier track by share of bad poses (KinHEC's `fraction`): {DEFAULT_LABEL}'s median error and "
         f"refusals, its median over its own median without bad poses (target at most {OUTLIER_RATIO}x at 50%), "
-        "the oracle's (the same default on the keyframes KinHEC did not make outliers, by its per-frame label; "
-        "KinHEC draws new sequences per level, so the 0% row is other sequences, the oracle the same ones) "
-        "and the peer with the lowest median rotation error (over the sequences it answered):",
+        "read two ways: over the 0% row (KinHEC draws new sequences per level, so that row is other sequences) "
+        "and over the same sequences with their outliers undone (each generated again from its own KinHEC "
+        "configuration and seed with an outlier fraction of 0: the same robot poses and the same camera poses, "
+        "those KinHEC had replaced restored, checked to the bit; over the sequences where both answered); "
+        "the oracle's (the same default on the keyframes KinHEC did not make outliers, by its per-frame label: "
+        "half the poses at 50%) and the peer with the lowest median rotation error (over the sequences it "
+        "answered):",
         "",
         *outlier_fractions(rows),
         "",
@@ -740,7 +784,7 @@ def main(argv=None) -> int:
     t_gen = time.perf_counter() - t0
     log("checking every method on noise-free KinHEC sequences (both setups, monocular)")
     notes = check_exact()
-    rows = evaluate(data, tracks, args.unscaled_only)
+    rows = evaluate(data, tracks, args.unscaled_only, args.tier)
     seconds = time.perf_counter() - t0
     body = report(rows, args, seconds, t_gen, notes)
     print(body)

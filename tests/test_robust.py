@@ -38,7 +38,9 @@ def test_report_fields_are_consistent(bad_sequence):
     assert r.inner_method == "daniilidis" and r.ransac and r.refit == "consensus"
     assert r.formed == cal.n_motions == n * (n - 1) // 2
     assert 0 < r.candidates <= r.formed
-    assert r.exhaustive
+    # 80 poses: more candidates than every pair of exhaustive_frames (45) gives, so they are
+    # thinned by axis direction before the exact search.
+    assert not r.exhaustive
     assert r.selected_pairs.shape == (len(r.pair_ratings), 2)
     assert np.all(np.diff(r.pair_ratings) >= 0), "best rated first"
     assert set(r.selected_pairs.ravel()) == set(r.selected_motions)
@@ -122,6 +124,8 @@ def test_settings_are_used(bad_sequence):
     assert paper.robust.refit == "selected" and paper.robust.used < counted.robust.formed
     scalable = handeye.calibrate(*args, setup=s.setup, robust={"exhaustive_frames": 10})
     assert not scalable.robust.exhaustive
+    exhaustive = handeye.calibrate(*args, setup=s.setup, robust={"exhaustive_frames": 100})
+    assert exhaustive.robust.exhaustive
     a = handeye.calibrate(*args, setup=s.setup, robust={"seed": 7})
     b = handeye.calibrate(*args, setup=s.setup, robust={"seed": 7})
     assert np.array_equal(a.X, b.X) and a.to_dict() == b.to_dict()

@@ -86,7 +86,9 @@ fn selection_reports_conditioning_and_uses_the_angle_range() {
     let s = sequence(7, 60, 0.0, Setup::EyeInHand);
     let cal = run(&s, Method::Daniilidis, Some(RobustOptions { ransac: false, ..RobustOptions::default() }));
     let r = cal.robust.unwrap();
-    assert!(r.exhaustive);
+    // Exhaustive while the candidates are no more than every pair of DEFAULT_EXHAUSTIVE_FRAMES.
+    let frames = handeye::robust::pipeline::DEFAULT_EXHAUSTIVE_FRAMES;
+    assert_eq!(r.exhaustive, r.candidates <= frames * (frames - 1) / 2, "{} candidates", r.candidates);
     assert_eq!(r.formed, 60 * 59 / 2);
     assert!(r.candidates < r.formed && r.candidates > 0);
     assert!(r.selection.condition_after <= r.selection.condition_before + 1e-12);

@@ -740,13 +740,39 @@ where
     DefaultAllocator: Allocator<D, D> + Allocator<D> + Allocator<DimDiff<D, U1>>,
 {
     let (rows, cols) = leverage.shape_generic();
-    let rest = nalgebra::SymmetricEigen::try_new(OMatrix::identity_generic(rows, cols) - leverage, 1e-14, 500)?;
+    let identity = OMatrix::<f64, D, D>::identity_generic(rows, cols);
+    // A small leverage (every observation of a large set): Newton-Schulz, Y <- Y (3 I - A Y^2) / 2
+    // with A = I - L from Y = I, a polynomial in A that converges quadratically to A^(-1/2) for
+    // eigenvalues of A in (0, 3), here in (1/2, 3/2); three matrix products a step instead of an
+    // eigendecomposition (the covariance's largest cost at 100 poses).
+    if leverage.norm() < NEWTON_SCHULZ_LEVERAGE {
+        let rest = &identity - &leverage;
+        let mut y = identity.clone();
+        for _ in 0..NEWTON_SCHULZ_STEPS {
+            let y2 = &y * &y;
+            let ay2 = &rest * &y2;
+            if (&ay2 - &identity).norm() < NEWTON_SCHULZ_TOLERANCE {
+                return Some(y);
+            }
+            y = (&y * (&identity * 3.0 - ay2)) * 0.5;
+        }
+    }
+    let rest = nalgebra::SymmetricEigen::try_new(identity - leverage, 1e-14, 500)?;
     if rest.eigenvalues.iter().any(|&v| v.is_nan() || v <= 1e-9) {
         return None;
     }
     let scale = OMatrix::from_diagonal(&rest.eigenvalues.map(|v| 1.0 / v.sqrt()));
     Some(&rest.eigenvectors * scale * rest.eigenvectors.transpose())
 }
+
+/// Largest Frobenius norm of a leverage for which [`inverse_sqrt_of_rest`] iterates (its
+/// eigenvalues then lie within +-1/2).
+const NEWTON_SCHULZ_LEVERAGE: f64 = 0.5;
+/// Most Newton-Schulz steps (from an error of 1/2, five reach rounding); beyond, the
+/// eigendecomposition decides.
+const NEWTON_SCHULZ_STEPS: usize = 8;
+/// `|A Y^2 - I|_F` at which the iteration stops: `Y` is then `A^(-1/2)` to rounding.
+const NEWTON_SCHULZ_TOLERANCE: f64 = 1e-14;
 
 /// [`cluster_robust`] for `N` parameters, in fixed-size matrices.
 fn cluster_robust_fixed<P: Problem, const N: usize>(
@@ -1063,6 +1089,26 @@ fn restricted_deviance<P: Problem>(p: &P, s: &P::State, info: &[Matrix6<f64>], (
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_inverse_square_root_of_the_rest_is_the_eigen_one() {
+        let mut rng = crate::rng::Rng::new(8);
+        for scale in [0.01, 0.1, 0.3, 0.45, 0.8] {
+            for _ in 0..50 {
+                let m = Matrix6::from_fn(|_, _| rng.normal() * scale / 6.0);
+                let leverage = (m + m.transpose()) * 0.5;
+                let Some(got) = inverse_sqrt_of_rest(leverage) else {
+                    assert!(scale > 0.5, "refused a leverage of norm {}", leverage.norm());
+                    continue;
+                };
+                let eig = nalgebra::SymmetricEigen::new(Matrix6::identity() - leverage);
+                let want = eig.eigenvectors
+                    * Matrix6::from_diagonal(&eig.eigenvalues.map(|v| 1.0 / v.sqrt()))
+                    * eig.eigenvectors.transpose();
+                assert!((got - want).norm() < 1e-13, "norm {}: {}", leverage.norm(), (got - want).norm());
+            }
+        }
+    }
 
     #[test]
     fn the_block_normal_equations_are_the_dense_ones() {

@@ -7,7 +7,7 @@
 //! a sample of them stratified by time, [`sample`], so that everything stays linear in the
 //! frames), pre-select them by
 //! camera rotation angle ([`selection::preselect`]), select the best-rated pairs
-//! ([`selection::select_exhaustive`] up to about 150 frames, [`selection::select_scalable`]
+//! ([`selection::select_exhaustive`] up to about 45 frames, [`selection::select_scalable`]
 //! beyond), run [`ransac::ransac`] on the selected movements, and solve again on the consistent ones
 //! ([`pipeline::calibrate_robust`], reached through [`crate::CalibrateOptions::robust`]).
 

@@ -16,7 +16,8 @@ use crate::residuals::within;
 use crate::robust::ransac::{self, RansacOptions, SAMPLE_SIZE};
 use crate::robust::sample;
 use crate::robust::selection::{
-    count_for_fraction, preselect, select_exhaustive, select_scalable, Selection, DEFAULT_MAX_ANGLE, DEFAULT_MIN_ANGLE,
+    count_for_fraction, preselect, preselect_two, select_exhaustive, select_scalable, Selection, DEFAULT_MAX_ANGLE,
+    DEFAULT_MIN_ANGLE,
 };
 use crate::solvers::{solve, Method, Solution, SolveOptions};
 
@@ -35,10 +36,11 @@ pub const DEFAULT_PAIR_FRACTION: f64 = 0.1;
 /// fraction grows as the fourth power of the frames and selects nearly every movement.
 pub const DEFAULT_MAX_PAIRS: usize = 1000;
 /// Frames up to which the selection enumerates every pair, as seed 001 sec. 4.1 does (the paper
-/// reports this is feasible to about 100 frames; above, [`select_scalable`] is used). The switch
-/// is made on the candidate movements, whose pairs are what costs: exhaustive while there are at
-/// most `n (n - 1) / 2` of them for `n` = this.
-pub const DEFAULT_EXHAUSTIVE_FRAMES: usize = 150;
+/// reports this is feasible to about 100 frames; above, [`select_scalable`] is used, which thins
+/// the candidates by axis direction to at most as many as this many frames give, 990). The
+/// switch is made on the candidate movements, whose pairs are what costs: exhaustive while there
+/// are at most `n (n - 1) / 2` of them for `n` = this.
+pub const DEFAULT_EXHAUSTIVE_FRAMES: usize = 45;
 /// Camera rotation below which a movement's axis is too ill-defined to rate, radians (1 deg):
 /// the relaxed pre-selection used when the default angle range leaves too few movements.
 const RELAXED_MIN_ANGLE: f64 = std::f64::consts::PI / 180.0;
@@ -280,8 +282,8 @@ pub fn calibrate_robust(
     // Widening never drops what the requested range kept.
     let relaxed = (RELAXED_MIN_ANGLE.min(options.min_angle), std::f64::consts::PI);
     let mut angle_range = (options.min_angle, options.max_angle);
-    let mut candidates = preselect(motions, angle_range.0, angle_range.1);
-    let rotating = preselect(motions, relaxed.0, relaxed.1).len();
+    let (mut candidates, widened) = preselect_two(motions, angle_range, relaxed);
+    let rotating = widened.len();
     let mut notes: Vec<String> = Vec::new();
     if candidates.len() < MIN_CANDIDATES.max(rotating / 4) && rotating > candidates.len() {
         // The range suits a continuous recording; for data whose movements mostly lie outside it
@@ -292,7 +294,7 @@ pub fn calibrate_robust(
             relaxed.0.to_degrees()
         ));
         angle_range = relaxed;
-        candidates = preselect(motions, angle_range.0, angle_range.1);
+        candidates = widened;
     }
     if candidates.len() < SAMPLE_SIZE {
         return Err(Error::DegenerateMotion {
@@ -373,12 +375,19 @@ pub fn calibrate_robust(
     for _ in 0..FINAL_PASSES {
         let good = |p: usize| pose_inliers.get(p).copied().unwrap_or(true);
         let between_good = |k: usize| good(motions[k].from) && good(motions[k].to);
+        let every_pose_good = pose_inliers.iter().all(|&ok| ok);
         let chosen: Vec<Motion> = match options.refit {
+            // Every pose good: every movement, solved where it lies (no copy).
+            Refit::Consensus if every_pose_good => Vec::new(),
             // A pose judged good vouches for all its movements with good partners: rejecting
             // single movements between good poses would only cut the noise's tail (and the
             // largest, most telling motions with it). For motions given directly the pose mask
             // is the movement mask.
-            Refit::Consensus => (0..motions.len()).filter(|&k| between_good(k)).map(|k| motions[k]).collect(),
+            Refit::Consensus => {
+                let mut chosen = Vec::with_capacity(motions.len());
+                chosen.extend((0..motions.len()).filter(|&k| between_good(k)).map(|k| motions[k]));
+                chosen
+            }
             Refit::Selected => selection
                 .motions
                 .iter()
@@ -386,8 +395,9 @@ pub fn calibrate_robust(
                 .map(|&k| motions[k])
                 .collect(),
         };
+        let chosen: &[Motion] = if options.refit == Refit::Consensus && every_pose_good { motions } else { &chosen };
         let next = if chosen.len() >= SAMPLE_SIZE {
-            solve(inner, &chosen, solve_options)
+            solve(inner, chosen, solve_options)
         } else {
             Err(Error::DegenerateMotion { reason: format!("{} consistent movements", chosen.len()) })
         };

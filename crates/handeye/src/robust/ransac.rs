@@ -13,7 +13,7 @@
 
 use crate::error::{Error, Location, Result};
 use crate::motion::Motion;
-use crate::residuals::{motion_residuals, Residuals};
+use crate::residuals::{motion_residuals, quotient_form, Residuals};
 use crate::rng::Rng;
 use crate::robust::minimal::{solve_two, Prepared};
 use crate::robust::selection::camera_axis;
@@ -228,6 +228,20 @@ fn two_quantiles(values: &[f64], high: f64, low: f64, buffer: &mut Vec<u64>) -> 
     (from_total_order_key(h), from_total_order_key(l))
 }
 
+/// Whether [`quantile`]`(values, q)` could be at most `bound` (to rounding: it is not above
+/// `bound` by more than a relative 1e-12): at least `k + 1` of the values it selects from are,
+/// `k` its rank. A count instead of a selection.
+fn quantile_at_most(values: &[f64], q: f64, bound: f64) -> bool {
+    if values.is_empty() {
+        return true;
+    }
+    let stride = values.len().div_ceil(QUANTILE_SAMPLE);
+    let len = values.len().div_ceil(stride);
+    let k = ((len as f64 * q).floor() as usize).min(len - 1);
+    let bound = bound * (1.0 + 1e-12);
+    values.iter().step_by(stride).filter(|&&v| v <= bound).count() > k
+}
+
 /// An integer whose order is `f64::total_cmp`'s order of the values: the sign bit set for
 /// positive values, every bit flipped for negative ones.
 fn total_order_key(v: f64) -> u64 {
@@ -262,7 +276,10 @@ fn consensus_scores(s: &Scores, rot: f64, trans: f64) -> Vec<bool> {
 }
 
 fn subset(motions: &[Motion], mask: &[bool]) -> Vec<Motion> {
-    motions.iter().zip(mask).filter(|(_, &b)| b).map(|(m, _)| *m).collect()
+    // Sized first: growing a vector of movements by doubling copies each of them about twice.
+    let mut out = Vec::with_capacity(mask.iter().filter(|&&b| b).count());
+    out.extend(motions.iter().zip(mask).filter(|(_, &b)| b).map(|(m, _)| *m));
+    out
 }
 
 /// The movements in the form the consensus test needs, for scoring many hypotheses fast.
@@ -330,17 +347,7 @@ impl Scorer {
         // For unit p = q_A q_X and r = q_X q_B the quotient p^* r has scalar part c = p . r and
         // squared vector part 1 - c^2 = sin^2(theta / 2). p is linear in q_A and r in q_B, so
         // c = q_A^T M q_B with M_ij = (e_i q_X) . (q_X e_j), built once per hypothesis.
-        let basis = |i: usize| {
-            let mut e = [0.0; 4];
-            e[i] = 1.0;
-            Quaternion::new(e[0], e[1], e[2], e[3])
-        };
-        let mut m = [[0.0; 4]; 4];
-        for (i, row) in m.iter_mut().enumerate() {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = (basis(i) * qx).coords.dot(&(qx * basis(j)).coords);
-            }
-        }
+        let m = quotient_form(&qx);
         let rx = x.rotation.to_rotation_matrix().into_inner();
         let rx: [[f64; 3]; 3] = std::array::from_fn(|row| std::array::from_fn(|col| rx[(row, col)]));
         let t = [x.translation.vector.x, x.translation.vector.y, x.translation.vector.z];
@@ -380,10 +387,7 @@ fn score_angle(score: f64) -> f64 {
 
 /// Pose mask from a movement mask: see [`RansacResult::pose_inliers`].
 pub fn pose_mask(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
-    // Pose indices come from at most twice as many poses as there are movements; larger ones
-    // (motions built by hand) are left out rather than allocated for.
-    let limit = motions.len().saturating_mul(2).saturating_add(2);
-    let n = motions.iter().map(|m| m.from.max(m.to).saturating_add(1)).max().unwrap_or(0).min(limit);
+    let n = pose_slots(motions);
     let mut total = vec![0usize; n];
     let mut bad = vec![0usize; n];
     for (m, &ok) in motions.iter().zip(motion_inliers) {
@@ -396,6 +400,14 @@ pub fn pose_mask(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
         }
     }
     total.iter().zip(&bad).map(|(&t, &b)| 2 * b <= t).collect()
+}
+
+/// How many poses [`pose_mask`] and [`pose_verdict`] judge: `0..=max(from, to)`. Pose indices
+/// come from at most twice as many poses as there are movements; larger ones (motions built by
+/// hand) are left out rather than allocated for.
+fn pose_slots(motions: &[Motion]) -> usize {
+    let limit = motions.len().saturating_mul(2).saturating_add(2);
+    motions.iter().map(|m| m.from.max(m.to).saturating_add(1)).max().unwrap_or(0).min(limit)
 }
 
 /// Per absolute pose: the poses that agree with one another (see [`RansacResult::pose_inliers`]).
@@ -415,13 +427,11 @@ pub fn pose_mask(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
 /// the majority rule among all poses. Poses that take part in no movement stay good; motions
 /// given directly (`from == to == k`) keep their own verdict.
 pub fn pose_verdict(motions: &[Motion], motion_inliers: &[bool]) -> Vec<bool> {
-    let n = pose_mask(motions, motion_inliers).len();
-    let pairs: Vec<(usize, usize, bool)> = motions
-        .iter()
-        .zip(motion_inliers)
-        .filter(|(m, _)| m.from < n && m.to < n)
-        .map(|(m, &ok)| (m.from, m.to, ok))
-        .collect();
+    let n = pose_slots(motions);
+    let mut pairs: Vec<(usize, usize, bool)> = Vec::with_capacity(motions.len());
+    pairs.extend(
+        motions.iter().zip(motion_inliers).filter(|(m, _)| m.from < n && m.to < n).map(|(m, &ok)| (m.from, m.to, ok)),
+    );
     // Step 1: shares of agreeing movements among all partners.
     let (mut agree, mut total) = (vec![0usize; n], vec![0usize; n]);
     for &(i, j, ok) in &pairs {
@@ -602,23 +612,36 @@ fn search(
         // The least-quantile fit at quantile q, its thresholds k * (q_rot, q_trans).
         // Per hypothesis, the rotation and translation residuals at both quantiles. Quantiles of
         // the scores are the scores of the quantiles (both are monotone).
+        let floor_t = TRANSLATION_FLOOR * length;
+        let score = |(r, t): (f64, f64)| r.max(ROTATION_FLOOR) * t.max(floor_t);
+        // Per quantile (usual, low): the least (rotation, translation) quantile pair so far and
+        // its score, the first of equal ones.
+        let mut best: [Option<((f64, f64), f64)>; 2] = [None, None];
         let mut buffer = Vec::new();
-        let quantiles: Vec<[(f64, f64); 2]> = hypotheses
-            .iter()
-            .map(|(_, r)| {
-                let (rot_usual, rot_low) = two_quantiles(&r.rotation, THRESHOLD_QUANTILE, FIT_QUANTILE, &mut buffer);
-                let (trans_usual, trans_low) =
-                    two_quantiles(&r.translation, THRESHOLD_QUANTILE, FIT_QUANTILE, &mut buffer);
-                [(score_angle(rot_usual), trans_usual.sqrt()), (score_angle(rot_low), trans_low.sqrt())]
-            })
-            .collect();
-        let least = |which: usize, k: f64| {
-            let best = quantiles.iter().map(|q| q[which]).min_by(|x, y| {
-                let score = |(r, t): &(f64, f64)| r.max(ROTATION_FLOOR) * t.max(TRANSLATION_FLOOR * length);
-                score(x).total_cmp(&score(y))
-            });
-            best.map(|(r, t)| ((k * r).max(ROTATION_FLOOR), (k * t).max(TRANSLATION_FLOOR * length)))
-        };
+        for (_, r) in &hypotheses {
+            let (rot_usual, rot_low) = two_quantiles(&r.rotation, THRESHOLD_QUANTILE, FIT_QUANTILE, &mut buffer);
+            let rots = [score_angle(rot_usual), score_angle(rot_low)];
+            // The translation quantiles (a selection each) only where they could give a lower
+            // score: below the bound, a count of the residuals tells (most samples are far off).
+            let could = |which: usize, q: f64| {
+                best[which].is_none_or(|(_, least)| {
+                    let bound = least / rots[which].max(ROTATION_FLOOR);
+                    bound >= floor_t && quantile_at_most(&r.translation, q, bound * bound)
+                })
+            };
+            if !could(0, THRESHOLD_QUANTILE) && !could(1, FIT_QUANTILE) {
+                continue;
+            }
+            let (trans_usual, trans_low) = two_quantiles(&r.translation, THRESHOLD_QUANTILE, FIT_QUANTILE, &mut buffer);
+            for (which, t) in [trans_usual, trans_low].into_iter().enumerate() {
+                let pair = (rots[which], t.sqrt());
+                if best[which].is_none_or(|(_, least)| score(pair) < least) {
+                    best[which] = Some((pair, score(pair)));
+                }
+            }
+        }
+        let least =
+            |which: usize, k: f64| best[which].map(|((r, t), _)| ((k * r).max(ROTATION_FLOOR), (k * t).max(floor_t)));
         let (Some(usual), Some(low)) = (least(0, THRESHOLD_K), least(1, FIT_K)) else {
             return Err(Error::DegenerateMotion {
                 reason: format!(
@@ -743,6 +766,20 @@ mod tests {
             assert_eq!(from_total_order_key(total_order_key(a)).to_bits(), a.to_bits());
             for b in values {
                 assert_eq!(total_order_key(a).cmp(&total_order_key(b)), a.total_cmp(&b), "{a} {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_count_tells_what_the_quantile_is_at_most() {
+        let mut rng = crate::rng::Rng::new(5);
+        for n in [1, 7, 256, 1500, 5000] {
+            let values: Vec<f64> = (0..n).map(|_| rng.uniform()).collect();
+            for q in [0.1, 0.2, 0.9] {
+                let exact = quantile(&values, q);
+                for bound in [0.0, 0.05, 0.2, 0.5, exact, exact * (1.0 - 1e-9), 1.0] {
+                    assert_eq!(quantile_at_most(&values, q, bound), exact <= bound * (1.0 + 1e-12), "{n} {q} {bound}");
+                }
             }
         }
     }

@@ -28,8 +28,12 @@ pub const DEFAULT_MAX_ANGLE: f64 = 170.0 * std::f64::consts::PI / 180.0;
 pub const SCALABLE_DIRECTIONS: usize = 128;
 /// Default cap on the movements kept per axis cell by [`select_scalable`]; cells with more
 /// members are subsampled (seeded). With it the pairs rated are bounded by
-/// `(SCALABLE_DIRECTIONS * cap)^2 / 2` whatever the number of frames.
-pub const DEFAULT_BUCKET_CAP: usize = 64;
+/// `(SCALABLE_DIRECTIONS * cap)^2 / 2` whatever the number of frames: at most 1,024 movements,
+/// about the 990 candidates of the exhaustive search's last frame count
+/// ([`crate::robust::pipeline::DEFAULT_EXHAUSTIVE_FRAMES`]), so the search costs no more beyond
+/// it. RANSAC needs a few hundred well-spread movements (it rates hypotheses on 256), not
+/// thousands: the selection was most of the default's time at 100 frames (issue 15).
+pub const DEFAULT_BUCKET_CAP: usize = 8;
 
 /// What a movement-pair selection chose (seed 001 sec. 4.1), and the conditioning it gives.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,15 +78,31 @@ pub fn rating(m1: &Motion, m2: &Motion) -> Option<f64> {
 /// Pre-selection (seed 001 sec. 4.1): indices of the motions whose camera rotation angle lies in
 /// `[min_angle, max_angle]` (radians); see [`DEFAULT_MIN_ANGLE`], [`DEFAULT_MAX_ANGLE`].
 pub fn preselect(motions: &[Motion], min_angle: f64, max_angle: f64) -> Vec<usize> {
-    motions
-        .iter()
-        .enumerate()
-        .filter(|(_, m)| {
-            let angle = camera_angle(m);
-            angle >= min_angle && angle <= max_angle && camera_axis(m).is_some()
-        })
-        .map(|(k, _)| k)
-        .collect()
+    preselect_two(motions, (min_angle, max_angle), (min_angle, max_angle)).0
+}
+
+/// [`preselect`] for two angle ranges in one pass over the movements (each angle and axis once).
+pub fn preselect_two(motions: &[Motion], first: (f64, f64), second: (f64, f64)) -> (Vec<usize>, Vec<usize>) {
+    // The angle 2 acos(|w|) of the unit quaternion lies in [lo, hi] exactly when |w| lies in
+    // [cos(hi / 2), cos(lo / 2)] (acos decreases): no arccosine per movement.
+    // (A half turn, hi = pi, admits w = 0, which cos(pi / 2) = 6e-17 would not.)
+    let bounds =
+        |(lo, hi): (f64, f64)| (if hi >= std::f64::consts::PI { 0.0 } else { (0.5 * hi).cos() }, (0.5 * lo).cos());
+    let (first, second) = (bounds(first), bounds(second));
+    let (mut a, mut b) = (Vec::with_capacity(motions.len()), Vec::with_capacity(motions.len()));
+    for (k, m) in motions.iter().enumerate() {
+        let w = m.b.rotation.quaternion().w.abs().min(1.0);
+        let (in_a, in_b) = (first.0 <= w && w <= first.1, second.0 <= w && w <= second.1);
+        if (in_a || in_b) && camera_axis(m).is_some() {
+            if in_a {
+                a.push(k);
+            }
+            if in_b {
+                b.push(k);
+            }
+        }
+    }
+    (a, b)
 }
 
 /// The number of pairs that is `fraction` of all `m (m - 1) / 2` pairs of `candidates`
@@ -119,22 +139,23 @@ impl Ord for Rated {
 
 /// Candidate indices that exist and have an axis, with their axes, deduplicated, in order.
 fn candidate_axes(motions: &[Motion], candidates: &[usize]) -> Vec<(usize, Vector3<f64>)> {
-    let mut idx: Vec<usize> = candidates.iter().copied().filter(|&k| k < motions.len()).collect();
+    let mut idx: Vec<usize> = Vec::with_capacity(candidates.len());
+    idx.extend(candidates.iter().copied().filter(|&k| k < motions.len()));
     idx.sort_unstable();
     idx.dedup();
-    idx.into_iter().filter_map(|k| camera_axis(&motions[k]).map(|a| (k, a))).collect()
+    let mut out = Vec::with_capacity(idx.len());
+    out.extend(idx.into_iter().filter_map(|k| camera_axis(&motions[k]).map(|a| (k, a))));
+    out
 }
 
-/// The selection of `pairs` (sorted, lowest rating first) out of `candidates`.
-fn finish(motions: &[Motion], candidates: &[usize], pairs: Vec<Rated>) -> Selection {
+/// The selection of `pairs` (sorted, lowest rating first), `condition_before` that of the
+/// movements `before` (the candidates the caller was given).
+fn finish(motions: &[Motion], before: &[usize], pairs: Vec<Rated>) -> Selection {
     let mut used: Vec<usize> = pairs.iter().flat_map(|r| [r.i, r.j]).collect();
     used.sort_unstable();
     used.dedup();
-    let mut all: Vec<usize> = candidates.iter().copied().filter(|&k| k < motions.len()).collect();
-    all.sort_unstable();
-    all.dedup();
     Selection {
-        condition_before: condition_number(motions, &all),
+        condition_before: condition_number(motions, before),
         condition_after: condition_number(motions, &used),
         motions: used,
         pairs: pairs.into_iter().map(|r| (r.i, r.j, r.s)).collect(),
@@ -152,12 +173,20 @@ fn finish(motions: &[Motion], candidates: &[usize], pairs: Vec<Rated>) -> Select
 /// (ties broken by pair index). `count` larger than the number of pairs selects all of them;
 /// no candidates, `count == 0`, or indices out of range (ignored) give an empty selection.
 pub fn select_exhaustive(motions: &[Motion], candidates: &[usize], count: usize) -> Selection {
-    let axes = candidate_axes(motions, candidates);
+    let mut all: Vec<usize> = candidates.iter().copied().filter(|&k| k < motions.len()).collect();
+    all.sort_unstable();
+    all.dedup();
+    finish(motions, &all, lowest_pairs(&candidate_axes(motions, candidates), count))
+}
+
+/// The `count` pairs of `axes` with the lowest rating (eq. 10), sorted, lowest first: the search
+/// of [`select_exhaustive`].
+fn lowest_pairs(axes: &[(usize, Vector3<f64>)], count: usize) -> Vec<Rated> {
     let m = axes.len();
     let total = m.saturating_mul(m.saturating_sub(1)) / 2;
-    let mut tau = sampled_threshold(&axes, count, total);
+    let mut tau = sampled_threshold(axes, count, total);
     let mut kept = loop {
-        let kept = pairs_rated_below(&axes, tau, count);
+        let kept = pairs_rated_below(axes, tau, count);
         if kept.len() >= count.min(total) || tau >= 1.0 {
             break kept;
         }
@@ -170,7 +199,7 @@ pub fn select_exhaustive(motions: &[Motion], candidates: &[usize], count: usize)
     }
     kept.truncate(count);
     kept.sort_unstable();
-    finish(motions, candidates, kept)
+    kept
 }
 
 /// A rating below which a little more than `count` of the `total` pairs are expected: a high
@@ -466,7 +495,7 @@ pub fn select_scalable(motions: &[Motion], candidates: &[usize], count: usize, s
 ///    `seed` (deterministic): the axis directions stay as diverse as in the whole recording,
 ///    while crowded directions (a long recording revisits the same motions) are thinned.
 /// 3. The exact search of [`select_exhaustive`] runs on the kept movements: at most
-///    `SCALABLE_DIRECTIONS * bucket_cap` of them (8192 by default), whatever the frame count.
+///    `SCALABLE_DIRECTIONS * bucket_cap` of them (1,024 by default), whatever the frame count.
 ///
 /// Without thinning (every cell within the cap, or `bucket_cap` `None` for no cap) this returns
 /// exactly the pairs of [`select_exhaustive`]; with it, the best pairs among the kept movements.
@@ -479,12 +508,16 @@ pub fn select_scalable_with(
     bucket_cap: Option<usize>,
 ) -> Selection {
     let axes = candidate_axes(motions, candidates);
-    let mut cells: Vec<Vec<usize>> = vec![Vec::new(); SCALABLE_DIRECTIONS];
-    for (k, a) in &axes {
-        cells[axis_cell(a)].push(*k);
+    // Sized for twice the mean share: a few crowded cells grow, the rest never do.
+    let share = 2 * axes.len() / SCALABLE_DIRECTIONS + 1;
+    let mut cells: Vec<Vec<(usize, Vector3<f64>)>> =
+        (0..SCALABLE_DIRECTIONS).map(|_| Vec::with_capacity(share)).collect();
+    let sectors = Sectors::new();
+    for &(k, a) in &axes {
+        cells[axis_cell(&a, &sectors)].push((k, a));
     }
     let mut rng = Rng::new(seed);
-    let mut kept: Vec<usize> = Vec::with_capacity(
+    let mut kept: Vec<(usize, Vector3<f64>)> = Vec::with_capacity(
         bucket_cap.map_or(axes.len(), |cap| axes.len().min(SCALABLE_DIRECTIONS.saturating_mul(cap))),
     );
     for cell in &mut cells {
@@ -498,9 +531,9 @@ pub fn select_scalable_with(
         }
         kept.extend_from_slice(cell);
     }
-    let mut selection = select_exhaustive(motions, &kept, count);
-    selection.condition_before = condition_number(motions, &axes.iter().map(|(k, _)| *k).collect::<Vec<_>>());
-    selection
+    // In increasing movement order, as candidate_axes gives them (the search breaks ties by it).
+    kept.sort_unstable_by_key(|&(k, _)| k);
+    finish(motions, &axes.iter().map(|(k, _)| *k).collect::<Vec<_>>(), lowest_pairs(&kept, count))
 }
 
 /// Bands in z and sectors in azimuth of the hemisphere cells of [`select_scalable_with`].
@@ -508,18 +541,78 @@ const CELL_BANDS: usize = 8;
 const CELL_SECTORS: usize = SCALABLE_DIRECTIONS / CELL_BANDS;
 
 /// The equal-area hemisphere cell of an axis taken as a line.
-fn axis_cell(a: &Vector3<f64>) -> usize {
+fn axis_cell(a: &Vector3<f64>, sectors: &Sectors) -> usize {
     let a = if a.z < 0.0 { -a } else { *a };
     // Area on the sphere is proportional to dz, so bands of equal height have equal area.
     let band = ((a.z.clamp(0.0, 1.0) * CELL_BANDS as f64) as usize).min(CELL_BANDS - 1);
-    let turn = (a.y.atan2(a.x) + std::f64::consts::PI) / std::f64::consts::TAU;
-    let sector = ((turn * CELL_SECTORS as f64) as usize).min(CELL_SECTORS - 1);
-    band * CELL_SECTORS + sector
+    band * CELL_SECTORS + sectors.of(a.x, a.y)
+}
+
+/// The azimuth sectors of [`axis_cell`], `floor(CELL_SECTORS (atan2(y, x) + pi) / 2 pi)`, told
+/// without an arctangent per axis (a quarter of the selection's time at 100 frames): by a
+/// pseudo-angle that increases with the azimuth, against the pseudo-angles of the sector
+/// boundaries.
+struct Sectors {
+    bounds: [f64; CELL_SECTORS - 1],
+}
+
+impl Sectors {
+    fn new() -> Self {
+        let bounds = std::array::from_fn(|k| {
+            let angle = -std::f64::consts::PI + (k + 1) as f64 * std::f64::consts::TAU / CELL_SECTORS as f64;
+            pseudo_angle(angle.cos(), angle.sin())
+        });
+        Self { bounds }
+    }
+
+    fn of(&self, x: f64, y: f64) -> usize {
+        let q = pseudo_angle(x, y);
+        self.bounds.iter().filter(|&&b| b <= q).count()
+    }
+}
+
+/// A function of the azimuth `atan2(y, x)` in `(-pi, pi]` that increases with it, in `[-2, 2]`:
+/// `y / (|x| + |y|)` on the right half-plane, reflected to either side beyond it; 0 (azimuth 0,
+/// as `atan2(0, 0)`) for the vertical axis.
+fn pseudo_angle(x: f64, y: f64) -> f64 {
+    let norm = x.abs() + y.abs();
+    if norm == 0.0 {
+        return 0.0;
+    }
+    let p = y / norm;
+    if x >= 0.0 {
+        p
+    } else if y >= 0.0 {
+        2.0 - p
+    } else {
+        -2.0 - p
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_sectors_are_those_of_the_arctangent() {
+        let sectors = Sectors::new();
+        let by_atan2 = |x: f64, y: f64| {
+            let turn = (y.atan2(x) + std::f64::consts::PI) / std::f64::consts::TAU;
+            ((turn * CELL_SECTORS as f64) as usize).min(CELL_SECTORS - 1)
+        };
+        let mut rng = Rng::new(11);
+        let mut seen = [false; CELL_SECTORS];
+        for _ in 0..100_000 {
+            let v = rng.normal_vector(1.0);
+            assert_eq!(sectors.of(v.x, v.y), by_atan2(v.x, v.y), "{v:?}");
+            seen[sectors.of(v.x, v.y)] = true;
+        }
+        // Axes along the coordinate directions and the vertical one.
+        for (x, y) in [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.5), (0.0, -1.0), (0.0, 0.0), (-1.0, -1e-300)] {
+            assert_eq!(sectors.of(x, y), by_atan2(x, y), "({x}, {y})");
+        }
+        assert!(seen.iter().all(|&s| s), "every sector reached");
+    }
 
     /// `m` unit axes: spread over the sphere, near one plane, or in two tight clusters; motion
     /// indices with gaps, increasing.
