@@ -30,7 +30,9 @@ calibrated with the default handeye.calibrate; the error of X is against the tru
   smallest larger ratio of mean squared errors), predicted with the true X, Y and noise for the
   weights calibrate takes (see `oracle`), searched by a Fedorov exchange: 5 added to the same first
   pose (what any planner under this protocol could reach), and 6 anywhere in the pool (what any
-  choice of 6 from the pool could).
+  choice of 6 from the pool could);
+- oracle 1+7 (reference): the same search for 8 poses (7 added to the first) against easy_handeye's
+  17 of the same trial instead of random 12.
 
 OpenCV's cv2.calibrateHandEye (TSAI) is run on the same guided, random and easy_handeye poses too:
 the choice of poses helps any solver. Medians over trials; targets of issue 17: 6 guided poses reach
@@ -57,7 +59,7 @@ from handeye.rotations import rotation_matrix
 ROOT = Path(__file__).resolve().parent.parent
 STRATEGIES = ["random 6", "random 12", "guided 6", "guided 8", "guided 6 (typical noise)",
               "guided 8 (typical noise)", "axes 6", "axes 8", "easy_handeye 17", "easy_handeye 6", "oracle 1+5",
-              "oracle 6"]
+              "oracle 6", "oracle 1+7"]
 #: Pools: (name, rotation range deg, translation range mm, pivot on the target).
 POOLS = [("+-25 deg, +-10 cm about the flange (easy_handeye's region)", 25.0, 100.0, False),
          ("+-45 deg, +-10 cm about the target", 45.0, 100.0, True)]
@@ -152,7 +154,7 @@ def true_terms(cell, setup, poses):
 SHAPE_POSES = 8
 
 
-def oracle(cell, setup, pool, start, k, keep, reference):
+def oracle(cell, setup, pool, start, k, keep, reference, choices=None):
     """Indices of k pool poses, beginning with `start` (its first `keep` kept), minimising the
     larger of the ratios of X's predicted mean squared rotation and translation errors (traces of
     the covariance blocks) to those of the `reference` poses (random 12): the set that comes
@@ -163,7 +165,8 @@ def oracle(cell, setup, pool, start, k, keep, reference):
     per group), else its simple one (one rotation and one translation variance, the true
     noise's mean per kind); at 12 the reference gets the per-axis model, taken as the true
     weights. Greedy, then a Fedorov exchange (each free pose in turn swapped for the pool pose
-    that lowers the criterion most, until none does)."""
+    that lowers the criterion most, until none does). With `choices`, only the first that many
+    poses of `pool` may be chosen (the reference may lie beyond them)."""
     jac, s = true_terms(cell, setup, pool)
     tilt, roll, across, depth = cell.camera_noise
     diag = np.diagonal(s, axis1=1, axis2=2)
@@ -190,6 +193,8 @@ def oracle(cell, setup, pool, start, k, keep, reference):
         value = np.maximum(rot, trans)
         value[~np.isfinite(value) | (rot <= 0) | (trans <= 0)] = np.inf
         value[list(fixed)] = np.inf
+        if choices is not None:
+            value[choices:] = np.inf
         return value
 
     chosen = list(start)
@@ -254,6 +259,12 @@ def trial(seed, setup, pool_spec, noise):
     picks["axes 8"] = axes
     picks["oracle 1+5"], bound_start = oracle(cell, setup, pool, list(order[:START]), 6, START, order[:12])
     picks["oracle 6"], bound_free = oracle(cell, setup, pool, list(order[:START]), 6, 0, order[:12])
+    # The truth's best 7 added to the same first pose against easy_handeye's 17 (target 2's second
+    # half): the easy_handeye poses appended to the pool as the reference, never chosen.
+    easy = handeye.easy_handeye_poses(start)
+    extended = np.concatenate([pool, easy])
+    picks["oracle 1+7"], bound_easy = oracle(cell, setup, extended, list(order[:START]), 8, START,
+                                             range(POOL_SIZE, POOL_SIZE + len(easy)), choices=POOL_SIZE)
     out, out_cv = {}, {}
     for name, indices in picks.items():
         robot, camera = arrays(indices)
@@ -262,7 +273,6 @@ def trial(seed, setup, pool_spec, noise):
         if name in ("random 12", "guided 6", "guided 8"):
             xc = opencv(robot, camera, setup)
             out_cv[name] = error(xc, cell.X) if xc is not None else (np.nan, np.nan)
-    easy = handeye.easy_handeye_poses(start)
     pairs = [cell.measure(p) for p in easy]
     robot, camera = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
     for name, sel in (("easy_handeye 17", slice(None)), ("easy_handeye 6", slice(0, 6))):
@@ -270,7 +280,7 @@ def trial(seed, setup, pool_spec, noise):
         out[name] = error(x, cell.X) if x is not None else (np.nan, np.nan)
     xc = opencv(robot, camera, setup)
     out_cv["easy_handeye 17"] = error(xc, cell.X) if xc is not None else (np.nan, np.nan)
-    return out, out_cv, (bound_start, bound_free)
+    return out, out_cv, (bound_start, bound_free, bound_easy)
 
 
 def summarise(results):
@@ -301,6 +311,7 @@ def verdicts(t):
         ("... and does with 8", le("axes 8", "random 12")),
         ("the truth's best 5 added to the same first pose reach the 12-random error", le("oracle 1+5", "random 12")),
         ("the truth's best 6 of the pool reach the 12-random error", le("oracle 6", "random 12")),
+        ("the truth's best 7 added to the same first pose beat easy_handeye's 17", le("oracle 1+7", "easy_handeye 17")),
     ]
 
 
@@ -347,14 +358,16 @@ def main() -> int:
                 cv_cells = (f"{c[0]:.4f} ({c[2]:.4f}) | {c[1]:.3f} ({c[3]:.3f})" if c else "|")
                 lines.append(f"| {name} | {m[0]:.4f} ({m[2]:.4f}) | {m[1]:.3f} ({m[3]:.3f}) | {m[4]} | {cv_cells} |")
             lines += ["", f"Predicted with the truth, the oracle sets' error of X is {bounds[0]:.2f} (oracle 1+5) and "
-                      f"{bounds[1]:.2f} (oracle 6) times random 12's (median over trials of the larger of the "
-                      "rotation and translation ratios of root mean squared errors).", ""]
+                      f"{bounds[1]:.2f} (oracle 6) times random 12's, and oracle 1+7's {bounds[2]:.2f} times "
+                      "easy_handeye 17's (median over trials of the larger of the rotation and translation ratios "
+                      "of root mean squared errors).", ""]
     lines += ["Targets (MET / NOT MET per configuration); the last two columns: the larger of the rotation and "
               "translation median ratios over random 12's:", "",
               "| camera noise | pool | setup | 6 guided <= 12 random | 8 guided < easy_handeye 17 | "
               "axes 6 > 12 random | axes 8 <= 12 random | (reference) oracle 1+5 <= 12 random | "
-              "(reference) oracle 6 <= 12 random | guided 6 / random 12 | axes 6 / random 12 |",
-              "|---|---|---|---|---|---|---|---|---|---:|---:|"]
+              "(reference) oracle 6 <= 12 random | (reference) oracle 1+7 < easy_handeye 17 | guided 6 / random 12 | "
+              "axes 6 / random 12 |",
+              "|---|---|---|---|---|---|---|---|---|---|---:|---:|"]
     for noise, pool, s, v, ratios in summary:
         cells = (["MET" if ok else "NOT MET" for _, ok in v[:4]] + ["yes" if ok else "no" for _, ok in v[4:]]
                  + [f"{r:.2f}" for r in ratios])

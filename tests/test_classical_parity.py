@@ -92,3 +92,22 @@ def test_andreff_tolerates_a_camera_in_other_units_as_opencvs_does(setup, camera
     for X_est in (unchecked, cp.run_opencv("ANDREFF", False, cv_in)[0]):
         rot, trans = cp.handeye.transform_difference(X_est, X)
         assert rot < 1e-6 and trans < 1e-6, (rot, trans)
+
+
+def test_noisy_translations_along_the_axes_are_not_taken_for_a_wrong_target_size():
+    """Trial 41 of the benchmark's seed on the rig of 90 deg rotations and +-0.05 m translations: its
+    few usable translations along the screw axes read 1.21 +- 3.2% camera over robot, but the linear
+    fit of the scale over every motion reads 1.07; the poses are metric, so every method answers (the
+    refusal, a failure of every solver on that rig, had missed the target of issue 13 item 3)."""
+    import handeye
+
+    rig = rig_named("eye_in_hand", "rotation 90 deg, translation 0.05 m")
+    robot, camera, X, _ = cp.generate(rig, cp.rig_seed(2024, rig, 41))
+    for method in ("daniilidis", "tsai_lenz", "robust"):
+        cal = handeye.calibrate(robot, camera, setup="eye_in_hand", method=method)
+        assert np.all(np.isfinite(cal.X)), method
+    # A real wrong target size (camera translations 1.3 times too long) is still refused.
+    longer = camera.copy()
+    longer[:, :3, 3] *= 1.3
+    with pytest.raises(handeye.InvalidInputError, match="times the robot's"):
+        handeye.calibrate(robot, longer, setup="eye_in_hand", method="daniilidis")

@@ -278,3 +278,15 @@ def test_from_json_refuses_text_that_is_not_json():
     for text in ("", "{", "[" * 100000, "nan", '{"format": 1}'):
         with pytest.raises(handeye.InvalidInputError):
             handeye.Calibration.from_json(text)
+
+
+def test_a_document_without_the_full_covariance_reads_back():
+    """Files written before the refinement recorded every parameter's covariance have it null; such a
+    calibration wrote it back as an empty list, which it then refused (found by the test above)."""
+    doc = json.loads(json.dumps(DOCUMENTS[0]))
+    assert doc["refinement"] is not None
+    doc["refinement"]["covariance"] = None
+    cal = handeye.Calibration.from_dict(doc)
+    again = cal.to_dict()
+    assert again["refinement"]["covariance"] is None
+    assert_sane(handeye.Calibration.from_dict(again))

@@ -22,7 +22,7 @@ import next_pose  # noqa: E402
 def test_one_trial_of_every_configuration_runs(noise, pool):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", handeye.WeakDataWarning)
-        out, out_cv, (bound_start, bound_free) = next_pose.trial(7, "eye_in_hand", next_pose.POOLS[pool],
+        out, out_cv, (bound_start, bound_free, bound_easy) = next_pose.trial(7, "eye_in_hand", next_pose.POOLS[pool],
                                                                  next_pose.NOISE[noise][1])
     assert set(out) == set(next_pose.STRATEGIES)
     for name, (rot, trans) in out.items():
@@ -31,3 +31,5 @@ def test_one_trial_of_every_configuration_runs(noise, pool):
     assert {"random 12", "guided 6", "guided 8", "easy_handeye 17"} <= set(out_cv)
     # The free search can choose the constrained one's poses, so it is at least as close.
     assert 0 < bound_free <= bound_start * (1 + 1e-9)
+    # The search against easy_handeye's 17 is a ratio to a finite, positive reference.
+    assert 0 < bound_easy < np.inf

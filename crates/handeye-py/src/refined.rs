@@ -108,9 +108,14 @@ impl Refined {
         let rd = PyDict::new(py);
         let rows: Vec<&[f64]> = self.covariance_x.chunks(6).collect();
         rd.set_item("covariance_x", PyList::new(py, rows)?)?;
-        let n = (self.covariance.len() as f64).sqrt().round() as usize;
-        let rows: Vec<&[f64]> = self.covariance.chunks(n.max(1)).collect();
-        rd.set_item("covariance", PyList::new(py, rows)?)?;
+        // Not recorded (a file written before it was, read back): null, as such files are read.
+        if self.covariance.is_empty() {
+            rd.set_item("covariance", py.None())?;
+        } else {
+            let n = (self.covariance.len() as f64).sqrt().round() as usize;
+            let rows: Vec<&[f64]> = self.covariance.chunks(n.max(1)).collect();
+            rd.set_item("covariance", PyList::new(py, rows)?)?;
+        }
         rd.set_item("noise_rotation_deg", self.noise_rotation_deg)?;
         rd.set_item("noise_translation_mm", self.noise_translation_mm)?;
         rd.set_item("noise_axes_deg_mm", PyList::new(py, &self.noise_axes)?)?;

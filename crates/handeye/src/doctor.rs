@@ -357,7 +357,18 @@ fn check_units_on(motions: &[Motion]) -> Result<()> {
     // monocular vision or structure from motion, known only up to scale.
     if let Some((ratio, m, se)) = measured {
         let off = ratio.ln().abs();
-        if off > SCALE_TOLERANCE.ln() && off > SCALE_CONFIDENCE * se {
+        // The ratios of d come from a few motions whose d may be small against the noise, and their
+        // standard error from their own spread: the linear fit of the scale over every motion
+        // (Andreff et al. 2001), where it can be read, must point the same way by at least half the
+        // tolerance before the poses are refused (noise alone put one of 300 noisy 10-pose rigs of
+        // benchmarks/classical_parity.py at 1.21 +- 3.2% along the axes, 1.07 by the fit).
+        let confirmed = || {
+            fitted_scale(motions).is_none_or(|s| {
+                let fitted = (1.0 / s).ln();
+                fitted * ratio.ln() > 0.0 && fitted.abs() > 0.5 * SCALE_TOLERANCE.ln()
+            })
+        };
+        if off > SCALE_TOLERANCE.ln() && off > SCALE_CONFIDENCE * se && confirmed() {
             return Err(Error::invalid(
                 Location::whole("camera_poses"),
                 format!(
