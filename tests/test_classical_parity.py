@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import handeye
 import numpy as np
 import pytest
 
@@ -99,8 +100,6 @@ def test_noisy_translations_along_the_axes_are_not_taken_for_a_wrong_target_size
     few usable translations along the screw axes read 1.21 +- 3.2% camera over robot, but the linear
     fit of the scale over every motion reads 1.07; the poses are metric, so every method answers (the
     refusal, a failure of every solver on that rig, had missed the target of issue 13 item 3)."""
-    import handeye
-
     rig = rig_named("eye_in_hand", "rotation 90 deg, translation 0.05 m")
     robot, camera, X, _ = cp.generate(rig, cp.rig_seed(2024, rig, 41))
     for method in ("daniilidis", "tsai_lenz", "robust"):

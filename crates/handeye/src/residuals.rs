@@ -47,25 +47,20 @@ pub fn motion_residuals(motions: &[Motion], x: &Isometry3<f64>) -> Residuals {
 /// Per motion: whether `x` explains it within `rotation` (radians) and `translation` (the data's
 /// units), the verdict of thresholding [`motion_residuals`] (`angle <= rotation` and
 /// `distance <= translation`) without its arctangent and square root per motion: the angle
-/// `2 atan2(|v|, |w|)` of the quotient quaternion is within `rotation < pi` exactly when
-/// `|v|^2 <= tan^2(rotation / 2) w^2`, and distances compare squared. For the long recordings'
-/// millions of movements.
+/// between `A X` and `X B` is within `rotation < pi` exactly when the cosine `c` of its half
+/// ([`QuotientForm`]) has `c^2 >= cos^2(rotation / 2)`, and distances compare squared. For the
+/// long recordings' millions of movements.
 pub fn within(motions: &[Motion], x: &Isometry3<f64>, rotation: f64, translation: f64) -> Vec<bool> {
-    // The quotient's scalar part c = q_A^T M q_B ([`quotient_form`]); its angle is within
-    // `rotation` when |v|^2 = 1 - c^2 <= tan^2(rotation / 2) c^2, i.e. c^2 >= cos^2(rotation / 2).
     let half = 0.5 * rotation;
     let cos2 = if half < std::f64::consts::FRAC_PI_2 { half.cos().powi(2) } else { f64::NEG_INFINITY };
     let trans2 = translation * translation;
-    let form = quotient_form(x.rotation.quaternion());
+    let form = QuotientForm::new(x.rotation.quaternion());
     let rx = x.rotation.to_rotation_matrix();
     let tx = x.translation.vector;
     motions
         .iter()
         .map(|m| {
-            let (qa, qb) = (m.a.rotation.quaternion().coords, m.b.rotation.quaternion().coords);
-            // nalgebra stores quaternions as (x, y, z, w); the form is in (w, x, y, z).
-            let (qa, qb) = ([qa[3], qa[0], qa[1], qa[2]], [qb[3], qb[0], qb[1], qb[2]]);
-            let c: f64 = (0..4).map(|i| qa[i] * (0..4).map(|j| form[i][j] * qb[j]).sum::<f64>()).sum();
+            let c = form.cosine(&wxyz(m.a.rotation.quaternion()), &wxyz(m.b.rotation.quaternion()));
             // t(A X) - t(X B) = R_A t_X + t_A - R_X t_B - t_X.
             let e = m.a.rotation * tx + m.a.translation.vector - rx * m.b.translation.vector - tx;
             c * c >= cos2 && e.norm_squared() <= trans2
@@ -73,22 +68,43 @@ pub fn within(motions: &[Motion], x: &Isometry3<f64>, rotation: f64, translation
         .collect()
 }
 
-/// `M` with `M_ij = (e_i q_X) . (q_X e_j)` (quaternions in w, x, y, z order, `e_i` the unit
-/// quaternions): for unit `q_A`, `q_B` the scalar part of `(q_A q_X)^* (q_X q_B)`, the cosine of
-/// half the angle between the rotations of `A X` and `X B`, is `q_A^T M q_B`; built once per X.
-pub(crate) fn quotient_form(qx: &nalgebra::Quaternion<f64>) -> [[f64; 4]; 4] {
-    let basis = |i: usize| {
-        let mut e = [0.0; 4];
-        e[i] = 1.0;
-        nalgebra::Quaternion::new(e[0], e[1], e[2], e[3])
-    };
-    let mut m = [[0.0; 4]; 4];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = (basis(i) * qx).coords.dot(&(qx * basis(j)).coords);
+/// The cosine of half the angle between the rotations of `A X` and `X B`, as a bilinear form in
+/// their quaternions: for unit `p = q_A q_X` and `r = q_X q_B` the quotient `p^* r` has scalar
+/// part `c = p . r` (and squared vector part `1 - c^2 = sin^2(theta / 2)`); `p` is linear in `q_A`
+/// and `r` in `q_B`, so `c = q_A^T M q_B` with `M_ij = (e_i q_X) . (q_X e_j)`, `e_i` the unit
+/// quaternions in w, x, y, z order. Built once per X.
+pub(crate) struct QuotientForm([[f64; 4]; 4]);
+
+impl QuotientForm {
+    pub(crate) fn new(qx: &nalgebra::Quaternion<f64>) -> Self {
+        let basis = |i: usize| {
+            let mut e = [0.0; 4];
+            e[i] = 1.0;
+            nalgebra::Quaternion::new(e[0], e[1], e[2], e[3])
+        };
+        let mut m = [[0.0; 4]; 4];
+        for (i, row) in m.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = (basis(i) * qx).coords.dot(&(qx * basis(j)).coords);
+            }
         }
+        Self(m)
     }
-    m
+
+    /// `c = q_A^T M q_B` for `q_A`, `q_B` in w, x, y, z order ([`wxyz`]).
+    #[inline(always)]
+    pub(crate) fn cosine(&self, qa: &[f64; 4], qb: &[f64; 4]) -> f64 {
+        let mut c = 0.0;
+        for (i, row) in self.0.iter().enumerate() {
+            c += qa[i] * (row[0] * qb[0] + row[1] * qb[1] + row[2] * qb[2] + row[3] * qb[3]);
+        }
+        c
+    }
+}
+
+/// A quaternion's components in w, x, y, z order (nalgebra stores x, y, z, w).
+pub(crate) fn wxyz(q: &nalgebra::Quaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
 }
 
 /// Residuals of every motion for the estimate `x`, with the camera translations multiplied by

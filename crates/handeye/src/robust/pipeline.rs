@@ -20,6 +20,7 @@ use crate::robust::selection::{
     DEFAULT_MIN_ANGLE,
 };
 use crate::solvers::{solve, Method, Solution, SolveOptions};
+use std::borrow::Cow;
 
 /// How many movement pairs the selection keeps.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -375,10 +376,9 @@ pub fn calibrate_robust(
     for _ in 0..FINAL_PASSES {
         let good = |p: usize| pose_inliers.get(p).copied().unwrap_or(true);
         let between_good = |k: usize| good(motions[k].from) && good(motions[k].to);
-        let every_pose_good = pose_inliers.iter().all(|&ok| ok);
-        let chosen: Vec<Motion> = match options.refit {
+        let chosen: Cow<[Motion]> = match options.refit {
             // Every pose good: every movement, solved where it lies (no copy).
-            Refit::Consensus if every_pose_good => Vec::new(),
+            Refit::Consensus if pose_inliers.iter().all(|&ok| ok) => Cow::Borrowed(motions),
             // A pose judged good vouches for all its movements with good partners: rejecting
             // single movements between good poses would only cut the noise's tail (and the
             // largest, most telling motions with it). For motions given directly the pose mask
@@ -386,18 +386,19 @@ pub fn calibrate_robust(
             Refit::Consensus => {
                 let mut chosen = Vec::with_capacity(motions.len());
                 chosen.extend((0..motions.len()).filter(|&k| between_good(k)).map(|k| motions[k]));
-                chosen
+                Cow::Owned(chosen)
             }
-            Refit::Selected => selection
-                .motions
-                .iter()
-                .filter(|&&k| motion_inliers[k] && between_good(k))
-                .map(|&k| motions[k])
-                .collect(),
+            Refit::Selected => Cow::Owned(
+                selection
+                    .motions
+                    .iter()
+                    .filter(|&&k| motion_inliers[k] && between_good(k))
+                    .map(|&k| motions[k])
+                    .collect(),
+            ),
         };
-        let chosen: &[Motion] = if options.refit == Refit::Consensus && every_pose_good { motions } else { &chosen };
         let next = if chosen.len() >= SAMPLE_SIZE {
-            solve(inner, chosen, solve_options)
+            solve(inner, &chosen, solve_options)
         } else {
             Err(Error::DegenerateMotion { reason: format!("{} consistent movements", chosen.len()) })
         };

@@ -13,12 +13,12 @@
 
 use crate::error::{Error, Location, Result};
 use crate::motion::Motion;
-use crate::residuals::{motion_residuals, quotient_form, Residuals};
+use crate::residuals::{motion_residuals, wxyz, QuotientForm, Residuals};
 use crate::rng::Rng;
 use crate::robust::minimal::{solve_two, Prepared};
 use crate::robust::selection::camera_axis;
 use crate::solvers::{length_scale, solve, Method, SolveOptions};
-use nalgebra::{Isometry3, Matrix3, Quaternion};
+use nalgebra::{Isometry3, Matrix3};
 
 /// Sample size `e` (seed 001 sec. 4.2: two movements, the minimum for hand-eye calibration).
 pub const SAMPLE_SIZE: usize = 2;
@@ -310,10 +310,6 @@ struct Scores {
     translation: Vec<f64>,
 }
 
-fn wxyz(q: &Quaternion<f64>) -> [f64; 4] {
-    [q.w, q.i, q.j, q.k]
-}
-
 impl Scorer {
     fn new(motions: &[Motion]) -> Self {
         let packed = motions
@@ -343,11 +339,8 @@ impl Scorer {
     }
 
     fn score(&self, x: &Isometry3<f64>) -> Scores {
-        let qx = *x.rotation.quaternion();
-        // For unit p = q_A q_X and r = q_X q_B the quotient p^* r has scalar part c = p . r and
-        // squared vector part 1 - c^2 = sin^2(theta / 2). p is linear in q_A and r in q_B, so
-        // c = q_A^T M q_B with M_ij = (e_i q_X) . (q_X e_j), built once per hypothesis.
-        let m = quotient_form(&qx);
+        // The cosine c of half the angle between A X and X B; 1 - c^2 = sin^2(theta / 2).
+        let form = QuotientForm::new(x.rotation.quaternion());
         let rx = x.rotation.to_rotation_matrix().into_inner();
         let rx: [[f64; 3]; 3] = std::array::from_fn(|row| std::array::from_fn(|col| rx[(row, col)]));
         let t = [x.translation.vector.x, x.translation.vector.y, x.translation.vector.z];
@@ -355,10 +348,7 @@ impl Scorer {
         let mut out = Scores { rotation: vec![0.0; n], translation: vec![0.0; n] };
         // Written out over fixed-size arrays so that the loop compiles to straight-line arithmetic.
         for ((p, rot), trans) in self.packed.iter().zip(&mut out.rotation).zip(&mut out.translation) {
-            let mut c = 0.0;
-            for (i, row) in m.iter().enumerate() {
-                c += p.qa[i] * (row[0] * p.qb[0] + row[1] * p.qb[1] + row[2] * p.qb[2] + row[3] * p.qb[3]);
-            }
+            let c = form.cosine(&p.qa, &p.qb);
             *rot = (1.0 - c * c).max(0.0);
             // t(A X) - t(X B) = (R_A - I) t_X + t_A - R_X t_B.
             let r = &p.ra_minus_i;

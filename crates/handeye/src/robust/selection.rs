@@ -139,13 +139,19 @@ impl Ord for Rated {
 
 /// Candidate indices that exist and have an axis, with their axes, deduplicated, in order.
 fn candidate_axes(motions: &[Motion], candidates: &[usize]) -> Vec<(usize, Vector3<f64>)> {
+    let idx = existing(motions, candidates);
+    let mut out = Vec::with_capacity(idx.len());
+    out.extend(idx.into_iter().filter_map(|k| camera_axis(&motions[k]).map(|a| (k, a))));
+    out
+}
+
+/// Candidate indices that exist, deduplicated, in order.
+fn existing(motions: &[Motion], candidates: &[usize]) -> Vec<usize> {
     let mut idx: Vec<usize> = Vec::with_capacity(candidates.len());
     idx.extend(candidates.iter().copied().filter(|&k| k < motions.len()));
     idx.sort_unstable();
     idx.dedup();
-    let mut out = Vec::with_capacity(idx.len());
-    out.extend(idx.into_iter().filter_map(|k| camera_axis(&motions[k]).map(|a| (k, a))));
-    out
+    idx
 }
 
 /// The selection of `pairs` (sorted, lowest rating first), `condition_before` that of the
@@ -173,10 +179,7 @@ fn finish(motions: &[Motion], before: &[usize], pairs: Vec<Rated>) -> Selection 
 /// (ties broken by pair index). `count` larger than the number of pairs selects all of them;
 /// no candidates, `count == 0`, or indices out of range (ignored) give an empty selection.
 pub fn select_exhaustive(motions: &[Motion], candidates: &[usize], count: usize) -> Selection {
-    let mut all: Vec<usize> = candidates.iter().copied().filter(|&k| k < motions.len()).collect();
-    all.sort_unstable();
-    all.dedup();
-    finish(motions, &all, lowest_pairs(&candidate_axes(motions, candidates), count))
+    finish(motions, &existing(motions, candidates), lowest_pairs(&candidate_axes(motions, candidates), count))
 }
 
 /// The `count` pairs of `axes` with the lowest rating (eq. 10), sorted, lowest first: the search
@@ -549,8 +552,7 @@ fn axis_cell(a: &Vector3<f64>, sectors: &Sectors) -> usize {
 }
 
 /// The azimuth sectors of [`axis_cell`], `floor(CELL_SECTORS (atan2(y, x) + pi) / 2 pi)`, told
-/// without an arctangent per axis (a quarter of the selection's time at 100 frames): by a
-/// pseudo-angle that increases with the azimuth, against the pseudo-angles of the sector
+/// without an arctangent per axis: by a pseudo-angle that increases with the azimuth, against the pseudo-angles of the sector
 /// boundaries.
 struct Sectors {
     bounds: [f64; CELL_SECTORS - 1],
