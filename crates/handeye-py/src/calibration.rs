@@ -54,10 +54,11 @@ pub struct PyCalibration {
     pub(crate) iterations: Option<usize>,
     pub(crate) n_poses: Option<usize>,
     pub(crate) n_motions: usize,
-    pub(crate) robust: Option<PyRobustReport>,
-    pub(crate) refinement: Option<Refined>,
+    pub(crate) robust: Option<Box<PyRobustReport>>,
+    pub(crate) refinement: Option<Box<Refined>>,
     pub(crate) findings: Vec<FindingRow>,
-    pub(crate) live: Option<Calibration>,
+    /// Boxed: the object Python allocates (and zeroes) for every result stays small.
+    pub(crate) live: Option<Box<Calibration>>,
     pub(crate) motion_pairs: PyOnceLock<Vec<(usize, usize)>>,
     pub(crate) residuals: PyOnceLock<Py<PyResiduals>>,
     pub(crate) pose_residuals: PyOnceLock<Option<Py<PyResiduals>>>,
@@ -65,13 +66,13 @@ pub struct PyCalibration {
     pub(crate) singular_values: PyOnceLock<Option<Vec<f64>>>,
     pub(crate) observability: PyOnceLock<Py<PyObservability>>,
     pub(crate) diagnostics: PyOnceLock<Py<PyDiagnostics>>,
-    pub(crate) pixels: Option<PixelReport>,
+    pub(crate) pixels: Option<Box<PixelReport>>,
 }
 
 impl PyCalibration {
     /// Wraps a calibration computed by the library.
     pub fn live(cal: Calibration, n_poses: Option<usize>) -> Self {
-        let pixels = cal.pixels.as_ref().map(PixelReport::of);
+        let pixels = cal.pixels.as_ref().map(|p| Box::new(PixelReport::of(p)));
         Self {
             x: cal.x.to_homogeneous(),
             y: cal.solution.y.map(|y| y.to_homogeneous()),
@@ -82,10 +83,10 @@ impl PyCalibration {
             iterations: cal.solution.iterations,
             n_poses,
             n_motions: cal.motions.len(),
-            robust: cal.robust.as_ref().map(|r| PyRobustReport::from_library(r, cal.method.as_str())),
-            refinement: cal.refinement.as_ref().map(|r| Refined::of(r, n_poses.unwrap_or(cal.motions.len()))),
+            robust: cal.robust.as_ref().map(|r| Box::new(PyRobustReport::from_library(r, cal.method.as_str()))),
+            refinement: cal.refinement.as_ref().map(|r| Box::new(Refined::of(r, n_poses.unwrap_or(cal.motions.len())))),
             findings: crate::diagnostics::quick_findings(&cal),
-            live: Some(cal),
+            live: Some(Box::new(cal)),
             motion_pairs: PyOnceLock::new(),
             residuals: PyOnceLock::new(),
             pose_residuals: PyOnceLock::new(),
@@ -164,7 +165,7 @@ impl PyCalibration {
     /// What the robust pipeline selected and rejected (`method="robust"`), else None.
     #[getter]
     fn robust(&self) -> Option<PyRobustReport> {
-        self.robust.clone()
+        self.robust.as_deref().cloned()
     }
     /// (N,) bool: pose i was used in the answer (for a calibration from images: the pixel
     /// refinement kept its robot pose; with `method="robust"`: not an outlier), else None.

@@ -3,7 +3,7 @@
 use handeye::{Error, Location};
 use nalgebra::Matrix4;
 use numpy::ndarray::Array2;
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 fn shape_text(shape: &[usize]) -> String {
@@ -38,6 +38,19 @@ pub fn matrices(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<V
 
 /// Any array-like `(N, 4, 4)` as row-major matrices (see [`float_array`] and [`matrices`]).
 pub fn batch(py: Python<'_>, value: &Bound<'_, PyAny>, argument: &str) -> Result<Vec<Matrix4<f64>>, Error> {
+    // A contiguous float64 (N, 4, 4) array (the usual case) is copied out whole: no borrow of it
+    // outlives the copy, so numpy's borrow tracking (a tenth of a plain solve at 10 poses) is
+    // not needed.
+    if let Ok(arr) = value.cast::<numpy::PyArrayDyn<f64>>() {
+        let shape = arr.shape();
+        // C order only: to_vec copies the memory as laid out, and a Fortran-ordered array is
+        // contiguous too.
+        if shape.len() == 3 && shape[1] == 4 && shape[2] == 4 && arr.is_c_contiguous() {
+            if let Ok(flat) = arr.to_vec() {
+                return Ok(flat.chunks_exact(16).map(Matrix4::from_row_slice).collect());
+            }
+        }
+    }
     matrices(&float_array(py, value, argument)?, argument)
 }
 

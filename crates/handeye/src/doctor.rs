@@ -9,9 +9,9 @@
 //! reading instead.
 
 use crate::error::{Error, Location, Result};
-use crate::geometry::quat::angle_between;
 use crate::geometry::Screw;
 use crate::motion::{motions_for_pairs, Motion, Setup};
+use crate::residuals::{wxyz, QuotientForm};
 use crate::solvers::{solve, Method, SolveOptions};
 use nalgebra::Isometry3;
 
@@ -211,17 +211,21 @@ fn rotation_misfit_on(motions: &[Motion]) -> Option<f64> {
 
 /// Median over `motions` of the angle between `R_A R_X` and `R_X R_B` (radians).
 fn median_rotation_residual(motions: &[Motion], x: &Isometry3<f64>) -> Option<f64> {
-    let qx = x.rotation;
-    let mut r: Vec<f64> = motions
+    // The residual angle falls as |c| rises, c the cosine of its half (residuals::QuotientForm):
+    // the median angle is that of the |c| of the same rank counted from the largest, and only it
+    // needs an arctangent.
+    let form = QuotientForm::new(x.rotation.quaternion());
+    let mut c: Vec<f64> = motions
         .iter()
-        .map(|m| angle_between((m.a.rotation * qx).quaternion(), (qx * m.b.rotation).quaternion()))
+        .map(|m| form.cosine(&wxyz(m.a.rotation.quaternion()), &wxyz(m.b.rotation.quaternion())).abs())
         .collect();
-    if r.is_empty() {
+    if c.is_empty() {
         return None;
     }
-    let middle = r.len() / 2;
-    let (_, value, _) = r.select_nth_unstable_by(middle, f64::total_cmp);
-    Some(*value).filter(|v| v.is_finite())
+    let middle = c.len() / 2;
+    let (_, value, _) = c.select_nth_unstable_by(middle, |a, b| b.total_cmp(a));
+    let c = value.min(1.0);
+    Some(2.0 * (1.0 - c * c).max(0.0).sqrt().atan2(c)).filter(|v| v.is_finite())
 }
 
 /// Checks the stated convention and units of absolute poses against the alternatives, and fails
@@ -322,7 +326,12 @@ fn motions_from_every_pair(all: &[Motion], n: usize, pairs: &[(usize, usize)]) -
     if all.len() != n * n.saturating_sub(1) / 2 {
         return None;
     }
-    pairs.iter().map(|&p| all.get(every_pair_index(n, p)).filter(|m| (m.from, m.to) == p).copied()).collect()
+    // Sized up front: collecting Options hides the length.
+    let mut out = Vec::with_capacity(pairs.len());
+    for &p in pairs {
+        out.push(*all.get(every_pair_index(n, p)).filter(|m| (m.from, m.to) == p)?);
+    }
+    Some(out)
 }
 
 /// Where pair `(i, j)`, `i < j < n`, stands among every pair in [`crate::motion::pair_indices`]'s
@@ -491,6 +500,34 @@ mod tests {
     use crate::motion::{motions_from_poses, PairSelection};
     use crate::rng::Rng;
     use crate::sim::exact_rig;
+
+    #[test]
+    fn the_median_rotation_residual_is_the_median_angle() {
+        use crate::geometry::quat::angle_between;
+        let mut rng = Rng::new(12);
+        let x = rng.isometry(0.2);
+        for count in [1, 2, 7, 20] {
+            // Residuals from 1e-7 rad to a half turn.
+            let motions: Vec<Motion> = (0..count)
+                .map(|k| {
+                    let a = rng.isometry(0.3);
+                    let size = 10f64.powf(-7.0 + 7.0 * rng.uniform()).min(3.0);
+                    let error = Isometry3::rotation(rng.normal_vector(1.0).normalize() * size);
+                    Motion { a, b: x.inverse() * a * x * error, from: k, to: k + 1 }
+                })
+                .collect();
+            let mut angles: Vec<f64> = motions
+                .iter()
+                .map(|m| {
+                    angle_between((m.a.rotation * x.rotation).quaternion(), (x.rotation * m.b.rotation).quaternion())
+                })
+                .collect();
+            angles.sort_by(f64::total_cmp);
+            let expected = angles[count / 2];
+            let got = median_rotation_residual(&motions, &x).unwrap();
+            assert!((got - expected).abs() <= 1e-9 + 1e-9 * expected, "{count}: {got} against {expected}");
+        }
+    }
 
     #[test]
     fn every_pair_index_finds_each_pair_in_the_all_pairs_order() {

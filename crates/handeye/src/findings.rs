@@ -78,8 +78,6 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
     let mut out = Vec::new();
     let frame = robot_frame(cal.setup);
     let obs = &cal.observability;
-    // Axes in the robot's frame, where motions are commanded: A = X B X^-1 turns B's axes by R_X.
-    let robot_axis = cal.x.rotation * obs.dominant_axis();
     if obs.largest_rotation < SMALL_ROTATION {
         out.push(Finding {
             severity: Severity::Warning,
@@ -92,6 +90,9 @@ pub fn findings(cal: &Calibration) -> Vec<Finding> {
         });
     }
     if obs.axis_spread < NARROW_SPREAD {
+        // Axes in the robot's frame, where motions are commanded: A = X B X^-1 turns B's axes by
+        // R_X (an eigendecomposition, so only where the finding is made).
+        let robot_axis = cal.x.rotation * obs.dominant_axis();
         out.push(Finding {
             severity: Severity::Warning,
             code: "narrow_axes",

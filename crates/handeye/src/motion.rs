@@ -239,7 +239,14 @@ pub fn poses_from_matrices(
 pub fn pair_indices(n: usize, pairs: PairSelection) -> Vec<(usize, usize)> {
     match pairs {
         PairSelection::Consecutive => (1..n).map(|j| (j - 1, j)).collect(),
-        PairSelection::All => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
+        PairSelection::All => {
+            // Sized up front: flat_map hides the length, and the vector would grow by copies.
+            let mut out = Vec::with_capacity(n * n.saturating_sub(1) / 2);
+            for i in 0..n {
+                out.extend((i + 1..n).map(|j| (i, j)));
+            }
+            out
+        }
     }
 }
 

@@ -77,15 +77,16 @@ pub(crate) struct QuotientForm([[f64; 4]; 4]);
 
 impl QuotientForm {
     pub(crate) fn new(qx: &nalgebra::Quaternion<f64>) -> Self {
-        let basis = |i: usize| {
-            let mut e = [0.0; 4];
-            e[i] = 1.0;
-            nalgebra::Quaternion::new(e[0], e[1], e[2], e[3])
-        };
+        // e_i q_X = R(q_X) e_i and q_X e_j = L(q_X) e_j, with L and R the matrices of left and
+        // right multiplication by q_X (wxyz), so M = R^T L: one 4 x 4 product, not 32 quaternion
+        // products.
+        let [w, x, y, z] = wxyz(qx);
+        let left = [[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]];
+        let right = [[w, -x, -y, -z], [x, w, z, -y], [y, -z, w, x], [z, y, -x, w]];
         let mut m = [[0.0; 4]; 4];
         for (i, row) in m.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
-                *v = (basis(i) * qx).coords.dot(&(qx * basis(j)).coords);
+                *v = (0..4).map(|k| right[k][i] * left[k][j]).sum();
             }
         }
         Self(m)
@@ -167,6 +168,26 @@ mod tests {
             // Not vacuous: the thresholds split the motions (but for zero).
             let kept = got.iter().filter(|&&b| b).count();
             assert!(rot == 0.0 || (kept > 100 && kept < 3900), "{rot} {trans}: {kept}");
+        }
+    }
+
+    #[test]
+    fn the_quotient_form_is_its_definition() {
+        let mut rng = Rng::new(9);
+        for _ in 0..100 {
+            let q = *rng.isometry(0.2).rotation.quaternion();
+            let form = QuotientForm::new(&q);
+            let e = |i: usize| {
+                let mut v = [0.0; 4];
+                v[i] = 1.0;
+                nalgebra::Quaternion::new(v[0], v[1], v[2], v[3])
+            };
+            for i in 0..4 {
+                for j in 0..4 {
+                    let defined = (e(i) * q).coords.dot(&(q * e(j)).coords);
+                    assert!((form.0[i][j] - defined).abs() < 1e-15, "{i} {j}: {} {defined}", form.0[i][j]);
+                }
+            }
         }
     }
 }

@@ -673,11 +673,11 @@ fn widen<P: Problem>(
     // the estimate of the variance, sum_j s_j theta_j, has variance 2 s^T G^-1 s over the free
     // components (their estimates are correlated: camera and robot rotation trade off), so
     // nu = 2 (sum s_j theta_j)^2 / (2 s^T G^-1 s).
-    let unit: Vec<DMatrix<f64>> = (0..n).map(|k| plain * &shares[k] * plain).collect();
     let mut scale = vec![1.0; params];
     let (mut nu_min, mut factor_max) = (f64::INFINITY, 1.0f64);
-    for a in 0..params {
-        let share: Vec<f64> = unit.iter().map(|m| m[(a, a)].max(0.0)).collect();
+    for (a, column) in plain.column_iter().enumerate() {
+        // Only the diagonal of H^-1 M_j H^-1 is read: column a of H^-1 in the quadratic form of M_j.
+        let share: Vec<f64> = shares.iter().map(|m| column.dot(&(m * column)).max(0.0)).collect();
         let total: f64 = share.iter().zip(&theta).map(|(s, t)| s * t).sum();
         let sf = DVector::from_fn(idx.len(), |i, _| share[idx[i]]);
         let spread = (sf.transpose() * &sub_inv * &sf)[(0, 0)] * lost;
@@ -1026,12 +1026,7 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
         if !h.iter().all(|v| v.is_finite()) {
             return Err(singular());
         }
-        let eig = nalgebra::SymmetricEigen::try_new(h.clone(), f64::EPSILON, 1000).ok_or_else(singular)?;
-        let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-        if !(lo.is_finite() && lo > hi * 1e-12) {
-            return Err(singular());
-        }
-        let plain = h.clone().try_inverse().ok_or_else(singular)?;
+        let plain = solvable_inverse(&h).ok_or_else(singular)?;
         let (model, noise_dof, small_sample_factor) = widen(p, &state, &var, &info, &u, &plain);
         // Real poses break the noise model in ways the data cannot identify (issue 18: kinematic and
         // intrinsics errors, a confounded camera/robot split); the sandwich sees what the model misses.
@@ -1061,6 +1056,26 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
         deviance,
         var,
     })
+}
+
+/// The inverse of the information `h`, or `None` where it is singular: an eigenvalue at or below
+/// 1e-12 of the largest. The infinity norms bound both extremes (`l_max <= |h|`, `1 / l_min <=
+/// |h^-1|`), which settles the usual case from the Cholesky inverse alone; only where the bounds
+/// cannot tell (within their factor of at most n^2) do the eigenvalues decide.
+fn solvable_inverse(h: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let norm = |m: &DMatrix<f64>| m.row_iter().map(|r| r.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+    let inverse = h.clone().cholesky().map(|c| c.inverse()).filter(|m| m.iter().all(|v| v.is_finite()));
+    if let Some(inverse) = &inverse {
+        if 1.0 / norm(inverse) > 1e-12 * norm(h) {
+            return Some(inverse.clone());
+        }
+    }
+    let eig = nalgebra::SymmetricEigen::try_new(h.clone(), f64::EPSILON, 1000)?;
+    let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    if !(lo.is_finite() && lo > hi * 1e-12) {
+        return None;
+    }
+    inverse.or_else(|| h.clone().try_inverse())
 }
 
 /// `-2 l_R = sum_i (log det S_i + rho(d_i^2)) + log det(J^T U W J)`: the restricted
@@ -1106,6 +1121,23 @@ mod tests {
                     * Matrix6::from_diagonal(&eig.eigenvalues.map(|v| 1.0 / v.sqrt()))
                     * eig.eigenvectors.transpose();
                 assert!((got - want).norm() < 1e-13, "norm {}: {}", leverage.norm(), (got - want).norm());
+            }
+        }
+    }
+
+    #[test]
+    fn an_information_is_inverted_unless_its_eigenvalues_say_singular() {
+        let mut rng = crate::rng::Rng::new(21);
+        // A random rotation of the eigenvalues 1 .. 1 / condition, over 12 parameters.
+        let q = DMatrix::from_fn(12, 12, |_, _| rng.normal()).qr().q();
+        for condition in [1e3f64, 1e9, 1e11, 5e11, 2e12, 1e15] {
+            let d = DMatrix::from_diagonal(&DVector::from_fn(12, |k, _| condition.powf(-(k as f64) / 11.0)));
+            let h = &q * d * q.transpose();
+            let got = solvable_inverse(&h);
+            assert_eq!(got.is_some(), condition < 1e12, "condition {condition:e}");
+            if let Some(inverse) = got {
+                let residual = (&h * &inverse - DMatrix::<f64>::identity(12, 12)).norm();
+                assert!(residual < 1e-12 * condition, "condition {condition:e}: {residual:e}");
             }
         }
     }

@@ -160,9 +160,11 @@ fn finish(motions: &[Motion], before: &[usize], pairs: Vec<Rated>) -> Selection 
     let mut used: Vec<usize> = pairs.iter().flat_map(|r| [r.i, r.j]).collect();
     used.sort_unstable();
     used.dedup();
+    let condition_before = condition_number(motions, before);
     Selection {
-        condition_before: condition_number(motions, before),
-        condition_after: condition_number(motions, &used),
+        condition_before,
+        // Every candidate kept (the usual case over few poses): the same movements, the same number.
+        condition_after: if used == before { condition_before } else { condition_number(motions, &used) },
         motions: used,
         pairs: pairs.into_iter().map(|r| (r.i, r.j, r.s)).collect(),
     }
