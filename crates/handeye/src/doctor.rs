@@ -177,11 +177,37 @@ const SCALE_CONFIDENCE: f64 = 5.0;
 /// Pose index pairs for the convention check: for each pose, partners a quarter and half of the
 /// recording away (about 1.5 N motions, large ones on a continuous recording, not N^2).
 pub(crate) fn sparse_pairs(n: usize) -> Vec<(usize, usize)> {
+    // Pose i's partners j > i are i + k and i - k + n for k in (n / 4, n / 2): at most four, sorted
+    // and deduplicated per i, which lists the pairs in order without sorting them all.
     let mut out = Vec::with_capacity(2 * n);
-    for k in [n / 4, n / 2] {
-        if k == 0 {
-            continue;
+    let steps = [n / 4, n / 2];
+    for i in 0..n {
+        let mut partners = [usize::MAX; 4];
+        for (slot, &k) in steps.iter().enumerate().filter(|(_, &k)| k > 0) {
+            if i + k < n {
+                partners[2 * slot] = i + k;
+            }
+            if i < k {
+                partners[2 * slot + 1] = i + n - k;
+            }
         }
+        partners.sort_unstable();
+        let mut last = usize::MAX;
+        for &j in partners.iter().take_while(|&&j| j != usize::MAX) {
+            if j != last && j != i {
+                out.push((i, j));
+                last = j;
+            }
+        }
+    }
+    out
+}
+
+/// [`sparse_pairs`] by its definition: every (min, max) of (i, (i + k) mod n), sorted, deduplicated.
+#[cfg(test)]
+fn sparse_pairs_by_definition(n: usize) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    for k in [n / 4, n / 2].into_iter().filter(|&k| k > 0) {
         for i in 0..n {
             let j = (i + k) % n;
             if i != j {
@@ -500,6 +526,13 @@ mod tests {
     use crate::motion::{motions_from_poses, PairSelection};
     use crate::rng::Rng;
     use crate::sim::exact_rig;
+
+    #[test]
+    fn the_sparse_pairs_are_those_of_their_definition() {
+        for n in 0..200 {
+            assert_eq!(sparse_pairs(n), sparse_pairs_by_definition(n), "n = {n}");
+        }
+    }
 
     #[test]
     fn the_median_rotation_residual_is_the_median_angle() {
