@@ -320,6 +320,8 @@ def evaluate(data: Path, tracks, unscaled_only: bool = False, tier: str = "smoke
                     clean = undone_outliers(configs, seq) if np.any(seq.outlier) else None
                     if clean is not None:
                         row["clean_inputs"] = (seq.robot_poses[idx], clean[idx], seq.setup)
+                    elif np.any(seq.outlier):
+                        row["not_undone"] = True  # named under the table, not left out silently
                 row["results"] = peer_outcomes(*row["inputs"], k)
             rows.append(row)
     # The handeye methods on every sequence at once (calibrate_many), first in each row as before.
@@ -526,6 +528,10 @@ def outlier_fractions(rows) -> list:
                      f"{ours[0] / clean[0]:.2f}x, {ours[1] / clean[1]:.2f}x | {undone_cells} | "
                      f"{fmt(oracle[0])} / {fmt(oracle[1])} | "
                      f"{ours[0] / oracle[0]:.2f}x, {ours[1] / oracle[1]:.2f}x | {peer_cell} | {peer_fail} |")
+    missing = [r["seq"].sequence_id for r in sub if r.get("not_undone")]
+    lines += ["", "Sequences with bad poses left out of the undone columns (no configuration in the tier's plan, "
+              "or its regeneration with outlier fraction 0 did not give the same robot poses and kept camera poses "
+              "to the bit): " + (", ".join(missing) if missing else "none") + "."]
     return lines
 
 
