@@ -39,8 +39,8 @@ pub fn matrices(array: &PyReadonlyArrayDyn<'_, f64>, argument: &str) -> Result<V
 /// Any array-like `(N, 4, 4)` as row-major matrices (see [`float_array`] and [`matrices`]).
 pub fn batch(py: Python<'_>, value: &Bound<'_, PyAny>, argument: &str) -> Result<Vec<Matrix4<f64>>, Error> {
     // A contiguous float64 (N, 4, 4) array (the usual case) is copied out whole: no borrow of it
-    // outlives the copy, so numpy's borrow tracking (a tenth of a plain solve at 10 poses) is
-    // not needed.
+    // outlives the copy, so numpy's borrow tracking is not needed (it cost more than the copy:
+    // 2.45 k -> 1.65 k instructions per array of 10 poses under callgrind).
     if let Ok(arr) = value.cast::<numpy::PyArrayDyn<f64>>() {
         let shape = arr.shape();
         // C order only: to_vec copies the memory as laid out, and a Fortran-ordered array is

@@ -1065,10 +1065,8 @@ fn fit_with<P: Problem>(p: &P, start: P::State, options: &RefineOptions, mut var
 fn solvable_inverse(h: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let norm = |m: &DMatrix<f64>| m.row_iter().map(|r| r.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
     let inverse = h.clone().cholesky().map(|c| c.inverse()).filter(|m| m.iter().all(|v| v.is_finite()));
-    if let Some(inverse) = &inverse {
-        if 1.0 / norm(inverse) > 1e-12 * norm(h) {
-            return Some(inverse.clone());
-        }
+    if inverse.as_ref().is_some_and(|inverse| 1.0 / norm(inverse) > 1e-12 * norm(h)) {
+        return inverse;
     }
     let eig = nalgebra::SymmetricEigen::try_new(h.clone(), f64::EPSILON, 1000)?;
     let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));

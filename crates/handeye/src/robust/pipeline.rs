@@ -16,7 +16,7 @@ use crate::residuals::within;
 use crate::robust::ransac::{self, RansacOptions, SAMPLE_SIZE};
 use crate::robust::sample;
 use crate::robust::selection::{
-    count_for_fraction, preselect, preselect_two, select_exhaustive, select_scalable, Selection, DEFAULT_MAX_ANGLE,
+    count_for_fraction, preselect, preselect_ranges, select_exhaustive, select_scalable, Selection, DEFAULT_MAX_ANGLE,
     DEFAULT_MIN_ANGLE,
 };
 use crate::solvers::{solve, Method, Solution, SolveOptions};
@@ -283,7 +283,7 @@ pub fn calibrate_robust(
     // Widening never drops what the requested range kept.
     let relaxed = (RELAXED_MIN_ANGLE.min(options.min_angle), std::f64::consts::PI);
     let mut angle_range = (options.min_angle, options.max_angle);
-    let (mut candidates, widened) = preselect_two(motions, angle_range, relaxed);
+    let [mut candidates, widened] = preselect_ranges(motions, [angle_range, relaxed]);
     let rotating = widened.len();
     let mut notes: Vec<String> = Vec::new();
     if candidates.len() < MIN_CANDIDATES.max(rotating / 4) && rotating > candidates.len() {

@@ -78,31 +78,28 @@ pub fn rating(m1: &Motion, m2: &Motion) -> Option<f64> {
 /// Pre-selection (seed 001 sec. 4.1): indices of the motions whose camera rotation angle lies in
 /// `[min_angle, max_angle]` (radians); see [`DEFAULT_MIN_ANGLE`], [`DEFAULT_MAX_ANGLE`].
 pub fn preselect(motions: &[Motion], min_angle: f64, max_angle: f64) -> Vec<usize> {
-    preselect_two(motions, (min_angle, max_angle), (min_angle, max_angle)).0
+    let [kept] = preselect_ranges(motions, [(min_angle, max_angle)]);
+    kept
 }
 
-/// [`preselect`] for two angle ranges in one pass over the movements (each angle and axis once).
-pub fn preselect_two(motions: &[Motion], first: (f64, f64), second: (f64, f64)) -> (Vec<usize>, Vec<usize>) {
+/// [`preselect`] for several angle ranges in one pass over the movements (each angle and axis once).
+pub fn preselect_ranges<const K: usize>(motions: &[Motion], ranges: [(f64, f64); K]) -> [Vec<usize>; K] {
     // The angle 2 acos(|w|) of the unit quaternion lies in [lo, hi] exactly when |w| lies in
     // [cos(hi / 2), cos(lo / 2)] (acos decreases): no arccosine per movement.
     // (A half turn, hi = pi, admits w = 0, which cos(pi / 2) = 6e-17 would not.)
     let bounds =
-        |(lo, hi): (f64, f64)| (if hi >= std::f64::consts::PI { 0.0 } else { (0.5 * hi).cos() }, (0.5 * lo).cos());
-    let (first, second) = (bounds(first), bounds(second));
-    let (mut a, mut b) = (Vec::with_capacity(motions.len()), Vec::with_capacity(motions.len()));
+        ranges.map(|(lo, hi)| (if hi >= std::f64::consts::PI { 0.0 } else { (0.5 * hi).cos() }, (0.5 * lo).cos()));
+    let mut out: [Vec<usize>; K] = std::array::from_fn(|_| Vec::with_capacity(motions.len()));
     for (k, m) in motions.iter().enumerate() {
         let w = m.b.rotation.quaternion().w.abs().min(1.0);
-        let (in_a, in_b) = (first.0 <= w && w <= first.1, second.0 <= w && w <= second.1);
-        if (in_a || in_b) && camera_axis(m).is_some() {
-            if in_a {
-                a.push(k);
-            }
-            if in_b {
-                b.push(k);
+        let inside = bounds.map(|(lo, hi)| lo <= w && w <= hi);
+        if inside.iter().any(|&i| i) && camera_axis(m).is_some() {
+            for (kept, _) in out.iter_mut().zip(inside).filter(|(_, i)| *i) {
+                kept.push(k);
             }
         }
     }
-    (a, b)
+    out
 }
 
 /// The number of pairs that is `fraction` of all `m (m - 1) / 2` pairs of `candidates`
